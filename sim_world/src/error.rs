@@ -1,0 +1,22 @@
+use thiserror::Error;
+
+/// Everything that can go wrong building or loading a world.
+#[derive(Debug, Error, Clone, PartialEq, Eq)]
+pub enum Error {
+    #[error("invalid world configuration: {0}")]
+    InvalidConfig(String),
+    #[error(
+        "world too small for its targets: after {attempts} wall layouts the robot could reach at most \
+         {reachable} free cells besides its own, but {targets} targets are needed \
+         (use fewer or shorter walls, fewer targets, or a larger grid)"
+    )]
+    TooFewReachableCells {
+        attempts: u32,
+        reachable: usize,
+        targets: usize,
+    },
+    #[error("cannot parse world text, line {line}: {message}")]
+    Parse { line: usize, message: String },
+}
+
+pub type Result<T> = std::result::Result<T, Error>;

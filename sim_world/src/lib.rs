@@ -1,0 +1,20 @@
+//! The testbed of Dekker & Piggott (1995), §2: a toroidal grid with walls and targets, a robot
+//! with eight headings and three moves, and three line-of-sight sensors (SPEC §1–2).
+//!
+//! Pure and deterministic: no I/O, no clocks, no DDS. Every random choice takes a
+//! [`KohonavRng`] that the caller seeds.
+
+mod config;
+mod error;
+mod geometry;
+mod render;
+pub mod rng;
+mod sensors;
+mod world;
+
+pub use config::{Orientations, WallConfig, WorldConfig};
+pub use error::{Error, Result};
+pub use geometry::{Heading, Pose};
+pub use rng::{KohonavRng, RunSeeds};
+pub use sensors::{Kind, Reading, Readings, SENSOR_NAMES, scale_and_mask, scale_reading};
+pub use world::{Cell, Move, Outcome, World};
