@@ -1,0 +1,67 @@
+//! One Kohonen controller step (winner, weights, activities, values, move) on recorded inputs,
+//! beside the fixed behaviour and the Lion stand-in on the same inputs.
+
+use std::hint::black_box;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use learners::{FixedBehaviour, KohonenLearner, KohonenParams, LionParams, LionStandIn, Policy};
+use sim_world::rng::rng_from_seed;
+use sim_world::{Outcome, Readings, RunSeeds, World, WorldConfig};
+
+/// Readings and outcomes of a fixed-behaviour run in the default world: realistic inputs.
+fn recorded_inputs() -> Vec<(Readings, Outcome)> {
+    let seeds = RunSeeds::new(1, 0);
+    let mut world =
+        World::generate(&WorldConfig::default(), &mut rng_from_seed(seeds.world)).unwrap();
+    let mut policy = FixedBehaviour::new(seeds.policy);
+    let mut out = Vec::new();
+    while world.targets_remaining() > 0 && out.len() < 4096 {
+        let r = world.sense();
+        let o = world.apply(policy.act(&r));
+        out.push((r, o));
+    }
+    out
+}
+
+fn bench_step(
+    c: &mut Criterion,
+    name: &str,
+    mut policy: impl Policy,
+    inputs: &[(Readings, Outcome)],
+) {
+    // Warm the learner past its early phase so the measured steps are typical ones.
+    for (r, o) in inputs.iter().cycle().take(20_000) {
+        policy.act(r);
+        policy.outcome(*o);
+    }
+    let mut k = 0;
+    c.bench_function(name, |b| {
+        b.iter(|| {
+            let (r, o) = &inputs[k % inputs.len()];
+            k += 1;
+            let mv = policy.act(black_box(r));
+            policy.outcome(*o);
+            black_box(mv)
+        })
+    });
+}
+
+fn steps(c: &mut Criterion) {
+    let inputs = recorded_inputs();
+    bench_step(
+        c,
+        "kohonen_step",
+        KohonenLearner::new(KohonenParams::default(), 1).unwrap(),
+        &inputs,
+    );
+    bench_step(
+        c,
+        "lion_step",
+        LionStandIn::new(LionParams::default(), 1).unwrap(),
+        &inputs,
+    );
+    bench_step(c, "fixed_step", FixedBehaviour::new(1), &inputs);
+}
+
+criterion_group!(benches, steps);
+criterion_main!(benches);

@@ -1,0 +1,37 @@
+use thiserror::Error;
+
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum Error {
+    #[error("invalid learner parameter {name} = {value}: {why}")]
+    InvalidParam {
+        name: &'static str,
+        value: f64,
+        why: &'static str,
+    },
+    #[error("unknown policy {0:?}; expected kohonen, lion or fixed")]
+    UnknownPolicy(String),
+    #[error(transparent)]
+    World(#[from] sim_world::Error),
+}
+
+pub type Result<T> = std::result::Result<T, Error>;
+
+/// Checks that `value` is finite and within `lo..=hi`.
+pub(crate) fn check(name: &'static str, value: f64, lo: f64, hi: f64) -> Result<()> {
+    if !value.is_finite() {
+        return Err(Error::InvalidParam {
+            name,
+            value,
+            why: "must be a finite number",
+        });
+    }
+    if value < lo || value > hi {
+        let why = if value < 0.0 && lo >= 0.0 {
+            "must not be negative"
+        } else {
+            "out of range"
+        };
+        return Err(Error::InvalidParam { name, value, why });
+    }
+    Ok(())
+}

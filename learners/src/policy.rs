@@ -1,0 +1,124 @@
+use std::fmt;
+use std::str::FromStr;
+
+use serde::{Deserialize, Serialize};
+use sim_world::{Move, Outcome, Readings};
+
+use crate::{
+    Error, FixedBehaviour, KohonenLearner, KohonenParams, LionParams, LionStandIn, Result,
+};
+
+/// The interface the controller node drives: one `act` per step, then the step's `outcome`.
+pub trait Policy {
+    /// Sees the step's three readings and chooses a move.
+    fn act(&mut self, readings: &Readings) -> Move;
+    /// Learns from what the chosen move led to.
+    fn outcome(&mut self, outcome: Outcome);
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PolicyKind {
+    Kohonen,
+    Lion,
+    Fixed,
+}
+
+impl PolicyKind {
+    pub const ALL: [PolicyKind; 3] = [PolicyKind::Kohonen, PolicyKind::Lion, PolicyKind::Fixed];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            PolicyKind::Kohonen => "kohonen",
+            PolicyKind::Lion => "lion",
+            PolicyKind::Fixed => "fixed",
+        }
+    }
+
+    /// How the policy is labelled in tables and plots.
+    pub fn label(self) -> &'static str {
+        match self {
+            PolicyKind::Kohonen => "Kohonen network",
+            PolicyKind::Lion => "Lion stand-in (tabular Q)",
+            PolicyKind::Fixed => "fixed behaviour",
+        }
+    }
+}
+
+impl fmt::Display for PolicyKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for PolicyKind {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        PolicyKind::ALL
+            .into_iter()
+            .find(|k| k.name() == s)
+            .ok_or_else(|| Error::UnknownPolicy(s.to_string()))
+    }
+}
+
+/// Parameters of every policy, so one value configures whichever is chosen.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct PolicyParams {
+    pub kohonen: KohonenParams,
+    pub lion: LionParams,
+}
+
+impl PolicyParams {
+    pub fn validate(&self) -> Result<()> {
+        self.kohonen.validate()?;
+        self.lion.validate()
+    }
+}
+
+/// A policy chosen at run time, without dynamic dispatch on the hot path.
+#[derive(Debug, Clone)]
+pub enum AnyPolicy {
+    Kohonen(Box<KohonenLearner>),
+    Lion(Box<LionStandIn>),
+    Fixed(Box<FixedBehaviour>),
+}
+
+impl AnyPolicy {
+    pub fn new(kind: PolicyKind, params: &PolicyParams, seed: u64) -> Result<AnyPolicy> {
+        Ok(match kind {
+            PolicyKind::Kohonen => {
+                AnyPolicy::Kohonen(Box::new(KohonenLearner::new(params.kohonen.clone(), seed)?))
+            }
+            PolicyKind::Lion => {
+                AnyPolicy::Lion(Box::new(LionStandIn::new(params.lion.clone(), seed)?))
+            }
+            PolicyKind::Fixed => AnyPolicy::Fixed(Box::new(FixedBehaviour::new(seed))),
+        })
+    }
+
+    pub fn kind(&self) -> PolicyKind {
+        match self {
+            AnyPolicy::Kohonen(_) => PolicyKind::Kohonen,
+            AnyPolicy::Lion(_) => PolicyKind::Lion,
+            AnyPolicy::Fixed(_) => PolicyKind::Fixed,
+        }
+    }
+}
+
+impl Policy for AnyPolicy {
+    fn act(&mut self, readings: &Readings) -> Move {
+        match self {
+            AnyPolicy::Kohonen(p) => p.act(readings),
+            AnyPolicy::Lion(p) => p.act(readings),
+            AnyPolicy::Fixed(p) => p.act(readings),
+        }
+    }
+
+    fn outcome(&mut self, outcome: Outcome) {
+        match self {
+            AnyPolicy::Kohonen(p) => p.outcome(outcome),
+            AnyPolicy::Lion(p) => p.outcome(outcome),
+            AnyPolicy::Fixed(p) => p.outcome(outcome),
+        }
+    }
+}

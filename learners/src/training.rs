@@ -1,0 +1,64 @@
+//! One training run: a fresh world and a fresh policy, stepped until every target is captured
+//! or a step cap is reached.
+
+use serde::{Deserialize, Serialize};
+use sim_world::rng::rng_from_seed;
+use sim_world::{Outcome, RunSeeds, World, WorldConfig};
+
+use crate::{AnyPolicy, Policy, PolicyKind, PolicyParams, Result};
+
+/// What one run did.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct RunResult {
+    /// Steps taken to capture each target, in capture order (fewer than the world's targets
+    /// when the run was capped).
+    pub steps_per_target: Vec<u64>,
+    pub total_steps: u64,
+    pub collisions: u64,
+    /// The run hit the step cap before capturing every target.
+    pub capped: bool,
+}
+
+/// Runs `kind` in the world of `seeds` until all targets are captured or `step_cap` steps.
+pub fn train_run(
+    world_config: &WorldConfig,
+    kind: PolicyKind,
+    params: &PolicyParams,
+    seeds: RunSeeds,
+    step_cap: u64,
+) -> Result<RunResult> {
+    let mut world = World::generate(world_config, &mut rng_from_seed(seeds.world))?;
+    let mut policy = AnyPolicy::new(kind, params, seeds.policy)?;
+    Ok(run_in(&mut world, &mut policy, step_cap))
+}
+
+/// Steps `policy` in `world` until it is empty or `step_cap` steps have been taken.
+pub fn run_in(world: &mut World, policy: &mut impl Policy, step_cap: u64) -> RunResult {
+    let mut result = RunResult {
+        steps_per_target: Vec::with_capacity(world.targets_remaining() as usize),
+        total_steps: 0,
+        collisions: 0,
+        capped: false,
+    };
+    let mut since_capture = 0;
+    while world.targets_remaining() > 0 {
+        if result.total_steps >= step_cap {
+            result.capped = true;
+            break;
+        }
+        let mv = policy.act(&world.sense());
+        let outcome = world.apply(mv);
+        policy.outcome(outcome);
+        result.total_steps += 1;
+        since_capture += 1;
+        match outcome {
+            Outcome::Capture => {
+                result.steps_per_target.push(since_capture);
+                since_capture = 0;
+            }
+            Outcome::Collision => result.collisions += 1,
+            Outcome::Nothing => {}
+        }
+    }
+    result
+}
