@@ -1,0 +1,443 @@
+//! Rust mirrors of the `kohonav_msgs` ROS 2 interfaces (the `.msg` files in
+//! `msg/` beside this crate) and of the standard ROS 2 types the kohonav stack
+//! uses.
+//!
+//! * Each struct has the fields of its `.msg` file in the same order, with the
+//!   same types, so serde + CDR (what ros2-client and rustdds use) puts it on
+//!   the wire exactly as rclpy does. `.msg` constants are associated consts.
+//! * [`RosMessage`] gives each type its ROS type name and its MCAP schema in
+//!   `ros2msg` encoding, concatenated the way rosbag2 does it (see [`schema`]).
+//! * [`encode`] / [`decode`] turn a message into a serialized message (CDR with
+//!   the 4-byte encapsulation header) and back, byte-identical to
+//!   `rclpy.serialization.serialize_message` except that padding bytes are
+//!   zero here (Fast CDR leaves them uninitialised).
+//! * `validate()` on each kohonav message checks the contract the `.msg`
+//!   comments state.
+//!
+//! ros2-client's publishers and subscriptions need only `Serialize` /
+//! `DeserializeOwned`, so these types can be published directly, with
+//! `MessageTypeName::new(T::PACKAGE, T::NAME)`.
+
+use serde::{Deserialize, Serialize, de::DeserializeOwned};
+
+mod cdr;
+pub mod schema;
+mod validate;
+
+pub use cdr::{CDR_BE, CDR_LE, Error, decode, encode, try_encode};
+pub use validate::ValidationError;
+
+/// A ROS 2 message type mirrored in Rust.
+pub trait RosMessage: Serialize + DeserializeOwned {
+    /// The ROS package, e.g. `kohonav_msgs`.
+    const PACKAGE: &'static str;
+    /// The message name inside the package, e.g. `SensorReading`.
+    const NAME: &'static str;
+    /// The full ROS type name, e.g. `kohonav_msgs/msg/SensorReading` (what an
+    /// MCAP schema record and rosbag2 call the type).
+    const TYPE_NAME: &'static str;
+    /// The type's own `.msg` text, byte for byte as installed in
+    /// `share/<package>/msg/<Name>.msg`.
+    const DEFINITION: &'static str;
+
+    /// The complete `ros2msg` schema: [`Self::DEFINITION`] followed by every
+    /// type it depends on, as rosbag2 writes it into an MCAP schema record.
+    fn schema_text() -> &'static str;
+}
+
+macro_rules! ros_message {
+    ($ty:ty, $pkg:literal, $name:literal, $file:literal) => {
+        impl $crate::RosMessage for $ty {
+            const PACKAGE: &'static str = $pkg;
+            const NAME: &'static str = $name;
+            const TYPE_NAME: &'static str = concat!($pkg, "/msg/", $name);
+            const DEFINITION: &'static str = include_str!($file);
+
+            fn schema_text() -> &'static str {
+                static TEXT: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+                TEXT.get_or_init(|| {
+                    $crate::schema::full_text(<Self as $crate::RosMessage>::TYPE_NAME)
+                        .expect("every dependency of a bundled definition is bundled")
+                })
+            }
+        }
+    };
+}
+
+/// `builtin_interfaces` (ROS 2 Kilted).
+pub mod builtin_interfaces {
+    use super::*;
+
+    /// `builtin_interfaces/msg/Time`: ROS time as seconds and nanoseconds.
+    #[derive(
+        Debug, Clone, Copy, Default, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize,
+    )]
+    pub struct Time {
+        /// Seconds, valid over all `i32` values.
+        pub sec: i32,
+        /// Nanoseconds in `[0, 1e9)`, added to `sec`.
+        pub nanosec: u32,
+    }
+    ros_message!(
+        Time,
+        "builtin_interfaces",
+        "Time",
+        "../ros_std/builtin_interfaces/msg/Time.msg"
+    );
+
+    impl Time {
+        pub const fn new(sec: i32, nanosec: u32) -> Self {
+            Self { sec, nanosec }
+        }
+
+        /// From nanoseconds since the epoch of the clock (negative values
+        /// allowed). Seconds beyond the `i32` range saturate.
+        pub fn from_nanos(nanos: i64) -> Self {
+            let sec = nanos.div_euclid(1_000_000_000);
+            let nanosec = nanos.rem_euclid(1_000_000_000) as u32;
+            match i32::try_from(sec) {
+                Ok(sec) => Self { sec, nanosec },
+                Err(_) if sec < 0 => Self::new(i32::MIN, 0),
+                Err(_) => Self::new(i32::MAX, 999_999_999),
+            }
+        }
+
+        /// Nanoseconds since the epoch of the clock.
+        pub fn as_nanos(&self) -> i64 {
+            i64::from(self.sec) * 1_000_000_000 + i64::from(self.nanosec)
+        }
+    }
+}
+
+/// `std_msgs` (ROS 2 Kilted).
+pub mod std_msgs {
+    use super::*;
+    use crate::builtin_interfaces::Time;
+
+    /// `std_msgs/msg/Header`: timestamp and coordinate frame.
+    #[derive(Debug, Clone, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+    pub struct Header {
+        pub stamp: Time,
+        pub frame_id: String,
+    }
+    ros_message!(
+        Header,
+        "std_msgs",
+        "Header",
+        "../ros_std/std_msgs/msg/Header.msg"
+    );
+
+    impl Header {
+        pub fn new(stamp: Time, frame_id: impl Into<String>) -> Self {
+            Self {
+                stamp,
+                frame_id: frame_id.into(),
+            }
+        }
+    }
+}
+
+/// `geometry_msgs` (ROS 2 Kilted), the types the kohonav stack uses.
+pub mod geometry_msgs {
+    use super::*;
+    use crate::std_msgs::Header;
+
+    /// `geometry_msgs/msg/Point`.
+    #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+    pub struct Point {
+        pub x: f64,
+        pub y: f64,
+        pub z: f64,
+    }
+    ros_message!(
+        Point,
+        "geometry_msgs",
+        "Point",
+        "../ros_std/geometry_msgs/msg/Point.msg"
+    );
+
+    /// `geometry_msgs/msg/Quaternion`. The default is the identity rotation
+    /// (`w = 1`), as in the `.msg` file.
+    #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+    pub struct Quaternion {
+        pub x: f64,
+        pub y: f64,
+        pub z: f64,
+        pub w: f64,
+    }
+    ros_message!(
+        Quaternion,
+        "geometry_msgs",
+        "Quaternion",
+        "../ros_std/geometry_msgs/msg/Quaternion.msg"
+    );
+
+    impl Default for Quaternion {
+        fn default() -> Self {
+            Self::IDENTITY
+        }
+    }
+
+    impl Quaternion {
+        pub const IDENTITY: Self = Self {
+            x: 0.0,
+            y: 0.0,
+            z: 0.0,
+            w: 1.0,
+        };
+
+        /// A rotation by `yaw` radians about the z axis.
+        pub fn from_yaw(yaw: f64) -> Self {
+            let (s, c) = (yaw / 2.0).sin_cos();
+            Self {
+                x: 0.0,
+                y: 0.0,
+                z: s,
+                w: c,
+            }
+        }
+    }
+
+    /// `geometry_msgs/msg/Pose`.
+    #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+    pub struct Pose {
+        pub position: Point,
+        pub orientation: Quaternion,
+    }
+    ros_message!(
+        Pose,
+        "geometry_msgs",
+        "Pose",
+        "../ros_std/geometry_msgs/msg/Pose.msg"
+    );
+
+    /// `geometry_msgs/msg/PoseStamped`.
+    #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+    pub struct PoseStamped {
+        pub header: Header,
+        pub pose: Pose,
+    }
+    ros_message!(
+        PoseStamped,
+        "geometry_msgs",
+        "PoseStamped",
+        "../ros_std/geometry_msgs/msg/PoseStamped.msg"
+    );
+
+    /// `geometry_msgs/msg/PoseArray`.
+    #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+    pub struct PoseArray {
+        pub header: Header,
+        pub poses: Vec<Pose>,
+    }
+    ros_message!(
+        PoseArray,
+        "geometry_msgs",
+        "PoseArray",
+        "../ros_std/geometry_msgs/msg/PoseArray.msg"
+    );
+}
+
+/// `nav_msgs` (ROS 2 Kilted), the types the kohonav stack uses.
+pub mod nav_msgs {
+    use super::*;
+    use crate::builtin_interfaces::Time;
+    use crate::geometry_msgs::Pose;
+    use crate::std_msgs::Header;
+
+    /// `nav_msgs/msg/MapMetaData`.
+    #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+    pub struct MapMetaData {
+        pub map_load_time: Time,
+        /// Metres per cell.
+        pub resolution: f32,
+        /// Cells.
+        pub width: u32,
+        /// Cells.
+        pub height: u32,
+        /// Real-world pose of the bottom left corner of cell (0, 0).
+        pub origin: Pose,
+    }
+    ros_message!(
+        MapMetaData,
+        "nav_msgs",
+        "MapMetaData",
+        "../ros_std/nav_msgs/msg/MapMetaData.msg"
+    );
+
+    /// `nav_msgs/msg/OccupancyGrid`.
+    #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+    pub struct OccupancyGrid {
+        pub header: Header,
+        pub info: MapMetaData,
+        /// Row-major from cell (0, 0); index `x + y * width`. Conventionally 0
+        /// free, 100 occupied, -1 unknown.
+        pub data: Vec<i8>,
+    }
+    ros_message!(
+        OccupancyGrid,
+        "nav_msgs",
+        "OccupancyGrid",
+        "../ros_std/nav_msgs/msg/OccupancyGrid.msg"
+    );
+}
+
+use builtin_interfaces::Time;
+use std_msgs::Header;
+
+/// `kohonav_msgs/msg/SensorReading`: one reading of one of the robot's three
+/// range sensors (see `msg/SensorReading.msg`).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct SensorReading {
+    /// `frame_id` names the sensor: [`Self::FRAME_LEFT`], [`Self::FRAME_AHEAD`]
+    /// or [`Self::FRAME_RIGHT`].
+    pub header: Header,
+    /// The decision step; the same for the three readings of one step.
+    pub step: u64,
+    /// [`Self::EMPTY`], [`Self::WALL`] or [`Self::TARGET`].
+    pub kind: u8,
+    /// Free cells between the robot and the object; NaN when `kind` is EMPTY.
+    pub distance: f32,
+    /// How far the sensor sees, in cells.
+    pub max_range: f32,
+}
+ros_message!(
+    SensorReading,
+    "kohonav_msgs",
+    "SensorReading",
+    "../msg/SensorReading.msg"
+);
+
+impl SensorReading {
+    pub const EMPTY: u8 = 0;
+    pub const WALL: u8 = 1;
+    pub const TARGET: u8 = 2;
+
+    /// `header.frame_id` of the sensor at heading −45°.
+    pub const FRAME_LEFT: &'static str = "left";
+    /// `header.frame_id` of the sensor along the heading.
+    pub const FRAME_AHEAD: &'static str = "ahead";
+    /// `header.frame_id` of the sensor at heading +45°.
+    pub const FRAME_RIGHT: &'static str = "right";
+    /// The three valid frame ids, in the order left, ahead, right.
+    pub const FRAME_IDS: [&'static str; 3] =
+        [Self::FRAME_LEFT, Self::FRAME_AHEAD, Self::FRAME_RIGHT];
+
+    /// A reading that sees nothing (distance NaN).
+    pub fn empty(stamp: Time, frame_id: &str, step: u64, max_range: f32) -> Self {
+        Self {
+            header: Header::new(stamp, frame_id),
+            step,
+            kind: Self::EMPTY,
+            distance: f32::NAN,
+            max_range,
+        }
+    }
+
+    /// A reading that sees a wall or a target (`kind`) at `distance` free cells.
+    pub fn seen(
+        stamp: Time,
+        frame_id: &str,
+        step: u64,
+        kind: u8,
+        distance: f32,
+        max_range: f32,
+    ) -> Self {
+        Self {
+            header: Header::new(stamp, frame_id),
+            step,
+            kind,
+            distance,
+            max_range,
+        }
+    }
+}
+
+/// `kohonav_msgs/msg/Move`: the move made at one decision step.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub struct Move {
+    pub header: Header,
+    /// The step of the readings this move was computed from.
+    pub step: u64,
+    /// [`Self::LEFT`], [`Self::AHEAD`] or [`Self::RIGHT`].
+    pub r#move: u8,
+}
+ros_message!(Move, "kohonav_msgs", "Move", "../msg/Move.msg");
+
+impl Move {
+    /// Turn 45° to the left, in place.
+    pub const LEFT: u8 = 0;
+    /// Advance one cell along the heading.
+    pub const AHEAD: u8 = 1;
+    /// Turn 45° to the right, in place.
+    pub const RIGHT: u8 = 2;
+}
+
+/// `kohonav_msgs/msg/Outcome`: what a move led to.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub struct Outcome {
+    pub header: Header,
+    /// The step whose move caused this outcome.
+    pub step: u64,
+    /// [`Self::NOTHING`], [`Self::CAPTURE`] or [`Self::COLLISION`].
+    pub result: u8,
+    /// Targets left after the move; [`Self::TARGETS_UNKNOWN`] when the robot
+    /// cannot know.
+    pub targets_remaining: i32,
+}
+ros_message!(Outcome, "kohonav_msgs", "Outcome", "../msg/Outcome.msg");
+
+impl Outcome {
+    pub const NOTHING: u8 = 0;
+    pub const CAPTURE: u8 = 1;
+    pub const COLLISION: u8 = 2;
+    /// `targets_remaining` when the robot cannot know (not a `.msg` constant).
+    pub const TARGETS_UNKNOWN: i32 = -1;
+}
+
+/// `kohonav_msgs/msg/Beacon`: the robot halted and needs a human.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub struct Beacon {
+    pub header: Header,
+    /// The last decision step taken (0 if none).
+    pub step: u64,
+    /// One of the reason constants.
+    pub reason: u8,
+    /// Human-readable explanation; may be empty.
+    pub detail: String,
+}
+ros_message!(Beacon, "kohonav_msgs", "Beacon", "../msg/Beacon.msg");
+
+impl Beacon {
+    pub const MISSION_COMPLETE: u8 = 0;
+    pub const STUCK: u8 = 1;
+    pub const SENSOR_TIMEOUT: u8 = 2;
+    pub const OPERATOR_HALT: u8 = 3;
+    pub const FAULT: u8 = 4;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use geometry_msgs::Quaternion;
+
+    #[test]
+    fn time_from_and_to_nanos() {
+        assert_eq!(Time::from_nanos(-1_700_000_000), Time::new(-2, 300_000_000));
+        assert_eq!(Time::from_nanos(1_500_000_001), Time::new(1, 500_000_001));
+        assert_eq!(Time::new(-2, 300_000_000).as_nanos(), -1_700_000_000);
+        assert_eq!(Time::from_nanos(i64::MAX), Time::new(i32::MAX, 999_999_999));
+        assert_eq!(Time::from_nanos(i64::MIN), Time::new(i32::MIN, 0));
+    }
+
+    #[test]
+    fn defaults_follow_the_msg_files() {
+        assert_eq!(Quaternion::default().w, 1.0);
+        assert_eq!(Quaternion::from_yaw(0.0), Quaternion::IDENTITY);
+        assert!(
+            SensorReading::empty(Time::default(), "left", 0, 40.0)
+                .distance
+                .is_nan()
+        );
+    }
+}
