@@ -12,6 +12,14 @@ pub enum Error {
     UnknownPolicy(String),
     #[error(transparent)]
     World(#[from] sim_world::Error),
+    #[error("not a kohonav learner state file (no {expected:?} header)")]
+    NotAStateFile { expected: &'static str },
+    #[error(
+        "learner state format version {found} is not supported (this build reads version {supported})"
+    )]
+    StateVersion { found: u32, supported: u32 },
+    #[error("learner state is corrupt: {0}")]
+    CorruptState(String),
 }
 
 pub type Result<T> = std::result::Result<T, Error>;

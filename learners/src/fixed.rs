@@ -5,7 +5,7 @@ use crate::Policy;
 
 /// The paper's fixed behaviour (§2, SPEC §4): toward a visible target, ahead first, then left,
 /// then right; otherwise a uniformly random move. It does not learn.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct FixedBehaviour {
     rng: KohonavRng,
 }

@@ -165,6 +165,7 @@ impl StepWork {
 
 /// The learner's whole state: everything needed to continue a run exactly.
 #[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(from = "Saved")]
 pub struct KohonenLearner {
     params: KohonenParams,
     rng: KohonavRng,
@@ -192,6 +193,79 @@ pub struct KohonenLearner {
     rho_radius: f32,
     #[serde(skip)]
     activity_rho: Vec<f32>,
+}
+
+/// The serialised learner, whose caches are rebuilt on load.
+#[derive(Deserialize)]
+struct Saved {
+    params: KohonenParams,
+    rng: KohonavRng,
+    weights: [Vec<f32>; 3],
+    frequency: Vec<f32>,
+    values: Vec<f32>,
+    activity: Vec<f32>,
+    alpha: f32,
+    radius: f32,
+    alpha_factor: f32,
+    radius_factor: f32,
+    steps: u64,
+    last_winner: Option<usize>,
+}
+
+impl From<Saved> for KohonenLearner {
+    fn from(s: Saved) -> Self {
+        KohonenLearner {
+            scratch: vec![0.0; 2 * s.params.neurons],
+            rho: rho_table(s.radius),
+            rho_radius: s.radius.floor(),
+            activity_rho: rho_table(s.params.activity_radius),
+            work: StepWork::default(),
+            params: s.params,
+            rng: s.rng,
+            weights: s.weights,
+            frequency: s.frequency,
+            values: s.values,
+            activity: s.activity,
+            alpha: s.alpha,
+            radius: s.radius,
+            alpha_factor: s.alpha_factor,
+            radius_factor: s.radius_factor,
+            steps: s.steps,
+            last_winner: s.last_winner,
+        }
+    }
+}
+
+impl KohonenLearner {
+    /// Checks a loaded learner's arrays against its parameters, so a foreign or damaged state
+    /// is refused instead of half-used.
+    pub fn check_consistent(&self) -> Result<()> {
+        self.params.validate()?;
+        let n = self.params.neurons;
+        let ok = self.weights.iter().all(|w| w.len() == n)
+            && self.frequency.len() == n
+            && self.values.len() == 4 * n
+            && self.activity.len() == 4 * n
+            && self.last_winner.is_none_or(|w| w < n)
+            && self.values.iter().all(|v| (-1.0..=1.0).contains(v))
+            && self.activity.iter().all(|a| (0.0..=1.0).contains(a))
+            && self
+                .weights
+                .iter()
+                .flatten()
+                .chain(&self.frequency)
+                .all(|x| x.is_finite())
+            && self.alpha.is_finite()
+            && self.radius.is_finite()
+            && self.radius >= 1.0;
+        if ok {
+            Ok(())
+        } else {
+            Err(crate::Error::CorruptState(
+                "Kohonen arrays do not match their parameters".into(),
+            ))
+        }
+    }
 }
 
 /// `ρ(i, j, r) = 1 − (|i − j| / ⌊r⌋)²` for `j − i` from `−(⌊r⌋−1)` to `⌊r⌋−1`.

@@ -6,6 +6,7 @@ mod fixed;
 pub mod kohonen;
 mod lion;
 mod policy;
+pub mod state;
 pub mod training;
 
 pub use error::{Error, Result};

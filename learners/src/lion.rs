@@ -108,6 +108,22 @@ impl LionStandIn {
         })
     }
 
+    pub fn check_consistent(&self) -> Result<()> {
+        self.params.validate()?;
+        let ok = self.q.len() == LION_STATES * 3
+            && self.q.iter().all(|q| q.is_finite())
+            && self
+                .pending
+                .is_none_or(|(s, _, r)| s < LION_STATES && r.is_finite());
+        if ok {
+            Ok(())
+        } else {
+            Err(crate::Error::CorruptState(
+                "Lion table does not match its parameters".into(),
+            ))
+        }
+    }
+
     pub fn q_values(&self, state: usize) -> [f32; 3] {
         [
             self.q[state * 3],

@@ -76,7 +76,8 @@ impl PolicyParams {
 }
 
 /// A policy chosen at run time, without dynamic dispatch on the hot path.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum AnyPolicy {
     Kohonen(Box<KohonenLearner>),
     Lion(Box<LionStandIn>),
@@ -94,6 +95,15 @@ impl AnyPolicy {
             }
             PolicyKind::Fixed => AnyPolicy::Fixed(Box::new(FixedBehaviour::new(seed))),
         })
+    }
+
+    /// Checks a loaded state (see [`crate::state`]).
+    pub fn check_consistent(&self) -> Result<()> {
+        match self {
+            AnyPolicy::Kohonen(k) => k.check_consistent(),
+            AnyPolicy::Lion(l) => l.check_consistent(),
+            AnyPolicy::Fixed(_) => Ok(()),
+        }
     }
 
     pub fn kind(&self) -> PolicyKind {
