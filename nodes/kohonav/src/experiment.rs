@@ -1,0 +1,147 @@
+//! N independent training runs per policy, in parallel, summarised as the paper's Figure 5.
+
+use learners::training::{RunResult, train_run};
+use learners::{PolicyKind, PolicyParams};
+use rayon::prelude::*;
+use serde::Serialize;
+use sim_world::{RunSeeds, WorldConfig};
+
+use crate::paper::SEGMENTS;
+use crate::stats::Estimate;
+
+/// Steps after which a run is stopped and counted as capped.
+pub const DEFAULT_STEP_CAP: u64 = 100_000;
+
+#[derive(Debug, Clone)]
+pub struct ExperimentConfig {
+    pub policies: Vec<PolicyKind>,
+    pub runs: u32,
+    pub seed: u64,
+    pub step_cap: u64,
+    pub world: WorldConfig,
+    pub params: PolicyParams,
+}
+
+impl ExperimentConfig {
+    pub fn new(policies: Vec<PolicyKind>, runs: u32, seed: u64) -> ExperimentConfig {
+        ExperimentConfig {
+            policies,
+            runs,
+            seed,
+            step_cap: DEFAULT_STEP_CAP,
+            world: WorldConfig::default(),
+            params: PolicyParams::default(),
+        }
+    }
+
+    /// Every check that can fail, before any run starts.
+    pub fn validate(&self) -> anyhow::Result<()> {
+        anyhow::ensure!(self.runs > 0, "--runs must be at least 1");
+        anyhow::ensure!(!self.policies.is_empty(), "no policy chosen");
+        anyhow::ensure!(self.step_cap > 0, "--step-cap must be at least 1");
+        self.world.validate()?;
+        self.params.validate()?;
+        Ok(())
+    }
+}
+
+/// All runs of one policy, in run order, and their summary.
+#[derive(Debug, Clone)]
+pub struct PolicyOutcome {
+    pub kind: PolicyKind,
+    pub runs: Vec<RunResult>,
+    pub summary: Summary,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Summary {
+    /// Mean steps for the k-th target over the runs that captured it.
+    pub mean_steps_per_target: Vec<f64>,
+    /// Per segment of [`SEGMENTS`]: the mean over runs of each run's own segment mean.
+    pub segments: Vec<Option<Estimate>>,
+    pub capped_runs: usize,
+    pub total_steps: u64,
+}
+
+impl Summary {
+    pub fn of(runs: &[RunResult], targets: usize) -> Summary {
+        let mean_steps_per_target = (0..targets)
+            .map(|k| {
+                let xs: Vec<f64> = runs
+                    .iter()
+                    .filter_map(|r| r.steps_per_target.get(k))
+                    .map(|&s| s as f64)
+                    .collect();
+                if xs.is_empty() {
+                    f64::NAN
+                } else {
+                    xs.iter().sum::<f64>() / xs.len() as f64
+                }
+            })
+            .collect();
+        let segments = SEGMENTS
+            .iter()
+            .map(|seg| {
+                let (lo, hi) = (seg.targets.0 - 1, seg.targets.1.min(targets));
+                // A run counts in a segment only if it captured every target of the segment.
+                let per_run: Vec<f64> = runs
+                    .iter()
+                    .filter(|r| r.steps_per_target.len() >= hi && lo < hi)
+                    .map(|r| {
+                        r.steps_per_target[lo..hi].iter().sum::<u64>() as f64 / (hi - lo) as f64
+                    })
+                    .collect();
+                Estimate::of(&per_run)
+            })
+            .collect();
+        Summary {
+            mean_steps_per_target,
+            segments,
+            capped_runs: runs.iter().filter(|r| r.capped).count(),
+            total_steps: runs.iter().map(|r| r.total_steps).sum(),
+        }
+    }
+
+    /// The segment estimate by key (`first_5`, `all_40`, ...).
+    pub fn segment(&self, key: &str) -> Option<Estimate> {
+        SEGMENTS
+            .iter()
+            .position(|s| s.key == key)
+            .and_then(|i| self.segments[i])
+    }
+}
+
+/// Runs every (policy, run) pair on all cores. Run `r` of every policy sees the same world
+/// (`RunSeeds::new(seed, r)`), so the policies are compared on paired worlds. `tick` is called
+/// once per finished run (for a progress bar).
+pub fn run_experiment(
+    config: &ExperimentConfig,
+    tick: &(dyn Fn() + Sync),
+) -> anyhow::Result<Vec<PolicyOutcome>> {
+    config.validate()?;
+    let jobs: Vec<(PolicyKind, u32)> = config
+        .policies
+        .iter()
+        .flat_map(|&k| (0..config.runs).map(move |r| (k, r)))
+        .collect();
+    let results: Vec<RunResult> = jobs
+        .par_iter()
+        .map(|&(kind, run)| {
+            let seeds = RunSeeds::new(config.seed, u64::from(run));
+            let r = train_run(&config.world, kind, &config.params, seeds, config.step_cap);
+            tick();
+            r
+        })
+        .collect::<Result<_, _>>()?;
+    let targets = config.world.targets as usize;
+    Ok(config
+        .policies
+        .iter()
+        .zip(results.chunks(config.runs as usize))
+        .map(|(&kind, runs)| PolicyOutcome {
+            kind,
+            runs: runs.to_vec(),
+            summary: Summary::of(runs, targets),
+        })
+        .collect())
+}

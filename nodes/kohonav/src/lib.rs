@@ -1,0 +1,9 @@
+//! The experiments of kohonav: Figure 5 of Dekker & Piggott (1995), and the calibration sweeps
+//! behind the defaults the paper leaves open.
+
+pub mod experiment;
+pub mod paper;
+pub mod plot;
+pub mod report;
+pub mod stats;
+pub mod sweep;

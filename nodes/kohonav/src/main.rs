@@ -1,0 +1,268 @@
+use std::path::PathBuf;
+
+use anyhow::Context;
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use indicatif::{ProgressBar, ProgressStyle};
+use kohonav::experiment::{DEFAULT_STEP_CAP, ExperimentConfig, run_experiment};
+use kohonav::{plot, report, sweep};
+use learners::PolicyKind;
+use sim_world::rng::rng_from_seed;
+use sim_world::{RunSeeds, World};
+
+#[derive(Parser)]
+#[command(
+    name = "kohonav",
+    version,
+    about = "A learning reactive robot after Dekker & Piggott (1995)"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Figure 5: N training runs per policy, mean steps per target beside the paper's numbers.
+    Experiment(ExperimentArgs),
+    /// Calibration sweeps for the values the paper leaves open.
+    Sweep {
+        #[command(subcommand)]
+        what: SweepCommand,
+    },
+    /// Draw the world of a seed (run 0) as text, or as SVG with --svg.
+    World {
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        #[arg(long)]
+        svg: Option<PathBuf>,
+        #[command(flatten)]
+        world: WorldArgs,
+    },
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum PolicyChoice {
+    Kohonen,
+    Lion,
+    Fixed,
+    All,
+}
+
+impl PolicyChoice {
+    fn kinds(self) -> Vec<PolicyKind> {
+        match self {
+            PolicyChoice::Kohonen => vec![PolicyKind::Kohonen],
+            PolicyChoice::Lion => vec![PolicyKind::Lion],
+            PolicyChoice::Fixed => vec![PolicyKind::Fixed],
+            PolicyChoice::All => PolicyKind::ALL.to_vec(),
+        }
+    }
+}
+
+/// World overrides; defaults are the calibrated world.
+#[derive(Args, Clone)]
+struct WorldArgs {
+    /// Number of walls.
+    #[arg(long)]
+    walls: Option<u32>,
+    /// Shortest wall, in cells.
+    #[arg(long)]
+    wall_min: Option<u32>,
+    /// Longest wall, in cells.
+    #[arg(long)]
+    wall_max: Option<u32>,
+    /// Grid side (square torus).
+    #[arg(long)]
+    size: Option<u32>,
+    /// Number of targets.
+    #[arg(long)]
+    targets: Option<u32>,
+}
+
+#[derive(Args)]
+struct ExperimentArgs {
+    #[arg(long, value_enum, default_value = "all")]
+    policy: PolicyChoice,
+    /// Independent training runs per policy.
+    #[arg(long, default_value_t = 10, allow_negative_numbers = true)]
+    runs: u32,
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Print the result as JSON instead of the table.
+    #[arg(long)]
+    json: bool,
+    /// Also draw Figure 5 to this SVG file.
+    #[arg(long)]
+    plot: Option<PathBuf>,
+    /// Steps after which a run stops and is counted as capped.
+    #[arg(long, default_value_t = DEFAULT_STEP_CAP)]
+    step_cap: u64,
+    /// Half-life in steps of the Kohonen learning rate α.
+    #[arg(long, allow_negative_numbers = true)]
+    alpha_half_life: Option<f32>,
+    /// Half-life in steps of the Kohonen neighbourhood radius r.
+    #[arg(long, allow_negative_numbers = true)]
+    radius_half_life: Option<f32>,
+    #[command(flatten)]
+    world: WorldArgs,
+}
+
+#[derive(Subcommand)]
+enum SweepCommand {
+    /// Wall count × length range, scored by the fixed behaviour against the paper's column.
+    Walls {
+        #[arg(long, default_value_t = 1000)]
+        runs: u32,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        #[arg(long, value_delimiter = ',', default_value = "6,9,12,15,18,24")]
+        counts: Vec<u32>,
+        /// Length ranges as MIN-MAX.
+        #[arg(long, value_delimiter = ',', default_value = "2-6,3-9,4-12,6-18,8-24")]
+        lengths: Vec<String>,
+    },
+    /// Half-lives of α and r, scored by the Kohonen learner's all-40 mean.
+    Decay {
+        #[arg(long, default_value_t = 200)]
+        runs: u32,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        #[arg(long, value_delimiter = ',', default_value = "50,200,800,3200")]
+        alpha: Vec<f32>,
+        #[arg(long, value_delimiter = ',', default_value = "50,200,800,3200")]
+        radius: Vec<f32>,
+    },
+}
+
+fn apply_world(config: &mut sim_world::WorldConfig, args: &WorldArgs) {
+    if let Some(v) = args.walls {
+        config.walls.count = v;
+    }
+    if let Some(v) = args.wall_min {
+        config.walls.min_len = v;
+    }
+    if let Some(v) = args.wall_max {
+        config.walls.max_len = v;
+    }
+    if let Some(v) = args.size {
+        config.width = v;
+        config.height = v;
+    }
+    if let Some(v) = args.targets {
+        config.targets = v;
+    }
+}
+
+fn progress_bar(total: u64, what: &str) -> ProgressBar {
+    let bar = ProgressBar::new(total);
+    bar.set_style(
+        ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} {per_sec} eta {eta}")
+            .expect("static template")
+            .progress_chars("=> "),
+    );
+    bar.set_message(what.to_string());
+    bar
+}
+
+fn experiment(args: ExperimentArgs) -> anyhow::Result<()> {
+    let mut config = ExperimentConfig::new(args.policy.kinds(), args.runs, args.seed);
+    config.step_cap = args.step_cap;
+    apply_world(&mut config.world, &args.world);
+    if let Some(v) = args.alpha_half_life {
+        config.params.kohonen.alpha_half_life = v;
+    }
+    if let Some(v) = args.radius_half_life {
+        config.params.kohonen.radius_half_life = v;
+    }
+    config.validate()?;
+    let bar = progress_bar(
+        u64::from(config.runs) * config.policies.len() as u64,
+        "runs",
+    );
+    let outcomes = run_experiment(&config, &|| bar.inc(1))?;
+    bar.finish_and_clear();
+    if args.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&report::json(&config, &outcomes))?
+        );
+    } else {
+        print!("{}", report::table(&config, &outcomes));
+    }
+    if let Some(path) = args.plot {
+        std::fs::write(
+            &path,
+            plot::figure5_svg(&outcomes, config.runs, config.seed),
+        )
+        .with_context(|| format!("writing the plot to {}", path.display()))?;
+        eprintln!("Figure 5 drawn to {}", path.display());
+    }
+    Ok(())
+}
+
+fn parse_range(s: &str) -> anyhow::Result<(u32, u32)> {
+    let (a, b) = s
+        .split_once('-')
+        .with_context(|| format!("length range {s:?} is not MIN-MAX"))?;
+    Ok((
+        a.trim().parse().with_context(|| format!("in {s:?}"))?,
+        b.trim().parse().with_context(|| format!("in {s:?}"))?,
+    ))
+}
+
+fn sweep(what: SweepCommand) -> anyhow::Result<()> {
+    let tick = |done: usize, total: usize| eprintln!("  sweep cell {done}/{total} done");
+    match what {
+        SweepCommand::Walls {
+            runs,
+            seed,
+            counts,
+            lengths,
+        } => {
+            let lengths: Vec<(u32, u32)> = lengths
+                .iter()
+                .map(|s| parse_range(s))
+                .collect::<anyhow::Result<_>>()?;
+            let base = ExperimentConfig::new(vec![PolicyKind::Fixed], runs, seed);
+            base.validate()?;
+            let rows = sweep::walls(&base, &counts, &lengths, &tick)?;
+            println!(
+                "Wall sweep: fixed behaviour, {runs} runs per cell, seed {seed}; paper's fixed column 11 | 17 | 134 | 426 | 31; best first\n"
+            );
+            print!("{}", sweep::markdown(&rows, false));
+        }
+        SweepCommand::Decay {
+            runs,
+            seed,
+            alpha,
+            radius,
+        } => {
+            let base = ExperimentConfig::new(vec![PolicyKind::Kohonen], runs, seed);
+            base.validate()?;
+            let rows = sweep::decay(&base, &alpha, &radius, &tick)?;
+            println!(
+                "Decay sweep: Kohonen learner, {runs} runs per cell, seed {seed}; paper's Kohonen column 23 | 27 | 160 | 276 | 43; best all_40 first\n"
+            );
+            print!("{}", sweep::markdown(&rows, true));
+        }
+    }
+    Ok(())
+}
+
+fn main() -> anyhow::Result<()> {
+    match Cli::parse().command {
+        Command::Experiment(args) => experiment(args),
+        Command::Sweep { what } => sweep(what),
+        Command::World { seed, svg, world } => {
+            let mut config = sim_world::WorldConfig::default();
+            apply_world(&mut config, &world);
+            let w = World::generate(&config, &mut rng_from_seed(RunSeeds::new(seed, 0).world))?;
+            match svg {
+                Some(path) => std::fs::write(&path, w.render_svg())
+                    .with_context(|| format!("writing {}", path.display()))?,
+                None => print!("{}", w.render_text()),
+            }
+            Ok(())
+        }
+    }
+}

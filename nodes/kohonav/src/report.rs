@@ -1,0 +1,115 @@
+//! Figure 5 as a table and as JSON.
+
+use std::fmt::Write;
+
+use serde_json::{Map, Value, json};
+
+use crate::experiment::{ExperimentConfig, PolicyOutcome};
+use crate::paper::{SEGMENTS, paper_segments};
+
+fn cell(e: Option<crate::stats::Estimate>) -> String {
+    match e {
+        Some(e) if e.ci95.is_finite() => format!("{:.1} ± {:.1}", e.mean, e.ci95),
+        Some(e) => format!("{:.1}", e.mean),
+        None => "-".into(),
+    }
+}
+
+/// The paper's Figure 5 as a text table: each policy's mean steps per target per segment with
+/// its 95% interval, beside the paper's number.
+pub fn table(config: &ExperimentConfig, outcomes: &[PolicyOutcome]) -> String {
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "Figure 5: mean steps per target, {} runs per policy, seed {} (kohonav: mean ± 95% interval; paper: 10 runs)",
+        config.runs, config.seed
+    );
+    let mut header = format!("{:<14}", "segment");
+    for o in outcomes {
+        let _ = write!(header, " | {:>28}", format!("{} (kohonav / paper)", o.kind));
+    }
+    let _ = writeln!(out, "{header}");
+    let _ = writeln!(out, "{}", "-".repeat(header.chars().count()));
+    for (i, seg) in SEGMENTS.iter().enumerate() {
+        let mut row = format!("{:<14}", seg.label);
+        for o in outcomes {
+            let paper = paper_segments(o.kind)[i];
+            let _ = write!(
+                row,
+                " | {:>28}",
+                format!("{} / {paper}", cell(o.summary.segments[i]))
+            );
+        }
+        let _ = writeln!(out, "{row}");
+    }
+    for o in outcomes {
+        let _ = writeln!(
+            out,
+            "{}: {} runs, {} steps in all, {} capped at {} steps{}",
+            o.kind.label(),
+            o.runs.len(),
+            o.summary.total_steps,
+            o.summary.capped_runs,
+            config.step_cap,
+            if o.summary.capped_runs > 0 {
+                " (capped runs count only in the segments they finished)"
+            } else {
+                ""
+            }
+        );
+    }
+    if outcomes
+        .iter()
+        .any(|o| o.kind == learners::PolicyKind::Lion)
+    {
+        let _ = writeln!(
+            out,
+            "lion is a stand-in (rule-based tabular Q-learning): the paper does not describe its improved Lion algorithm"
+        );
+    }
+    out
+}
+
+/// The `--json` document: `{"runs", "seed", "policies": {name: {...}}}`.
+pub fn json(config: &ExperimentConfig, outcomes: &[PolicyOutcome]) -> Value {
+    let mut policies = Map::new();
+    for o in outcomes {
+        let mut segments = Map::new();
+        let mut ci = Map::new();
+        let mut paper = Map::new();
+        for (i, seg) in SEGMENTS.iter().enumerate() {
+            let e = o.summary.segments[i];
+            segments.insert(seg.key.into(), e.map_or(Value::Null, |e| json!(e.mean)));
+            ci.insert(
+                seg.key.into(),
+                e.filter(|e| e.ci95.is_finite())
+                    .map_or(Value::Null, |e| json!(e.ci95)),
+            );
+            paper.insert(seg.key.into(), json!(paper_segments(o.kind)[i]));
+        }
+        let means: Vec<Value> = o
+            .summary
+            .mean_steps_per_target
+            .iter()
+            .map(|&m| if m.is_finite() { json!(m) } else { Value::Null })
+            .collect();
+        policies.insert(
+            o.kind.name().into(),
+            json!({
+                "label": o.kind.label(),
+                "mean_steps_per_target": means,
+                "segments": segments,
+                "segments_ci95": ci,
+                "paper_segments": paper,
+                "capped_runs": o.summary.capped_runs,
+                "total_steps": o.summary.total_steps,
+            }),
+        );
+    }
+    json!({
+        "runs": config.runs,
+        "seed": config.seed,
+        "step_cap": config.step_cap,
+        "policies": policies,
+    })
+}

@@ -1,0 +1,199 @@
+//! The `kohonav` command as a user runs it.
+
+use std::process::{Command, Output};
+
+use serde_json::Value;
+
+fn kohonav(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_kohonav"))
+        .args(args)
+        .output()
+        .expect("kohonav runs")
+}
+
+fn json_of(out: &Output) -> Value {
+    assert!(
+        out.status.success(),
+        "stderr: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("--json prints JSON")
+}
+
+#[test]
+fn figure5_experiment_1000_runs() {
+    let svg = std::env::temp_dir().join(format!("kohonav-fig5-{}.svg", std::process::id()));
+    let out = kohonav(&[
+        "experiment",
+        "--policy",
+        "all",
+        "--runs",
+        "1000",
+        "--seed",
+        "1",
+        "--json",
+        "--plot",
+        svg.to_str().unwrap(),
+    ]);
+    let doc = json_of(&out);
+    assert_eq!(doc["runs"], 1000);
+    assert_eq!(doc["seed"], 1);
+    for name in ["kohonen", "lion", "fixed"] {
+        let p = &doc["policies"][name];
+        let means = p["mean_steps_per_target"]
+            .as_array()
+            .unwrap_or_else(|| panic!("{name}: {p}"));
+        assert_eq!(means.len(), 40, "{name}");
+        assert!(
+            means
+                .iter()
+                .all(|m| m.as_f64().is_some_and(|m| m.is_finite() && m >= 1.0)),
+            "{name}: {means:?}"
+        );
+        for seg in ["first_5", "middle_30", "last_5", "final", "all_40"] {
+            assert!(
+                p["segments"][seg].as_f64().is_some_and(f64::is_finite),
+                "{name} {seg}"
+            );
+        }
+    }
+    // The calibrated world: the fixed behaviour's all-40 mean within ±20% of the paper's 31.
+    let fixed = doc["policies"]["fixed"]["segments"]["all_40"]
+        .as_f64()
+        .unwrap();
+    assert!(
+        (31.0 * 0.8..=31.0 * 1.2).contains(&fixed),
+        "fixed all_40 = {fixed}"
+    );
+    assert_eq!(doc["policies"]["fixed"]["capped_runs"], 0);
+
+    let svg_text = std::fs::read_to_string(&svg).expect("--plot wrote the SVG");
+    std::fs::remove_file(&svg).ok();
+    assert!(svg_text.starts_with("<svg") && svg_text.trim_end().ends_with("</svg>"));
+    assert_eq!(svg_text.matches("<polyline class=\"policy").count(), 3);
+    // Four dashed paper segments per policy (first 5, middle 30, last 5, final).
+    assert_eq!(svg_text.matches("class=\"paper").count(), 12);
+}
+
+#[test]
+fn one_run_is_reproducible_and_matches_its_table() {
+    let a = json_of(&kohonav(&[
+        "experiment",
+        "--policy",
+        "kohonen",
+        "--runs",
+        "1",
+        "--seed",
+        "7",
+        "--json",
+    ]));
+    let b = json_of(&kohonav(&[
+        "experiment",
+        "--policy",
+        "kohonen",
+        "--runs",
+        "1",
+        "--seed",
+        "7",
+        "--json",
+    ]));
+    assert_eq!(a, b);
+    let c = json_of(&kohonav(&[
+        "experiment",
+        "--policy",
+        "kohonen",
+        "--runs",
+        "1",
+        "--seed",
+        "8",
+        "--json",
+    ]));
+    assert_ne!(a["policies"], c["policies"]);
+    let table = kohonav(&[
+        "experiment",
+        "--policy",
+        "fixed",
+        "--runs",
+        "3",
+        "--seed",
+        "7",
+    ]);
+    assert!(table.status.success());
+    let text = String::from_utf8(table.stdout).unwrap();
+    assert!(
+        text.contains("Figure 5") && text.contains("all 40") && text.contains("/ 31"),
+        "{text}"
+    );
+}
+
+/// Runs `args`, expecting a clear error: non-zero exit, the `needle` in stderr, no panic.
+fn refused(args: &[&str], needle: &str) {
+    let out = kohonav(args);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{args:?} succeeded");
+    assert!(
+        err.contains(needle),
+        "{args:?}: stderr {err:?} lacks {needle:?}"
+    );
+    assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
+}
+
+#[test]
+fn bad_arguments_get_clear_messages() {
+    refused(&["experiment", "--runs", "0"], "--runs must be at least 1");
+    refused(
+        &["experiment", "--size", "5"],
+        "world too small for its targets",
+    );
+    refused(
+        &[
+            "experiment",
+            "--walls",
+            "400",
+            "--wall-min",
+            "40",
+            "--wall-max",
+            "40",
+        ],
+        "world too small for its targets",
+    );
+    refused(
+        &["experiment", "--alpha-half-life", "-5"],
+        "must not be negative",
+    );
+    refused(&["experiment", "--radius-half-life", "NaN"], "finite");
+    refused(
+        &["experiment", "--policy", "tiger"],
+        "invalid value 'tiger'",
+    );
+    refused(&["experiment", "--runs", "-3"], "invalid value '-3'");
+    refused(
+        &["experiment", "--wall-min", "9", "--wall-max", "2"],
+        "min_len",
+    );
+    refused(
+        &["experiment", "--step-cap", "0"],
+        "--step-cap must be at least 1",
+    );
+    refused(
+        &[
+            "experiment",
+            "--plot",
+            "/nonexistent-dir/x.svg",
+            "--runs",
+            "1",
+        ],
+        "writing the plot",
+    );
+    refused(&["sweep", "walls", "--lengths", "3to9"], "not MIN-MAX");
+}
+
+#[test]
+fn world_command_draws_the_seeds_world() {
+    let out = kohonav(&["world", "--seed", "1"]);
+    assert!(out.status.success());
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert_eq!(text.lines().count(), 40);
+    assert_eq!(text.matches('o').count(), 40);
+    assert_eq!(text.chars().filter(|c| "↑↗→↘↓↙←↖".contains(*c)).count(), 1);
+}
