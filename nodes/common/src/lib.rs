@@ -1,0 +1,1 @@
+//! Shared by the kohonav nodes.
