@@ -1,11 +1,17 @@
 #!/usr/bin/env bash
 # Every test of kohonav, as CI runs it (.ci/run calls exactly this), from a fresh machine:
-# formatting, lints, then the whole workspace's tests in release mode (the 1000-run
-# experiment test wants optimised code).
+#  1. the pinned ROS 2 venv with kohonav_msgs built into it (rclpy peers, MCAP readers);
+#  2. formatting and lints;
+#  3. a release build of every crate, target and test (needs crates.io);
+#  4. all tests, inside a network namespace with only loopback: every DDS participant a test
+#     starts can reach nothing but this machine.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 
 step() { printf '\n== %s\n' "$*"; }
+
+step "ROS 2 venv (launch_scripts/setup_ros.sh)"
+launch_scripts/setup_ros.sh
 
 step "cargo fmt --check"
 cargo fmt --all -- --check
@@ -13,5 +19,9 @@ cargo fmt --all -- --check
 step "cargo clippy -D warnings"
 cargo clippy --workspace --all-targets --release -- -D warnings
 
-step "cargo test (release)"
-cargo test --workspace --release
+step "build (release): binaries and tests"
+cargo build --workspace --release --bins
+cargo test --workspace --release --no-run
+
+step "cargo test (release), in a loopback-only network namespace"
+launch_scripts/netns.sh cargo test --workspace --release --offline

@@ -62,7 +62,7 @@ pub struct KohonenParams {
 }
 
 /// Calibrated half-lives (README, "Calibration").
-pub const DEFAULT_ALPHA_HALF_LIFE: f32 = 400.0;
+pub const DEFAULT_ALPHA_HALF_LIFE: f32 = 1600.0;
 pub const DEFAULT_RADIUS_HALF_LIFE: f32 = 400.0;
 
 impl Default for KohonenParams {

@@ -11,21 +11,34 @@ use std::time::{Duration, Instant};
 
 /// The repository root.
 pub fn repo_root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("tests/ is inside the repo").to_path_buf()
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("tests/ is inside the repo")
+        .to_path_buf()
 }
 
 /// A release binary of the workspace (`launch_scripts/test.sh` builds them all before the tests).
 pub fn bin(name: &str) -> PathBuf {
-    let target = std::env::var_os("CARGO_TARGET_DIR").map(PathBuf::from).unwrap_or_else(|| repo_root().join("target"));
+    let target = std::env::var_os("CARGO_TARGET_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| repo_root().join("target"));
     let path = target.join("release").join(name);
-    assert!(path.exists(), "{} is not built: run `cargo build --workspace --release` first", path.display());
+    assert!(
+        path.exists(),
+        "{} is not built: run `cargo build --workspace --release` first",
+        path.display()
+    );
     path
 }
 
 /// The Python of the ROS 2 venv (`launch_scripts/setup_ros.sh` makes it).
 pub fn venv_python() -> PathBuf {
     let p = repo_root().join(".venv-ros/bin/python");
-    assert!(p.exists(), "{} missing: run launch_scripts/setup_ros.sh", p.display());
+    assert!(
+        p.exists(),
+        "{} missing: run launch_scripts/setup_ros.sh",
+        p.display()
+    );
     p
 }
 
@@ -55,8 +68,13 @@ pub struct Proc {
 
 impl Proc {
     pub fn spawn(name: &str, cmd: &mut Command) -> Proc {
-        let child = cmd.spawn().unwrap_or_else(|e| panic!("starting {name}: {e}"));
-        Proc { child, name: name.to_string() }
+        let child = cmd
+            .spawn()
+            .unwrap_or_else(|e| panic!("starting {name}: {e}"));
+        Proc {
+            child,
+            name: name.to_string(),
+        }
     }
 
     /// Waits up to `timeout` for the process to exit by itself; its exit status if it did.
@@ -75,7 +93,10 @@ impl Proc {
 
     /// SIGINT, as Ctrl-C would send, then waits up to `timeout`.
     pub fn interrupt(&mut self, timeout: Duration) -> Option<std::process::ExitStatus> {
-        let _ = Command::new("kill").arg("-INT").arg(self.child.id().to_string()).status();
+        let _ = Command::new("kill")
+            .arg("-INT")
+            .arg(self.child.id().to_string())
+            .status();
         self.wait_timeout(timeout)
     }
 }
