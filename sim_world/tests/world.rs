@@ -137,10 +137,7 @@ fn generated_worlds_follow_the_config() {
         let r = w.robot();
         assert_eq!(w.cell(r.x, r.y), Cell::Free);
         assert!(w.all_targets_reachable(), "seed {seed}");
-        assert!(
-            w.cells().contains(&Cell::Wall),
-            "seed {seed} has no walls"
-        );
+        assert!(w.cells().contains(&Cell::Wall), "seed {seed} has no walls");
     }
 }
 
