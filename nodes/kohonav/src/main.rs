@@ -29,6 +29,28 @@ enum Command {
         #[command(subcommand)]
         what: SweepCommand,
     },
+    /// One training run offline (run 0 of the seed), optionally saving the learned state.
+    Run {
+        #[arg(long, value_enum, default_value = "kohonen")]
+        policy: PolicyChoice,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        #[arg(long, default_value_t = DEFAULT_STEP_CAP)]
+        step_cap: u64,
+        /// Write the learner's final state here (the controller's --state format).
+        #[arg(long)]
+        state_out: Option<PathBuf>,
+    },
+    /// Read recorded bags: what is in them, a learner over their sensor stream, a picture.
+    Bag {
+        #[command(subcommand)]
+        what: BagCommand,
+    },
+    /// Draw a saved Kohonen network like the paper's Figures 2-4.
+    Network {
+        #[command(subcommand)]
+        what: NetworkCommand,
+    },
     /// Draw the world of a seed (run 0) as text, or as SVG with --svg.
     World {
         #[arg(long, default_value_t = 1)]
@@ -38,6 +60,57 @@ enum Command {
         #[command(flatten)]
         world: WorldArgs,
     },
+}
+
+#[derive(Subcommand)]
+enum BagCommand {
+    /// Topics, types, counts, duration, steps, captures, collisions, per-target steps, beacons.
+    Info {
+        /// A bag directory (metadata.yaml + .mcap) or a bare .mcap file.
+        bag: PathBuf,
+        #[arg(long)]
+        json: bool,
+    },
+    /// Run a learner over the bag's sensor and outcome stream, without DDS, and compare its
+    /// moves with the recorded ones.
+    Evaluate {
+        bag: PathBuf,
+        #[arg(long, value_enum, default_value = "kohonen")]
+        policy: PolicyChoice,
+        /// The seed the recorded controller ran with (its policy seed is run 0's).
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Start from this saved learner state instead of a fresh learner.
+        #[arg(long)]
+        state: Option<PathBuf>,
+        #[arg(long)]
+        json: bool,
+    },
+    /// The world map with the trajectory, captures and collisions, and steps per target.
+    Plot {
+        bag: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
+    },
+}
+
+#[derive(Subcommand)]
+enum NetworkCommand {
+    /// The neuron chain in the sensor cube, coloured by state value (or activity).
+    Plot {
+        /// A learner state file (controller --state, or kohonav run --state-out).
+        state: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long, value_enum, default_value = "value")]
+        colour: ColourChoice,
+    },
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum ColourChoice {
+    Value,
+    Activity,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -249,8 +322,156 @@ fn sweep(what: SweepCommand) -> anyhow::Result<()> {
     Ok(())
 }
 
+fn single(choice: PolicyChoice) -> anyhow::Result<PolicyKind> {
+    match choice.kinds().as_slice() {
+        [one] => Ok(*one),
+        _ => anyhow::bail!("choose one policy (kohonen, lion or fixed), not all"),
+    }
+}
+
+fn write_file(path: &std::path::Path, text: &str) -> anyhow::Result<()> {
+    std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))
+}
+
+fn run_once(
+    policy: PolicyChoice,
+    seed: u64,
+    step_cap: u64,
+    state_out: Option<PathBuf>,
+) -> anyhow::Result<()> {
+    let kind = single(policy)?;
+    anyhow::ensure!(step_cap > 0, "--step-cap must be at least 1");
+    let seeds = RunSeeds::new(seed, 0);
+    let mut world = World::generate(
+        &sim_world::WorldConfig::default(),
+        &mut rng_from_seed(seeds.world),
+    )?;
+    let mut learner =
+        learners::AnyPolicy::new(kind, &learners::PolicyParams::default(), seeds.policy)?;
+    let result = learners::training::run_in(&mut world, &mut learner, step_cap);
+    println!(
+        "{kind} seed {seed}: {} steps, {} targets, {} collisions{}",
+        result.total_steps,
+        result.steps_per_target.len(),
+        result.collisions,
+        if result.capped { " (capped)" } else { "" }
+    );
+    println!("steps per target: {:?}", result.steps_per_target);
+    if let Some(path) = state_out {
+        std::fs::write(&path, learners::state::to_bytes(&learner))
+            .with_context(|| format!("writing {}", path.display()))?;
+        eprintln!("learner state written to {}", path.display());
+    }
+    Ok(())
+}
+
+fn bag(what: BagCommand) -> anyhow::Result<()> {
+    use kohonav::bag;
+    match what {
+        BagCommand::Info { bag: path, json } => {
+            let info = bag::info(&path)?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&info)?);
+            } else {
+                print!("{}", bag::info_text(&info));
+            }
+        }
+        BagCommand::Evaluate {
+            bag: path,
+            policy,
+            seed,
+            state,
+            json,
+        } => {
+            let kind = single(policy)?;
+            let learner = match state {
+                Some(file) => {
+                    let bytes = std::fs::read(&file)
+                        .with_context(|| format!("reading {}", file.display()))?;
+                    let p = learners::state::from_bytes(&bytes)
+                        .with_context(|| format!("loading {}", file.display()))?;
+                    anyhow::ensure!(
+                        p.kind() == kind,
+                        "{} holds a {} learner, not {kind}",
+                        file.display(),
+                        p.kind()
+                    );
+                    p
+                }
+                None => learners::AnyPolicy::new(
+                    kind,
+                    &learners::PolicyParams::default(),
+                    RunSeeds::new(seed, 0).policy,
+                )?,
+            };
+            let bag = bag::Bag::open(&path)?;
+            let e = bag::evaluate(&bag, learner)?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&e)?);
+            } else {
+                println!(
+                    "{}: {} steps, agreement with the recorded moves {}/{} = {:.4}",
+                    e.policy, e.steps, e.agreed, e.compared, e.agreement
+                );
+                if let Some(step) = e.first_disagreement {
+                    println!("first disagreement at step {step}");
+                }
+                if let (Some(all), Some(seen), Some(none)) = (
+                    e.mean_winner_value,
+                    e.mean_winner_value_target_seen,
+                    e.mean_winner_value_no_target,
+                ) {
+                    println!(
+                        "mean state value of the winner: {all:.3} (target seen {seen:.3}, none seen {none:.3})"
+                    );
+                }
+            }
+        }
+        BagCommand::Plot { bag: path, out } => {
+            let bag = bag::Bag::open(&path)?;
+            let title = format!("{}", path.display());
+            write_file(&out, &kohonav::bag_plot::bag_svg(&bag, &title)?)?;
+            eprintln!("run drawn to {}", out.display());
+        }
+    }
+    Ok(())
+}
+
+fn network(what: NetworkCommand) -> anyhow::Result<()> {
+    let NetworkCommand::Plot { state, out, colour } = what;
+    let bytes = std::fs::read(&state).with_context(|| format!("reading {}", state.display()))?;
+    let policy = learners::state::from_bytes(&bytes)
+        .with_context(|| format!("loading {}", state.display()))?;
+    let learners::AnyPolicy::Kohonen(net) = &policy else {
+        anyhow::bail!(
+            "{} holds a {} learner; only a Kohonen network can be drawn",
+            state.display(),
+            policy.kind()
+        );
+    };
+    let colouring = match colour {
+        ColourChoice::Value => kohonav::network_plot::Colouring::Value,
+        ColourChoice::Activity => kohonav::network_plot::Colouring::Activity,
+    };
+    let title = format!("{} after {} steps", state.display(), net.steps());
+    write_file(
+        &out,
+        &kohonav::network_plot::network_svg(net, colouring, &title),
+    )?;
+    eprintln!("network drawn to {}", out.display());
+    Ok(())
+}
+
 fn main() -> anyhow::Result<()> {
     match Cli::parse().command {
+        Command::Run {
+            policy,
+            seed,
+            step_cap,
+            state_out,
+        } => run_once(policy, seed, step_cap, state_out),
+        Command::Bag { what } => bag(what),
+        Command::Network { what } => network(what),
         Command::Experiment(args) => experiment(args),
         Command::Sweep { what } => sweep(what),
         Command::World { seed, svg, world } => {

@@ -197,3 +197,109 @@ fn world_command_draws_the_seeds_world() {
     assert_eq!(text.matches('o').count(), 40);
     assert_eq!(text.chars().filter(|c| "↑↗→↘↓↙←↖".contains(*c)).count(), 1);
 }
+
+#[test]
+fn a_saved_network_is_drawn_like_figures_2_to_4() {
+    let dir = std::env::temp_dir().join(format!("kohonav-net-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let state = dir.join("k.state");
+    let out = kohonav(&[
+        "run",
+        "--policy",
+        "kohonen",
+        "--seed",
+        "3",
+        "--state-out",
+        state.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(String::from_utf8_lossy(&out.stdout).contains("40 targets"));
+    for colour in ["value", "activity"] {
+        let svg = dir.join(format!("net-{colour}.svg"));
+        let out = kohonav(&[
+            "network",
+            "plot",
+            state.to_str().unwrap(),
+            "--out",
+            svg.to_str().unwrap(),
+            "--colour",
+            colour,
+        ]);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let text = std::fs::read_to_string(&svg).unwrap();
+        assert!(text.starts_with("<svg") && text.trim_end().ends_with("</svg>"));
+        assert_eq!(text.matches(r#"class="panel""#).count(), 3);
+        assert_eq!(text.matches(r#"class="chain""#).count(), 3);
+        assert_eq!(text.matches(r#"class="neuron""#).count(), 3 * 256);
+        assert_eq!(text.matches(r#"class="move""#).count(), 3 * 256);
+    }
+    // A Lion state is refused, and so is a file that is not a state.
+    let lion = dir.join("l.state");
+    assert!(
+        kohonav(&[
+            "run",
+            "--policy",
+            "lion",
+            "--seed",
+            "3",
+            "--state-out",
+            lion.to_str().unwrap()
+        ])
+        .status
+        .success()
+    );
+    refused(
+        &[
+            "network",
+            "plot",
+            lion.to_str().unwrap(),
+            "--out",
+            "/dev/null",
+        ],
+        "only a Kohonen network",
+    );
+    let junk = dir.join("junk.state");
+    std::fs::write(&junk, b"{\"not\": \"a state\"}").unwrap();
+    refused(
+        &[
+            "network",
+            "plot",
+            junk.to_str().unwrap(),
+            "--out",
+            "/dev/null",
+        ],
+        "not a kohonav learner state file",
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn bag_commands_refuse_what_is_not_a_bag() {
+    let dir = std::env::temp_dir().join(format!("kohonav-notbag-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let junk = dir.join("junk.mcap");
+    std::fs::write(&junk, b"this is not an mcap file at all").unwrap();
+    refused(
+        &["bag", "info", junk.to_str().unwrap()],
+        "is not an MCAP file",
+    );
+    refused(
+        &["bag", "info", dir.join("missing").to_str().unwrap()],
+        "does not exist",
+    );
+    let empty = dir.join("empty_bag");
+    std::fs::create_dir_all(&empty).unwrap();
+    refused(
+        &["bag", "info", empty.to_str().unwrap()],
+        "holds no .mcap file",
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -1,0 +1,445 @@
+//! Reading kohonav bags (a rosbag2 directory with `metadata.yaml` and one `.mcap`, or a bare
+//! `.mcap` file): what is in them, a learner run over their sensor stream without DDS, and a
+//! picture of the run.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, bail};
+use kohonav_msgs::geometry_msgs::PoseStamped;
+use kohonav_msgs::nav_msgs::OccupancyGrid;
+use kohonav_msgs::{Beacon, Move, Outcome, SensorReading, decode};
+use serde::Serialize;
+
+/// Topic names relative to the stack's namespace (docs/protocol.md).
+pub const SENSOR_TOPICS: [&str; 3] = [
+    "/robot/sensors/left",
+    "/robot/sensors/ahead",
+    "/robot/sensors/right",
+];
+pub const OUTCOME_TOPIC: &str = "/robot/outcome";
+pub const MOVE_TOPIC: &str = "/robot/cmd_move";
+pub const BEACON_TOPIC: &str = "/robot/beacon";
+pub const MAP_TOPIC: &str = "/world/map";
+pub const POSE_TOPIC: &str = "/robot/pose";
+
+/// One recorded message.
+#[derive(Debug, Clone)]
+pub struct Record {
+    pub topic: String,
+    pub type_name: String,
+    pub log_time: u64,
+    pub data: Vec<u8>,
+}
+
+/// A bag read whole into memory.
+#[derive(Debug, Clone)]
+pub struct Bag {
+    pub mcap_path: PathBuf,
+    pub records: Vec<Record>,
+}
+
+/// The `.mcap` file of a bag directory (or the file itself).
+pub fn mcap_path(path: &Path) -> anyhow::Result<PathBuf> {
+    if path.is_dir() {
+        let mut found: Vec<PathBuf> = std::fs::read_dir(path)
+            .with_context(|| format!("reading bag directory {}", path.display()))?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.extension().is_some_and(|e| e == "mcap"))
+            .collect();
+        found.sort();
+        match found.len() {
+            0 => bail!(
+                "{} holds no .mcap file, so it is not a kohonav bag",
+                path.display()
+            ),
+            1 => Ok(found.remove(0)),
+            n => bail!(
+                "{} holds {n} .mcap files; kohonav bags have one",
+                path.display()
+            ),
+        }
+    } else if path.exists() {
+        Ok(path.to_path_buf())
+    } else {
+        bail!("{} does not exist", path.display())
+    }
+}
+
+impl Bag {
+    pub fn open(path: &Path) -> anyhow::Result<Bag> {
+        let mcap_path = mcap_path(path)?;
+        let bytes = std::fs::read(&mcap_path)
+            .with_context(|| format!("reading {}", mcap_path.display()))?;
+        if !bytes.starts_with(mcap::MAGIC) {
+            bail!(
+                "{} is not an MCAP file (no MCAP magic at its start)",
+                mcap_path.display()
+            );
+        }
+        let stream = mcap::MessageStream::new(&bytes)
+            .with_context(|| format!("{} is not a readable MCAP file", mcap_path.display()))?;
+        let mut records = Vec::new();
+        for message in stream {
+            let message = message.with_context(|| {
+                format!(
+                    "{} is truncated or damaged after {} messages (kohonav bag recover may rescue it)",
+                    mcap_path.display(),
+                    records.len()
+                )
+            })?;
+            records.push(Record {
+                topic: message.channel.topic.clone(),
+                type_name: message
+                    .channel
+                    .schema
+                    .as_ref()
+                    .map(|s| s.name.clone())
+                    .unwrap_or_default(),
+                log_time: message.log_time,
+                data: message.data.into_owned(),
+            });
+        }
+        if !bytes.ends_with(mcap::MAGIC) {
+            bail!(
+                "{} is truncated: it has no MCAP footer",
+                mcap_path.display()
+            );
+        }
+        Ok(Bag { mcap_path, records })
+    }
+
+    /// Records whose topic ends with `suffix` (so a namespaced bag reads the same).
+    pub fn on<'a>(&'a self, suffix: &'a str) -> impl Iterator<Item = &'a Record> + 'a {
+        self.records
+            .iter()
+            .filter(move |r| r.topic.ends_with(suffix))
+    }
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct TopicInfo {
+    pub topic: String,
+    pub type_name: String,
+    pub count: usize,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct BeaconInfo {
+    pub step: u64,
+    pub reason: String,
+    pub detail: String,
+}
+
+/// What `kohonav bag info` reports.
+#[derive(Debug, Clone, Serialize)]
+pub struct BagInfo {
+    pub path: String,
+    pub messages: usize,
+    pub topics: Vec<TopicInfo>,
+    pub duration_s: f64,
+    /// Moves recorded (steps the controller took).
+    pub steps: usize,
+    pub captures: usize,
+    pub collisions: usize,
+    pub steps_per_target: Vec<u64>,
+    pub beacons: Vec<BeaconInfo>,
+    /// Messages on the robot's topics that did not decode as their type.
+    pub undecodable: usize,
+}
+
+pub fn beacon_reason(code: u8) -> String {
+    match code {
+        Beacon::MISSION_COMPLETE => "MISSION_COMPLETE".into(),
+        Beacon::STUCK => "STUCK".into(),
+        Beacon::SENSOR_TIMEOUT => "SENSOR_TIMEOUT".into(),
+        Beacon::OPERATOR_HALT => "OPERATOR_HALT".into(),
+        Beacon::FAULT => "FAULT".into(),
+        other => format!("UNKNOWN({other})"),
+    }
+}
+
+/// Outcomes in step order, one per step (a repeated step keeps its first outcome).
+fn outcomes(bag: &Bag, undecodable: &mut usize) -> BTreeMap<u64, Outcome> {
+    let mut out = BTreeMap::new();
+    for r in bag.on(OUTCOME_TOPIC) {
+        match decode::<Outcome>(&r.data) {
+            Ok(o) => {
+                out.entry(o.step).or_insert(o);
+            }
+            Err(_) => *undecodable += 1,
+        }
+    }
+    out
+}
+
+/// Steps per target from outcomes, counted as a training run counts them: the steps since the
+/// previous capture, the capturing step included.
+pub fn steps_per_target(outcomes: &BTreeMap<u64, Outcome>) -> Vec<u64> {
+    let mut steps = Vec::new();
+    let mut start = 0;
+    for (&step, o) in outcomes {
+        if o.result == Outcome::CAPTURE {
+            steps.push(step + 1 - start);
+            start = step + 1;
+        }
+    }
+    steps
+}
+
+pub fn info(path: &Path) -> anyhow::Result<BagInfo> {
+    let bag = Bag::open(path)?;
+    let mut topics: BTreeMap<&str, TopicInfo> = BTreeMap::new();
+    for r in &bag.records {
+        topics
+            .entry(&r.topic)
+            .or_insert_with(|| TopicInfo {
+                topic: r.topic.clone(),
+                type_name: r.type_name.clone(),
+                count: 0,
+            })
+            .count += 1;
+    }
+    let (lo, hi) = bag.records.iter().fold((u64::MAX, 0), |(lo, hi), r| {
+        (lo.min(r.log_time), hi.max(r.log_time))
+    });
+    let mut undecodable = 0;
+    let outcomes = outcomes(&bag, &mut undecodable);
+    let mut steps = 0;
+    for r in bag.on(MOVE_TOPIC) {
+        match decode::<Move>(&r.data) {
+            Ok(_) => steps += 1,
+            Err(_) => undecodable += 1,
+        }
+    }
+    let mut beacons = Vec::new();
+    for r in bag.on(BEACON_TOPIC) {
+        match decode::<Beacon>(&r.data) {
+            Ok(b) => beacons.push(BeaconInfo {
+                step: b.step,
+                reason: beacon_reason(b.reason),
+                detail: b.detail,
+            }),
+            Err(_) => undecodable += 1,
+        }
+    }
+    for topic in SENSOR_TOPICS {
+        undecodable += bag
+            .on(topic)
+            .filter(|r| decode::<SensorReading>(&r.data).is_err())
+            .count();
+    }
+    Ok(BagInfo {
+        path: bag.mcap_path.display().to_string(),
+        messages: bag.records.len(),
+        topics: topics.into_values().collect(),
+        duration_s: if hi > lo { (hi - lo) as f64 / 1e9 } else { 0.0 },
+        steps,
+        captures: outcomes
+            .values()
+            .filter(|o| o.result == Outcome::CAPTURE)
+            .count(),
+        collisions: outcomes
+            .values()
+            .filter(|o| o.result == Outcome::COLLISION)
+            .count(),
+        steps_per_target: steps_per_target(&outcomes),
+        beacons,
+        undecodable,
+    })
+}
+
+pub fn info_text(info: &BagInfo) -> String {
+    use std::fmt::Write;
+    let mut s = String::new();
+    let _ = writeln!(s, "bag:        {}", info.path);
+    let _ = writeln!(
+        s,
+        "messages:   {} over {:.3} s",
+        info.messages, info.duration_s
+    );
+    let _ = writeln!(
+        s,
+        "steps:      {} moves, {} captures, {} collisions",
+        info.steps, info.captures, info.collisions
+    );
+    if info.undecodable > 0 {
+        let _ = writeln!(
+            s,
+            "undecodable: {} messages did not decode as their type",
+            info.undecodable
+        );
+    }
+    let _ = writeln!(s, "topics:");
+    for t in &info.topics {
+        let _ = writeln!(s, "  {:<24} {:<36} {:>7}", t.topic, t.type_name, t.count);
+    }
+    let _ = writeln!(s, "steps per target: {:?}", info.steps_per_target);
+    let _ = writeln!(s, "beacons:");
+    for b in &info.beacons {
+        let _ = writeln!(s, "  step {:>7} {:<17} {}", b.step, b.reason, b.detail);
+    }
+    if info.beacons.is_empty() {
+        let _ = writeln!(s, "  (none)");
+    }
+    s
+}
+
+/// One step of a recorded run: what the robot sensed, what the controller did, what followed.
+#[derive(Debug, Clone)]
+pub struct RecordedStep {
+    pub step: u64,
+    pub readings: [sim_world::Reading; 3],
+    pub recorded_move: Option<u8>,
+    pub outcome: Option<u8>,
+}
+
+/// The steps of a bag that have all three readings, in step order.
+pub fn recorded_steps(bag: &Bag) -> anyhow::Result<(Vec<RecordedStep>, usize)> {
+    let mut undecodable = 0;
+    let mut readings: BTreeMap<u64, [Option<sim_world::Reading>; 3]> = BTreeMap::new();
+    for (k, topic) in SENSOR_TOPICS.iter().enumerate() {
+        for r in bag.on(topic) {
+            match decode::<SensorReading>(&r.data) {
+                Ok(m) if m.validate().is_ok() => {
+                    let kind = sim_world::Kind::from_code(m.kind).expect("validated kind");
+                    readings.entry(m.step).or_default()[k].get_or_insert(sim_world::Reading {
+                        kind,
+                        distance: m.distance,
+                    });
+                }
+                _ => undecodable += 1,
+            }
+        }
+    }
+    let mut moves = BTreeMap::new();
+    for r in bag.on(MOVE_TOPIC) {
+        match decode::<Move>(&r.data) {
+            Ok(m) => {
+                moves.entry(m.step).or_insert(m.r#move);
+            }
+            Err(_) => undecodable += 1,
+        }
+    }
+    let outcomes = outcomes(bag, &mut undecodable);
+    let steps: Vec<RecordedStep> = readings
+        .into_iter()
+        .filter_map(|(step, r)| match r {
+            [Some(a), Some(b), Some(c)] => Some(RecordedStep {
+                step,
+                readings: [a, b, c],
+                recorded_move: moves.get(&step).copied(),
+                outcome: outcomes.get(&step).map(|o| o.result),
+            }),
+            _ => None,
+        })
+        .collect();
+    if steps.is_empty() {
+        bail!(
+            "{} has no complete step (three sensor readings of one step)",
+            bag.mcap_path.display()
+        );
+    }
+    Ok((steps, undecodable))
+}
+
+/// What `kohonav bag evaluate` reports.
+#[derive(Debug, Clone, Serialize)]
+pub struct Evaluation {
+    pub policy: String,
+    pub steps: usize,
+    /// Steps that had a recorded move to compare with.
+    pub compared: usize,
+    pub agreed: usize,
+    pub agreement: f64,
+    pub first_disagreement: Option<u64>,
+    /// Kohonen only: mean state value of the winner over all steps, over steps that saw a
+    /// target, and over steps that saw none.
+    pub mean_winner_value: Option<f64>,
+    pub mean_winner_value_target_seen: Option<f64>,
+    pub mean_winner_value_no_target: Option<f64>,
+    pub undecodable: usize,
+}
+
+/// Runs `policy` over the recorded steps: the outcome of step k−1 is learned before step k's
+/// readings are acted on, exactly as the controller node does.
+pub fn evaluate(bag: &Bag, mut policy: learners::AnyPolicy) -> anyhow::Result<Evaluation> {
+    use learners::Policy;
+    let (steps, undecodable) = recorded_steps(bag)?;
+    let (mut compared, mut agreed, mut first_disagreement) = (0, 0, None);
+    let mut values: [Vec<f64>; 2] = [Vec::new(), Vec::new()];
+    let mut previous_outcome: Option<u8> = None;
+    for s in &steps {
+        if let Some(code) = previous_outcome.take() {
+            policy.outcome(
+                sim_world::Outcome::from_code(code).unwrap_or(sim_world::Outcome::Nothing),
+            );
+        }
+        let mv = policy.act(&s.readings);
+        if let learners::AnyPolicy::Kohonen(k) = &policy {
+            let seen = s.readings.iter().any(|r| r.kind == sim_world::Kind::Target);
+            if let Some(w) = k.last_winner() {
+                values[usize::from(seen)].push(f64::from(k.state_values()[w]));
+            }
+        }
+        if let Some(recorded) = s.recorded_move {
+            compared += 1;
+            if recorded == mv as u8 {
+                agreed += 1;
+            } else if first_disagreement.is_none() {
+                first_disagreement = Some(s.step);
+            }
+        }
+        previous_outcome = s.outcome;
+    }
+    let mean = |v: &[f64]| (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64);
+    let all: Vec<f64> = values.concat();
+    Ok(Evaluation {
+        policy: policy.kind().name().into(),
+        steps: steps.len(),
+        compared,
+        agreed,
+        agreement: if compared > 0 {
+            agreed as f64 / compared as f64
+        } else {
+            f64::NAN
+        },
+        first_disagreement,
+        mean_winner_value: mean(&all),
+        mean_winner_value_target_seen: mean(&values[1]),
+        mean_winner_value_no_target: mean(&values[0]),
+        undecodable,
+    })
+}
+
+/// The recorded world map, if the bag has one: `(width, height, walls)` with `walls[y][x]`
+/// in grid rows (row 0 at the top).
+pub fn map(bag: &Bag) -> Option<(u32, u32, Vec<Vec<bool>>)> {
+    let grid: OccupancyGrid = bag.on(MAP_TOPIC).find_map(|r| decode(&r.data).ok())?;
+    let (w, h) = (grid.info.width, grid.info.height);
+    if grid.data.len() != (w as usize) * (h as usize) || w == 0 || h == 0 {
+        return None;
+    }
+    // OccupancyGrid rows start at the map origin (bottom); grid row y is map row h-1-y.
+    let walls = (0..h)
+        .map(|y| {
+            (0..w)
+                .map(|x| grid.data[((h - 1 - y) * w + x) as usize] > 50)
+                .collect()
+        })
+        .collect();
+    Some((w, h, walls))
+}
+
+/// Robot cells in step order, from the pose topic, in grid coordinates (row 0 at the top).
+pub fn trajectory(bag: &Bag, height: u32) -> Vec<(i64, i64)> {
+    bag.on(POSE_TOPIC)
+        .filter_map(|r| decode::<PoseStamped>(&r.data).ok())
+        .map(|p| {
+            (
+                p.pose.position.x.floor() as i64,
+                i64::from(height) - 1 - p.pose.position.y.floor() as i64,
+            )
+        })
+        .collect()
+}
