@@ -71,42 +71,26 @@ impl Bag {
         let mcap_path = mcap_path(path)?;
         let bytes = std::fs::read(&mcap_path)
             .with_context(|| format!("reading {}", mcap_path.display()))?;
-        if !bytes.starts_with(mcap::MAGIC) {
+        Bag::from_bytes(mcap_path, &bytes)
+    }
+
+    /// A bag from the bytes of its `.mcap` file (`mcap_path` names it in messages). Any input
+    /// gives a bag or an error, never a panic (fuzzed: `fuzz/fuzz_targets/bag_reader.rs`).
+    pub fn from_bytes(mcap_path: PathBuf, bytes: &[u8]) -> anyhow::Result<Bag> {
+        let read = read_records(bytes);
+        if let Some(problem) = read.problem {
+            bail!("{}: {problem}", mcap_path.display());
+        }
+        if !read.footer {
             bail!(
-                "{} is not an MCAP file (no MCAP magic at its start)",
+                "{} is truncated: it ends without an MCAP footer (kohonav bag recover may rescue it)",
                 mcap_path.display()
             );
         }
-        let stream = mcap::MessageStream::new(&bytes)
-            .with_context(|| format!("{} is not a readable MCAP file", mcap_path.display()))?;
-        let mut records = Vec::new();
-        for message in stream {
-            let message = message.with_context(|| {
-                format!(
-                    "{} is truncated or damaged after {} messages (kohonav bag recover may rescue it)",
-                    mcap_path.display(),
-                    records.len()
-                )
-            })?;
-            records.push(Record {
-                topic: message.channel.topic.clone(),
-                type_name: message
-                    .channel
-                    .schema
-                    .as_ref()
-                    .map(|s| s.name.clone())
-                    .unwrap_or_default(),
-                log_time: message.log_time,
-                data: message.data.into_owned(),
-            });
-        }
-        if !bytes.ends_with(mcap::MAGIC) {
-            bail!(
-                "{} is truncated: it has no MCAP footer",
-                mcap_path.display()
-            );
-        }
-        Ok(Bag { mcap_path, records })
+        Ok(Bag {
+            mcap_path,
+            records: read.records,
+        })
     }
 
     /// Records whose topic ends with `suffix` (so a namespaced bag reads the same).
@@ -115,6 +99,129 @@ impl Bag {
             .iter()
             .filter(move |r| r.topic.ends_with(suffix))
     }
+}
+
+/// What [`read_records`] got out of an MCAP file: every message up to the first problem.
+#[derive(Debug, Default)]
+pub struct ReadRecords {
+    pub records: Vec<Record>,
+    /// Complete chunks read.
+    pub chunks: usize,
+    /// The file ended with its footer and closing magic.
+    pub footer: bool,
+    /// Why reading stopped early, if it did.
+    pub problem: Option<String>,
+}
+
+/// Largest chunk kohonav will decompress: a damaged header must not allocate without bound.
+const MAX_CHUNK_BYTES: u64 = 256 << 20;
+
+/// Reads messages record by record with `mcap`'s bounds-checked linear reader, decompressing
+/// chunks here. (`mcap` 0.26's `MessageStream` does not bound record lengths inside its chunk
+/// flattener and panics on an overflowing length: found by the bag_reader fuzz target; regression
+/// test `tests/bag_reader.rs`.) Stops at the first damaged record and says why.
+pub fn read_records(bytes: &[u8]) -> ReadRecords {
+    use mcap::records::Record as R;
+    use std::sync::Arc;
+
+    let mut out = ReadRecords::default();
+    if !bytes.starts_with(mcap::MAGIC) {
+        out.problem = Some("not an MCAP file (no MCAP magic at its start)".into());
+        return out;
+    }
+    let mut schemas: BTreeMap<u16, Arc<String>> = BTreeMap::new();
+    let mut channels: BTreeMap<u16, (String, Arc<String>)> = BTreeMap::new();
+    // Handles the records of the data section and of chunks alike.
+    fn take(
+        record: R<'_>,
+        out: &mut ReadRecords,
+        schemas: &mut BTreeMap<u16, Arc<String>>,
+        channels: &mut BTreeMap<u16, (String, Arc<String>)>,
+    ) -> Result<(), String> {
+        match record {
+            R::Schema { header, .. } => {
+                schemas.insert(header.id, Arc::new(header.name));
+            }
+            R::Channel(c) => {
+                let schema = schemas.get(&c.schema_id).cloned().unwrap_or_default();
+                channels.insert(c.id, (c.topic, schema));
+            }
+            R::Message { header, data } => {
+                let (topic, schema) = channels
+                    .get(&header.channel_id)
+                    .ok_or_else(|| format!("message on unknown channel {}", header.channel_id))?;
+                out.records.push(Record {
+                    topic: topic.clone(),
+                    type_name: schema.as_ref().clone(),
+                    log_time: header.log_time,
+                    data: data.into_owned(),
+                });
+            }
+            R::Footer(_) => out.footer = true,
+            _ => {}
+        }
+        Ok(())
+    }
+    let reader = match mcap::read::LinearReader::new_with_options(
+        bytes,
+        mcap::read::Options::IgnoreEndMagic.into(),
+    ) {
+        Ok(r) => r,
+        Err(e) => {
+            out.problem = Some(format!("not a readable MCAP file: {e}"));
+            return out;
+        }
+    };
+    for record in reader {
+        let record = match record {
+            Ok(r) => r,
+            Err(e) => {
+                out.problem = Some(format!(
+                    "truncated or damaged after {} messages: {e}",
+                    out.records.len()
+                ));
+                break;
+            }
+        };
+        let result = match record {
+            R::Chunk { header, data } => {
+                let body: Result<std::borrow::Cow<'_, [u8]>, String> =
+                    match header.compression.as_str() {
+                        "" => Ok(data),
+                        "zstd" if header.uncompressed_size <= MAX_CHUNK_BYTES => {
+                            zstd::bulk::decompress(&data, header.uncompressed_size as usize)
+                                .map(std::borrow::Cow::Owned)
+                                .map_err(|e| format!("a zstd chunk does not decompress: {e}"))
+                        }
+                        "zstd" => Err(format!(
+                            "a chunk claims {} uncompressed bytes",
+                            header.uncompressed_size
+                        )),
+                        other => Err(format!("chunk compression {other:?} is not supported")),
+                    };
+                body.and_then(|body| {
+                    for inner in mcap::read::LinearReader::sans_magic(&body) {
+                        let inner = inner.map_err(|e| format!("a chunk is damaged: {e}"))?;
+                        take(inner, &mut out, &mut schemas, &mut channels)?;
+                    }
+                    out.chunks += 1;
+                    Ok(())
+                })
+            }
+            other => take(other, &mut out, &mut schemas, &mut channels),
+        };
+        if let Err(problem) = result {
+            out.problem = Some(format!(
+                "damaged after {} messages: {problem}",
+                out.records.len()
+            ));
+            break;
+        }
+    }
+    if out.footer && !bytes.ends_with(mcap::MAGIC) {
+        out.footer = false;
+    }
+    out
 }
 
 #[derive(Debug, Clone, Serialize)]

@@ -1,0 +1,164 @@
+//! The bag reader on MCAP files made here with the `mcap` writer, on damaged copies of them, and
+//! on inputs the fuzzer found.
+
+use std::collections::BTreeMap;
+
+use kohonav::bag::{Bag, info, read_records};
+use kohonav_msgs::std_msgs::Header;
+use kohonav_msgs::{Outcome, RosMessage, SensorReading, encode};
+
+fn header(frame: &str) -> Header {
+    Header {
+        frame_id: frame.into(),
+        ..Default::default()
+    }
+}
+
+/// A small ros2-profile MCAP: 3 steps of readings and outcomes, zstd chunks of `chunk` bytes.
+fn small_bag(chunk: Option<u64>) -> Vec<u8> {
+    let mut out = std::io::Cursor::new(Vec::new());
+    {
+        let mut w = mcap::WriteOptions::new()
+            .profile("ros2")
+            .compression(Some(mcap::Compression::Zstd))
+            .chunk_size(chunk)
+            .create(&mut out)
+            .unwrap();
+        let sensor_schema = w
+            .add_schema(
+                SensorReading::TYPE_NAME,
+                "ros2msg",
+                SensorReading::schema_text().as_bytes(),
+            )
+            .unwrap();
+        let outcome_schema = w
+            .add_schema(
+                Outcome::TYPE_NAME,
+                "ros2msg",
+                Outcome::schema_text().as_bytes(),
+            )
+            .unwrap();
+        let mut channels = BTreeMap::new();
+        for name in ["left", "ahead", "right"] {
+            let id = w
+                .add_channel(
+                    sensor_schema,
+                    &format!("/robot/sensors/{name}"),
+                    "cdr",
+                    &BTreeMap::new(),
+                )
+                .unwrap();
+            channels.insert(name, id);
+        }
+        let outcome = w
+            .add_channel(outcome_schema, "/robot/outcome", "cdr", &BTreeMap::new())
+            .unwrap();
+        let mut seq = 0;
+        for step in 0..3u64 {
+            for name in ["left", "ahead", "right"] {
+                let m = SensorReading {
+                    header: header(name),
+                    step,
+                    kind: SensorReading::WALL,
+                    distance: 2.0,
+                    max_range: 40.0,
+                };
+                seq += 1;
+                let h = mcap::records::MessageHeader {
+                    channel_id: channels[name],
+                    sequence: seq,
+                    log_time: step * 1000,
+                    publish_time: step * 1000,
+                };
+                w.write_to_known_channel(&h, &encode(&m)).unwrap();
+            }
+            let result = if step == 1 {
+                Outcome::CAPTURE
+            } else {
+                Outcome::NOTHING
+            };
+            let o = Outcome {
+                header: header(""),
+                step,
+                result,
+                targets_remaining: 1,
+            };
+            seq += 1;
+            let h = mcap::records::MessageHeader {
+                channel_id: outcome,
+                sequence: seq,
+                log_time: step * 1000 + 1,
+                publish_time: 0,
+            };
+            w.write_to_known_channel(&h, &encode(&o)).unwrap();
+        }
+        w.finish().unwrap();
+    }
+    out.into_inner()
+}
+
+#[test]
+fn reads_every_message_of_a_written_bag() {
+    for chunk in [None, Some(64)] {
+        let bytes = small_bag(chunk);
+        let bag = Bag::from_bytes("small.mcap".into(), &bytes).unwrap();
+        assert_eq!(bag.records.len(), 12);
+        assert_eq!(bag.on("/robot/outcome").count(), 3);
+        assert!(bag.records.iter().all(|r| !r.type_name.is_empty()));
+        let read = read_records(&bytes);
+        assert!(read.footer && read.problem.is_none());
+        if chunk.is_some() {
+            assert!(read.chunks > 1, "small chunks: {}", read.chunks);
+        }
+    }
+    let dir = std::env::temp_dir().join(format!("kohonav-bagreader-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("small.mcap");
+    std::fs::write(&path, small_bag(Some(64))).unwrap();
+    let i = info(&path).unwrap();
+    assert_eq!((i.messages, i.captures, i.collisions), (12, 1, 0));
+    assert_eq!(i.steps_per_target, vec![2]);
+    assert_eq!(i.topics.len(), 4);
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn truncated_bags_fail_clearly_and_keep_what_was_whole() {
+    let bytes = small_bag(Some(64));
+    for cut in [bytes.len() - 1, bytes.len() - 30, bytes.len() / 2, 20, 9] {
+        let err = Bag::from_bytes("cut.mcap".into(), &bytes[..cut])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("truncated") || err.contains("damaged"),
+            "cut at {cut}: {err}"
+        );
+        // The tolerant reader keeps the messages of every complete chunk before the cut.
+        let read = read_records(&bytes[..cut]);
+        assert!(!read.footer);
+        assert!(read.records.len() <= 12);
+    }
+    assert!(
+        read_records(&bytes[..bytes.len() / 2]).records.len() >= 3,
+        "half a bag keeps its first chunks"
+    );
+}
+
+#[test]
+fn inputs_the_fuzzer_found_are_errors_not_panics() {
+    // mcap 0.26's MessageStream panics on this (a record length that overflows usize).
+    let crash = include_bytes!("fixtures/fuzz-mcap-record-length-overflow.bin");
+    assert!(Bag::from_bytes("crash.mcap".into(), crash).is_err());
+    // A header record whose string claims 4 GB: mcap 0.26 allocates the claimed length before
+    // it checks that the record holds it (an out-of-memory under the fuzzer's 2 GB limit, a
+    // short-lived 4 GB reservation elsewhere); the read still ends in an error.
+    let huge = include_bytes!("fixtures/fuzz-mcap-huge-string-length.bin");
+    assert!(Bag::from_bytes("huge.mcap".into(), huge).is_err());
+    // A chunk record claiming an absurd length.
+    let junk: Vec<u8> = mcap::MAGIC
+        .iter()
+        .copied()
+        .chain([0x06, 0xff, 0xff, 0xff, 0xff, 0xff, 0xff, 0xff, 0x7f])
+        .collect();
+    assert!(Bag::from_bytes("junk.mcap".into(), &junk).is_err());
+}
