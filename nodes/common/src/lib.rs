@@ -1,1 +1,63 @@
-//! Shared by the kohonav nodes.
+//! What the kohonav ROS 2 nodes share (docs/protocol.md is the contract):
+//!
+//! * [`dds`]: the DDS context (loopback-only unless `--network`), the domain id and namespace
+//!   options ([`DdsArgs`] → [`DdsConfig`]), a node with its spinner ([`RosNode`]) and its clean
+//!   teardown, typed publishers and subscriptions for [`kohonav_msgs::RosMessage`] types.
+//! * [`topics`]: every topic name of the protocol and its type and QoS.
+//! * [`qos`]: the two QoS profiles (step topics, latched topics).
+//! * [`steps`]: the step window (stale / far-future) every node applies to incoming messages.
+//! * [`Warnings`]: counted, rate-limited warnings for dropped or bad messages.
+//! * [`shutdown`]: SIGINT / SIGTERM as a future.
+//! * [`convert`]: sim_world values ⇄ kohonav_msgs messages (readings, moves, outcomes, map,
+//!   targets, pose).
+//! * [`logging`]: a tiny stderr logger for the `log` records of the nodes, ros2-client and
+//!   rustdds.
+//! * [`fsutil::atomic_write`]: write-fsync-rename-fsync for state and summary files.
+
+pub mod convert;
+pub mod dds;
+mod error;
+pub mod fsutil;
+pub mod logging;
+pub mod qos;
+pub mod shutdown;
+pub mod steps;
+pub mod topics;
+mod warnings;
+
+pub use dds::{
+    DdsArgs, DdsConfig, Namespace, RosNode, loopback_context, parse_domain, read_only_parameters,
+};
+pub use error::{Error, Result};
+pub use warnings::{WarnTotals, Warnings};
+
+use kohonav_msgs::builtin_interfaces::Time;
+use kohonav_msgs::std_msgs::Header;
+
+/// The system clock as a ROS time stamp.
+pub fn now() -> Time {
+    let d = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap_or_default();
+    Time::from_nanos(i64::try_from(d.as_nanos()).unwrap_or(i64::MAX))
+}
+
+/// A header stamped with the system clock now.
+pub fn header(frame_id: impl Into<String>) -> Header {
+    Header::new(now(), frame_id)
+}
+
+/// The tokio runtime a node runs on: two worker threads (rustdds runs its own event-loop
+/// thread besides). `KOHONAV_RUNTIME=current` gives a single-thread runtime instead; on the
+/// 2-core test machine it stepped the lockstep loop no faster (see the report).
+pub fn runtime() -> std::io::Result<tokio::runtime::Runtime> {
+    match std::env::var("KOHONAV_RUNTIME").as_deref() {
+        Ok("current") => tokio::runtime::Builder::new_current_thread()
+            .enable_all()
+            .build(),
+        _ => tokio::runtime::Builder::new_multi_thread()
+            .worker_threads(2)
+            .enable_all()
+            .build(),
+    }
+}

@@ -1,0 +1,210 @@
+#!/usr/bin/env bash
+# One full training run of the kohonav node stack, recorded:
+#
+#   launch_scripts/train.sh [--seed S] [--policy kohonen|lion|fixed]
+#                           [--lockstep | --rate HZ] [--bag-dir DIR] [--domain D]
+#
+# Builds the three nodes if needed, then re-runs itself inside launch_scripts/netns.sh (a
+# network namespace with only loopback: nothing leaves the machine) and starts, as separate
+# processes, the recorder, the controller and the simulator on a fresh ROS domain. Shows the
+# simulator's progress lines; the run ends when the simulator stops (after MISSION_COMPLETE,
+# STUCK, ...) or on Ctrl-C, and every node is then stopped cleanly.
+#
+# Everything of the run goes to DIR/train-<policy>-seed<S>-<timestamp>/ (DIR: bags/):
+#   bag/              the recording (rosbag2-style: metadata.yaml + MCAP)
+#   simulator.json    the simulator's summary (steps per target, collisions, stop reason)
+#   controller.json   the controller's summary
+#   learner.state     the learned state (kohonav_controller --resume --state ... continues it)
+#   logs/*.log        each node's stderr
+#
+# Exit status: 0 when every node exited cleanly, 1 when one failed (or had to be killed),
+# 2 on bad arguments, 130 after Ctrl-C.
+set -euo pipefail
+
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+SELF="$ROOT/launch_scripts/$(basename "${BASH_SOURCE[0]}")"
+BIN="${CARGO_TARGET_DIR:-$ROOT/target}/release"
+
+usage() { sed -n '2,4p' "$SELF" | sed 's/^# \{0,1\}//' >&2; }
+die() { echo "train.sh: error: $*" >&2; exit 1; }
+bad_args() { echo "train.sh: $*" >&2; usage; exit 2; }
+
+seed=1
+policy=kohonen
+clock=(--lockstep)
+bag_dir="$ROOT/bags"
+domain=""
+orig_args=("$@")
+while [[ $# -gt 0 ]]; do
+    case "$1" in
+        --seed) [[ $# -ge 2 ]] || bad_args "--seed needs a value"; seed="$2"; shift 2 ;;
+        --policy) [[ $# -ge 2 ]] || bad_args "--policy needs a value"; policy="$2"; shift 2 ;;
+        --lockstep) clock=(--lockstep); shift ;;
+        --rate) [[ $# -ge 2 ]] || bad_args "--rate needs a value"; clock=(--rate "$2"); shift 2 ;;
+        --bag-dir) [[ $# -ge 2 ]] || bad_args "--bag-dir needs a value"; bag_dir="$2"; shift 2 ;;
+        --domain) [[ $# -ge 2 ]] || bad_args "--domain needs a value"; domain="$2"; shift 2 ;;
+        -h|--help) usage; exit 0 ;;
+        *) bad_args "unknown option $1" ;;
+    esac
+done
+[[ "$seed" =~ ^[0-9]+$ ]] || bad_args "--seed must be a non-negative integer, got '$seed'"
+case "$policy" in kohonen|lion|fixed) ;; *) bad_args "--policy must be kohonen, lion or fixed, got '$policy'" ;; esac
+if [[ "${clock[0]}" == --rate ]]; then
+    [[ "${clock[1]}" =~ ^[0-9]*\.?[0-9]+$ ]] || bad_args "--rate must be a number of Hz, got '${clock[1]}'"
+fi
+if [[ -n "$domain" ]]; then
+    [[ "$domain" =~ ^[0-9]+$ ]] && (( domain <= 232 )) || bad_args "--domain must be in 0..=232, got '$domain'"
+fi
+
+# --- Stage 1 (outside the namespace): build, check, re-run inside netns.sh. ---------------
+if [[ "${_KOHONAV_TRAIN_INNER:-}" != 1 ]]; then
+    trap 'echo "train.sh: interrupted" >&2; exit 130' INT TERM
+    if command -v cargo > /dev/null; then
+        echo "train.sh: building the nodes (release)" >&2
+        (cd "$ROOT" && cargo build --release --quiet \
+            -p kohonav_simulator -p kohonav_controller -p kohonav_recorder) \
+            || die "cargo build failed"
+    fi
+    for b in kohonav_simulator kohonav_controller kohonav_recorder; do
+        [[ -x "$BIN/$b" ]] || die "$BIN/$b is missing (cargo build --release -p $b)"
+    done
+    # The recorder is another engineer's node; until it has its real CLI, fail clearly.
+    recorder_help="$("$BIN/kohonav_recorder" --help 2>&1 || true)"
+    [[ "$recorder_help" == *--out* ]] \
+        || die "$BIN/kohonav_recorder does not take 'kohonav_recorder --domain D --out BAGDIR' yet: the recorder is not built or not finished"
+    _KOHONAV_TRAIN_INNER=1 exec "$ROOT/launch_scripts/netns.sh" "$SELF" "${orig_args[@]}"
+fi
+
+# --- Stage 2 (inside the loopback-only namespace) -----------------------------------------
+[[ "${KOHONAV_NETNS:-}" == 1 ]] || die "not inside launch_scripts/netns.sh; refusing to start DDS"
+
+# A domain is taken when some participant has bound its discovery multicast port
+# (7400 + 250 * domain).
+domain_in_use() {
+    local hex
+    hex=$(printf '%04X' $((7400 + 250 * $1)))
+    awk -v port=":$hex" 'substr($2, length($2) - 4) == port { found = 1 } END { exit !found }' \
+        /proc/net/udp /proc/net/udp6 2> /dev/null
+}
+if [[ -z "$domain" ]]; then
+    for _ in $(seq 1 200); do
+        d=$((100 + RANDOM % 133))
+        if ! domain_in_use "$d"; then domain=$d; break; fi
+    done
+    [[ -n "$domain" ]] || die "found no free ROS domain in 100..=232"
+elif domain_in_use "$domain"; then
+    die "ROS domain $domain is already in use in this namespace; pick another --domain"
+fi
+
+stamp="$(date +%Y%m%d-%H%M%S)"
+run_dir="$bag_dir/train-$policy-seed$seed-$stamp"
+[[ -e "$run_dir" ]] && run_dir="$run_dir-$$"
+mkdir -p "$run_dir/logs" || die "cannot create $run_dir"
+run_dir="$(cd "$run_dir" && pwd)"
+logs="$run_dir/logs"
+echo "train.sh: policy $policy, seed $seed, ${clock[*]}, ROS domain $domain (loopback only)" >&2
+echo "train.sh: run directory $run_dir" >&2
+
+declare -A pid=() rc=()
+names=(recorder controller simulator)
+
+# Each node in its own session, so that a Ctrl-C on the terminal reaches only this script,
+# which then stops the nodes once, in order.
+start() {
+    local name="$1"; shift
+    setsid "$@" 2> "$logs/$name.log" < /dev/null &
+    pid[$name]=$!
+}
+
+alive() { [[ -n "${pid[$1]:-}" ]] && [[ -z "${rc[$1]:-}" ]] && kill -0 "${pid[$1]}" 2> /dev/null; }
+
+reap() {
+    local name="$1" status=0
+    [[ -n "${pid[$name]:-}" && -z "${rc[$name]:-}" ]] || return 0
+    kill -0 "${pid[$name]}" 2> /dev/null && return 0
+    wait "${pid[$name]}" || status=$?
+    rc[$name]=$status
+}
+
+# SIGINT, then up to $2 seconds for a clean exit, then SIGKILL.
+stop() {
+    local name="$1" grace="$2" i
+    reap "$name"
+    alive "$name" || return 0
+    kill -INT "${pid[$name]}" 2> /dev/null || true
+    for ((i = 0; i < grace * 10; i++)); do
+        reap "$name"
+        alive "$name" || return 0
+        sleep 0.1
+    done
+    echo "train.sh: $name did not stop within ${grace}s; killing it" >&2
+    kill -KILL "${pid[$name]}" 2> /dev/null || true
+    reap "$name"
+    rc[$name]=137
+}
+
+interrupted=0
+on_signal() { interrupted=1; }
+trap on_signal INT TERM
+
+start recorder "$BIN/kohonav_recorder" --domain "$domain" --out "$run_dir/bag"
+sleep 0.5
+reap recorder
+alive recorder || die "the recorder exited at once (status ${rc[recorder]:-?}); see $logs/recorder.log"
+start controller "$BIN/kohonav_controller" --domain "$domain" --policy "$policy" --seed "$seed" \
+    --state "$run_dir/learner.state" --summary "$run_dir/controller.json"
+start simulator "$BIN/kohonav_simulator" --domain "$domain" --seed "$seed" "${clock[@]}" \
+    --summary "$run_dir/simulator.json"
+
+# Progress: the simulator's progress lines, as they come.
+tail -n +1 -s 0.2 -F --pid="${pid[simulator]}" "$logs/simulator.log" 2> /dev/null \
+    | grep --line-buffered 'progress:' | sed -u 's/^kohonav_simulator *[0-9.]* info: /  /' >&2 &
+progress_pid=$!
+
+# Wait for the simulator; a node that fails meanwhile ends the run.
+failed_early=""
+while alive simulator; do
+    if (( interrupted )); then
+        echo "train.sh: interrupted; stopping the nodes" >&2
+        break
+    fi
+    for n in recorder controller; do
+        reap "$n"
+        if [[ -n "${rc[$n]:-}" && "${rc[$n]}" != 0 && -z "$failed_early" ]]; then
+            failed_early=$n
+            echo "train.sh: the $n failed (status ${rc[$n]}); stopping the run" >&2
+        fi
+    done
+    [[ -n "$failed_early" ]] && break
+    sleep 0.2
+done
+
+# Shutdown order: the simulator (writes its summary), the controller (saves its state, after
+# relaying the last beacon), the recorder last (finishes the bag). After a normal end the
+# controller and the recorder stop by themselves on the halting beacon: give them a moment.
+stop simulator 10
+if (( ! interrupted )) && [[ -z "$failed_early" ]]; then
+    for ((i = 0; i < 30; i++)); do
+        reap controller; reap recorder
+        alive controller || alive recorder || break
+        sleep 0.1
+    done
+fi
+stop controller 10
+stop recorder 20
+wait "$progress_pid" 2> /dev/null || true
+trap - INT TERM
+
+echo >&2
+sed -n '/^simulator stopped/,$p' "$logs/simulator.log" >&2 || true
+grep '^controller stopped' "$logs/controller.log" >&2 || true
+status=0
+for n in "${names[@]}"; do
+    if [[ "${rc[$n]:-?}" != 0 ]]; then
+        echo "train.sh: $n exited with status ${rc[$n]:-?} (log: $logs/$n.log)" >&2
+        status=1
+    fi
+done
+echo "bag: $run_dir/bag"
+(( interrupted )) && exit 130
+exit $status

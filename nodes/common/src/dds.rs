@@ -1,0 +1,370 @@
+//! The DDS side of a node: participant, domain id, namespace, node + spinner, teardown.
+
+use std::fmt;
+use std::net::{IpAddr, Ipv4Addr};
+use std::time::Duration;
+
+use kohonav_msgs::RosMessage;
+use ros2_client::{
+    Context, MessageTypeName, Name, Node, NodeName, NodeOptions, ParameterValue, Publisher,
+    QosProfile, Subscription,
+};
+use rustdds::DomainParticipantBuilder;
+
+use crate::{Error, Result};
+
+/// Highest ROS 2 domain id (the DDS port formula leaves 0..=232 on Linux).
+pub const MAX_DOMAIN: u16 = 232;
+
+/// A domain id from text: an integer in `0..=232`.
+pub fn parse_domain(s: &str) -> Result<u16> {
+    s.trim()
+        .parse::<u16>()
+        .ok()
+        .filter(|d| *d <= MAX_DOMAIN)
+        .ok_or_else(|| Error::InvalidDomain(s.to_string()))
+}
+
+/// The domain id when no `--domain` is given: `ROS_DOMAIN_ID` if set (it must be valid), else 0.
+pub fn default_domain() -> Result<u16> {
+    match std::env::var("ROS_DOMAIN_ID") {
+        Ok(v) if v.trim().is_empty() => Ok(0),
+        Ok(v) => parse_domain(&v).map_err(|_| Error::InvalidDomainEnv(v)),
+        Err(_) => Ok(0),
+    }
+}
+
+/// The optional namespace every node and topic name sits under, normalised to `""` (none) or
+/// `/a` / `/a/b`.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Hash)]
+pub struct Namespace(String);
+
+impl Namespace {
+    /// No namespace: `/robot/sensors/left` stays `/robot/sensors/left`.
+    pub fn root() -> Namespace {
+        Namespace(String::new())
+    }
+
+    /// `robot1`, `/robot1` or `/fleet/robot1`; `""` and `"/"` mean none. Each token is a ROS
+    /// name token: a letter or `_` first, then letters, digits and `_`, no `__`.
+    pub fn parse(s: &str) -> Result<Namespace> {
+        let bad = |why| {
+            Err(Error::InvalidNamespace {
+                ns: s.to_string(),
+                why,
+            })
+        };
+        let trimmed = s.strip_prefix('/').unwrap_or(s);
+        if trimmed.is_empty() {
+            return Ok(Namespace::root());
+        }
+        if trimmed.ends_with('/') {
+            return bad("it must not end with '/'");
+        }
+        for token in trimmed.split('/') {
+            let mut chars = token.chars();
+            match chars.next() {
+                None => return bad("it must not contain '//'"),
+                Some(c) if c.is_ascii_alphabetic() || c == '_' => {}
+                Some(_) => return bad("each part must start with a letter or '_'"),
+            }
+            if !chars.all(|c| c.is_ascii_alphanumeric() || c == '_') {
+                return bad("only letters, digits, '_' and '/' are allowed");
+            }
+            if token.contains("__") {
+                return bad("ROS names must not contain '__'");
+            }
+        }
+        Ok(Namespace(format!("/{trimmed}")))
+    }
+
+    pub fn is_root(&self) -> bool {
+        self.0.is_empty()
+    }
+
+    /// `""` or `/a/b`.
+    pub fn as_str(&self) -> &str {
+        &self.0
+    }
+
+    /// A protocol topic (e.g. [`crate::topics::SENSOR_LEFT`]) under this namespace.
+    pub fn topic(&self, path: &str) -> String {
+        debug_assert!(path.starts_with('/'));
+        format!("{}{path}", self.0)
+    }
+
+    /// The namespace as ros2-client's `NodeName` wants it (`/` for none).
+    pub fn node_namespace(&self) -> &str {
+        if self.0.is_empty() { "/" } else { &self.0 }
+    }
+}
+
+impl fmt::Display for Namespace {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.node_namespace())
+    }
+}
+
+/// The DDS options every kohonav node takes (flatten into a clap parser).
+#[derive(Debug, Clone, Default, clap::Args)]
+pub struct DdsArgs {
+    /// ROS domain id, 0..=232 [default: $ROS_DOMAIN_ID, else 0].
+    #[arg(long, value_name = "ID", value_parser = |s: &str| parse_domain(s).map_err(|e| e.to_string()))]
+    pub domain: Option<u16>,
+    /// Namespace for every node and topic name, e.g. `robot1` (topics become
+    /// /robot1/robot/...) [default: none].
+    #[arg(long, value_name = "NS", value_parser = |s: &str| Namespace::parse(s).map_err(|e| e.to_string()))]
+    pub namespace: Option<Namespace>,
+    /// Open DDS to every network interface. Without it the node uses 127.0.0.1 only and talks
+    /// to processes on this machine alone.
+    #[arg(long)]
+    pub network: bool,
+}
+
+impl DdsArgs {
+    /// The options with the defaults filled in (reads `ROS_DOMAIN_ID`).
+    pub fn resolve(&self) -> Result<DdsConfig> {
+        Ok(DdsConfig {
+            domain: match self.domain {
+                Some(d) => d,
+                None => default_domain()?,
+            },
+            namespace: self.namespace.clone().unwrap_or_default(),
+            open_network: self.network,
+        })
+    }
+}
+
+/// Where a node lives on DDS.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct DdsConfig {
+    pub domain: u16,
+    pub namespace: Namespace,
+    /// Every interface instead of loopback only.
+    pub open_network: bool,
+}
+
+impl DdsConfig {
+    /// Loopback only, no namespace.
+    pub fn local(domain: u16) -> DdsConfig {
+        DdsConfig {
+            domain,
+            namespace: Namespace::root(),
+            open_network: false,
+        }
+    }
+
+    pub fn validate(&self) -> Result<()> {
+        if self.domain > MAX_DOMAIN {
+            return Err(Error::InvalidDomain(self.domain.to_string()));
+        }
+        Ok(())
+    }
+}
+
+/// A ros2-client context on `domain`. By default (`open_network == false`) the participant
+/// uses 127.0.0.1 only: multicast and the unicast locators it announces are on loopback, so
+/// only processes on this machine discover it. (Its unicast sockets still bind 0.0.0.0; for a
+/// hard guarantee run it in a loopback-only network namespace, see launch_scripts/netns.sh.)
+/// With `open_network` it uses every interface, as any ROS 2 node does.
+pub fn loopback_context(domain: u16, open_network: bool) -> Result<Context> {
+    if domain > MAX_DOMAIN {
+        return Err(Error::InvalidDomain(domain.to_string()));
+    }
+    let mut builder = DomainParticipantBuilder::new(domain);
+    if !open_network {
+        builder = builder
+            .with_only_networks([IpAddr::V4(Ipv4Addr::LOCALHOST)])
+            .same_host_loopback(true);
+    }
+    let participant = builder
+        .build()
+        .map_err(|e| Error::Dds(ros2_client::CreateError::from(e)))?;
+    Ok(Context::from_domain_participant(participant)?)
+}
+
+/// Node options declaring `params` as ROS parameters (rclpy's parameter client lists and reads
+/// them) that are fixed for the run: a set request with another value is rejected with a
+/// reason. (ros2-client runs the validator on the declared values too; those pass.)
+pub fn read_only_parameters(
+    node: &'static str,
+    params: Vec<(&str, ParameterValue)>,
+) -> NodeOptions {
+    let initial: Vec<(String, ParameterValue)> = params
+        .iter()
+        .map(|(n, v)| (n.to_string(), v.clone()))
+        .collect();
+    let mut options = NodeOptions::new().enable_rosout(true);
+    for (name, value) in params {
+        options = options.declare_parameter(name, value);
+    }
+    options.parameter_validator(Box::new(move |name, value| {
+        match initial.iter().find(|(n, _)| n == name) {
+            Some((_, v)) if v == value => Ok(()),
+            Some(_) => Err(format!(
+                "{name} is fixed for the run; restart the {node} to change it"
+            )),
+            None => Err(format!("{name} is not a parameter of the {node}")),
+        }
+    }))
+}
+
+/// A node with its spinner running (discovery, ROS graph, parameter services), and the
+/// teardown of the spike: drop every publisher and subscription first, then call
+/// [`RosNode::shutdown`], which drops the node (that stops the spinner), waits for the
+/// spinner with a bound and drops the context (the participant tells its peers it is gone).
+pub struct RosNode {
+    node: Node,
+    spinner: tokio::task::JoinHandle<ros2_client::CreateResult<()>>,
+    ctx: Context,
+    namespace: Namespace,
+    name: String,
+}
+
+impl RosNode {
+    /// Creates node `base_name` in the configured namespace. Must run inside a tokio runtime.
+    pub fn new(config: &DdsConfig, base_name: &str, options: NodeOptions) -> Result<RosNode> {
+        config.validate()?;
+        let ctx = loopback_context(config.domain, config.open_network)?;
+        let node_name =
+            NodeName::new(config.namespace.node_namespace(), base_name).map_err(|e| {
+                Error::Name {
+                    name: base_name.to_string(),
+                    reason: e.to_string(),
+                }
+            })?;
+        let name = node_name.fully_qualified_name();
+        let mut node = ctx.new_node(node_name, options).map_err(|e| Error::Node {
+            name: name.clone(),
+            reason: e.to_string(),
+        })?;
+        let spinner = tokio::spawn(node.spinner()?.spin());
+        if config.open_network {
+            log::warn!("{name}: DDS is open to every network interface (--network)");
+        }
+        log::info!(
+            "{name}: domain {}, {}",
+            config.domain,
+            if config.open_network {
+                "all interfaces"
+            } else {
+                "loopback only"
+            }
+        );
+        Ok(RosNode {
+            node,
+            spinner,
+            ctx,
+            namespace: config.namespace.clone(),
+            name,
+        })
+    }
+
+    pub fn node(&self) -> &Node {
+        &self.node
+    }
+
+    pub fn node_mut(&mut self) -> &mut Node {
+        &mut self.node
+    }
+
+    pub fn context(&self) -> &Context {
+        &self.ctx
+    }
+
+    /// The fully qualified node name, e.g. `/simulator`.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    pub fn namespace(&self) -> &Namespace {
+        &self.namespace
+    }
+
+    fn topic<T: RosMessage>(&self, path: &str, qos: &QosProfile) -> Result<rustdds::Topic> {
+        let full = self.namespace.topic(path);
+        let name = Name::parse(&full).map_err(|e| Error::Name {
+            name: full.clone(),
+            reason: e.to_string(),
+        })?;
+        Ok(self
+            .node
+            .create_topic(&name, MessageTypeName::new(T::PACKAGE, T::NAME), qos)?)
+    }
+
+    /// A publisher on protocol topic `path` (namespace applied) with exactly `qos`.
+    pub fn publisher<T: RosMessage>(
+        &mut self,
+        path: &str,
+        qos: QosProfile,
+    ) -> Result<Publisher<T>> {
+        let topic = self.topic::<T>(path, &qos)?;
+        Ok(self.node.create_publisher(&topic, Some(qos))?)
+    }
+
+    /// A subscription on protocol topic `path` (namespace applied) with exactly `qos`.
+    pub fn subscription<T: RosMessage + 'static>(
+        &mut self,
+        path: &str,
+        qos: QosProfile,
+    ) -> Result<Subscription<T>> {
+        let topic = self.topic::<T>(path, &qos)?;
+        Ok(self.node.create_subscription(&topic, Some(qos))?)
+    }
+
+    /// Drops the node, waits up to `timeout` for the spinner, drops the context. Drop the
+    /// node's publishers and subscriptions before calling it.
+    pub async fn shutdown(self, timeout: Duration) {
+        let RosNode {
+            node,
+            spinner,
+            ctx,
+            name,
+            ..
+        } = self;
+        drop(node);
+        match tokio::time::timeout(timeout, spinner).await {
+            Ok(Ok(Ok(()))) => {}
+            Ok(Ok(Err(e))) => log::warn!("{name}: spinner ended with an error: {e}"),
+            Ok(Err(e)) => log::warn!("{name}: spinner task failed: {e}"),
+            Err(_) => log::warn!("{name}: spinner did not stop within {timeout:?}"),
+        }
+        drop(ctx);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn domains() {
+        assert_eq!(parse_domain("0").unwrap(), 0);
+        assert_eq!(parse_domain(" 232 ").unwrap(), 232);
+        for bad in ["233", "-1", "x", "", "70000"] {
+            assert!(parse_domain(bad).is_err(), "{bad}");
+        }
+    }
+
+    #[test]
+    fn namespaces() {
+        assert!(Namespace::parse("").unwrap().is_root());
+        assert!(Namespace::parse("/").unwrap().is_root());
+        let ns = Namespace::parse("robot1").unwrap();
+        assert_eq!(ns, Namespace::parse("/robot1").unwrap());
+        assert_eq!(
+            ns.topic("/robot/sensors/left"),
+            "/robot1/robot/sensors/left"
+        );
+        assert_eq!(ns.node_namespace(), "/robot1");
+        assert_eq!(Namespace::root().topic("/world/map"), "/world/map");
+        assert_eq!(Namespace::root().node_namespace(), "/");
+        assert_eq!(
+            Namespace::parse("fleet/r_2").unwrap().as_str(),
+            "/fleet/r_2"
+        );
+        for bad in ["a//b", "a/", "1a", "a-b", "a__b", "a b", "/a/"] {
+            assert!(Namespace::parse(bad).is_err(), "{bad}");
+        }
+    }
+}

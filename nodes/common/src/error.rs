@@ -1,0 +1,34 @@
+use thiserror::Error;
+
+/// What can go wrong in the shared node code.
+#[derive(Debug, Error)]
+pub enum Error {
+    #[error("invalid ROS domain id {0:?}: it must be an integer in 0..=232")]
+    InvalidDomain(String),
+    #[error(
+        "ROS_DOMAIN_ID={0:?} is not a valid ROS domain id (an integer in 0..=232); fix it or pass --domain"
+    )]
+    InvalidDomainEnv(String),
+    #[error("invalid namespace {ns:?}: {why}")]
+    InvalidNamespace { ns: String, why: &'static str },
+    #[error("invalid ROS name {name:?}: {reason}")]
+    Name { name: String, reason: String },
+    #[error("DDS: {0}")]
+    Dds(#[from] ros2_client::CreateError),
+    #[error("creating ROS node {name}: {reason}")]
+    Node { name: String, reason: String },
+    #[error("installing the {signal} handler: {source}")]
+    Signal {
+        signal: &'static str,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{what}: {source}")]
+    Io {
+        what: String,
+        #[source]
+        source: std::io::Error,
+    },
+}
+
+pub type Result<T> = std::result::Result<T, Error>;

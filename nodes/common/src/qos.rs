@@ -1,0 +1,27 @@
+//! The two QoS profiles of docs/protocol.md. Always pass them explicitly (`Some(qos)`):
+//! ros2-client's own subscription default is best-effort, keep-last 1.
+
+use ros2_client::QosProfile;
+use ros2_client::qos::{Durability, History, WhenFull};
+
+/// History depth of the step topics.
+pub const STEP_DEPTH: usize = 100;
+
+/// Step topics (sensors, outcome, cmd_move, pose): reliable, volatile, keep last 100.
+/// rclpy: `QoSProfile(depth=100, reliability=RELIABLE, durability=VOLATILE)`.
+pub const fn step() -> QosProfile {
+    QosProfile::publisher_default()
+        .reliability_reliable(WhenFull::DEFAULT)
+        .durability(Durability::Volatile)
+        .history(History::KeepLast { depth: STEP_DEPTH })
+}
+
+/// Latched topics (beacon, map, targets): reliable, transient local, keep last 1, so a late
+/// joiner gets the last sample. rclpy:
+/// `QoSProfile(depth=1, reliability=RELIABLE, durability=TRANSIENT_LOCAL)`.
+pub const fn latched() -> QosProfile {
+    QosProfile::publisher_default()
+        .reliability_reliable(WhenFull::DEFAULT)
+        .durability(Durability::TransientLocal)
+        .history(History::KeepLast { depth: 1 })
+}
