@@ -1,0 +1,546 @@
+//! A rosbag2-style bag directory: `<dir>/metadata.yaml` and one MCAP file
+//! `<dir>/<bagname>_0.mcap`, written as ROS 2 Kilted's rosbag2 (storage `mcap`) writes them.
+//!
+//! MCAP file (see rosbag2_storage_mcap/src/mcap_storage.cpp):
+//! * profile `ros2`; library `kohonav_recorder/<version>; mcap-rust/<version>`;
+//! * one schema per type: name `pkg/msg/Name`, encoding `ros2msg`, data = the `.msg` text with
+//!   its dependencies appended (kohonav_msgs `schema::full_text`);
+//! * one channel per topic: message encoding `cdr`, metadata `offered_qos_profiles` (the YAML
+//!   text of the publishers' offered profiles, rosbag2 format version 9) and `topic_type_hash`
+//!   (RIHS01);
+//! * messages: the serialized CDR (encapsulation header included), log_time = receive time,
+//!   publish_time = header stamp (receive time if the message does not decode or the stamp is
+//!   not positive), sequence = 1, 2, 3, ... per channel;
+//! * zstd chunks (default 1 MiB uncompressed), message indexes, summary with statistics and
+//!   chunk indexes (the mcap crate's defaults), and a metadata record `rosbag2` whose
+//!   `serialized_metadata` is the bag metadata YAML, as rosbag2's `update_metadata` writes it.
+//!
+//! `metadata.yaml` is written atomically (temporary file, fsync, rename) after the MCAP file
+//! is finished and synced.
+
+use std::collections::{BTreeMap, HashMap};
+use std::fs::{self, File, OpenOptions};
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, bail};
+
+use crate::qos::{OfferedQos, profiles_yaml};
+use crate::topics::TopicSpec;
+use crate::yaml::Yaml;
+
+/// rosbag2 metadata format version written (Kilted's rosbag2_storage `BagMetadata::version`).
+pub const METADATA_VERSION: i64 = 9;
+
+pub const METADATA_FILE: &str = "metadata.yaml";
+
+/// A topic as it appears in the bag (the name includes the namespace).
+#[derive(Clone, Debug)]
+pub struct BagTopic {
+    pub name: String,
+    pub spec: TopicSpec,
+}
+
+#[derive(Clone, Debug)]
+pub struct BagOptions {
+    /// Target uncompressed chunk size: a crash loses at most the open chunk.
+    pub chunk_size: u64,
+    /// zstd level (0 = zstd's default, 3).
+    pub compression_level: u32,
+    /// An open chunk is closed and flushed to the file after this long, so a slow topic is
+    /// not held in memory either.
+    pub flush_interval: Duration,
+    /// `ros_distro` of metadata.yaml.
+    pub ros_distro: String,
+}
+
+impl Default for BagOptions {
+    fn default() -> Self {
+        BagOptions {
+            chunk_size: 1024 * 1024,
+            compression_level: 0,
+            flush_interval: Duration::from_secs(1),
+            ros_distro: std::env::var("ROS_DISTRO")
+                .ok()
+                .filter(|d| !d.is_empty())
+                .unwrap_or_else(|| "kilted".into()),
+        }
+    }
+}
+
+struct TopicState {
+    topic: BagTopic,
+    channel: Option<u16>,
+    count: u64,
+    undecodable: u64,
+}
+
+/// Per-topic result of a finished bag.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct TopicCount {
+    pub name: String,
+    pub type_name: String,
+    pub count: u64,
+    pub undecodable: u64,
+}
+
+#[derive(Clone, Debug)]
+pub struct BagSummary {
+    pub dir: PathBuf,
+    pub mcap_path: PathBuf,
+    pub topics: Vec<TopicCount>,
+    pub message_count: u64,
+    pub starting_time_ns: u64,
+    pub duration_ns: u64,
+    pub file_bytes: u64,
+    pub chunk_count: usize,
+}
+
+/// What happened to one message.
+#[derive(Debug)]
+pub enum Decoded {
+    Ok,
+    /// Recorded anyway; the decode error.
+    Undecodable(String),
+}
+
+pub struct BagWriter {
+    dir: PathBuf,
+    file_name: String,
+    mcap: mcap::Writer<BufWriter<File>>,
+    opts: BagOptions,
+    topics: Vec<TopicState>,
+    schemas: HashMap<&'static str, u16>,
+    bounds: Option<(u64, u64)>,
+    total: u64,
+    unflushed: bool,
+    last_flush: Instant,
+}
+
+/// The bag's name: the last component of its directory.
+fn bag_name(dir: &Path) -> anyhow::Result<String> {
+    let name = match dir.file_name() {
+        Some(n) => n.to_owned(),
+        None => fs::canonicalize(dir)
+            .ok()
+            .and_then(|p| p.file_name().map(|n| n.to_owned()))
+            .with_context(|| format!("{} does not name a bag directory", dir.display()))?,
+    };
+    name.into_string()
+        .map_err(|n| anyhow::anyhow!("bag directory name {n:?} is not UTF-8"))
+}
+
+impl BagWriter {
+    /// Creates the bag directory (it may exist if empty) and its MCAP file, and writes the MCAP
+    /// header. Fails with a clear error if the directory cannot be made or written.
+    pub fn create(
+        dir: &Path,
+        topics: Vec<BagTopic>,
+        opts: BagOptions,
+    ) -> anyhow::Result<BagWriter> {
+        if dir.exists() {
+            if !dir.is_dir() {
+                bail!("output {} exists and is not a directory", dir.display());
+            }
+            let mut entries = fs::read_dir(dir)
+                .with_context(|| format!("cannot read output directory {}", dir.display()))?;
+            if entries.next().is_some() {
+                bail!(
+                    "output directory {} already exists and is not empty (a bag is never overwritten)",
+                    dir.display()
+                );
+            }
+        } else {
+            fs::create_dir_all(dir)
+                .with_context(|| format!("cannot create output directory {}", dir.display()))?;
+        }
+        let file_name = format!("{}_0.mcap", bag_name(dir)?);
+        let path = dir.join(&file_name);
+        let file = OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(&path)
+            .with_context(|| format!("cannot create {}", path.display()))?;
+        let library = format!(
+            "kohonav_recorder/{}; {}",
+            env!("CARGO_PKG_VERSION"),
+            mcap_library()
+        );
+        let options = mcap::WriteOptions::new()
+            .profile("ros2")
+            .library(library)
+            .compression(Some(mcap::Compression::Zstd))
+            .compression_level(opts.compression_level)
+            // Compress in the writer thread: the machine's cores belong to the robot.
+            .compression_threads(0)
+            .chunk_size(Some(opts.chunk_size));
+        let mut mcap = options
+            .create(BufWriter::with_capacity(256 * 1024, file))
+            .with_context(|| format!("cannot write {}", path.display()))?;
+        mcap.flush()
+            .with_context(|| format!("cannot write {}", path.display()))?;
+        let topics = topics
+            .into_iter()
+            .map(|topic| TopicState {
+                topic,
+                channel: None,
+                count: 0,
+                undecodable: 0,
+            })
+            .collect();
+        Ok(BagWriter {
+            dir: dir.to_owned(),
+            file_name,
+            mcap,
+            opts,
+            topics,
+            schemas: HashMap::new(),
+            bounds: None,
+            total: 0,
+            unflushed: false,
+            last_flush: Instant::now(),
+        })
+    }
+
+    pub fn mcap_path(&self) -> PathBuf {
+        self.dir.join(&self.file_name)
+    }
+
+    fn channel(&mut self, topic: usize, offered: &[OfferedQos]) -> anyhow::Result<u16> {
+        if let Some(id) = self.topics[topic].channel {
+            return Ok(id);
+        }
+        let spec = self.topics[topic].topic.spec;
+        let schema_id = match self.schemas.get(spec.type_name) {
+            Some(&id) => id,
+            None => {
+                let id =
+                    self.mcap
+                        .add_schema(spec.type_name, "ros2msg", (spec.schema)().as_bytes())?;
+                self.schemas.insert(spec.type_name, id);
+                id
+            }
+        };
+        let metadata = BTreeMap::from([
+            (
+                "offered_qos_profiles".to_owned(),
+                profiles_yaml(offered).to_text(false),
+            ),
+            ("topic_type_hash".to_owned(), spec.type_hash.to_owned()),
+        ]);
+        let name = self.topics[topic].topic.name.clone();
+        let id = self.mcap.add_channel(schema_id, &name, "cdr", &metadata)?;
+        self.topics[topic].channel = Some(id);
+        Ok(id)
+    }
+
+    /// Writes one serialized message received at `log_ns` on topic index `topic`. `offered`
+    /// is asked for the topic's publishers' QoS when its channel is created (first message).
+    pub fn write(
+        &mut self,
+        topic: usize,
+        log_ns: u64,
+        data: &[u8],
+        offered: impl FnOnce() -> Vec<OfferedQos>,
+    ) -> anyhow::Result<Decoded> {
+        let channel_id = match self.topics[topic].channel {
+            Some(id) => id,
+            None => {
+                let offered = offered();
+                self.channel(topic, &offered)
+                    .context("cannot add an MCAP channel")?
+            }
+        };
+        let spec = self.topics[topic].topic.spec;
+        let (publish_ns, decoded) = match (spec.decode_stamp)(data) {
+            Ok(stamp) if stamp > 0 => (stamp as u64, Decoded::Ok),
+            Ok(_) => (log_ns, Decoded::Ok),
+            Err(e) => (log_ns, Decoded::Undecodable(e.to_string())),
+        };
+        let state = &mut self.topics[topic];
+        state.count += 1;
+        if matches!(decoded, Decoded::Undecodable(_)) {
+            state.undecodable += 1;
+        }
+        let header = mcap::records::MessageHeader {
+            channel_id,
+            sequence: u32::try_from(state.count).unwrap_or(u32::MAX),
+            log_time: log_ns,
+            publish_time: publish_ns,
+        };
+        self.mcap
+            .write_to_known_channel(&header, data)
+            .with_context(|| format!("cannot write to {}", self.mcap_path().display()))?;
+        self.total += 1;
+        self.bounds = Some(match self.bounds {
+            None => (log_ns, log_ns),
+            Some((a, b)) => (a.min(log_ns), b.max(log_ns)),
+        });
+        self.unflushed = true;
+        Ok(decoded)
+    }
+
+    /// Closes the open chunk and flushes it to the file if it is older than the flush interval.
+    pub fn maybe_flush(&mut self) -> anyhow::Result<()> {
+        if self.unflushed && self.last_flush.elapsed() >= self.opts.flush_interval {
+            self.mcap
+                .flush()
+                .with_context(|| format!("cannot write to {}", self.mcap_path().display()))?;
+            self.unflushed = false;
+            self.last_flush = Instant::now();
+        }
+        Ok(())
+    }
+
+    pub fn message_count(&self) -> u64 {
+        self.total
+    }
+
+    /// Per topic, the messages recorded although they did not decode.
+    pub fn undecodable_counts(&self) -> Vec<u64> {
+        self.topics.iter().map(|t| t.undecodable).collect()
+    }
+
+    /// Finishes the MCAP file (summary, footer), syncs it, then writes metadata.yaml
+    /// atomically. `offered[i]` are the offers seen on topic `i`; `custom_data` goes to
+    /// metadata.yaml's `custom_data`.
+    pub fn finish(
+        mut self,
+        offered: &[Vec<OfferedQos>],
+        custom_data: &[(String, String)],
+    ) -> anyhow::Result<BagSummary> {
+        let path = self.mcap_path();
+        // Topics that got no message still get a channel, as rosbag2 creates one per
+        // subscribed topic: the bag lists everything that was recorded.
+        for i in 0..self.topics.len() {
+            if self.topics[i].channel.is_none() {
+                let o = offered.get(i).cloned().unwrap_or_default();
+                self.channel(i, &o).context("cannot add an MCAP channel")?;
+            }
+        }
+        let metadata = self.metadata(offered, custom_data);
+        self.mcap
+            .write_metadata(&mcap::records::Metadata {
+                name: "rosbag2".into(),
+                metadata: BTreeMap::from([(
+                    "serialized_metadata".to_owned(),
+                    metadata.to_text(true),
+                )]),
+            })
+            .with_context(|| format!("cannot write to {}", path.display()))?;
+        let summary = self
+            .mcap
+            .finish()
+            .with_context(|| format!("cannot finish {}", path.display()))?;
+        let file = self
+            .mcap
+            .into_inner()
+            .into_inner()
+            .map_err(|e| e.into_error())
+            .with_context(|| format!("cannot write to {}", path.display()))?;
+        file.sync_all()
+            .with_context(|| format!("cannot sync {}", path.display()))?;
+        let file_bytes = file.metadata().map(|m| m.len()).unwrap_or(0);
+        drop(file);
+
+        let doc = Yaml::map([("rosbag2_bagfile_information", metadata)]);
+        write_atomically(&self.dir.join(METADATA_FILE), doc.to_text(true).as_bytes())?;
+
+        let (start, end) = self.bounds.unwrap_or((0, 0));
+        Ok(BagSummary {
+            dir: self.dir.clone(),
+            mcap_path: path,
+            topics: self
+                .topics
+                .iter()
+                .map(|t| TopicCount {
+                    name: t.topic.name.clone(),
+                    type_name: t.topic.spec.type_name.into(),
+                    count: t.count,
+                    undecodable: t.undecodable,
+                })
+                .collect(),
+            message_count: self.total,
+            starting_time_ns: start,
+            duration_ns: end - start,
+            file_bytes,
+            chunk_count: summary.chunk_indexes.len(),
+        })
+    }
+
+    /// rosbag2_storage's `BagMetadata` (version 9) in yaml-cpp's key order
+    /// (rosbag2_storage/include/rosbag2_storage/yaml.hpp, `convert<BagMetadata>::encode`).
+    fn metadata(&self, offered: &[Vec<OfferedQos>], custom_data: &[(String, String)]) -> Yaml {
+        let (start, end) = self.bounds.unwrap_or((0, 0));
+        let duration = Yaml::map([("nanoseconds", Yaml::int(end - start))]);
+        let starting = Yaml::map([("nanoseconds_since_epoch", Yaml::int(start))]);
+        let topics = self
+            .topics
+            .iter()
+            .enumerate()
+            .map(|(i, t)| {
+                let o = offered.get(i).map(Vec::as_slice).unwrap_or_default();
+                Yaml::map([
+                    (
+                        "topic_metadata",
+                        Yaml::map([
+                            ("name", Yaml::str(&t.topic.name)),
+                            ("type", Yaml::str(t.topic.spec.type_name)),
+                            ("serialization_format", Yaml::str("cdr")),
+                            ("offered_qos_profiles", profiles_yaml(o)),
+                            ("type_description_hash", Yaml::str(t.topic.spec.type_hash)),
+                        ]),
+                    ),
+                    ("message_count", Yaml::int(t.count)),
+                ])
+            })
+            .collect();
+        let custom = if custom_data.is_empty() {
+            Yaml::Null
+        } else {
+            Yaml::map(custom_data.iter().map(|(k, v)| (k.clone(), Yaml::str(v))))
+        };
+        Yaml::map([
+            ("version", Yaml::int(METADATA_VERSION)),
+            ("storage_identifier", Yaml::str("mcap")),
+            ("duration", duration.clone()),
+            ("starting_time", starting.clone()),
+            ("message_count", Yaml::int(self.total)),
+            ("topics_with_message_count", Yaml::Seq(topics)),
+            // rosbag2-level compression: none (the MCAP chunks are zstd, a storage detail).
+            ("compression_format", Yaml::str("")),
+            ("compression_mode", Yaml::str("")),
+            (
+                "relative_file_paths",
+                Yaml::Seq(vec![Yaml::str(&self.file_name)]),
+            ),
+            (
+                "files",
+                Yaml::Seq(vec![Yaml::map([
+                    ("path", Yaml::str(&self.file_name)),
+                    ("starting_time", starting),
+                    ("duration", duration),
+                    ("message_count", Yaml::int(self.total)),
+                ])]),
+            ),
+            ("custom_data", custom),
+            ("ros_distro", Yaml::str(&self.opts.ros_distro)),
+        ])
+    }
+}
+
+/// The mcap crate's library string (`mcap-rust/<version>`).
+fn mcap_library() -> &'static str {
+    mcap::LIBRARY_IDENTIFIER
+}
+
+/// Writes `path` via a temporary file in the same directory, fsync, rename, directory fsync.
+pub fn write_atomically(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
+    let dir = path.parent().unwrap_or(Path::new("."));
+    let tmp = dir.join(format!(
+        ".{}.tmp",
+        path.file_name().and_then(|n| n.to_str()).unwrap_or("file")
+    ));
+    let result = (|| -> std::io::Result<()> {
+        let mut f = File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        drop(f);
+        fs::rename(&tmp, path)?;
+        File::open(dir)?.sync_all()
+    })();
+    if result.is_err() {
+        let _ = fs::remove_file(&tmp);
+    }
+    result.with_context(|| format!("cannot write {}", path.display()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::topics;
+
+    fn scratch(name: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!(
+            "kohonav_recorder_test_{}_{name}",
+            std::process::id()
+        ));
+        let _ = fs::remove_dir_all(&d);
+        d
+    }
+
+    #[test]
+    fn writes_a_readable_bag() {
+        let dir = scratch("bag").join("mybag");
+        let all: Vec<BagTopic> = topics::ALL
+            .iter()
+            .map(|s| BagTopic {
+                name: s.name.into(),
+                spec: *s,
+            })
+            .collect();
+        let mut w = BagWriter::create(&dir, all, BagOptions::default()).unwrap();
+        let mut m = kohonav_msgs::Move::default();
+        m.header.stamp = kohonav_msgs::builtin_interfaces::Time::new(7, 0);
+        let bytes = kohonav_msgs::encode(&m);
+        let mv = topics::ALL
+            .iter()
+            .position(|t| t.name == "/robot/cmd_move")
+            .unwrap();
+        for i in 0..5u64 {
+            assert!(matches!(
+                w.write(mv, 1000 + i, &bytes, Vec::new).unwrap(),
+                Decoded::Ok
+            ));
+        }
+        assert!(matches!(
+            w.write(mv, 2000, &[0, 1, 0, 0, 1], Vec::new).unwrap(),
+            Decoded::Undecodable(_)
+        ));
+        let s = w.finish(&[], &[("k".into(), "0".into())]).unwrap();
+        assert_eq!(s.message_count, 6);
+        assert_eq!(s.duration_ns, 1000);
+        let data = fs::read(dir.join("mybag_0.mcap")).unwrap();
+        let summary = mcap::Summary::read(&data).unwrap().unwrap();
+        assert_eq!(summary.channels.len(), 9);
+        assert_eq!(summary.stats.as_ref().unwrap().message_count, 6);
+        let msgs: Vec<_> = mcap::MessageStream::new(&data)
+            .unwrap()
+            .map(Result::unwrap)
+            .collect();
+        assert_eq!(msgs.len(), 6);
+        assert_eq!(msgs[0].publish_time, 7_000_000_000);
+        assert_eq!(msgs[0].sequence, 1);
+        assert_eq!(msgs[5].publish_time, 2000);
+        assert_eq!(&msgs[0].data[..], &bytes[..]);
+        let meta = fs::read_to_string(dir.join(METADATA_FILE)).unwrap();
+        assert!(meta.starts_with(
+            "rosbag2_bagfile_information:\n  version: 9\n  storage_identifier: mcap\n"
+        ));
+        assert!(meta.contains("  relative_file_paths:\n    - mybag_0.mcap\n"));
+        assert!(meta.contains("  custom_data:\n    k: \"0\"\n  ros_distro: "));
+        // A bag directory that is not empty is refused.
+        let err = BagWriter::create(&dir, vec![], BagOptions::default())
+            .err()
+            .unwrap();
+        assert!(format!("{err:#}").contains("not empty"));
+        let _ = fs::remove_dir_all(dir.parent().unwrap());
+    }
+
+    #[test]
+    fn unwritable_directory_is_a_clear_error() {
+        let base = scratch("unwritable");
+        fs::create_dir_all(&base).unwrap();
+        let file = base.join("a_file");
+        fs::write(&file, b"x").unwrap();
+        let err = BagWriter::create(&file.join("bag"), vec![], BagOptions::default())
+            .err()
+            .unwrap();
+        assert!(
+            format!("{err:#}").contains("cannot create output directory"),
+            "{err:#}"
+        );
+        let _ = fs::remove_dir_all(base);
+    }
+}

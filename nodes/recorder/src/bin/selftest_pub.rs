@@ -1,0 +1,385 @@
+//! `kohonav_recorder_selftest_pub`: publishes a known number of every message type the
+//! recorder records (for tests/tests/bags.rs), or floods one topic (to measure the recorder).
+//!
+//! 1. Publishes the latched topics at once (one map, one target list, one SENSOR_TIMEOUT
+//!    beacon), so a recorder started later must get them through transient local.
+//! 2. Waits until every publisher has a matched subscription.
+//! 3. Publishes `--count` rounds of Outcome, 3 × SensorReading, Move, PoseStamped at
+//!    `--rate` rounds per second; then `--garbage` undecodable messages on /robot/cmd_move;
+//!    then a halting beacon if `--halt REASON`; or, with `--flood-rate`, PoseStamped
+//!    messages at that rate for `--flood-seconds`.
+//! 4. Lingers (`--linger` seconds, for reliable repair), prints a JSON summary on stdout:
+//!    `{"published": {topic: count}, "undecodable": {topic: count}, "flood": {...}}`.
+//!
+//! Exit status 0, or 1 when no subscriber showed up within `--wait-timeout` seconds.
+
+use std::collections::BTreeMap;
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+use clap::Parser;
+use kohonav_msgs::builtin_interfaces::Time;
+use kohonav_msgs::geometry_msgs::{Point, Pose, PoseArray, PoseStamped, Quaternion};
+use kohonav_msgs::nav_msgs::{MapMetaData, OccupancyGrid};
+use kohonav_msgs::std_msgs::Header;
+use kohonav_msgs::{Beacon, Move, Outcome, RosMessage, SensorReading};
+use ros2_client::{MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher};
+use serde::{Serialize, Serializer, ser::SerializeTuple};
+
+#[derive(Parser, Debug)]
+struct Args {
+    #[arg(long)]
+    domain: u16,
+    #[arg(long, default_value = "")]
+    namespace: String,
+    /// Rounds of step messages.
+    #[arg(long, default_value_t = 100)]
+    count: u64,
+    /// Rounds per second (0: as fast as possible).
+    #[arg(long, default_value_t = 500.0)]
+    rate: f64,
+    /// Undecodable messages to publish on /robot/cmd_move.
+    #[arg(long, default_value_t = 0)]
+    garbage: u64,
+    /// Publish this halting beacon at the end (MISSION_COMPLETE, STUCK, OPERATOR_HALT, FAULT).
+    #[arg(long)]
+    halt: Option<String>,
+    /// Flood /robot/pose at this many messages per second instead of the rounds.
+    #[arg(long)]
+    flood_rate: Option<f64>,
+    #[arg(long, default_value_t = 3.0)]
+    flood_seconds: f64,
+    /// Seconds to wait for the recorder's subscriptions.
+    #[arg(long, default_value_t = 20.0)]
+    wait_timeout: f64,
+    /// Seconds to stay up after the last message.
+    #[arg(long, default_value_t = 1.0)]
+    linger: f64,
+}
+
+/// Raw bytes published as a message body (serialized as a tuple: no length prefix).
+#[derive(Debug)]
+struct Garbage(Vec<u8>);
+
+impl Serialize for Garbage {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let mut t = s.serialize_tuple(self.0.len())?;
+        for b in &self.0 {
+            t.serialize_element(b)?;
+        }
+        t.end()
+    }
+}
+
+fn now() -> Time {
+    kohonav_node::now()
+}
+
+fn header(frame: &str) -> Header {
+    Header::new(now(), frame)
+}
+
+struct Pubs {
+    node: Node,
+    ns: String,
+    published: BTreeMap<String, u64>,
+}
+
+impl Pubs {
+    fn create<T: RosMessage>(
+        &mut self,
+        topic: &str,
+        latched: bool,
+    ) -> anyhow::Result<Publisher<T>> {
+        self.create_as::<T, T>(topic, latched)
+    }
+
+    /// A publisher of `M` values on a topic registered with type `T`.
+    fn create_as<T: RosMessage, M: Serialize>(
+        &mut self,
+        topic: &str,
+        latched: bool,
+    ) -> anyhow::Result<Publisher<M>> {
+        let qos = if latched {
+            kohonav_node::qos::latched()
+        } else {
+            kohonav_node::qos::step()
+        };
+        let full = format!("{}{topic}", self.ns);
+        let name = Name::parse(&full).map_err(|e| anyhow::anyhow!("{full}: {e:?}"))?;
+        let t = self
+            .node
+            .create_topic(&name, MessageTypeName::new(T::PACKAGE, T::NAME), &qos)
+            .map_err(|e| anyhow::anyhow!("topic {full}: {e:?}"))?;
+        self.node
+            .create_publisher::<M>(&t, Some(qos))
+            .map_err(|e| anyhow::anyhow!("publisher {full}: {e:?}"))
+    }
+
+    async fn publish<M: Serialize + std::fmt::Debug>(
+        &mut self,
+        p: &Publisher<M>,
+        topic: &str,
+        m: M,
+    ) -> anyhow::Result<()> {
+        p.async_publish(m)
+            .await
+            .map_err(|e| anyhow::anyhow!("publish on {topic}: {e:?}"))?;
+        *self
+            .published
+            .entry(format!("{}{topic}", self.ns))
+            .or_default() += 1;
+        Ok(())
+    }
+}
+
+fn halting_reason(name: &str) -> anyhow::Result<u8> {
+    Ok(match name {
+        "MISSION_COMPLETE" => Beacon::MISSION_COMPLETE,
+        "STUCK" => Beacon::STUCK,
+        "OPERATOR_HALT" => Beacon::OPERATOR_HALT,
+        "FAULT" => Beacon::FAULT,
+        "SENSOR_TIMEOUT" => Beacon::SENSOR_TIMEOUT,
+        other => anyhow::bail!("unknown beacon reason {other}"),
+    })
+}
+
+async fn run(args: Args) -> anyhow::Result<serde_json::Value> {
+    let ns = args.namespace.trim_end_matches('/').to_owned();
+    let ns = if ns.is_empty() || ns.starts_with('/') {
+        ns
+    } else {
+        format!("/{ns}")
+    };
+    let ctx = kohonav_node::loopback_context(args.domain, false)
+        .map_err(|e| anyhow::anyhow!("context: {e:?}"))?;
+    let node = ctx
+        .new_node(
+            NodeName::new(if ns.is_empty() { "/" } else { &ns }, "selftest_pub")
+                .map_err(|e| anyhow::anyhow!("{e:?}"))?,
+            NodeOptions::new(),
+        )
+        .map_err(|e| anyhow::anyhow!("node: {e:?}"))?;
+    let mut p = Pubs {
+        node,
+        ns,
+        published: BTreeMap::new(),
+    };
+    let map = p.create::<OccupancyGrid>("/world/map", true)?;
+    let targets = p.create::<PoseArray>("/world/targets", true)?;
+    let beacon = p.create::<Beacon>("/robot/beacon", true)?;
+    let sensors = [
+        (
+            "/robot/sensors/left",
+            p.create::<SensorReading>("/robot/sensors/left", false)?,
+        ),
+        (
+            "/robot/sensors/ahead",
+            p.create::<SensorReading>("/robot/sensors/ahead", false)?,
+        ),
+        (
+            "/robot/sensors/right",
+            p.create::<SensorReading>("/robot/sensors/right", false)?,
+        ),
+    ];
+    let outcome = p.create::<Outcome>("/robot/outcome", false)?;
+    let moves = p.create::<Move>("/robot/cmd_move", false)?;
+    let garbage = p.create_as::<Move, Garbage>("/robot/cmd_move", false)?;
+    let pose = p.create::<PoseStamped>("/robot/pose", false)?;
+    let spinner = tokio::spawn(
+        p.node
+            .spinner()
+            .map_err(|e| anyhow::anyhow!("{e:?}"))?
+            .spin(),
+    );
+
+    // 1. Latched topics first: the recorder may not be there yet.
+    let (w, h) = (20u32, 10u32);
+    let grid = OccupancyGrid {
+        header: header("map"),
+        info: MapMetaData {
+            map_load_time: now(),
+            resolution: 1.0,
+            width: w,
+            height: h,
+            origin: Pose::default(),
+        },
+        data: (0..w * h)
+            .map(|i| if i % 7 == 0 { 100 } else { 0 })
+            .collect(),
+    };
+    p.publish(&map, "/world/map", grid).await?;
+    let poses = (0..3)
+        .map(|i| Pose {
+            position: Point {
+                x: i as f64 + 0.5,
+                y: 2.5,
+                z: 0.0,
+            },
+            orientation: Quaternion::IDENTITY,
+        })
+        .collect();
+    p.publish(
+        &targets,
+        "/world/targets",
+        PoseArray {
+            header: header("map"),
+            poses,
+        },
+    )
+    .await?;
+    let b = Beacon {
+        header: header(""),
+        step: 0,
+        reason: Beacon::SENSOR_TIMEOUT,
+        detail: "selftest: not a halting beacon".into(),
+    };
+    p.publish(&beacon, "/robot/beacon", b).await?;
+
+    // 2. Wait for the recorder.
+    let wait = async {
+        for (_, s) in &sensors {
+            s.wait_for_subscription(&p.node).await;
+        }
+        outcome.wait_for_subscription(&p.node).await;
+        moves.wait_for_subscription(&p.node).await;
+        garbage.wait_for_subscription(&p.node).await;
+        pose.wait_for_subscription(&p.node).await;
+        map.wait_for_subscription(&p.node).await;
+        targets.wait_for_subscription(&p.node).await;
+        beacon.wait_for_subscription(&p.node).await;
+    };
+    if tokio::time::timeout(Duration::from_secs_f64(args.wait_timeout), wait)
+        .await
+        .is_err()
+    {
+        anyhow::bail!("no recorder subscribed within {} s", args.wait_timeout);
+    }
+    // Let the other side finish matching us too (its reader must know our writers).
+    tokio::time::sleep(Duration::from_millis(300)).await;
+
+    let mut flood = serde_json::Value::Null;
+    if let Some(rate) = args.flood_rate {
+        // Ticks of 1 ms, each publishing what the schedule says is due.
+        let start = Instant::now();
+        let total = (rate * args.flood_seconds).round() as u64;
+        let mut sent = 0u64;
+        let mut tick = tokio::time::interval(Duration::from_millis(1));
+        tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+        while sent < total {
+            tick.tick().await;
+            let due = ((start.elapsed().as_secs_f64() * rate) as u64).min(total);
+            while sent < due {
+                let m = PoseStamped {
+                    header: header("map"),
+                    pose: Pose {
+                        position: Point {
+                            x: sent as f64,
+                            y: 0.0,
+                            z: 0.0,
+                        },
+                        orientation: Quaternion::IDENTITY,
+                    },
+                };
+                p.publish(&pose, "/robot/pose", m).await?;
+                sent += 1;
+            }
+        }
+        let secs = start.elapsed().as_secs_f64();
+        flood = serde_json::json!({"topic": format!("{}/robot/pose", p.ns), "messages": sent,
+                                   "seconds": secs, "rate": sent as f64 / secs});
+    } else {
+        let period = (args.rate > 0.0).then(|| Duration::from_secs_f64(1.0 / args.rate));
+        let start = Instant::now();
+        for k in 0..args.count {
+            let o = Outcome {
+                header: header(""),
+                step: k,
+                result: (k % 3) as u8,
+                targets_remaining: 3,
+            };
+            p.publish(&outcome, "/robot/outcome", o).await?;
+            for (i, (topic, s)) in sensors.iter().enumerate() {
+                let frame = SensorReading::FRAME_IDS[i];
+                let r = match (k + i as u64) % 3 {
+                    0 => SensorReading::empty(now(), frame, k, 40.0),
+                    n => SensorReading::seen(now(), frame, k, n as u8, (k % 40) as f32, 40.0),
+                };
+                p.publish(s, topic, r).await?;
+            }
+            let m = Move {
+                header: header(""),
+                step: k,
+                r#move: (k % 3) as u8,
+            };
+            p.publish(&moves, "/robot/cmd_move", m).await?;
+            let ps = PoseStamped {
+                header: header("map"),
+                pose: Pose {
+                    position: Point {
+                        x: k as f64 + 0.5,
+                        y: 0.5,
+                        z: 0.0,
+                    },
+                    orientation: Quaternion::from_yaw(0.0),
+                },
+            };
+            p.publish(&pose, "/robot/pose", ps).await?;
+            if let Some(period) = period {
+                let due = start + period * (k as u32 + 1);
+                tokio::time::sleep_until(due.into()).await;
+            }
+        }
+    }
+    let mut undecodable = BTreeMap::new();
+    for _ in 0..args.garbage {
+        // Too short for a Move: decoding fails, the recorder must still record it.
+        p.publish(&garbage, "/robot/cmd_move", Garbage(vec![1, 2, 3]))
+            .await?;
+        *undecodable
+            .entry(format!("{}/robot/cmd_move", p.ns))
+            .or_insert(0u64) += 1;
+    }
+    if let Some(h) = &args.halt {
+        tokio::time::sleep(Duration::from_millis(100)).await;
+        let b = Beacon {
+            header: header(""),
+            step: args.count,
+            reason: halting_reason(h)?,
+            detail: "selftest".into(),
+        };
+        p.publish(&beacon, "/robot/beacon", b).await?;
+    }
+    tokio::time::sleep(Duration::from_secs_f64(args.linger)).await;
+
+    let summary = serde_json::json!({
+        "published": p.published,
+        "undecodable": undecodable,
+        "flood": flood,
+    });
+    drop((map, targets, beacon, sensors, outcome, moves, garbage, pose));
+    drop(p.node);
+    let _ = tokio::time::timeout(Duration::from_secs(2), spinner).await;
+    drop(ctx);
+    Ok(summary)
+}
+
+fn main() -> ExitCode {
+    let args = Args::parse();
+    kohonav_node::logging::init("selftest_pub");
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .expect("tokio runtime");
+    match rt.block_on(run(args)) {
+        Ok(summary) => {
+            println!("{summary}");
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("kohonav_recorder_selftest_pub: error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,701 @@
+//! The kohonav `recorder` node: records the robot and world topics of docs/protocol.md into
+//! a rosbag2-style bag directory (`metadata.yaml` + one MCAP file, see [`bag`]).
+//!
+//! Design: it never holds the robot back.
+//! * One tokio task per topic takes samples from a ros2-client subscription of
+//!   [`raw::RawSample`] (the serialized bytes, no decoding) and only *tries* to push them
+//!   into a bounded channel (message count and byte budget). A full channel drops the
+//!   sample and counts it. Gaps in a publisher's DDS sequence numbers (samples the DDS layer
+//!   lost or overwrote before the recorder took them) are counted too.
+//! * A separate thread decodes (for publish_time and to count undecodable messages, which
+//!   are recorded anyway) and writes the MCAP file.
+//! * It stops on SIGINT, SIGTERM, or (with `stop_on_halt`) a halting beacon plus a short
+//!   drain; then it finishes the MCAP file, writes metadata.yaml atomically, and reports every
+//!   count and drop (stderr, and metadata.yaml `custom_data`).
+//! * Output errors (unwritable directory, full disk) end it with an error, never a hang.
+
+pub mod bag;
+pub mod qos;
+pub mod raw;
+pub mod topics;
+pub mod yaml;
+
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering::Relaxed};
+use std::sync::mpsc::{self, RecvTimeoutError, SyncSender, TrySendError};
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+use anyhow::{Context as _, anyhow};
+use futures::StreamExt;
+use ros2_client::qos::History;
+use ros2_client::{MessageTypeName, Name, NodeName, NodeOptions, Subscription};
+use tokio::sync::mpsc as tmpsc;
+
+use kohonav_node::shutdown::Shutdown;
+use kohonav_node::{DdsConfig, Warnings};
+
+use crate::bag::{BagOptions, BagSummary, BagTopic, BagWriter, Decoded};
+use crate::qos::QosBook;
+use crate::raw::RawSample;
+use crate::topics::TopicSpec;
+
+/// What to record and how.
+#[derive(Clone, Debug)]
+pub struct Config {
+    /// Domain, namespace (of the node and the topics), loopback only or every interface.
+    pub dds: DdsConfig,
+    /// The bag directory (created; if it exists it must be empty).
+    pub out: PathBuf,
+    /// Topics to record, named without namespace (`/robot/pose`); `None`: all of them.
+    pub topics: Option<Vec<String>>,
+    /// Stop after a halting beacon (MISSION_COMPLETE, STUCK, OPERATOR_HALT, FAULT) has been
+    /// received, and `halt_drain` more.
+    pub stop_on_halt: bool,
+    pub halt_drain: Duration,
+    /// Bound of the receive → writer channel, in messages...
+    pub queue_messages: usize,
+    /// ... and in bytes.
+    pub queue_bytes: usize,
+    pub bag: BagOptions,
+}
+
+impl Config {
+    /// Every topic, loopback only, no namespace, default limits.
+    pub fn new(domain: u16, out: impl Into<PathBuf>) -> Config {
+        Config {
+            dds: DdsConfig::local(domain),
+            out: out.into(),
+            topics: None,
+            stop_on_halt: true,
+            halt_drain: Duration::from_millis(500),
+            queue_messages: 100_000,
+            queue_bytes: 256 << 20,
+            bag: BagOptions::default(),
+        }
+    }
+}
+
+/// Counters of one topic.
+#[derive(Default, Debug)]
+struct TopicStats {
+    /// Taken from DDS and queued for writing.
+    queued: AtomicU64,
+    /// Not recorded: the channel to the writer was full (or the writer had stopped).
+    dropped_queue: AtomicU64,
+    /// Not recorded: missing sequence numbers of a publisher (lost before the recorder took
+    /// them: DDS reader cache overwritten, or the publisher's history overwritten).
+    missed: AtomicU64,
+    /// Not recorded: samples rustdds could not hand over (e.g. unknown encapsulation).
+    receive_errors: AtomicU64,
+}
+
+struct Stats {
+    topics: Vec<TopicStats>,
+    queued_bytes: AtomicUsize,
+    queued_messages: AtomicUsize,
+    peak_queued_messages: AtomicUsize,
+}
+
+/// One received message on its way to the writer.
+struct Item {
+    topic: usize,
+    recv_ns: u64,
+    data: Vec<u8>,
+}
+
+enum Event {
+    Halt(u8),
+    WriteFailed,
+}
+
+/// Per-topic result.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct TopicReport {
+    pub name: String,
+    pub type_name: String,
+    pub recorded: u64,
+    /// Recorded although they did not decode as the topic's type.
+    pub undecodable: u64,
+    pub dropped_queue_full: u64,
+    pub missed_in_dds: u64,
+    pub receive_errors: u64,
+}
+
+impl TopicReport {
+    /// Messages that reached the recorder but are not in the bag.
+    pub fn lost(&self) -> u64 {
+        self.dropped_queue_full + self.missed_in_dds + self.receive_errors
+    }
+}
+
+#[derive(Clone, Debug)]
+pub struct Report {
+    pub stop_reason: String,
+    pub bag: BagSummary,
+    pub topics: Vec<TopicReport>,
+    pub peak_queued_messages: usize,
+}
+
+impl Report {
+    pub fn lost(&self) -> u64 {
+        self.topics.iter().map(TopicReport::lost).sum()
+    }
+
+    /// The exit summary (what the binary prints to stderr).
+    pub fn text(&self) -> String {
+        use std::fmt::Write;
+        let b = &self.bag;
+        let mut s = String::new();
+        let _ = writeln!(
+            s,
+            "recorder: stopped ({}); {} messages in {:.3} s, {} chunks, {} bytes: {}",
+            self.stop_reason,
+            b.message_count,
+            b.duration_ns as f64 / 1e9,
+            b.chunk_count,
+            b.file_bytes,
+            b.mcap_path.display()
+        );
+        let w = self.topics.iter().map(|t| t.name.len()).max().unwrap_or(0);
+        for t in &self.topics {
+            let _ = write!(s, "  {:w$}  {:32} {:>8}", t.name, t.type_name, t.recorded);
+            if t.undecodable > 0 {
+                let _ = write!(s, "  ({} did not decode, recorded anyway)", t.undecodable);
+            }
+            if t.lost() > 0 {
+                let _ = write!(
+                    s,
+                    "  LOST {} (queue full {}, missed in DDS {}, receive errors {})",
+                    t.lost(),
+                    t.dropped_queue_full,
+                    t.missed_in_dds,
+                    t.receive_errors
+                );
+            }
+            s.push('\n');
+        }
+        let _ = writeln!(
+            s,
+            "recorder: writer queue peak: {} messages",
+            self.peak_queued_messages
+        );
+        let lost = self.lost();
+        if lost > 0 {
+            let _ = writeln!(
+                s,
+                "recorder: WARNING: {lost} messages were received but NOT recorded"
+            );
+        } else {
+            let _ = writeln!(s, "recorder: nothing dropped");
+        }
+        s
+    }
+}
+
+fn select_topics(names: &Option<Vec<String>>) -> anyhow::Result<Vec<TopicSpec>> {
+    let Some(names) = names else {
+        return Ok(topics::ALL.to_vec());
+    };
+    let mut out: Vec<TopicSpec> = Vec::new();
+    for n in names
+        .iter()
+        .flat_map(|n| n.split(','))
+        .filter(|n| !n.trim().is_empty())
+    {
+        let spec = topics::find(n).ok_or_else(|| {
+            let known: Vec<&str> = topics::ALL.iter().map(|t| t.name).collect();
+            anyhow!(
+                "unknown topic {n:?}; the recorder knows {}",
+                known.join(", ")
+            )
+        })?;
+        if !out.iter().any(|t| t.name == spec.name) {
+            out.push(*spec);
+        }
+    }
+    if out.is_empty() {
+        anyhow::bail!("no topic to record");
+    }
+    Ok(out)
+}
+
+/// Records until a stop condition; returns the report of the finished bag. Errors: the bag
+/// could not be created or written, or DDS could not be set up (the bag is then still
+/// finished with what it has).
+pub fn run(config: Config) -> anyhow::Result<Report> {
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .thread_name("recorder-dds")
+        .enable_all()
+        .build()
+        .context("cannot start the tokio runtime")?;
+    // Signal handlers first, so a Ctrl-C during start-up still finishes the bag.
+    let shutdown = {
+        let _guard = rt.enter();
+        Shutdown::install()?
+    };
+
+    config.dds.validate()?;
+    let ns = config.dds.namespace.as_str().to_owned();
+    let specs = select_topics(&config.topics)?;
+    let bag_topics: Vec<BagTopic> = specs
+        .iter()
+        .map(|s| BagTopic {
+            name: format!("{ns}{}", s.name),
+            spec: *s,
+        })
+        .collect();
+    let bag = BagWriter::create(&config.out, bag_topics.clone(), config.bag.clone())?;
+
+    let stats = Arc::new(Stats {
+        topics: specs.iter().map(|_| TopicStats::default()).collect(),
+        queued_bytes: AtomicUsize::new(0),
+        queued_messages: AtomicUsize::new(0),
+        peak_queued_messages: AtomicUsize::new(0),
+    });
+    let book = Arc::new(Mutex::new(QosBook::new(
+        bag_topics.iter().map(|t| format!("rt{}", t.name)).collect(),
+    )));
+    let (tx, rx) = mpsc::sync_channel::<Item>(config.queue_messages.max(1));
+    let (ev_tx, ev_rx) = tmpsc::unbounded_channel::<Event>();
+
+    let writer = {
+        let stats = stats.clone();
+        let book = book.clone();
+        let ev_tx = ev_tx.clone();
+        let names: Vec<String> = bag_topics.iter().map(|t| t.name.clone()).collect();
+        let tick = (config.bag.flush_interval / 2)
+            .clamp(Duration::from_millis(10), Duration::from_millis(500));
+        std::thread::Builder::new()
+            .name("bag-writer".into())
+            .spawn(move || writer_loop(bag, rx, stats, book, ev_tx, names, tick))
+            .context("cannot start the writer thread")?
+    };
+
+    let dds = Dds {
+        config: &config,
+        ns: &ns,
+        topics: &bag_topics,
+        tx,
+        stats: stats.clone(),
+        book: book.clone(),
+        ev_tx,
+    };
+    let outcome = rt.block_on(dds.record(ev_rx, shutdown));
+
+    // The receive side is gone (and with it every sender): the writer drains the channel
+    // and returns the bag.
+    let written = writer
+        .join()
+        .map_err(|_| anyhow!("the writer thread panicked"))?;
+    let bag = written.with_context(|| {
+        let queued: u64 = stats.topics.iter().map(|t| t.queued.load(Relaxed)).sum();
+        format!(
+            "recording stopped: the bag could not be written ({queued} messages had been received); \
+             its MCAP file is incomplete (no summary) and metadata.yaml was not written"
+        )
+    })?;
+
+    let stop_reason = match &outcome {
+        Ok(r) => r.clone(),
+        Err(e) => format!("error: {e:#}"),
+    };
+    let offered: Vec<_> = {
+        let b = book.lock().unwrap_or_else(|e| e.into_inner());
+        (0..bag_topics.len()).map(|i| b.profiles(i)).collect()
+    };
+    let lost_per_topic: Vec<(u64, u64, u64)> = stats
+        .topics
+        .iter()
+        .map(|t| {
+            (
+                t.dropped_queue.load(Relaxed),
+                t.missed.load(Relaxed),
+                t.receive_errors.load(Relaxed),
+            )
+        })
+        .collect();
+    let mut custom: Vec<(String, String)> = vec![
+        (
+            "kohonav_recorder.version".into(),
+            env!("CARGO_PKG_VERSION").into(),
+        ),
+        ("kohonav_recorder.stop_reason".into(), stop_reason.clone()),
+    ];
+    let sum = |f: fn(&(u64, u64, u64)) -> u64| lost_per_topic.iter().map(f).sum::<u64>();
+    let (q, m, r) = (sum(|x| x.0), sum(|x| x.1), sum(|x| x.2));
+    custom.push((
+        "kohonav_recorder.lost_total".into(),
+        (q + m + r).to_string(),
+    ));
+    custom.push(("kohonav_recorder.dropped_queue_full".into(), q.to_string()));
+    custom.push(("kohonav_recorder.missed_in_dds".into(), m.to_string()));
+    custom.push(("kohonav_recorder.receive_errors".into(), r.to_string()));
+    let undecodable = bag.undecodable_counts();
+    custom.push((
+        "kohonav_recorder.undecodable_recorded".into(),
+        undecodable.iter().sum::<u64>().to_string(),
+    ));
+    for (i, t) in bag_topics.iter().enumerate() {
+        let (q, m, r) = lost_per_topic[i];
+        for (what, n) in [
+            ("dropped_queue_full", q),
+            ("missed_in_dds", m),
+            ("receive_errors", r),
+            ("undecodable_recorded", undecodable[i]),
+        ] {
+            if n > 0 {
+                custom.push((format!("kohonav_recorder.{what}.{}", t.name), n.to_string()));
+            }
+        }
+    }
+    let summary = bag.finish(&offered, &custom)?;
+    let topics = summary
+        .topics
+        .iter()
+        .zip(&lost_per_topic)
+        .map(|(t, &(q, m, r))| TopicReport {
+            name: t.name.clone(),
+            type_name: t.type_name.clone(),
+            recorded: t.count,
+            undecodable: t.undecodable,
+            dropped_queue_full: q,
+            missed_in_dds: m,
+            receive_errors: r,
+        })
+        .collect();
+    let report = Report {
+        stop_reason,
+        bag: summary,
+        topics,
+        peak_queued_messages: stats.peak_queued_messages.load(Relaxed),
+    };
+    // The bag is complete either way; a DDS failure is still an error of the run.
+    if outcome.is_err() {
+        eprint!("{}", report.text());
+    }
+    outcome.map(|_| report)
+}
+
+fn writer_loop(
+    mut bag: BagWriter,
+    rx: mpsc::Receiver<Item>,
+    stats: Arc<Stats>,
+    book: Arc<Mutex<QosBook>>,
+    ev_tx: tmpsc::UnboundedSender<Event>,
+    names: Vec<String>,
+    tick: Duration,
+) -> anyhow::Result<BagWriter> {
+    let mut warnings = Warnings::new("");
+    let fail = |e: anyhow::Error| {
+        let _ = ev_tx.send(Event::WriteFailed);
+        Err(e)
+    };
+    loop {
+        match rx.recv_timeout(tick) {
+            Ok(item) => {
+                stats.queued_bytes.fetch_sub(item.data.len(), Relaxed);
+                stats.queued_messages.fetch_sub(1, Relaxed);
+                let offered = || {
+                    book.lock()
+                        .unwrap_or_else(|e| e.into_inner())
+                        .profiles(item.topic)
+                };
+                match bag.write(item.topic, item.recv_ns, &item.data, offered) {
+                    Ok(Decoded::Ok) => {}
+                    Ok(Decoded::Undecodable(e)) => {
+                        warnings.warn(
+                            "undecodable_recorded",
+                            format_args!(
+                                "a message on {} does not decode ({e}); recorded anyway",
+                                names[item.topic]
+                            ),
+                        );
+                    }
+                    Err(e) => return fail(e),
+                }
+                if let Err(e) = bag.maybe_flush() {
+                    return fail(e);
+                }
+            }
+            Err(RecvTimeoutError::Timeout) => {
+                if let Err(e) = bag.maybe_flush() {
+                    return fail(e);
+                }
+            }
+            Err(RecvTimeoutError::Disconnected) => return Ok(bag),
+        }
+    }
+}
+
+struct Dds<'a> {
+    config: &'a Config,
+    ns: &'a str,
+    topics: &'a [BagTopic],
+    tx: SyncSender<Item>,
+    stats: Arc<Stats>,
+    book: Arc<Mutex<QosBook>>,
+    ev_tx: tmpsc::UnboundedSender<Event>,
+}
+
+impl Dds<'_> {
+    async fn record(
+        self,
+        mut ev_rx: tmpsc::UnboundedReceiver<Event>,
+        mut shutdown: Shutdown,
+    ) -> anyhow::Result<String> {
+        let config = self.config;
+        let ctx = kohonav_node::loopback_context(config.dds.domain, config.dds.open_network)
+            .with_context(|| {
+                format!(
+                    "cannot create the DDS participant on domain {}",
+                    config.dds.domain
+                )
+            })?;
+        let mut node = ctx
+            .new_node(
+                NodeName::new(
+                    config.dds.namespace.node_namespace(),
+                    kohonav_node::topics::NODE_RECORDER,
+                )
+                .map_err(|e| anyhow!("node name: {e:?}"))?,
+                NodeOptions::new(),
+            )
+            .map_err(|e| anyhow!("cannot create the node: {e:?}"))?;
+        let dp = ctx.domain_participant();
+
+        let mut subs: Vec<Subscription<RawSample>> = Vec::new();
+        for t in self.topics {
+            let spec = t.spec;
+            let qos = if spec.latched {
+                kohonav_node::qos::latched()
+            } else {
+                // The protocol's profile with a deeper reader history (depth does not take
+                // part in matching).
+                kohonav_node::qos::step().history(History::KeepLast {
+                    depth: topics::VOLATILE_READER_DEPTH,
+                })
+            };
+            let name = Name::parse(&t.name).map_err(|e| anyhow!("topic name {}: {e:?}", t.name))?;
+            let topic = node
+                .create_topic(
+                    &name,
+                    MessageTypeName::new(spec.package, spec.msg_name),
+                    &qos,
+                )
+                .map_err(|e| anyhow!("cannot create topic {}: {e:?}", t.name))?;
+            subs.push(
+                node.create_subscription::<RawSample>(&topic, Some(qos))
+                    .map_err(|e| anyhow!("cannot subscribe to {}: {e:?}", t.name))?,
+            );
+        }
+        let spinner = tokio::spawn(
+            node.spinner()
+                .map_err(|e| anyhow!("cannot start the node spinner: {e:?}"))?
+                .spin(),
+        );
+
+        let mut tasks = Vec::new();
+        for (i, sub) in subs.into_iter().enumerate() {
+            let is_beacon = self.topics[i].spec.name == topics::BEACON;
+            tasks.push(tokio::spawn(receive(Receiver {
+                topic: i,
+                name: self.topics[i].name.clone(),
+                sub,
+                tx: self.tx.clone(),
+                stats: self.stats.clone(),
+                book: self.book.clone(),
+                dp: dp.clone(),
+                halt: (is_beacon && config.stop_on_halt).then(|| self.ev_tx.clone()),
+                max_bytes: config.queue_bytes,
+            })));
+        }
+        drop(self.tx);
+        drop(self.ev_tx);
+        log::info!(
+            "node {}/recorder on domain {}{}: recording {} topics into {}",
+            self.ns,
+            config.dds.domain,
+            if config.dds.open_network {
+                " (all networks)"
+            } else {
+                " (loopback only)"
+            },
+            self.topics.len(),
+            config.out.display()
+        );
+
+        let mut refresh = tokio::time::interval(Duration::from_millis(500));
+        let reason = loop {
+            tokio::select! {
+                sig = shutdown.recv() => break sig.to_owned(),
+                ev = ev_rx.recv() => match ev {
+                    Some(Event::Halt(r)) => {
+                        let name = topics::beacon_reason_name(r);
+                        log::info!("halting beacon {name} received; stopping in {:?}", config.halt_drain);
+                        tokio::select! {
+                            _ = tokio::time::sleep(config.halt_drain) => {}
+                            _ = shutdown.recv() => {}
+                        }
+                        break format!("halting beacon {name}");
+                    }
+                    Some(Event::WriteFailed) => break "write error".to_owned(),
+                    // Every sender gone (cannot happen while the tasks run).
+                    None => break "internal: event channel closed".to_owned(),
+                },
+                _ = refresh.tick() => {
+                    let w = dp.discovered_writers();
+                    self.book.lock().unwrap_or_else(|e| e.into_inner()).refresh(&w);
+                }
+            }
+        };
+        // A second signal while the bag is being finished ends the process at once.
+        tokio::spawn(async move {
+            shutdown.recv().await;
+            eprintln!("recorder: second signal: exiting without finishing the bag");
+            std::process::exit(130);
+        });
+
+        let w = dp.discovered_writers();
+        self.book
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .refresh(&w);
+        for t in &tasks {
+            t.abort();
+        }
+        for t in tasks {
+            let _ = t.await;
+        }
+        drop(dp);
+        drop(node);
+        let _ = tokio::time::timeout(Duration::from_secs(2), spinner).await;
+        drop(ctx);
+        Ok(reason)
+    }
+}
+
+/// Now, in nanoseconds since the Unix epoch.
+pub fn now_ns() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_nanos() as u64)
+        .unwrap_or(0)
+}
+
+struct Receiver {
+    topic: usize,
+    name: String,
+    sub: Subscription<RawSample>,
+    tx: SyncSender<Item>,
+    stats: Arc<Stats>,
+    book: Arc<Mutex<QosBook>>,
+    dp: rustdds::DomainParticipant,
+    halt: Option<tmpsc::UnboundedSender<Event>>,
+    max_bytes: usize,
+}
+
+async fn receive(r: Receiver) {
+    let st = &r.stats.topics[r.topic];
+    let mut warnings = Warnings::new("");
+    let mut last_seq: std::collections::HashMap<ros2_client::Gid, i64> = Default::default();
+    let mut halted = false;
+    let stream = r.sub.async_stream();
+    futures::pin_mut!(stream);
+    while let Some(sample) = stream.next().await {
+        let (RawSample(data), info) = match sample {
+            Ok(s) => s,
+            Err(e) => {
+                st.receive_errors.fetch_add(1, Relaxed);
+                warnings.warn(
+                    "receive_error",
+                    format_args!("a sample on {} could not be received: {e:?}", r.name),
+                );
+                continue;
+            }
+        };
+        let recv_ns = info
+            .received_timestamp()
+            .map(|t| t.to_nanos())
+            .filter(|&t| t > 0)
+            .map(|t| t as u64)
+            .unwrap_or_else(now_ns);
+        let seq = info.sequence_number();
+        let gid = info.publisher_gid();
+        match last_seq.insert(gid, seq) {
+            None => {
+                // A new publisher: make sure its offered QoS is known before its first
+                // message reaches the writer (which names the channel's offers).
+                let guid = rustdds::GUID::from(gid);
+                let known = r
+                    .book
+                    .lock()
+                    .unwrap_or_else(|e| e.into_inner())
+                    .knows(r.topic, guid);
+                if !known {
+                    let w = r.dp.discovered_writers();
+                    r.book.lock().unwrap_or_else(|e| e.into_inner()).refresh(&w);
+                }
+            }
+            Some(prev) if seq > prev + 1 => {
+                let n = (seq - prev - 1) as u64;
+                st.missed.fetch_add(n, Relaxed);
+                warnings.warn(
+                    "missed_in_dds",
+                    format_args!(
+                        "{n} messages on {} were lost before the recorder got them",
+                        r.name
+                    ),
+                );
+            }
+            Some(_) => {}
+        }
+        if let Some(h) = &r.halt
+            && !halted
+            && let Ok(b) = kohonav_msgs::decode::<kohonav_msgs::Beacon>(&data)
+            && topics::is_halting(b.reason)
+        {
+            halted = true;
+            let _ = h.send(Event::Halt(b.reason));
+        }
+        let len = data.len();
+        let before = r.stats.queued_bytes.fetch_add(len, Relaxed);
+        if before + len > r.max_bytes && before > 0 {
+            r.stats.queued_bytes.fetch_sub(len, Relaxed);
+            st.dropped_queue.fetch_add(1, Relaxed);
+            warnings.warn(
+                "dropped_queue_full",
+                format_args!(
+                    "writer queue over its byte budget: a message on {} was dropped",
+                    r.name
+                ),
+            );
+            continue;
+        }
+        let queued = r.stats.queued_messages.fetch_add(1, Relaxed) + 1;
+        match r.tx.try_send(Item {
+            topic: r.topic,
+            recv_ns,
+            data,
+        }) {
+            Ok(()) => {
+                st.queued.fetch_add(1, Relaxed);
+                r.stats.peak_queued_messages.fetch_max(queued, Relaxed);
+            }
+            Err(e) => {
+                r.stats.queued_bytes.fetch_sub(len, Relaxed);
+                r.stats.queued_messages.fetch_sub(1, Relaxed);
+                st.dropped_queue.fetch_add(1, Relaxed);
+                let why = match e {
+                    TrySendError::Full(_) => "writer queue full",
+                    TrySendError::Disconnected(_) => "writer stopped",
+                };
+                warnings.warn(
+                    "dropped_queue_full",
+                    format_args!("{why}: a message on {} was dropped", r.name),
+                );
+            }
+        }
+    }
+}
