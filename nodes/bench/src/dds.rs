@@ -1,0 +1,917 @@
+//! The `dds` benchmark: spawns the node binaries, the rclpy controller and its own ping-pong
+//! peers as separate processes (all in this loopback-only namespace), and prints medians.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::fs::File;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, anyhow, bail};
+use clap::Args;
+use kohonav_msgs::{Move, Outcome, SensorReading};
+use serde_json::{Value, json};
+
+use crate::repo_root;
+use crate::stats::median;
+
+#[derive(Args, Debug, Clone)]
+pub struct DdsArgs {
+    /// Repetitions of every measurement (medians are over these).
+    #[arg(long, default_value_t = 5)]
+    reps: usize,
+    /// Lockstep steps per Rust run.
+    #[arg(long, default_value_t = 4000)]
+    steps: u64,
+    /// Lockstep steps per rclpy-controller run.
+    #[arg(long, default_value_t = 2000)]
+    rclpy_steps: u64,
+    /// Timed round trips per ping-pong run.
+    #[arg(long, default_value_t = 2000)]
+    pings: usize,
+    /// Largest number of replies per request in the fan-out breakdown (1 = skip it).
+    #[arg(long, default_value_t = 5)]
+    max_fan: usize,
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// The simulator logs a progress line every this many steps; the steady-state rate is
+    /// taken from the first such line to the last.
+    #[arg(long, default_value_t = 100)]
+    window: u64,
+    /// Run only these parts (comma-separated): pingpong (the fan-out breakdown), rust, rclpy,
+    /// recorder, probe (the instrumented Rust controller). The 1-reply ping-pong always runs.
+    #[arg(long, value_delimiter = ',')]
+    only: Vec<String>,
+    /// Skip the rclpy-controller runs.
+    #[arg(long)]
+    no_rclpy: bool,
+    /// Skip the recorder runs.
+    #[arg(long)]
+    no_recorder: bool,
+    /// Where to keep logs, summaries and bags (default: target/bench-dds).
+    #[arg(long)]
+    work_dir: Option<PathBuf>,
+    /// Also write the results as JSON here.
+    #[arg(long)]
+    json: Option<PathBuf>,
+    /// Extra flags for every kohonav_simulator run (e.g. "--size 80 --targets 160" for
+    /// longer runs); default: the paper's world.
+    #[arg(long, default_value = "", allow_hyphen_values = true)]
+    sim_args: String,
+    /// Before each run, wait up to this many seconds for the machine to be quiet (other
+    /// processes' CPU use below --busy-max); runs that start busy are flagged.
+    #[arg(long, default_value_t = 15.0)]
+    wait_idle: f64,
+    /// Machine-wide CPU busy fraction (0..1) below which the machine counts as quiet.
+    #[arg(long, default_value_t = 0.2)]
+    busy_max: f64,
+    /// Directory of the kohonav_* binaries (default: this binary's directory).
+    #[arg(long)]
+    bin_dir: Option<PathBuf>,
+}
+
+/// A child that is killed if still running when dropped.
+struct Kid {
+    name: String,
+    child: Child,
+}
+
+impl Kid {
+    fn wait(&mut self, timeout: Duration) -> Result<std::process::ExitStatus> {
+        let end = Instant::now() + timeout;
+        loop {
+            if let Some(s) = self.child.try_wait()? {
+                return Ok(s);
+            }
+            if Instant::now() > end {
+                bail!("{} did not finish within {timeout:?}", self.name);
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+    fn interrupt(&mut self, timeout: Duration) -> Result<std::process::ExitStatus> {
+        if self.child.try_wait()?.is_none() {
+            let _ = Command::new("kill")
+                .arg("-INT")
+                .arg(self.child.id().to_string())
+                .status();
+        }
+        self.wait(timeout)
+    }
+}
+
+impl Drop for Kid {
+    fn drop(&mut self) {
+        if self.child.try_wait().ok().flatten().is_none() {
+            let _ = self.child.kill();
+            let _ = self.child.wait();
+        }
+    }
+}
+
+struct Bench {
+    args: DdsArgs,
+    work: PathBuf,
+    bins: PathBuf,
+    next_domain: u16,
+    run_no: usize,
+    /// Runs that started while the machine was busy, and the highest busy fraction seen.
+    busy_runs: usize,
+    max_busy: f64,
+    quiet_calls: usize,
+}
+
+impl Bench {
+    fn domain(&mut self) -> u16 {
+        // Each run its own domain: a peer of the previous run still leaving cannot interfere.
+        self.next_domain = if self.next_domain >= 230 {
+            100
+        } else {
+            self.next_domain + 1
+        };
+        self.next_domain
+    }
+
+    /// Waits (up to --wait-idle) until the machine is quiet; the busy fraction it started at.
+    fn quiet(&mut self) -> f64 {
+        self.quiet_calls += 1;
+        let end = Instant::now() + Duration::from_secs_f64(self.args.wait_idle.max(0.0));
+        loop {
+            let b = cpu_busy(Duration::from_millis(300));
+            if b <= self.args.busy_max || Instant::now() >= end {
+                if b > self.args.busy_max {
+                    self.busy_runs += 1;
+                }
+                self.max_busy = self.max_busy.max(b);
+                return b;
+            }
+        }
+    }
+
+    /// How many runs (of any kind) were timed.
+    fn run_no_runs(&self) -> usize {
+        self.quiet_calls
+    }
+
+    fn bin(&self, name: &str) -> Result<PathBuf> {
+        let p = self.bins.join(name);
+        if !p.exists() {
+            bail!(
+                "{} not built (cargo build --release --workspace)",
+                p.display()
+            );
+        }
+        Ok(p)
+    }
+
+    fn spawn(&mut self, name: &str, mut cmd: Command, domain: u16) -> Result<Kid> {
+        self.run_no += 1;
+        let base = self.work.join(format!("{:03}-{name}", self.run_no));
+        cmd.env("ROS_DOMAIN_ID", domain.to_string())
+            .env("ROS_DISTRO", "kilted")
+            .env("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+            .stdin(Stdio::null())
+            .stdout(File::create(base.with_extension("out"))?)
+            .stderr(File::create(base.with_extension("err"))?);
+        let child = cmd.spawn().with_context(|| format!("starting {name}"))?;
+        Ok(Kid {
+            name: format!("{name} ({})", base.display()),
+            child,
+        })
+    }
+
+    fn node(&self, bin: &str, domain: u16, args: &[String]) -> Result<Command> {
+        let mut c = Command::new(self.bin(bin)?);
+        c.arg("--domain").arg(domain.to_string()).args(args);
+        Ok(c)
+    }
+
+    fn python(&self, script: &str, args: &[String]) -> Result<Command> {
+        let root = repo_root();
+        let py = root.join(".venv-ros/bin/python");
+        if !py.exists() {
+            bail!("{} missing: run launch_scripts/setup_ros.sh", py.display());
+        }
+        let mut c = Command::new(py);
+        c.arg(root.join("tests/py").join(script))
+            .args(args)
+            .env("PYTHONUNBUFFERED", "1")
+            .env("PYTHONDONTWRITEBYTECODE", "1")
+            .env("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+            .env(
+                "FASTDDS_DEFAULT_PROFILES_FILE",
+                root.join("tests/fastdds/heartbeat_100ms.xml"),
+            );
+        Ok(c)
+    }
+
+    fn own(&self, args: &[String]) -> Result<Command> {
+        let mut c = Command::new(std::env::current_exe()?);
+        c.args(args);
+        Ok(c)
+    }
+
+    /// One ping-pong run with `fan` replies per request: the client's RTT summary.
+    fn pingpong(&mut self, fan: usize) -> Result<Value> {
+        let busy = self.quiet();
+        let d = self.domain();
+        let s = |v: &str| v.to_string();
+        let server = self.own(&[
+            s("pong-server"),
+            s("--domain"),
+            d.to_string(),
+            s("--fan"),
+            fan.to_string(),
+        ])?;
+        let mut server = self.spawn(&format!("pong-fan{fan}"), server, d)?;
+        let client = self.own(&[
+            s("ping-client"),
+            s("--domain"),
+            d.to_string(),
+            s("--fan"),
+            fan.to_string(),
+            s("--n"),
+            self.args.pings.to_string(),
+        ])?;
+        let name = format!("ping-fan{fan}");
+        let mut client = self.spawn(&name, client, d)?;
+        let st = client.wait(Duration::from_secs(120))?;
+        let r = result_line(&self.work, self.run_no, &name)?;
+        if !st.success() {
+            bail!("{} failed: {st}", client.name);
+        }
+        let _ = server
+            .wait(Duration::from_secs(3))
+            .or_else(|_| server.interrupt(Duration::from_secs(3)));
+        let mut r = r;
+        r["busy_before"] = json!(busy);
+        Ok(r)
+    }
+
+    /// One lockstep run: simulator + a controller (Rust with `policy`, or the rclpy fixed
+    /// controller), optionally with the recorder. Steps/s and what was published/recorded.
+    fn lockstep(&mut self, controller: Controller, record: bool) -> Result<Value> {
+        let busy = self.quiet();
+        let d = self.domain();
+        let steps = match controller {
+            Controller::Rclpy => self.args.rclpy_steps,
+            _ => self.args.steps,
+        };
+        let tag = format!("{}{}", controller.tag(), if record { "-rec" } else { "" });
+        let summary = self
+            .work
+            .join(format!("{:03}-{tag}-summary.json", self.run_no + 1));
+        let bag = self.work.join(format!("{:03}-{tag}-bag", self.run_no + 1));
+        let _ = std::fs::remove_dir_all(&bag);
+        let _ = std::fs::remove_file(&summary);
+        let seed = self.args.seed.to_string();
+
+        let mut recorder = None;
+        if record {
+            let c = self.node(
+                "kohonav_recorder",
+                d,
+                &["--out".into(), bag.display().to_string()],
+            )?;
+            recorder = Some(self.spawn(&format!("{tag}-recorder"), c, d)?);
+            // Let the recorder's readers be discovered before the run starts.
+            std::thread::sleep(Duration::from_millis(1500));
+        }
+        let ctl_cmd = match controller {
+            Controller::Rust(policy) => self.node(
+                "kohonav_controller",
+                d,
+                &[
+                    "--seed".into(),
+                    seed.clone(),
+                    "--policy".into(),
+                    policy.into(),
+                ],
+            )?,
+            Controller::Rclpy => self.python(
+                "fixed_controller.py",
+                &[
+                    "--seed".into(),
+                    seed.clone(),
+                    "--idle".into(),
+                    "3".into(),
+                    "--timing".into(),
+                ],
+            )?,
+            Controller::Probe => self.own(&[
+                "probe-controller".into(),
+                "--domain".into(),
+                d.to_string(),
+                "--seed".into(),
+                seed.clone(),
+            ])?,
+        };
+        let ctl_name = format!("{tag}-controller");
+        let mut ctl = self.spawn(&ctl_name, ctl_cmd, d)?;
+        let mut sim_args: Vec<String> = self
+            .args
+            .sim_args
+            .split_whitespace()
+            .map(String::from)
+            .collect();
+        let sim_cmd = self.node(
+            "kohonav_simulator",
+            d,
+            &[
+                "--seed".into(),
+                seed,
+                "--lockstep".into(),
+                "--max-steps".into(),
+                steps.to_string(),
+                "--summary".into(),
+                summary.display().to_string(),
+                "--progress-every".into(),
+                self.args.window.to_string(),
+                "--progress-interval".into(),
+                "0".into(),
+            ]
+            .into_iter()
+            .chain(sim_args.drain(..))
+            .collect::<Vec<_>>(),
+        )?;
+        let t0 = Instant::now();
+        let sim_name = format!("{tag}-simulator");
+        let mut sim = self.spawn(&sim_name, sim_cmd, d)?;
+        let sim_err = self.work.join(format!("{:03}-{sim_name}.err", self.run_no));
+        let ctl_run_no = self.run_no - 1;
+        let st = sim.wait(Duration::from_secs(300))?;
+        let wall = t0.elapsed().as_secs_f64();
+        if !st.success() {
+            bail!("{} exited with {st}", sim.name);
+        }
+        let sum: Value = serde_json::from_str(
+            &std::fs::read_to_string(&summary)
+                .with_context(|| format!("reading {}", summary.display()))?,
+        )
+        .with_context(|| format!("parsing {}", summary.display()))?;
+        let ctl_result = match controller {
+            Controller::Rclpy | Controller::Probe => {
+                let _ = ctl
+                    .wait(Duration::from_secs(10))
+                    .or_else(|_| ctl.interrupt(Duration::from_secs(5)))?;
+                result_line(&self.work, ctl_run_no, &ctl_name).ok()
+            }
+            Controller::Rust(_) => {
+                let _ = ctl.interrupt(Duration::from_secs(5));
+                None
+            }
+        };
+        let mut out = json!({"summary": sum, "wall_s": wall, "controller_result": ctl_result, "busy_before": busy});
+        if let Some(mut rec) = recorder {
+            let st = rec.interrupt(Duration::from_secs(15))?;
+            if !st.success() {
+                bail!("{} exited with {st}", rec.name);
+            }
+            out["recorded"] = json!(count_bag(&bag)?);
+        }
+        let log = std::fs::read_to_string(&sim_err).unwrap_or_default();
+        let points = progress_points(&log);
+        let (whole, how) = steps_per_s(&out["summary"], wall)
+            .ok_or_else(|| anyhow!("no step count in {}", summary.display()))?;
+        out["whole_run_steps_per_s"] = json!(whole);
+        // Steady state: from the first progress line (discovery, matching and the first
+        // window are behind it) to the last.
+        match (points.first(), points.last()) {
+            (Some(&(t1, s1)), Some(&(t2, s2))) if s2 > s1 && t2 > t1 => {
+                out["steps_per_s"] = json!((s2 - s1) as f64 / (t2 - t1));
+                out["measured_by"] = json!(format!(
+                    "simulator log: steps {s1}..{s2} over their timestamps (start-up excluded)"
+                ));
+            }
+            _ => {
+                out["steps_per_s"] = json!(whole);
+                out["measured_by"] = json!(how);
+            }
+        }
+        Ok(out)
+    }
+}
+
+#[derive(Clone, Copy)]
+enum Controller {
+    Rust(&'static str),
+    Rclpy,
+    /// `kohonav_bench probe-controller`: the fixed behaviour, instrumented.
+    Probe,
+}
+
+impl Controller {
+    fn tag(self) -> String {
+        match self {
+            Controller::Rust(p) => format!("rust-{p}"),
+            Controller::Rclpy => "rclpy-fixed".into(),
+            Controller::Probe => "probe-fixed".into(),
+        }
+    }
+}
+
+/// Machine-wide CPU busy fraction (0..1) over `interval`, from /proc/stat.
+fn cpu_busy(interval: Duration) -> f64 {
+    fn sample() -> Option<(u64, u64)> {
+        let stat = std::fs::read_to_string("/proc/stat").ok()?;
+        let v: Vec<u64> = stat
+            .lines()
+            .next()?
+            .split_whitespace()
+            .skip(1)
+            .filter_map(|x| x.parse().ok())
+            .collect();
+        let idle = v.get(3)? + v.get(4).copied().unwrap_or(0);
+        Some((v.iter().sum(), idle))
+    }
+    let (Some((t1, i1)), Some((t2, i2))) = (sample(), {
+        std::thread::sleep(interval);
+        sample()
+    }) else {
+        return f64::NAN;
+    };
+    let dt = t2.saturating_sub(t1).max(1) as f64;
+    1.0 - i2.saturating_sub(i1) as f64 / dt
+}
+
+/// The `RESULT {json}` line of a run's stdout.
+fn result_line(work: &Path, run_no: usize, name: &str) -> Result<Value> {
+    let path = work.join(format!("{run_no:03}-{name}.out"));
+    let text =
+        std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+    let line = text
+        .lines()
+        .rev()
+        .find_map(|l| l.strip_prefix("RESULT "))
+        .ok_or_else(|| anyhow!("no RESULT line in {}", path.display()))?;
+    Ok(serde_json::from_str(line)?)
+}
+
+/// Looks for a number under any of `keys`, anywhere in `v`.
+fn find_number(v: &Value, keys: &[&str]) -> Option<f64> {
+    match v {
+        Value::Object(m) => {
+            for k in keys {
+                if let Some(x) = m.get(*k).and_then(Value::as_f64) {
+                    return Some(x);
+                }
+            }
+            m.values().find_map(|x| find_number(x, keys))
+        }
+        _ => None,
+    }
+}
+
+/// Steps/s from the simulator's summary: its own rate if it reports one, else its steps over
+/// its run time, else (marked) over the process's whole wall time, start-up included.
+fn steps_per_s(summary: &Value, wall: f64) -> Option<(f64, &'static str)> {
+    if let Some(r) = find_number(
+        summary,
+        &["steps_per_s", "steps_per_sec", "steps_per_second"],
+    ) {
+        return Some((r, "simulator summary: steps_per_s"));
+    }
+    let steps = find_number(summary, &["steps", "steps_done", "step_count"])?;
+    if let Some(t) = find_number(
+        summary,
+        &[
+            "elapsed_s",
+            "run_s",
+            "duration_s",
+            "wall_s",
+            "seconds",
+            "loop_s",
+        ],
+    ) {
+        return Some((steps / t, "simulator summary: steps / elapsed"));
+    }
+    Some((
+        steps / wall,
+        "steps / process wall time (includes start-up)",
+    ))
+}
+
+/// `(seconds since start, step)` of the simulator's log lines
+/// `kohonav_simulator  0.320 info: progress: step 500, targets 32/40, 1954 steps/s`.
+fn progress_points(log: &str) -> Vec<(f64, u64)> {
+    log.lines()
+        .filter_map(|l| {
+            let (head, rest) = l.split_once(" info: progress: step ")?;
+            let t: f64 = head.split_whitespace().last()?.parse().ok()?;
+            let step: u64 = rest.split(',').next()?.trim().parse().ok()?;
+            Some((t, step))
+        })
+        .collect()
+}
+
+/// Per topic of every .mcap in a bag directory: the message count and, for the step topics,
+/// the distinct steps (decoded from the recorded CDR) and the undecodable messages.
+fn count_bag(dir: &Path) -> Result<Value> {
+    let mut files = Vec::new();
+    for e in std::fs::read_dir(dir).with_context(|| format!("bag {}", dir.display()))? {
+        let p = e?.path();
+        if p.extension().is_some_and(|x| x == "mcap") {
+            files.push(p);
+        }
+    }
+    if files.is_empty() {
+        bail!("no .mcap in {}", dir.display());
+    }
+    let mut counts: BTreeMap<String, u64> = BTreeMap::new();
+    let mut steps: BTreeMap<String, BTreeSet<u64>> = BTreeMap::new();
+    let mut undecodable = 0u64;
+    for f in files {
+        let buf = std::fs::read(&f)?;
+        for m in mcap::MessageStream::new(&buf)? {
+            let m = m.with_context(|| format!("reading {}", f.display()))?;
+            let topic = m.channel.topic.clone();
+            *counts.entry(topic.clone()).or_insert(0) += 1;
+            let step = if topic.contains("/robot/sensors/") {
+                Some(kohonav_msgs::decode::<SensorReading>(&m.data).map(|x| x.step))
+            } else if topic.ends_with("/robot/outcome") {
+                Some(kohonav_msgs::decode::<Outcome>(&m.data).map(|x| x.step))
+            } else if topic.ends_with("/robot/cmd_move") {
+                Some(kohonav_msgs::decode::<Move>(&m.data).map(|x| x.step))
+            } else {
+                None
+            };
+            match step {
+                Some(Ok(k)) => {
+                    steps.entry(topic).or_default().insert(k);
+                }
+                Some(Err(_)) => undecodable += 1,
+                None => {}
+            }
+        }
+    }
+    Ok(json!({
+        "messages": counts,
+        "distinct_steps": steps.iter().map(|(t, s)| (t.clone(), s.len())).collect::<BTreeMap<_, _>>(),
+        "undecodable": undecodable,
+    }))
+}
+
+fn us(x: f64) -> String {
+    format!("{x:.0} µs")
+}
+
+pub fn run(args: DdsArgs) -> Result<()> {
+    let work = args
+        .work_dir
+        .clone()
+        .unwrap_or_else(|| repo_root().join("target/bench-dds"));
+    let _ = std::fs::remove_dir_all(&work);
+    std::fs::create_dir_all(&work)?;
+    let bins = match &args.bin_dir {
+        Some(d) => d.clone(),
+        None => std::env::current_exe()?
+            .parent()
+            .ok_or_else(|| anyhow!("no exe dir"))?
+            .to_path_buf(),
+    };
+    let cores = std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1);
+    println!(
+        "kohonav_bench dds: {} reps, up to {} Rust / {} rclpy lockstep steps per run{}, {} pings per run; {cores} cores; logs in {}",
+        args.reps,
+        args.steps,
+        args.rclpy_steps,
+        if args.sim_args.is_empty() {
+            String::from(" (the paper's world)")
+        } else {
+            format!(" (simulator {})", args.sim_args)
+        },
+        args.pings,
+        work.display()
+    );
+    let mut b = Bench {
+        args: args.clone(),
+        work,
+        bins,
+        next_domain: 99,
+        run_no: 0,
+        busy_runs: 0,
+        max_busy: 0.0,
+        quiet_calls: 0,
+    };
+    let mut report = json!({"reps": args.reps, "steps": args.steps, "rclpy_steps": args.rclpy_steps, "cores": cores, "sim_args": args.sim_args});
+    let part = |p: &str| args.only.is_empty() || args.only.iter().any(|o| o == p);
+
+    // The lockstep cases.
+    let mut cases: Vec<(Controller, bool)> = Vec::new();
+    if part("rust") {
+        cases.extend([
+            (Controller::Rust("fixed"), false),
+            (Controller::Rust("kohonen"), false),
+        ]);
+    }
+    if !args.no_rclpy && part("rclpy") {
+        cases.push((Controller::Rclpy, false));
+    }
+    if part("probe") {
+        cases.push((Controller::Probe, false));
+    }
+    if !args.no_recorder && part("recorder") {
+        cases.push((Controller::Rust("fixed"), true));
+    }
+    let label = |(c, rec): (Controller, bool)| {
+        format!("{}{}", c.tag(), if rec { " + recorder" } else { "" })
+    };
+
+    // Repetitions interleave the ping-pong floor and every lockstep case, so that a busy or a
+    // quiet spell of the machine touches all of them alike.
+    let mut rtt_runs: Vec<Value> = Vec::new();
+    let mut case_runs: BTreeMap<String, Vec<Value>> = BTreeMap::new();
+    for rep in 0..args.reps {
+        eprintln!("rep {}/{}", rep + 1, args.reps);
+        rtt_runs.push(b.pingpong(1)?);
+        for &case in &cases {
+            let r = b.lockstep(case.0, case.1)?;
+            case_runs.entry(label(case)).or_default().push(r);
+        }
+    }
+    let rtt_meds: Vec<f64> = rtt_runs
+        .iter()
+        .filter_map(|r| r["median_us"].as_f64())
+        .collect();
+    let rtt = median(&rtt_meds);
+    let rtt_p99 = median(
+        &rtt_runs
+            .iter()
+            .filter_map(|r| r["p99_us"].as_f64())
+            .collect::<Vec<_>>(),
+    );
+    println!(
+        "\n(iii) ping-pong, Rust <-> Rust, one Move out and one SensorReading back: RTT median {} (runs {}), p99 {}",
+        us(rtt),
+        join(&rtt_meds, 0),
+        us(rtt_p99)
+    );
+    report["pingpong_rtt_us"] = json!({"median": rtt, "runs": rtt_meds, "p99": rtt_p99});
+
+    // The fan-out breakdown: what each extra message of an exchange costs.
+    let mut fan_medians = BTreeMap::new();
+    fan_medians.insert(1usize, rtt);
+    if part("pingpong") || part("fan") {
+        for fan in 2..=args.max_fan.max(1) {
+            let mut med = Vec::new();
+            for _ in 0..args.reps.clamp(1, 3) {
+                med.push(b.pingpong(fan)?["median_us"].as_f64().unwrap_or(f64::NAN));
+            }
+            let m = median(&med);
+            println!(
+                "      1 request -> {fan} replies: RTT median {} (runs {})",
+                us(m),
+                join(&med, 0)
+            );
+            fan_medians.insert(fan, m);
+        }
+    }
+    if fan_medians.len() >= 2 {
+        let (xs, ys): (Vec<f64>, Vec<f64>) =
+            fan_medians.iter().map(|(f, m)| (*f as f64, *m)).unzip();
+        let slope = ols_slope(&xs, &ys);
+        println!(
+            "      each extra message per exchange: about {} (least-squares slope over 1..{} replies); 4 replies (a step's shape): {}",
+            us(slope),
+            args.max_fan,
+            fan_medians.get(&4).map_or("-".into(), |m| us(*m))
+        );
+        report["fan_out_us"] = json!(fan_medians);
+        report["extra_message_us"] = json!(slope);
+    }
+
+    // Compute alone: the same world and policy stepped in-process, no DDS.
+    let mut compute = BTreeMap::new();
+    for kind in [learners::PolicyKind::Fixed, learners::PolicyKind::Kohonen] {
+        let c = compute_floor(kind, args.seed, args.steps)?;
+        compute.insert(kind.name().to_string(), c);
+    }
+    println!(
+        "\ncompute alone (world + policy in one process, no DDS): {}",
+        compute
+            .iter()
+            .map(|(k, v)| format!("{k} {:.1} µs/step", v))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    report["compute_us_per_step"] = json!(compute);
+
+    // Lockstep results.
+    println!();
+    let mut rates = BTreeMap::new();
+    for case in &cases {
+        let name = label(*case);
+        let runs = &case_runs[&name];
+        let sps: Vec<f64> = runs
+            .iter()
+            .filter_map(|r| r["steps_per_s"].as_f64())
+            .collect();
+        let whole: Vec<f64> = runs
+            .iter()
+            .filter_map(|r| r["whole_run_steps_per_s"].as_f64())
+            .collect();
+        let steps: Vec<f64> = runs
+            .iter()
+            .filter_map(|r| r["summary"]["steps"].as_f64())
+            .collect();
+        let m = median(&sps);
+        let step_us = 1e6 / m;
+        let what = match case {
+            (Controller::Rclpy, _) => "(ii)",
+            (Controller::Probe, _) => "(v)",
+            (_, true) => "(iv)",
+            _ => "(i)",
+        };
+        println!(
+            "{what} lockstep {name}: {m:.0} steps/s steady (runs {}), {} per step = {:.2} x RTT; whole run incl. start-up {:.0} steps/s; {:.0} steps per run",
+            join(&sps, 0),
+            us(step_us),
+            step_us / rtt,
+            median(&whole),
+            median(&steps)
+        );
+        if let (Controller::Rust(p), false) = case
+            && let Some(c) = compute.get(*p)
+        {
+            println!(
+                "      of which world + policy compute {c:.1} µs; the rest, {}, is DDS and the two processes' scheduling",
+                us(step_us - c)
+            );
+        }
+        if let (Controller::Rclpy | Controller::Probe, _) = case {
+            let t = |k: &str| {
+                median(
+                    &runs
+                        .iter()
+                        .filter_map(|r| r["controller_result"]["timing"][k].as_f64())
+                        .collect::<Vec<_>>(),
+                )
+            };
+            println!(
+                "      where a step goes, seen by the {} controller (medians): move sent -> first input {} (the simulator's turn and the transport both ways), first -> last of the 4 inputs {}, last input -> move sent {} (of which publish {}); own clock {:.0} steps/s",
+                if let Controller::Rclpy = case.0 {
+                    "rclpy"
+                } else {
+                    "instrumented Rust"
+                },
+                us(t("sent_to_first_input_us")),
+                us(t("first_to_last_input_us")),
+                us(t("last_input_to_sent_us")),
+                us(t("publish_call_us")),
+                median(
+                    &runs
+                        .iter()
+                        .filter_map(|r| r["controller_result"]["steps_per_s"].as_f64())
+                        .collect::<Vec<_>>()
+                )
+            );
+        }
+        let mut loss = Vec::new();
+        if case.1 {
+            for r in runs {
+                let l = recorder_loss(r);
+                println!("      recorder: {}", l["text"].as_str().unwrap_or(""));
+                loss.push(l);
+            }
+        }
+        rates.insert(name.clone(), m);
+        report["lockstep"][&name] = json!({"steps_per_s_median": m, "steps_per_s_runs": sps, "whole_run_steps_per_s_median": median(&whole), "step_us": step_us, "step_over_rtt": step_us / rtt, "recorder": loss, "runs": runs});
+    }
+
+    println!("\nsummary:");
+    println!("  ping-pong RTT (the floor of one exchange): {}", us(rtt));
+    for (name, m) in &rates {
+        let step_us = 1e6 / m;
+        println!(
+            "  {name}: {m:.0} steps/s, {}/step; step/RTT {:.2} (target <= 1.5: {}); >= 2000 steps/s: {}",
+            us(step_us),
+            step_us / rtt,
+            if step_us / rtt <= 1.5 {
+                "met"
+            } else {
+                "MISSED"
+            },
+            if *m >= 2000.0 { "met" } else { "MISSED" }
+        );
+    }
+    if let (Some(r), Some(p)) = (rates.get("rust-fixed"), rates.get("rclpy-fixed")) {
+        println!(
+            "  Rust controller / rclpy controller (fixed behaviour): {:.2}x the steps/s",
+            r / p
+        );
+        report["rust_over_rclpy"] = json!(r / p);
+    }
+    if let Some(runs) = case_runs.get("rust-fixed + recorder") {
+        let (lost, exp) = runs.iter().map(recorder_loss).fold((0, 0), |(l, e), x| {
+            (
+                l + x["lost"].as_u64().unwrap_or(0),
+                e + x["expected"].as_u64().unwrap_or(0),
+            )
+        });
+        println!(
+            "  recorder loss: {lost} of {exp} step messages over {} runs ({:.3}%)",
+            runs.len(),
+            100.0 * lost as f64 / exp.max(1) as f64
+        );
+    }
+    println!(
+        "  machine: {} of {} runs started with other load above {:.0}% CPU (highest {:.0}%){}",
+        b.busy_runs,
+        b.run_no_runs(),
+        100.0 * args.busy_max,
+        100.0 * b.max_busy,
+        if b.busy_runs > 0 {
+            "; those numbers are pessimistic"
+        } else {
+            ""
+        }
+    );
+    report["busy_runs"] = json!(b.busy_runs);
+    report["max_busy"] = json!(b.max_busy);
+    if let Some(path) = &args.json {
+        std::fs::write(path, serde_json::to_string_pretty(&report)?)?;
+        println!("  results written to {}", path.display());
+    }
+    Ok(())
+}
+
+fn join(v: &[f64], decimals: usize) -> String {
+    v.iter()
+        .map(|x| format!("{x:.decimals$}"))
+        .collect::<Vec<_>>()
+        .join("/")
+}
+
+/// µs per step of `kind` stepping the seed's world in this process (the best of 5 runs of
+/// the same run, capped at `cap` steps).
+fn compute_floor(kind: learners::PolicyKind, seed: u64, cap: u64) -> Result<f64> {
+    let config = sim_world::WorldConfig::default();
+    let params = learners::PolicyParams::default();
+    let mut best = f64::INFINITY;
+    for _ in 0..5 {
+        let t = Instant::now();
+        let r = learners::training::train_run(
+            &config,
+            kind,
+            &params,
+            sim_world::RunSeeds::new(seed, 0),
+            cap,
+        )?;
+        let per = t.elapsed().as_secs_f64() * 1e6 / r.total_steps.max(1) as f64;
+        best = best.min(per);
+    }
+    Ok(best)
+}
+
+/// Recorded vs published for the step topics of one recorder run. A run of S steps (the
+/// summary's `steps`) publishes, once each, the readings of steps 0..S-1 on each sensor, the
+/// outcomes of steps 0..S-1, and the controller's moves 0..S-1 (lockstep re-sends publish a
+/// step again; those repeats are not counted). Loss = the steps of those ranges missing from
+/// the bag.
+fn recorder_loss(run: &Value) -> Value {
+    let rec = &run["recorded"];
+    let steps = run["summary"]["steps"].as_u64().unwrap_or(0);
+    let topics = [
+        "/robot/sensors/left",
+        "/robot/sensors/ahead",
+        "/robot/sensors/right",
+        "/robot/outcome",
+        "/robot/cmd_move",
+    ];
+    let mut expected = 0u64;
+    let mut got = 0u64;
+    let mut per = Vec::new();
+    for t in topics {
+        let d = rec["distinct_steps"][t].as_u64().unwrap_or(0).min(steps);
+        expected += steps;
+        got += d;
+        per.push(format!("{} {d}/{steps}", t.rsplit('/').next().unwrap_or(t)));
+    }
+    let pose = rec["messages"]["/robot/pose"].as_u64().unwrap_or(0);
+    let lost = expected - got;
+    json!({
+        "expected": expected,
+        "recorded": got,
+        "lost": lost,
+        "loss_fraction": lost as f64 / expected.max(1) as f64,
+        "pose_messages": pose,
+        "undecodable": rec["undecodable"],
+        "text": format!(
+            "{got} of {expected} step messages recorded, loss {:.3}% ({}; pose {pose} messages for {steps} steps; {} undecodable)",
+            100.0 * lost as f64 / expected.max(1) as f64,
+            per.join(", "),
+            rec["undecodable"]
+        ),
+    })
+}
+
+fn ols_slope(x: &[f64], y: &[f64]) -> f64 {
+    let n = x.len() as f64;
+    let mx = x.iter().sum::<f64>() / n;
+    let my = y.iter().sum::<f64>() / n;
+    let num: f64 = x.iter().zip(y).map(|(a, b)| (a - mx) * (b - my)).sum();
+    let den: f64 = x.iter().map(|a| (a - mx) * (a - mx)).sum();
+    num / den
+}

@@ -1,0 +1,161 @@
+//! `kohonav_bench dds`: how fast the node stack runs over DDS on this machine.
+//!
+//!   cargo run --release -p kohonav_bench -- dds [--reps 5] [--steps 4000] [--rclpy-steps 2000]
+//!
+//! One invocation measures, with medians over `--reps` repetitions:
+//! 1. the Rust↔Rust ping-pong of one small message (two processes): the floor of one exchange;
+//!    and the same exchange with 2..5 replies per request, the shape of a step, so the slope is
+//!    what each extra message costs;
+//! 2. lockstep steps/s of `kohonav_simulator` + `kohonav_controller` (fixed and kohonen);
+//! 3. the same loop with the rclpy controller `tests/py/fixed_controller.py`;
+//! 4. the recorder recording the lockstep run: recorded vs published per topic.
+//!
+//! It opens DDS only inside a loopback-only network namespace: started anywhere else it
+//! re-executes itself through `launch_scripts/netns.sh`, and refuses to run if that is not
+//! possible. The other subcommands are the benchmark's own peer processes.
+
+mod dds;
+mod pingpong;
+mod probe;
+mod stats;
+
+use std::path::PathBuf;
+
+use anyhow::{Result, bail};
+use clap::{Parser, Subcommand};
+
+#[derive(Parser)]
+#[command(
+    name = "kohonav_bench",
+    about = "Benchmarks of the kohonav node stack over DDS"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Cmd,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Steps/s over DDS (Rust and rclpy controllers), the ping-pong floor, recorder loss.
+    Dds(dds::DdsArgs),
+    /// Peer process: answers /bench/cmd with `fan` replies (started by `dds`).
+    #[command(hide = true)]
+    PongServer {
+        #[arg(long)]
+        domain: u16,
+        #[arg(long, default_value_t = 1)]
+        fan: usize,
+    },
+    /// Peer process: an instrumented Rust controller (fixed behaviour) for the lockstep loop,
+    /// prints `RESULT {json}` with where a step's time goes.
+    #[command(hide = true)]
+    ProbeController {
+        #[arg(long)]
+        domain: u16,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Stop after this many seconds without input.
+        #[arg(long, default_value_t = 2.0)]
+        idle: f64,
+    },
+    /// Peer process: times round trips against `pong-server`, prints `RESULT {json}`.
+    #[command(hide = true)]
+    PingClient {
+        #[arg(long)]
+        domain: u16,
+        #[arg(long, default_value_t = 1)]
+        fan: usize,
+        #[arg(long, default_value_t = 300)]
+        warmup: usize,
+        #[arg(long, default_value_t = 2000)]
+        n: usize,
+    },
+}
+
+/// Whether this process's network namespace has no interface but `lo`.
+pub fn loopback_only() -> bool {
+    std::fs::read_to_string("/proc/net/dev")
+        .map(|dev| {
+            dev.lines()
+                .skip(2)
+                .filter_map(|l| l.split(':').next())
+                .all(|n| n.trim() == "lo")
+        })
+        .unwrap_or(false)
+}
+
+/// The repository root (for launch_scripts/, tests/py/ and the venv).
+pub fn repo_root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../..")
+        .canonicalize()
+        .unwrap_or_else(|_| PathBuf::from("."))
+}
+
+/// Re-executes this command inside `launch_scripts/netns.sh` unless already loopback-only.
+fn ensure_loopback_namespace() -> Result<()> {
+    if loopback_only() {
+        return Ok(());
+    }
+    if std::env::var("KOHONAV_NETNS").as_deref() == Ok("1") {
+        bail!(
+            "refusing to run: KOHONAV_NETNS=1 but this network namespace has interfaces besides lo"
+        );
+    }
+    let netns = repo_root().join("launch_scripts/netns.sh");
+    if !netns.exists() {
+        bail!(
+            "refusing to run outside a loopback-only network namespace, and {} is missing",
+            netns.display()
+        );
+    }
+    eprintln!(
+        "kohonav_bench: not in a loopback-only network namespace; re-running inside {}",
+        netns.display()
+    );
+    let exe = std::env::current_exe()?;
+    let status = std::process::Command::new(&netns)
+        .arg(exe)
+        .args(std::env::args_os().skip(1))
+        .status()?;
+    std::process::exit(status.code().unwrap_or(1));
+}
+
+fn runtime() -> Result<tokio::runtime::Runtime> {
+    Ok(tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()?)
+}
+
+fn main() -> Result<()> {
+    let cli = Cli::parse();
+    // Every subcommand opens DDS.
+    ensure_loopback_namespace()?;
+    match cli.command {
+        Cmd::Dds(args) => dds::run(args),
+        Cmd::PongServer { domain, fan } => runtime()?.block_on(pingpong::server(domain, fan)),
+        Cmd::ProbeController { domain, seed, idle } => {
+            let r = runtime()?.block_on(probe::controller(
+                domain,
+                seed,
+                std::time::Duration::from_secs_f64(idle),
+            ))?;
+            println!("RESULT {r}");
+            Ok(())
+        }
+        Cmd::PingClient {
+            domain,
+            fan,
+            warmup,
+            n,
+        } => {
+            let rtts = runtime()?.block_on(pingpong::client(domain, fan, warmup, n))?;
+            let s = stats::Summary::of(&rtts);
+            println!(
+                "RESULT {}",
+                serde_json::json!({"fan": fan, "n": rtts.len(), "median_us": s.median, "p90_us": s.p90, "p99_us": s.p99, "min_us": s.min, "max_us": s.max, "mean_us": s.mean})
+            );
+            Ok(())
+        }
+    }
+}

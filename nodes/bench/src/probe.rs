@@ -1,0 +1,216 @@
+//! An instrumented Rust controller for the lockstep loop (the fixed behaviour), to see where a
+//! step's time goes from the controller's side without touching `kohonav_controller`.
+//!
+//! Same pattern as a kohonav node: ros2-client on a loopback-only participant, the contract's
+//! topics and QoS, one pinned `async_stream()` per subscription in one `select!`. Per step `k`
+//! it notes when the first and the last of its four inputs (three readings of `k`, the
+//! outcome of `k-1`) arrived and when `Move{k}` went out; the medians over the run split a
+//! step into: move sent -> first input (the simulator's turn and the transport both ways),
+//! first -> last input (the four messages arriving one after another), last input -> move
+//! sent (the controller's own work and `async_publish`).
+
+use std::collections::BTreeMap;
+use std::pin::pin;
+use std::time::{Duration, Instant};
+
+use anyhow::{Result, bail};
+use futures::StreamExt;
+use kohonav_msgs::builtin_interfaces::Time;
+use kohonav_msgs::std_msgs::Header;
+use kohonav_msgs::{Beacon, Move, Outcome, RosMessage, SensorReading};
+use learners::{FixedBehaviour, Policy};
+use ros2_client::qos::{Durability, History};
+use ros2_client::{MessageTypeName, Name, NodeName, NodeOptions};
+use serde_json::{Value, json};
+use sim_world::{Kind, Reading};
+
+use crate::pingpong::{loopback_context, shutdown_signal, step_qos};
+
+fn type_of<T: RosMessage>() -> MessageTypeName {
+    MessageTypeName::new(T::PACKAGE, T::NAME)
+}
+
+fn reading(m: &SensorReading) -> Reading {
+    Reading {
+        kind: Kind::from_code(m.kind).unwrap_or(Kind::Empty),
+        distance: m.distance,
+    }
+}
+
+#[derive(Default)]
+struct StepTimes {
+    first: Option<Instant>,
+    last: Option<Instant>,
+    readings: [Option<Reading>; 3],
+}
+
+pub async fn controller(domain: u16, seed: u64, idle: Duration) -> Result<Value> {
+    let ctx = loopback_context(domain)?;
+    let mut node = ctx.new_node(
+        NodeName::new("/", "controller")?,
+        NodeOptions::new().enable_rosout(false),
+    )?;
+    let q = step_qos();
+    let latched = step_qos()
+        .durability(Durability::TransientLocal)
+        .history(History::KeepLast { depth: 1 });
+    let sensor_topics = ["left", "ahead", "right"].map(|f| {
+        node.create_topic(
+            &Name::new("/robot/sensors", f).expect("name"),
+            type_of::<SensorReading>(),
+            &q,
+        )
+    });
+    let mut subs = Vec::new();
+    for t in sensor_topics {
+        subs.push(node.create_subscription::<SensorReading>(&t?, Some(q.clone()))?);
+    }
+    let out_t = node.create_topic(&Name::new("/robot", "outcome")?, type_of::<Outcome>(), &q)?;
+    let out_sub = node.create_subscription::<Outcome>(&out_t, Some(q.clone()))?;
+    let move_t = node.create_topic(&Name::new("/robot", "cmd_move")?, type_of::<Move>(), &q)?;
+    let move_pub = node.create_publisher::<Move>(&move_t, Some(q.clone()))?;
+    let beacon_t = node.create_topic(
+        &Name::new("/robot", "beacon")?,
+        type_of::<Beacon>(),
+        &latched,
+    )?;
+    let beacon_sub = node.create_subscription::<Beacon>(&beacon_t, Some(latched.clone()))?;
+    let beacon_pub = node.create_publisher::<Beacon>(&beacon_t, Some(latched))?;
+    let spinner = tokio::spawn(node.spinner()?.spin());
+
+    let mut policy = FixedBehaviour::new(seed);
+    let mut pending: BTreeMap<u64, StepTimes> = BTreeMap::new();
+    let mut outcome_step: Option<u64> = None;
+    let mut next: Option<u64> = None;
+    let mut sent: BTreeMap<u64, Instant> = BTreeMap::new();
+    let mut first_in: BTreeMap<u64, Instant> = BTreeMap::new();
+    let mut last_in: BTreeMap<u64, Instant> = BTreeMap::new();
+    let mut publish_us = Vec::new();
+    let mut stopped = "idle";
+    {
+        let mut left = pin!(subs[0].async_stream());
+        let mut ahead = pin!(subs[1].async_stream());
+        let mut right = pin!(subs[2].async_stream());
+        let mut outcomes = pin!(out_sub.async_stream());
+        let mut beacons = pin!(beacon_sub.async_stream());
+        let mut stop = pin!(shutdown_signal());
+        let mut last_input = Instant::now();
+        let start = Instant::now();
+        let mut tick = tokio::time::interval(Duration::from_millis(100));
+        tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+        loop {
+            let mut got: Option<(usize, SensorReading)> = None;
+            tokio::select! {
+                _ = &mut stop => { stopped = "signal"; break }
+                _ = tick.tick() => {
+                    let quiet = if next.is_some() { last_input.elapsed() } else { start.elapsed() / 10 };
+                    if quiet > idle { break }
+                }
+                Some(Ok((b, _))) = beacons.next() => {
+                    if b.reason != Beacon::SENSOR_TIMEOUT { stopped = "beacon"; break }
+                }
+                Some(Ok((o, _))) = outcomes.next() => {
+                    let now = Instant::now();
+                    last_input = now;
+                    let t = pending.entry(o.step + 1).or_default();
+                    t.first.get_or_insert(now);
+                    t.last = Some(now);
+                    outcome_step = Some(outcome_step.map_or(o.step, |s| s.max(o.step)));
+                    if o.targets_remaining == 0 {
+                        let b = Beacon { header: Header::new(crate::probe::now(), ""), step: o.step, reason: Beacon::MISSION_COMPLETE, detail: "every target captured".into() };
+                        let _ = beacon_pub.async_publish(b).await;
+                        stopped = "mission_complete";
+                        tokio::time::sleep(Duration::from_millis(300)).await;
+                        break;
+                    }
+                }
+                Some(Ok((m, _))) = left.next() => got = Some((0, m)),
+                Some(Ok((m, _))) = ahead.next() => got = Some((1, m)),
+                Some(Ok((m, _))) = right.next() => got = Some((2, m)),
+            }
+            if let Some((i, m)) = got {
+                let now = Instant::now();
+                last_input = now;
+                let k = m.step;
+                if next.is_none() {
+                    next = Some(k);
+                    outcome_step = k.checked_sub(1).or(outcome_step);
+                }
+                if k >= next.unwrap_or(0) {
+                    let t = pending.entry(k).or_default();
+                    t.first.get_or_insert(now);
+                    t.last = Some(now);
+                    t.readings[i] = Some(reading(&m));
+                }
+            }
+            // Act when step `next` is complete.
+            let Some(k) = next else { continue };
+            let ready = pending
+                .get(&k)
+                .is_some_and(|t| t.readings.iter().all(Option::is_some))
+                && (k == 0 || outcome_step.is_some_and(|s| s + 1 >= k));
+            if !ready {
+                continue;
+            }
+            let t = pending.remove(&k).unwrap();
+            let r = t.readings.map(|x| x.unwrap());
+            let mv = policy.act(&r);
+            let msg = Move {
+                header: Header::new(now(), ""),
+                step: k,
+                r#move: mv as u8,
+            };
+            let p0 = Instant::now();
+            if let Err(e) = move_pub.async_publish(msg).await {
+                bail!("publish: {e}");
+            }
+            let done = Instant::now();
+            publish_us.push((done - p0).as_secs_f64() * 1e6);
+            sent.insert(k, done);
+            first_in.insert(k, t.first.unwrap());
+            last_in.insert(k, t.last.unwrap());
+            next = Some(k + 1);
+            pending.retain(|s, _| *s > k);
+        }
+    }
+    drop(subs);
+    drop(out_sub);
+    drop(beacon_sub);
+    drop(move_pub);
+    drop(beacon_pub);
+    drop(node);
+    let _ = tokio::time::timeout(Duration::from_secs(2), spinner).await;
+
+    let us = |d: Duration| d.as_secs_f64() * 1e6;
+    let steps: Vec<u64> = sent
+        .keys()
+        .copied()
+        .filter(|k| *k >= 1 && sent.contains_key(&(k - 1)))
+        .collect();
+    let med = |v: Vec<f64>| crate::stats::median(&v);
+    let step_us = med(steps.iter().map(|k| us(sent[k] - sent[&(k - 1)])).collect());
+    let elapsed = match (sent.values().next(), sent.values().last()) {
+        (Some(a), Some(b)) if b > a => us(*b - *a) / 1e6,
+        _ => 0.0,
+    };
+    Ok(json!({
+        "moves": sent.len(),
+        "stopped": stopped,
+        "steps_per_s": if elapsed > 0.0 { (sent.len() - 1) as f64 / elapsed } else { 0.0 },
+        "timing": {
+            "steps": steps.len(),
+            "step_us": step_us,
+            "sent_to_first_input_us": med(steps.iter().map(|k| us(first_in[k].saturating_duration_since(sent[&(k - 1)]))).collect()),
+            "first_to_last_input_us": med(steps.iter().map(|k| us(last_in[k] - first_in[k])).collect()),
+            "last_input_to_sent_us": med(steps.iter().map(|k| us(sent[k] - last_in[k])).collect()),
+            "publish_call_us": crate::stats::median(&publish_us),
+        }
+    }))
+}
+
+pub fn now() -> Time {
+    let d = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap_or_default();
+    Time::new(d.as_secs() as i32, d.subsec_nanos())
+}

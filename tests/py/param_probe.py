@@ -1,0 +1,98 @@
+"""Reads a node's declared parameters with rclpy's parameter client, as `ros2 param dump` would.
+
+    param_probe.py --node /simulator [--node /controller ...] [--timeout 15]
+                   [--raw-get NAME ...]
+
+For each node: `AsyncParameterClient.wait_for_services`, `list_parameters`, then
+`get_parameters` and `describe_parameters` for every listed name. With --raw-get it also calls
+the node's `get_parameters` service directly (rcl_interfaces/srv/GetParameters), without the
+client class. Prints one RESULT line:
+    {"/simulator": {"names": [...], "values": {name: value}, "types": {name: type code},
+                    "raw": {name: value}, "error": null}, ...}
+"""
+
+import argparse
+import time
+
+import rclpy
+from rcl_interfaces.msg import ParameterType
+from rcl_interfaces.srv import GetParameters
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter_client import AsyncParameterClient
+
+import kohonav_rt as rt
+
+
+def value_of(pv):
+    """rcl_interfaces/ParameterValue -> plain JSON value."""
+    t = pv.type
+    if t == ParameterType.PARAMETER_BOOL:
+        return pv.bool_value
+    if t == ParameterType.PARAMETER_INTEGER:
+        return pv.integer_value
+    if t == ParameterType.PARAMETER_DOUBLE:
+        return pv.double_value
+    if t == ParameterType.PARAMETER_STRING:
+        return pv.string_value
+    if t == ParameterType.PARAMETER_BYTE_ARRAY:
+        return list(pv.byte_array_value)
+    if t == ParameterType.PARAMETER_BOOL_ARRAY:
+        return list(pv.bool_array_value)
+    if t == ParameterType.PARAMETER_INTEGER_ARRAY:
+        return list(pv.integer_array_value)
+    if t == ParameterType.PARAMETER_DOUBLE_ARRAY:
+        return list(pv.double_array_value)
+    if t == ParameterType.PARAMETER_STRING_ARRAY:
+        return list(pv.string_array_value)
+    return None
+
+
+def wait(ex, future, deadline):
+    rt.spin_until(ex, future.done, max(0.0, deadline - time.monotonic()), period=0.02)
+    if not future.done():
+        raise TimeoutError("no answer")
+    return future.result()
+
+
+def probe(node, ex, fq, deadline, raw_names):
+    out = {"names": [], "values": {}, "types": {}, "raw": {}, "error": None}
+    client = AsyncParameterClient(node, fq)
+    try:
+        if not client.wait_for_services(timeout_sec=max(0.1, deadline - time.monotonic())):
+            raise TimeoutError(f"parameter services of {fq} not available")
+        names = list(wait(ex, client.list_parameters(), deadline).result.names)
+        out["names"] = sorted(names)
+        got = wait(ex, client.get_parameters(names), deadline).values
+        out["values"] = {n: value_of(v) for n, v in zip(names, got)}
+        desc = wait(ex, client.describe_parameters(names), deadline).descriptors
+        out["types"] = {d.name: d.type for d in desc}
+        if raw_names:
+            cli = node.create_client(GetParameters, f"{fq}/get_parameters")
+            if not cli.wait_for_service(timeout_sec=max(0.1, deadline - time.monotonic())):
+                raise TimeoutError(f"{fq}/get_parameters not available")
+            res = wait(ex, cli.call_async(GetParameters.Request(names=raw_names)), deadline)
+            out["raw"] = {n: value_of(v) for n, v in zip(raw_names, res.values)}
+    except Exception as e:
+        out["error"] = repr(e)
+    return out
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--node", action="append", required=True)
+    ap.add_argument("--timeout", type=float, default=15.0)
+    ap.add_argument("--raw-get", action="append", default=[])
+    args = ap.parse_args()
+
+    rt.init()
+    node = rclpy.create_node("param_probe")
+    ex = SingleThreadedExecutor()
+    ex.add_node(node)
+    deadline = time.monotonic() + args.timeout
+    rt.emit({fq: probe(node, ex, fq, deadline, args.raw_get) for fq in args.node})
+    node.destroy_node()
+    rclpy.shutdown()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,203 @@
+//! rclpy sees the three Rust nodes in the ROS graph: by name, with every contract topic and its
+//! type (docs/protocol.md, "Names"), per node as publisher or subscriber, and with their
+//! parameter services. What `ros2 node list` / `ros2 node info` / `ros2 topic list -t` show.
+
+#[path = "rclpy_support/mod.rs"]
+mod support;
+
+use std::time::Duration;
+
+use serde_json::{Value, json};
+use support::Stack;
+
+const SENSOR: &str = "kohonav_msgs/msg/SensorReading";
+const OUTCOME: &str = "kohonav_msgs/msg/Outcome";
+const MOVE: &str = "kohonav_msgs/msg/Move";
+const BEACON: &str = "kohonav_msgs/msg/Beacon";
+const POSE: &str = "geometry_msgs/msg/PoseStamped";
+const MAP: &str = "nav_msgs/msg/OccupancyGrid";
+const TARGETS: &str = "geometry_msgs/msg/PoseArray";
+
+fn sensors() -> Endpoints {
+    vec![
+        ("/robot/sensors/left", SENSOR),
+        ("/robot/sensors/ahead", SENSOR),
+        ("/robot/sensors/right", SENSOR),
+    ]
+}
+
+/// Every topic of the contract with its type.
+fn contract() -> Endpoints {
+    let mut all = sensors();
+    all.extend([
+        ("/robot/outcome", OUTCOME),
+        ("/robot/cmd_move", MOVE),
+        ("/robot/beacon", BEACON),
+        ("/robot/pose", POSE),
+        ("/world/map", MAP),
+        ("/world/targets", TARGETS),
+    ]);
+    all
+}
+
+fn as_map(pairs: &[(&str, &str)]) -> Value {
+    Value::Object(
+        pairs
+            .iter()
+            .map(|(t, ty)| (t.to_string(), json!(ty)))
+            .collect(),
+    )
+}
+
+/// (node, publishes, subscribes) as the contract has it.
+/// Topic and type pairs.
+type Endpoints = Vec<(&'static str, &'static str)>;
+
+fn expectations() -> Vec<(&'static str, Endpoints, Endpoints)> {
+    let mut sim_pub = sensors();
+    sim_pub.extend([
+        ("/robot/outcome", OUTCOME),
+        ("/robot/pose", POSE),
+        ("/world/map", MAP),
+        ("/world/targets", TARGETS),
+    ]);
+    let sim_sub = vec![("/robot/cmd_move", MOVE), ("/robot/beacon", BEACON)];
+    let ctl_pub = vec![("/robot/cmd_move", MOVE), ("/robot/beacon", BEACON)];
+    let mut ctl_sub = sensors();
+    ctl_sub.push(("/robot/outcome", OUTCOME));
+    // The recorder records the whole contract.
+    let rec_sub = contract();
+    vec![
+        ("/simulator", sim_pub, sim_sub),
+        ("/controller", ctl_pub, ctl_sub),
+        ("/recorder", vec![], rec_sub),
+    ]
+}
+
+#[test]
+fn rclpy_sees_the_three_nodes_their_topics_and_types() {
+    let mut st = Stack::new("rclpy_graph", 31);
+    let bag = st.dir.join("bag");
+    // Real-time clock at a low rate, so the nodes stay up (and idle) while rclpy looks.
+    st.spawn(
+        "simulator",
+        st.node_cmd("kohonav_simulator", &["--seed", "3", "--rate", "20"]),
+    );
+    st.spawn(
+        "controller",
+        st.node_cmd("kohonav_controller", &["--seed", "3", "--policy", "fixed"]),
+    );
+    st.spawn(
+        "recorder",
+        st.node_cmd("kohonav_recorder", &["--out", bag.to_str().unwrap()]),
+    );
+
+    let expect: Value = Value::Object(
+        expectations()
+            .into_iter()
+            .map(|(n, p, s)| {
+                (
+                    n.to_string(),
+                    json!({"publishes": as_map(&p), "subscribes": as_map(&s)}),
+                )
+            })
+            .collect(),
+    );
+    let (status, obs) = st.run_py(
+        "graph_probe",
+        "graph_probe.py",
+        &["--expect", &expect.to_string(), "--timeout", "20"],
+        Duration::from_secs(40),
+    );
+    assert!(
+        status.success(),
+        "graph_probe failed: {status}\n{}",
+        st.logs()
+    );
+
+    // 1. The nodes, by name (namespace "/").
+    let nodes: Vec<&str> = obs["nodes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_str().unwrap())
+        .collect();
+    for n in ["/simulator", "/controller", "/recorder"] {
+        assert!(
+            nodes.contains(&n),
+            "rclpy's get_node_names_and_namespaces lacks {n}: {nodes:?}\n{}",
+            st.logs()
+        );
+    }
+
+    // 2. Every contract topic exists with exactly its contract type (one type per topic).
+    let topics = &obs["topics"];
+    for (t, ty) in contract() {
+        let types = topics[t].as_array().unwrap_or_else(|| {
+            panic!("topic {t} missing from get_topic_names_and_types: {topics}")
+        });
+        assert_eq!(types, &vec![json!(ty)], "types of {t}");
+    }
+
+    // 3. Per node: the contract's publishers and subscribers with their types.
+    for (n, publishes, subscribes) in expectations() {
+        let got = &obs["per_node"][n];
+        assert_eq!(got["present"], json!(true), "{n}: {got}");
+        for (kind, want) in [("publishes", &publishes), ("subscribes", &subscribes)] {
+            for (t, ty) in want {
+                let types = got[kind][*t]
+                    .as_array()
+                    .unwrap_or_else(|| panic!("{n} {kind} lacks {t}: {}", got[kind]));
+                assert!(
+                    types.contains(&json!(ty)),
+                    "{n} {kind} {t} with {types:?}, want {ty}"
+                );
+            }
+        }
+        // Nothing of the contract where it does not belong: a node publishes only what the
+        // table says it publishes (any node may raise a beacon, e.g. FAULT).
+        for (t, _) in contract()
+            .into_iter()
+            .filter(|(t, _)| *t != "/robot/beacon")
+        {
+            let listed = got["publishes"].get(t).is_some();
+            let allowed = publishes.iter().any(|(p, _)| *p == t);
+            assert!(
+                !listed || allowed,
+                "{n} publishes {t}, which the contract does not give it"
+            );
+        }
+        // The parameter services ros2-client's spinner serves.
+        for svc in [
+            "get_parameters",
+            "list_parameters",
+            "set_parameters",
+            "describe_parameters",
+        ] {
+            let name = format!("{n}/{svc}");
+            let types = got["services"][&name]
+                .as_array()
+                .unwrap_or_else(|| panic!("{n} lacks service {name}: {}", got["services"]));
+            assert!(
+                types[0]
+                    .as_str()
+                    .unwrap()
+                    .starts_with("rcl_interfaces/srv/"),
+                "{name}: {types:?}"
+            );
+        }
+    }
+    assert_eq!(obs["satisfied"], json!(true));
+
+    // The nodes shut down cleanly on SIGINT (so they leave the graph at once).
+    for n in ["controller", "simulator", "recorder"] {
+        let status = st
+            .interrupt(n, Duration::from_secs(5))
+            .unwrap_or_else(|| panic!("{n} ignored SIGINT\n{}", st.logs()));
+        assert!(
+            status.success(),
+            "{n} exited with {status} on SIGINT\n{}",
+            st.logs()
+        );
+    }
+}

@@ -1,0 +1,122 @@
+//! An rclpy node decodes what the Rust simulator and controller publish, with the generated
+//! Python `kohonav_msgs` (and nav_msgs / geometry_msgs): the three sensor topics, the outcome,
+//! the moves, the pose and the latched map and targets, each checked against
+//! docs/protocol.md by tests/py/listen.py.
+
+#[path = "rclpy_support/mod.rs"]
+mod support;
+
+use std::time::Duration;
+
+use serde_json::{Value, json};
+use support::{Stack, f, u};
+
+#[test]
+fn rclpy_decodes_sensors_outcome_and_moves_from_the_rust_nodes() {
+    let mut st = Stack::new("rclpy_sensors", 32);
+    // rclpy listens first; the simulator runs in real time, so the listener may join anywhere.
+    st.spawn(
+        "listen",
+        st.py_cmd("listen.py", &["--steps", "60", "--timeout", "25"]),
+    );
+    st.spawn(
+        "simulator",
+        st.node_cmd("kohonav_simulator", &["--seed", "11", "--rate", "50"]),
+    );
+    st.spawn(
+        "controller",
+        st.node_cmd("kohonav_controller", &["--seed", "11", "--policy", "fixed"]),
+    );
+    let status = st.wait("listen", Duration::from_secs(40));
+    let r = st.result("listen");
+    assert!(
+        status.success(),
+        "listen.py failed: {status}\n{}",
+        st.logs()
+    );
+
+    // Every message decoded and passed the contract checks.
+    assert_eq!(
+        r["violations"],
+        json!([]),
+        "contract violations seen by rclpy: {}\n{}",
+        r["violations"],
+        st.logs()
+    );
+    assert_eq!(u(&r, "n_violations"), 0);
+    assert!(
+        u(&r, "complete_steps") >= 60,
+        "only {} complete steps: {r}\n{}",
+        r["complete_steps"],
+        st.logs()
+    );
+    let counts = &r["counts"];
+    for frame in ["left", "ahead", "right"] {
+        let n = counts[format!("sensors/{frame}")].as_u64().unwrap_or(0);
+        assert!(n >= 60, "{n} readings on /robot/sensors/{frame}: {counts}");
+    }
+    assert!(
+        counts["outcome"].as_u64().unwrap_or(0) >= 59,
+        "outcomes: {counts}"
+    );
+    assert!(
+        counts["cmd_move"].as_u64().unwrap_or(0) >= 59,
+        "moves: {counts}"
+    );
+    assert!(
+        counts["pose"].as_u64().unwrap_or(0) >= 59,
+        "poses: {counts}"
+    );
+    // Moves answered the readings and the outcomes agree with what the readings predicted.
+    assert!(
+        u(&r, "cross_checked") >= 55,
+        "only {} steps cross-checked: {r}",
+        r["cross_checked"]
+    );
+
+    // Values are of the generated Python types and in range.
+    let sample = r["samples"]["sensors/ahead"].as_str().unwrap();
+    assert!(
+        sample.starts_with("kohonav_msgs.msg.SensorReading("),
+        "{sample}"
+    );
+    assert!(
+        r["samples"]["outcome"]
+            .as_str()
+            .unwrap()
+            .starts_with("kohonav_msgs.msg.Outcome(")
+    );
+    for k in r["kinds_seen"].as_array().unwrap() {
+        assert!([0, 1, 2].contains(&k.as_u64().unwrap()), "kind {k}");
+    }
+    assert!(
+        r["kinds_seen"].as_array().unwrap().len() >= 2,
+        "60 steps in the default world see more than one kind: {r}"
+    );
+    let max_range = r["max_range"].as_array().unwrap();
+    assert_eq!(
+        max_range.len(),
+        1,
+        "one max_range for every reading: {max_range:?}"
+    );
+    assert!(max_range[0].as_f64().unwrap() >= 1.0);
+
+    // The latched world, as a late-joining rclpy node gets it.
+    let map: &Value = &r["map"];
+    assert_eq!(map["frame_id"], json!("map"), "{map}");
+    assert_eq!(f(map, "resolution"), 1.0);
+    assert_eq!(u(map, "cells"), u(map, "width") * u(map, "height"));
+    assert!(
+        map["values"].as_array().unwrap().contains(&json!(100)),
+        "walls are 100: {map}"
+    );
+    let targets = &r["targets"];
+    assert_eq!(targets["frame_id"], json!("map"), "{targets}");
+    let remaining = r["last_targets_remaining"].as_i64().unwrap();
+    assert!(remaining > 0, "{r}");
+    // The latched list may lag the newest outcome by a capture or two, never lead it.
+    assert!(
+        u(targets, "count") as i64 >= remaining,
+        "targets {targets} vs {remaining} remaining"
+    );
+}
