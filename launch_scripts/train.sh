@@ -3,6 +3,7 @@
 #
 #   launch_scripts/train.sh [--seed S] [--policy kohonen|lion|fixed]
 #                           [--lockstep | --rate HZ] [--bag-dir DIR] [--domain D]
+#                           [--targets N] [--max-steps N]
 #
 # Builds the three nodes if needed, then re-runs itself inside launch_scripts/netns.sh (a
 # network namespace with only loopback: nothing leaves the machine) and starts, as separate
@@ -25,7 +26,7 @@ ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 SELF="$ROOT/launch_scripts/$(basename "${BASH_SOURCE[0]}")"
 BIN="${CARGO_TARGET_DIR:-$ROOT/target}/release"
 
-usage() { sed -n '2,4p' "$SELF" | sed 's/^# \{0,1\}//' >&2; }
+usage() { sed -n '2,5p' "$SELF" | sed 's/^# \{0,1\}//' >&2; }
 die() { echo "train.sh: error: $*" >&2; exit 1; }
 bad_args() { echo "train.sh: $*" >&2; usage; exit 2; }
 
@@ -34,6 +35,7 @@ policy=kohonen
 clock=(--lockstep)
 bag_dir="$ROOT/bags"
 domain=""
+world=()
 orig_args=("$@")
 while [[ $# -gt 0 ]]; do
     case "$1" in
@@ -43,6 +45,9 @@ while [[ $# -gt 0 ]]; do
         --rate) [[ $# -ge 2 ]] || bad_args "--rate needs a value"; clock=(--rate "$2"); shift 2 ;;
         --bag-dir) [[ $# -ge 2 ]] || bad_args "--bag-dir needs a value"; bag_dir="$2"; shift 2 ;;
         --domain) [[ $# -ge 2 ]] || bad_args "--domain needs a value"; domain="$2"; shift 2 ;;
+        --targets|--max-steps)
+            [[ $# -ge 2 && "$2" =~ ^[0-9]+$ ]] || bad_args "$1 needs a whole number"
+            world+=("$1" "$2"); shift 2 ;;
         -h|--help) usage; exit 0 ;;
         *) bad_args "unknown option $1" ;;
     esac
@@ -153,7 +158,7 @@ reap recorder
 alive recorder || die "the recorder exited at once (status ${rc[recorder]:-?}); see $logs/recorder.log"
 start controller "$BIN/kohonav_controller" --domain "$domain" --policy "$policy" --seed "$seed" \
     --state "$run_dir/learner.state" --summary "$run_dir/controller.json"
-start simulator "$BIN/kohonav_simulator" --domain "$domain" --seed "$seed" "${clock[@]}" \
+start simulator "$BIN/kohonav_simulator" --domain "$domain" --seed "$seed" "${clock[@]}" ${world[@]+"${world[@]}"} \
     --summary "$run_dir/simulator.json"
 
 # Progress: the simulator's progress lines, as they come.
