@@ -10,7 +10,8 @@ use crate::{AnyPolicy, Error, Result};
 pub const MAGIC: &str = "KOHONAV-LEARNER-STATE";
 pub const VERSION: u32 = 1;
 
-fn fnv1a64(bytes: &[u8]) -> u64 {
+/// The payload checksum of a state file (FNV-1a, 64 bits).
+pub fn checksum(bytes: &[u8]) -> u64 {
     bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| {
         (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3)
     })
@@ -19,7 +20,7 @@ fn fnv1a64(bytes: &[u8]) -> u64 {
 /// The policy's whole state as the bytes of a state file.
 pub fn to_bytes(policy: &AnyPolicy) -> Vec<u8> {
     let payload = serde_json::to_vec(policy).expect("learner state serialises");
-    let mut out = format!("{MAGIC} {VERSION}\n{:016x}\n", fnv1a64(&payload)).into_bytes();
+    let mut out = format!("{MAGIC} {VERSION}\n{:016x}\n", checksum(&payload)).into_bytes();
     out.extend_from_slice(&payload);
     out
 }
@@ -46,7 +47,7 @@ pub fn from_bytes(bytes: &[u8]) -> Result<AnyPolicy> {
         .ok()
         .and_then(|s| u64::from_str_radix(s, 16).ok())
         .ok_or_else(|| Error::CorruptState("unreadable checksum line".into()))?;
-    if fnv1a64(payload) != sum {
+    if checksum(payload) != sum {
         return Err(Error::CorruptState(
             "checksum mismatch (truncated or altered file)".into(),
         ));
