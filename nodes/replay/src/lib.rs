@@ -1,0 +1,568 @@
+//! `kohonav_replay`: publishes a recorded bag's messages on their topics with the protocol's
+//! QoS (the QoS the recorder saw them offered with), at the recorded pace, `--rate` times it, or
+//! as fast as possible; with a topic filter, `--loop` and a start offset.
+//!
+//! With `--compare` it replays only what a driver publishes (sensors, outcome, pose, map,
+//! targets), listens to the moves a live controller computes from them, and reports how often
+//! they agree with the recorded moves. `--lockstep` does that step by step: it publishes the
+//! outcome of step k−1 and the readings of step k, waits for the controller's move k, and only
+//! then goes on, so a controller with the recorded seed and state reproduces the recorded moves
+//! exactly, whatever the machine's load.
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::pin::pin;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, bail};
+use futures::StreamExt;
+use kohonav::bag::{Bag, Record};
+use kohonav_msgs::geometry_msgs::{PoseArray, PoseStamped};
+use kohonav_msgs::nav_msgs::OccupancyGrid;
+use kohonav_msgs::{Beacon, Move, Outcome, RosMessage, SensorReading, decode};
+use kohonav_node::topics::{self, TopicSpec};
+use kohonav_node::{DdsArgs, DdsConfig, RosNode, Warnings, shutdown::Shutdown};
+use ros2_client::Publisher;
+use serde::Serialize;
+
+#[derive(Debug, clap::Parser)]
+#[command(
+    name = "kohonav_replay",
+    version,
+    about = "Replay a kohonav bag onto DDS"
+)]
+pub struct Cli {
+    /// A bag directory (metadata.yaml + .mcap) or a bare .mcap file.
+    pub bag: PathBuf,
+    #[command(flatten)]
+    pub dds: DdsArgs,
+    /// Pace: 1 is the recorded pace, 10 ten times faster.
+    #[arg(
+        long,
+        default_value_t = 1.0,
+        conflicts_with = "fast",
+        allow_negative_numbers = true
+    )]
+    pub rate: f64,
+    /// As fast as possible.
+    #[arg(long)]
+    pub fast: bool,
+    /// Only these topics (protocol names, e.g. /robot/pose); default: all.
+    #[arg(long, value_delimiter = ',')]
+    pub topics: Vec<String>,
+    /// Start again from the beginning after the end, until interrupted.
+    #[arg(long = "loop")]
+    pub repeat: bool,
+    /// Skip the first SECS seconds of the recording.
+    #[arg(
+        long,
+        value_name = "SECS",
+        default_value_t = 0.0,
+        allow_negative_numbers = true
+    )]
+    pub start_offset: f64,
+    /// Feed a live controller and compare its moves with the recorded ones.
+    #[arg(long)]
+    pub compare: bool,
+    /// With --compare: one step at a time, waiting for each move.
+    #[arg(long, requires = "compare")]
+    pub lockstep: bool,
+    /// With --lockstep: give up on a step's move after SECS (counted as missing).
+    #[arg(long, value_name = "SECS", default_value_t = 5.0)]
+    pub move_timeout: f64,
+    /// Also write the summary as JSON to this file.
+    #[arg(long, value_name = "FILE")]
+    pub summary: Option<PathBuf>,
+}
+
+#[derive(Debug, Clone)]
+pub struct Config {
+    pub dds: DdsConfig,
+    pub bag_path: PathBuf,
+    /// `None`: as fast as possible.
+    pub rate: Option<f64>,
+    pub topics: Vec<String>,
+    pub repeat: bool,
+    pub start_offset: Duration,
+    pub compare: bool,
+    pub lockstep: bool,
+    pub move_timeout: Duration,
+    pub summary: Option<PathBuf>,
+}
+
+impl Cli {
+    /// Checks every option before any DDS traffic.
+    pub fn into_config(self) -> anyhow::Result<Config> {
+        let rate = if self.fast {
+            None
+        } else {
+            if !(self.rate.is_finite() && self.rate > 0.0) {
+                bail!("--rate must be a positive number, got {}", self.rate);
+            }
+            Some(self.rate)
+        };
+        if !(self.start_offset.is_finite() && self.start_offset >= 0.0) {
+            bail!(
+                "--start-offset must be a non-negative number of seconds, got {}",
+                self.start_offset
+            );
+        }
+        if !(self.move_timeout.is_finite() && self.move_timeout > 0.0) {
+            bail!("--move-timeout must be positive, got {}", self.move_timeout);
+        }
+        for t in &self.topics {
+            if spec_of(t).is_none() {
+                bail!(
+                    "--topics: {t} is not a kohonav topic (one of {})",
+                    topics::ALL.map(|s| s.path).join(", ")
+                );
+            }
+        }
+        if self.repeat && self.compare {
+            bail!("--loop and --compare do not go together: a comparison runs once");
+        }
+        Ok(Config {
+            dds: self.dds.resolve()?,
+            bag_path: self.bag,
+            rate,
+            topics: self.topics,
+            repeat: self.repeat,
+            start_offset: Duration::from_secs_f64(self.start_offset),
+            compare: self.compare,
+            lockstep: self.lockstep,
+            move_timeout: Duration::from_secs_f64(self.move_timeout),
+            summary: self.summary,
+        })
+    }
+}
+
+/// The protocol topic a recorded topic name is (a namespaced recording matches by suffix).
+fn spec_of(recorded: &str) -> Option<&'static TopicSpec> {
+    topics::ALL
+        .iter()
+        .find(|s| recorded == s.path || recorded.ends_with(s.path))
+}
+
+/// A publisher for any protocol type; the recorded bytes are decoded and published typed.
+enum AnyPublisher {
+    Sensor(Publisher<SensorReading>),
+    Outcome(Publisher<Outcome>),
+    Move(Publisher<Move>),
+    Beacon(Publisher<Beacon>),
+    Pose(Publisher<PoseStamped>),
+    Map(Publisher<OccupancyGrid>),
+    Targets(Publisher<PoseArray>),
+}
+
+fn typed<T: RosMessage>(data: &[u8]) -> Result<T, String> {
+    decode::<T>(data).map_err(|e| e.to_string())
+}
+
+impl AnyPublisher {
+    fn new(node: &mut RosNode, spec: &TopicSpec) -> anyhow::Result<AnyPublisher> {
+        let q = spec.qos();
+        Ok(match spec.type_name {
+            SensorReading::TYPE_NAME => AnyPublisher::Sensor(node.publisher(spec.path, q)?),
+            Outcome::TYPE_NAME => AnyPublisher::Outcome(node.publisher(spec.path, q)?),
+            Move::TYPE_NAME => AnyPublisher::Move(node.publisher(spec.path, q)?),
+            Beacon::TYPE_NAME => AnyPublisher::Beacon(node.publisher(spec.path, q)?),
+            PoseStamped::TYPE_NAME => AnyPublisher::Pose(node.publisher(spec.path, q)?),
+            OccupancyGrid::TYPE_NAME => AnyPublisher::Map(node.publisher(spec.path, q)?),
+            PoseArray::TYPE_NAME => AnyPublisher::Targets(node.publisher(spec.path, q)?),
+            other => bail!("no publisher for type {other}"),
+        })
+    }
+
+    async fn publish(&self, data: &[u8]) -> Result<(), String> {
+        match self {
+            AnyPublisher::Sensor(p) => p
+                .async_publish(typed(data)?)
+                .await
+                .map_err(|e| format!("{e:?}")),
+            AnyPublisher::Outcome(p) => p
+                .async_publish(typed(data)?)
+                .await
+                .map_err(|e| format!("{e:?}")),
+            AnyPublisher::Move(p) => p
+                .async_publish(typed(data)?)
+                .await
+                .map_err(|e| format!("{e:?}")),
+            AnyPublisher::Beacon(p) => p
+                .async_publish(typed(data)?)
+                .await
+                .map_err(|e| format!("{e:?}")),
+            AnyPublisher::Pose(p) => p
+                .async_publish(typed(data)?)
+                .await
+                .map_err(|e| format!("{e:?}")),
+            AnyPublisher::Map(p) => p
+                .async_publish(typed(data)?)
+                .await
+                .map_err(|e| format!("{e:?}")),
+            AnyPublisher::Targets(p) => p
+                .async_publish(typed(data)?)
+                .await
+                .map_err(|e| format!("{e:?}")),
+        }
+    }
+}
+
+/// How the controller's moves compared with the recorded ones.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct Agreement {
+    /// Steps with a recorded move and a move from the controller.
+    pub compared: u64,
+    pub agreed: u64,
+    pub agreement: f64,
+    pub first_disagreement: Option<u64>,
+    /// Steps with a recorded move the controller never answered.
+    pub missing: u64,
+}
+
+/// How closely the replay kept the recorded gaps between messages.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct Pacing {
+    pub gaps: usize,
+    pub median_abs_error_ms: f64,
+    pub p95_abs_error_ms: f64,
+}
+
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct Summary {
+    pub bag: String,
+    pub mode: String,
+    pub published: BTreeMap<String, u64>,
+    pub passes: u64,
+    pub compare: Option<Agreement>,
+    pub pacing: Option<Pacing>,
+    pub warnings: BTreeMap<&'static str, u64>,
+    pub stopped_by: String,
+}
+
+pub fn run(config: Config) -> anyhow::Result<Summary> {
+    let bag = Bag::open(&config.bag_path)?;
+    let rt = kohonav_node::runtime().context("starting the tokio runtime")?;
+    let summary = rt.block_on(replay(&config, &bag))?;
+    if let Some(path) = &config.summary {
+        kohonav_node::fsutil::atomic_write(
+            path,
+            serde_json::to_string_pretty(&summary)?.as_bytes(),
+        )
+        .with_context(|| format!("writing {}", path.display()))?;
+    }
+    Ok(summary)
+}
+
+/// The recorded topics this replay publishes.
+fn wanted(config: &Config, spec: &TopicSpec) -> bool {
+    if !config.topics.is_empty() {
+        return config
+            .topics
+            .iter()
+            .any(|t| spec_of(t).is_some_and(|s| s.path == spec.path));
+    }
+    // Fed to a live controller, the replay plays the driver only.
+    !(config.compare && (spec.path == topics::CMD_MOVE || spec.path == topics::BEACON))
+}
+
+async fn replay(config: &Config, bag: &Bag) -> anyhow::Result<Summary> {
+    let mut shutdown = Shutdown::install()?;
+    let mut node = RosNode::new(
+        &config.dds,
+        topics::NODE_REPLAY,
+        ros2_client::NodeOptions::new().enable_rosout(true),
+    )
+    .context("creating the replay node")?;
+    let mut publishers: BTreeMap<&'static str, AnyPublisher> = BTreeMap::new();
+    for spec in topics::ALL.iter().filter(|s| wanted(config, s)) {
+        publishers.insert(spec.path, AnyPublisher::new(&mut node, spec)?);
+    }
+    let moves_sub = if config.compare {
+        Some(node.subscription::<Move>(topics::CMD_MOVE, kohonav_node::qos::step())?)
+    } else {
+        None
+    };
+    let mut warnings = Warnings::new("replay");
+    let mut summary = Summary {
+        bag: bag.mcap_path.display().to_string(),
+        mode: match (config.compare, config.lockstep) {
+            (true, true) => "compare, lockstep".into(),
+            (true, false) => "compare, paced".into(),
+            _ => "replay".into(),
+        },
+        ..Summary::default()
+    };
+    // Recorded messages to publish, in log-time order, from the start offset on.
+    let first = bag.records.iter().map(|r| r.log_time).min().unwrap_or(0);
+    let from = first + config.start_offset.as_nanos() as u64;
+    let mut records: Vec<(&Record, &'static str)> = bag
+        .records
+        .iter()
+        .filter(|r| r.log_time >= from)
+        .filter_map(|r| {
+            spec_of(&r.topic)
+                .filter(|s| publishers.contains_key(s.path))
+                .map(|s| (r, s.path))
+        })
+        .collect();
+    records.sort_by_key(|(r, _)| r.log_time);
+    if records.is_empty() {
+        bail!(
+            "{}: nothing to replay (check --topics and --start-offset)",
+            bag.mcap_path.display()
+        );
+    }
+    // Give discovery a moment so the first messages find their readers.
+    tokio::time::sleep(Duration::from_millis(500)).await;
+
+    if config.lockstep {
+        let sub = moves_sub
+            .as_ref()
+            .expect("compare mode subscribes to moves");
+        let (agreement, stopped) = lockstep(
+            config,
+            bag,
+            &publishers,
+            sub,
+            &mut shutdown,
+            &mut warnings,
+            &mut summary,
+        )
+        .await?;
+        summary.compare = Some(agreement);
+        summary.passes = 1;
+        summary.stopped_by = stopped;
+    } else {
+        let mut controller_moves: BTreeMap<u64, u8> = BTreeMap::new();
+        let mut errors_ms: Vec<f64> = Vec::new();
+        let stopped = 'outer: loop {
+            let start = Instant::now();
+            let base = records[0].0.log_time;
+            let mut last: Option<(u64, Instant)> = None;
+            let mut moves = moves_sub.as_ref().map(|s| Box::pin(s.async_stream()));
+            for &(record, path) in &records {
+                if let Some(rate) = config.rate {
+                    let due = start
+                        + Duration::from_secs_f64((record.log_time - base) as f64 / 1e9 / rate);
+                    // While waiting, collect the controller's moves and watch for a signal.
+                    loop {
+                        tokio::select! {
+                            _ = tokio::time::sleep_until(due.into()) => break,
+                            signal = shutdown.recv() => break 'outer signal.to_string(),
+                            Some(m) = async { match moves.as_mut() { Some(s) => s.next().await, None => std::future::pending().await } } => {
+                                if let Ok((m, _)) = m { controller_moves.entry(m.step).or_insert(m.r#move); }
+                            }
+                        }
+                    }
+                } else if let Some(signal) = futures::FutureExt::now_or_never(shutdown.recv()) {
+                    break 'outer signal.to_string();
+                }
+                let now = Instant::now();
+                if let Err(e) = publishers[path].publish(&record.data).await {
+                    warnings.warn("not_published", format_args!("{path}: {e}"));
+                    continue;
+                }
+                *summary.published.entry(path.to_string()).or_default() += 1;
+                if let (Some(rate), Some((t, at))) = (config.rate, last) {
+                    let want = (record.log_time - t) as f64 / 1e9 / rate;
+                    errors_ms.push(((now - at).as_secs_f64() - want).abs() * 1e3);
+                }
+                last = Some((record.log_time, now));
+            }
+            summary.passes += 1;
+            if let Some(mut s) = moves.take() {
+                // Moves still in flight for the last steps.
+                let grace = tokio::time::sleep(Duration::from_secs(1));
+                let mut grace = pin!(grace);
+                loop {
+                    tokio::select! {
+                        _ = &mut grace => break,
+                        Some(Ok((m, _))) = s.next() => { controller_moves.entry(m.step).or_insert(m.r#move); }
+                    }
+                }
+            }
+            if !config.repeat {
+                break "end of bag".to_string();
+            }
+        };
+        summary.stopped_by = stopped;
+        if !errors_ms.is_empty() {
+            errors_ms.sort_by(f64::total_cmp);
+            summary.pacing = Some(Pacing {
+                gaps: errors_ms.len(),
+                median_abs_error_ms: errors_ms[errors_ms.len() / 2],
+                p95_abs_error_ms: errors_ms[(errors_ms.len() * 95 / 100).min(errors_ms.len() - 1)],
+            });
+        }
+        if config.compare {
+            summary.compare = Some(agreement_of(&recorded_moves(bag), &controller_moves));
+        }
+    }
+    summary.warnings = warnings.totals();
+    drop(publishers);
+    drop(moves_sub);
+    node.shutdown(Duration::from_secs(2)).await;
+    Ok(summary)
+}
+
+fn recorded_moves(bag: &Bag) -> BTreeMap<u64, u8> {
+    let mut out = BTreeMap::new();
+    for r in bag.on(topics::CMD_MOVE) {
+        if let Ok(m) = decode::<Move>(&r.data) {
+            out.entry(m.step).or_insert(m.r#move);
+        }
+    }
+    out
+}
+
+fn agreement_of(recorded: &BTreeMap<u64, u8>, live: &BTreeMap<u64, u8>) -> Agreement {
+    let mut a = Agreement::default();
+    for (step, mv) in recorded {
+        match live.get(step) {
+            Some(m) if m == mv => {
+                a.compared += 1;
+                a.agreed += 1;
+            }
+            Some(_) => {
+                a.compared += 1;
+                a.first_disagreement.get_or_insert(*step);
+            }
+            None => a.missing += 1,
+        }
+    }
+    a.agreement = if a.compared > 0 {
+        a.agreed as f64 / a.compared as f64
+    } else {
+        f64::NAN
+    };
+    a
+}
+
+/// One recorded step as the driver published it.
+#[derive(Default)]
+struct StepMessages<'a> {
+    readings: [Option<&'a [u8]>; 3],
+    /// The outcome of this step's move.
+    outcome: Option<&'a [u8]>,
+}
+
+async fn lockstep(
+    config: &Config,
+    bag: &Bag,
+    publishers: &BTreeMap<&'static str, AnyPublisher>,
+    moves: &ros2_client::Subscription<Move>,
+    shutdown: &mut Shutdown,
+    warnings: &mut Warnings,
+    summary: &mut Summary,
+) -> anyhow::Result<(Agreement, String)> {
+    // The latched world first, as a simulator would have it up before step 0.
+    for path in [topics::MAP, topics::TARGETS] {
+        if let (Some(p), Some(r)) = (publishers.get(path), bag.on(path).next())
+            && p.publish(&r.data).await.is_ok()
+        {
+            *summary.published.entry(path.to_string()).or_default() += 1;
+        }
+    }
+    let mut steps: BTreeMap<u64, StepMessages<'_>> = BTreeMap::new();
+    for (k, path) in topics::SENSORS.iter().enumerate() {
+        for r in bag.on(path) {
+            match decode::<SensorReading>(&r.data) {
+                Ok(m) => {
+                    steps.entry(m.step).or_default().readings[k].get_or_insert(&r.data);
+                }
+                Err(_) => warnings.count("undecodable_reading"),
+            }
+        }
+    }
+    for r in bag.on(topics::OUTCOME) {
+        if let Ok(o) = decode::<Outcome>(&r.data) {
+            steps
+                .entry(o.step)
+                .or_default()
+                .outcome
+                .get_or_insert(&r.data);
+        }
+    }
+    let recorded = recorded_moves(bag);
+    let mut live: BTreeMap<u64, u8> = BTreeMap::new();
+    let mut stream = pin!(moves.async_stream());
+    let mut previous_outcome: Option<&[u8]> = None;
+    let mut stopped = "end of bag".to_string();
+    'steps: for (&step, msgs) in &steps {
+        let [Some(l), Some(a), Some(r)] = msgs.readings else {
+            warnings.count("incomplete_step");
+            continue;
+        };
+        let deadline = Instant::now() + config.move_timeout;
+        // A step the recorded controller never answered (the readings after the last move):
+        // publish it with the last outcome and stop.
+        if !recorded.contains_key(&step) {
+            if let Some(o) = previous_outcome.take() {
+                publishers[topics::OUTCOME].publish(o).await.ok();
+                *summary
+                    .published
+                    .entry(topics::OUTCOME.to_string())
+                    .or_default() += 1;
+            }
+            for (path, data) in topics::SENSORS.iter().zip([l, a, r]) {
+                publishers[path].publish(data).await.ok();
+                *summary.published.entry(path.to_string()).or_default() += 1;
+            }
+            break;
+        }
+        // Publish the step, again every 0.2 s until its move comes (as the simulator does).
+        loop {
+            if let Some(o) = previous_outcome {
+                publishers[topics::OUTCOME].publish(o).await.ok();
+            }
+            for (path, data) in topics::SENSORS.iter().zip([l, a, r]) {
+                publishers[path].publish(data).await.ok();
+            }
+            let resend = tokio::time::sleep(Duration::from_millis(200));
+            let mut resend = pin!(resend);
+            loop {
+                tokio::select! {
+                    _ = &mut resend => break,
+                    signal = shutdown.recv() => { stopped = signal.to_string(); break 'steps; }
+                    item = stream.next() => match item {
+                        Some(Ok((m, _))) => {
+                            live.entry(m.step).or_insert(m.r#move);
+                            if m.step == step { break; }
+                        }
+                        Some(Err(e)) => { warnings.warn("bad_move", format_args!("{e:?}")); }
+                        None => break 'steps,
+                    }
+                }
+            }
+            if live.contains_key(&step) {
+                break;
+            }
+            if Instant::now() >= deadline {
+                warnings.warn(
+                    "missing_move",
+                    format_args!("no move for step {step} within {:?}", config.move_timeout),
+                );
+                break;
+            }
+        }
+        for path in topics::SENSORS {
+            *summary.published.entry(path.to_string()).or_default() += 1;
+        }
+        if previous_outcome.is_some() {
+            *summary
+                .published
+                .entry(topics::OUTCOME.to_string())
+                .or_default() += 1;
+        }
+        previous_outcome = msgs.outcome;
+    }
+    // The last outcome (the mission's end, if the run finished).
+    if let Some(o) = previous_outcome {
+        publishers[topics::OUTCOME].publish(o).await.ok();
+        *summary
+            .published
+            .entry(topics::OUTCOME.to_string())
+            .or_default() += 1;
+    }
+    Ok((agreement_of(&recorded, &live), stopped))
+}
