@@ -37,7 +37,14 @@ fn recorder(domain: u16, out: &Path) -> Proc {
     Proc::spawn(
         "recorder",
         Command::new(bin("kohonav_recorder"))
-            .args(["--domain", &domain.to_string(), "--out"])
+            // The replayed MISSION_COMPLETE beacon must not end the recording early.
+            .args([
+                "--domain",
+                &domain.to_string(),
+                "--stop-on-halt",
+                "false",
+                "--out",
+            ])
             .arg(out)
             .stdout(Stdio::null())
             .stderr(Stdio::null()),
@@ -146,12 +153,17 @@ fn times(bag: &Path) -> Vec<u64> {
     t
 }
 
+/// The real-time sample (100 steps/s): its gaps come from the simulator's clock.
+fn realtime_sample() -> PathBuf {
+    repo_root().join("bags/samples/fixed-seed1-rate100/bag")
+}
+
 fn replay_and_record(domain: u16, name: &str, args: &[&str]) -> (Vec<u64>, Value) {
     let dir = scratch_dir(name);
     let out = dir.join("bag");
     let mut r = recorder(domain, &out);
     std::thread::sleep(Duration::from_millis(800));
-    let s = replay(domain, &sample("fixed"), args, &dir);
+    let s = replay(domain, &realtime_sample(), args, &dir);
     std::thread::sleep(Duration::from_millis(500));
     assert!(
         r.interrupt(Duration::from_secs(10))
@@ -164,7 +176,7 @@ fn replay_and_record(domain: u16, name: &str, args: &[&str]) -> (Vec<u64>, Value
 #[test]
 fn paced_replay_keeps_the_recorded_gaps() {
     require_loopback_only();
-    let original = times(&sample("fixed"));
+    let original = times(&realtime_sample());
     let gaps = |t: &[u64]| {
         t.windows(2)
             .map(|w| (w[1] - w[0]) as f64 / 1e6)
@@ -207,22 +219,36 @@ fn topic_filter_offset_and_loop() {
     let out = dir.join("bag");
     let mut r = recorder(59, &out);
     std::thread::sleep(Duration::from_millis(800));
-    let bag = sample("fixed");
-    let s = replay(59, &bag, &["--fast", "--topics", "/robot/pose"], &dir);
+    // Paced (5x), so a reliable keep-last reader is never outrun and every count is exact.
+    let bag = realtime_sample();
+    let s = replay(59, &bag, &["--rate", "5", "--topics", "/robot/pose"], &dir);
     let poses = Bag::open(&bag).unwrap().on("/robot/pose").count() as u64;
     assert_eq!(s["published"]["/robot/pose"].as_u64(), Some(poses), "{s}");
     assert_eq!(s["published"].as_object().unwrap().len(), 1, "{s}");
-    // Skipping into the recording publishes fewer messages.
+    // Skipping to the middle pose publishes fewer messages.
+    let b = Bag::open(&bag).unwrap();
+    let start = b.records.iter().map(|r| r.log_time).min().unwrap();
+    let mut pose_times: Vec<u64> = b.on("/robot/pose").map(|r| r.log_time).collect();
+    pose_times.sort_unstable();
+    let half = format!(
+        "{}",
+        (pose_times[pose_times.len() / 2] - start) as f64 / 1e9
+    );
     let later = replay(
         59,
         &bag,
-        &["--fast", "--topics", "/robot/pose", "--start-offset", "0.1"],
+        &[
+            "--rate",
+            "5",
+            "--topics",
+            "/robot/pose",
+            "--start-offset",
+            &half,
+        ],
         &dir,
     );
-    assert!(
-        later["published"]["/robot/pose"].as_u64().unwrap() < poses,
-        "{later}"
-    );
+    let later_poses = later["published"]["/robot/pose"].as_u64().unwrap();
+    assert!(later_poses < poses && later_poses > 0, "{later}");
     std::thread::sleep(Duration::from_millis(500));
     assert!(r.interrupt(Duration::from_secs(10)).is_some());
     let recorded = Bag::open(&out).unwrap();
@@ -230,10 +256,8 @@ fn topic_filter_offset_and_loop() {
         recorded.records.iter().all(|r| r.topic == "/robot/pose"),
         "only the filtered topic went out"
     );
-    assert_eq!(
-        recorded.records.len() as u64,
-        poses + later["published"]["/robot/pose"].as_u64().unwrap()
-    );
+    assert_eq!(recorded.records.len() as u64, poses + later_poses);
+    let bag = sample("fixed");
 
     // --loop runs until interrupted, counting its passes.
     let summary = dir.join("loop.json");

@@ -37,6 +37,8 @@ pub struct Record {
 pub struct Bag {
     pub mcap_path: PathBuf,
     pub records: Vec<Record>,
+    /// Per topic, the `offered_qos_profiles` channel metadata (rosbag2's YAML), if recorded.
+    pub offered_qos: BTreeMap<String, String>,
 }
 
 /// The `.mcap` file of a bag directory (or the file itself).
@@ -83,13 +85,14 @@ impl Bag {
         }
         if !read.footer {
             bail!(
-                "{} is truncated: it ends without an MCAP footer (kohonav bag recover may rescue it)",
+                "{} is truncated: it ends without an MCAP footer",
                 mcap_path.display()
             );
         }
         Ok(Bag {
             mcap_path,
             records: read.records,
+            offered_qos: read.offered_qos,
         })
     }
 
@@ -111,6 +114,8 @@ pub struct ReadRecords {
     pub footer: bool,
     /// Why reading stopped early, if it did.
     pub problem: Option<String>,
+    /// Per topic, the `offered_qos_profiles` channel metadata, if any.
+    pub offered_qos: BTreeMap<String, String>,
 }
 
 /// Largest chunk kohonav will decompress: a damaged header must not allocate without bound.
@@ -144,6 +149,9 @@ pub fn read_records(bytes: &[u8]) -> ReadRecords {
             }
             R::Channel(c) => {
                 let schema = schemas.get(&c.schema_id).cloned().unwrap_or_default();
+                if let Some(q) = c.metadata.get("offered_qos_profiles") {
+                    out.offered_qos.insert(c.topic.clone(), q.clone());
+                }
                 channels.insert(c.id, (c.topic, schema));
             }
             R::Message { header, data } => {

@@ -287,10 +287,7 @@ fn bag_commands_refuse_what_is_not_a_bag() {
     std::fs::create_dir_all(&dir).unwrap();
     let junk = dir.join("junk.mcap");
     std::fs::write(&junk, b"this is not an mcap file at all").unwrap();
-    refused(
-        &["bag", "info", junk.to_str().unwrap()],
-        "is not an MCAP file",
-    );
+    refused(&["bag", "info", junk.to_str().unwrap()], "not an MCAP file");
     refused(
         &["bag", "info", dir.join("missing").to_str().unwrap()],
         "does not exist",

@@ -22,7 +22,8 @@ use kohonav_msgs::nav_msgs::OccupancyGrid;
 use kohonav_msgs::{Beacon, Move, Outcome, RosMessage, SensorReading, decode};
 use kohonav_node::topics::{self, TopicSpec};
 use kohonav_node::{DdsArgs, DdsConfig, RosNode, Warnings, shutdown::Shutdown};
-use ros2_client::Publisher;
+use ros2_client::qos::{Durability, History, WhenFull};
+use ros2_client::{Publisher, QosProfile};
 use serde::Serialize;
 
 #[derive(Debug, clap::Parser)]
@@ -158,9 +159,52 @@ fn typed<T: RosMessage>(data: &[u8]) -> Result<T, String> {
     decode::<T>(data).map_err(|e| e.to_string())
 }
 
+/// The QoS a topic was offered with when it was recorded (rosbag2's `offered_qos_profiles`
+/// channel metadata: reliability, durability and, when known, the history depth), else the
+/// protocol's. Publishers discovered over DDS report no depth (`history: unknown`); the
+/// protocol's depth stands then.
+pub fn recorded_qos(bag: &Bag, spec: &TopicSpec) -> QosProfile {
+    let mut q = spec.qos();
+    let Some(yaml) = bag
+        .offered_qos
+        .iter()
+        .find(|(t, _)| spec_of(t).is_some_and(|s| s.path == spec.path))
+        .map(|(_, y)| y)
+    else {
+        return q;
+    };
+    // The first profile's top-level fields ("- key: value" or "  key: value").
+    let field = |name: &str| {
+        yaml.lines()
+            .map(|l| l.trim_start_matches(['-', ' ']))
+            .find_map(|l| {
+                l.strip_prefix(name)?
+                    .strip_prefix(':')
+                    .map(|v| v.trim().to_string())
+            })
+    };
+    match field("reliability").as_deref() {
+        Some("best_effort") => q = q.reliability_best_effort(),
+        Some("reliable") => q = q.reliability_reliable(WhenFull::DEFAULT),
+        _ => {}
+    }
+    match field("durability").as_deref() {
+        Some("transient_local") => q = q.durability(Durability::TransientLocal),
+        Some("volatile") => q = q.durability(Durability::Volatile),
+        _ => {}
+    }
+    if field("history").as_deref() == Some("keep_last")
+        && let Some(depth) = field("depth")
+            .and_then(|d| d.parse::<usize>().ok())
+            .filter(|&d| d > 0)
+    {
+        q = q.history(History::KeepLast { depth });
+    }
+    q
+}
+
 impl AnyPublisher {
-    fn new(node: &mut RosNode, spec: &TopicSpec) -> anyhow::Result<AnyPublisher> {
-        let q = spec.qos();
+    fn new(node: &mut RosNode, spec: &TopicSpec, q: QosProfile) -> anyhow::Result<AnyPublisher> {
         Ok(match spec.type_name {
             SensorReading::TYPE_NAME => AnyPublisher::Sensor(node.publisher(spec.path, q)?),
             Outcome::TYPE_NAME => AnyPublisher::Outcome(node.publisher(spec.path, q)?),
@@ -171,6 +215,18 @@ impl AnyPublisher {
             PoseArray::TYPE_NAME => AnyPublisher::Targets(node.publisher(spec.path, q)?),
             other => bail!("no publisher for type {other}"),
         })
+    }
+
+    fn subscribers(&self, node: &ros2_client::Node) -> usize {
+        match self {
+            AnyPublisher::Sensor(p) => p.get_subscription_count(node),
+            AnyPublisher::Outcome(p) => p.get_subscription_count(node),
+            AnyPublisher::Move(p) => p.get_subscription_count(node),
+            AnyPublisher::Beacon(p) => p.get_subscription_count(node),
+            AnyPublisher::Pose(p) => p.get_subscription_count(node),
+            AnyPublisher::Map(p) => p.get_subscription_count(node),
+            AnyPublisher::Targets(p) => p.get_subscription_count(node),
+        }
     }
 
     async fn publish(&self, data: &[u8]) -> Result<(), String> {
@@ -275,7 +331,10 @@ async fn replay(config: &Config, bag: &Bag) -> anyhow::Result<Summary> {
     .context("creating the replay node")?;
     let mut publishers: BTreeMap<&'static str, AnyPublisher> = BTreeMap::new();
     for spec in topics::ALL.iter().filter(|s| wanted(config, s)) {
-        publishers.insert(spec.path, AnyPublisher::new(&mut node, spec)?);
+        publishers.insert(
+            spec.path,
+            AnyPublisher::new(&mut node, spec, recorded_qos(bag, spec))?,
+        );
     }
     let moves_sub = if config.compare {
         Some(node.subscription::<Move>(topics::CMD_MOVE, kohonav_node::qos::step())?)
@@ -312,8 +371,26 @@ async fn replay(config: &Config, bag: &Bag) -> anyhow::Result<Summary> {
             bag.mcap_path.display()
         );
     }
-    // Give discovery a moment so the first messages find their readers.
-    tokio::time::sleep(Duration::from_millis(500)).await;
+    // Let discovery match the readers first: a sample written before a volatile reader has
+    // matched never reaches it. Wait until every topic has a reader, or until 0.3 s after the
+    // first one matched, or 1.5 s.
+    let begun = Instant::now();
+    let mut first_match: Option<Instant> = None;
+    loop {
+        let matched = publishers
+            .values()
+            .filter(|p| p.subscribers(node.node()) > 0)
+            .count();
+        if matched > 0 {
+            first_match.get_or_insert_with(Instant::now);
+        }
+        let settled = first_match.is_some_and(|t| t.elapsed() >= Duration::from_millis(300));
+        if matched == publishers.len() || settled || begun.elapsed() >= Duration::from_millis(1500)
+        {
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
 
     if config.lockstep {
         let sub = moves_sub
@@ -565,4 +642,38 @@ async fn lockstep(
             .or_default() += 1;
     }
     Ok((agreement_of(&recorded, &live), stopped))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn bag_with(topic: &str, yaml: &str) -> Bag {
+        Bag {
+            mcap_path: "x.mcap".into(),
+            records: Vec::new(),
+            offered_qos: [(topic.to_string(), yaml.to_string())].into(),
+        }
+    }
+
+    #[test]
+    fn recorded_qos_overrides_the_protocol() {
+        let map = topics::ALL.iter().find(|s| s.path == topics::MAP).unwrap();
+        let pose = topics::ALL.iter().find(|s| s.path == topics::POSE).unwrap();
+        let yaml = "- history: keep_last\n  depth: 7\n  reliability: best_effort\n  durability: volatile\n";
+        let q = recorded_qos(&bag_with("/ns/robot/pose", yaml), pose);
+        assert_eq!(q.history, History::KeepLast { depth: 7 });
+        assert_eq!(q.durability, Durability::Volatile);
+        assert!(matches!(
+            q.reliability,
+            ros2_client::qos::Reliability::BestEffort
+        ));
+        // What DDS discovery reports (no depth) keeps the protocol's depth.
+        let seen = "- history: unknown\n  depth: 0\n  reliability: reliable\n  durability: transient_local\n";
+        let q = recorded_qos(&bag_with("/world/map", seen), map);
+        assert_eq!(q.history, History::KeepLast { depth: 1 });
+        assert_eq!(q.durability, Durability::TransientLocal);
+        // Nothing recorded: the protocol's profile.
+        assert_eq!(recorded_qos(&bag_with("/other", yaml), pose), pose.qos());
+    }
 }
