@@ -24,4 +24,4 @@ cargo build --workspace --release --bins
 cargo test --workspace --release --no-run
 
 step "cargo test (release), in a loopback-only network namespace"
-launch_scripts/netns.sh cargo test --workspace --release --offline
+launch_scripts/netns.sh cargo test --workspace --release --offline --no-fail-fast

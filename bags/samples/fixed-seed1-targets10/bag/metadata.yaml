@@ -2,9 +2,9 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 241899399
+    nanoseconds: 324576568
   starting_time:
-    nanoseconds_since_epoch: 1797078732574906169
+    nanoseconds_since_epoch: 1797078965944244240
   message_count: 3184
   topics_with_message_count:
     - topic_metadata:
@@ -212,9 +212,9 @@ rosbag2_bagfile_information:
   files:
     - path: bag_0.mcap
       starting_time:
-        nanoseconds_since_epoch: 1797078732574906169
+        nanoseconds_since_epoch: 1797078965944244240
       duration:
-        nanoseconds: 241899399
+        nanoseconds: 324576568
       message_count: 3184
   custom_data:
     kohonav_recorder.version: "0.1.0"

@@ -2,9 +2,9 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 617052520
+    nanoseconds: 745747143
   starting_time:
-    nanoseconds_since_epoch: 1797078727458715624
+    nanoseconds_since_epoch: 1797078960207504277
   message_count: 11416
   topics_with_message_count:
     - topic_metadata:
@@ -212,9 +212,9 @@ rosbag2_bagfile_information:
   files:
     - path: bag_0.mcap
       starting_time:
-        nanoseconds_since_epoch: 1797078727458715624
+        nanoseconds_since_epoch: 1797078960207504277
       duration:
-        nanoseconds: 617052520
+        nanoseconds: 745747143
       message_count: 11416
   custom_data:
     kohonav_recorder.version: "0.1.0"

@@ -2,9 +2,9 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 697770773
+    nanoseconds: 1109738559
   starting_time:
-    nanoseconds_since_epoch: 1797078729968798232
+    nanoseconds_since_epoch: 1797078962935572821
   message_count: 12952
   topics_with_message_count:
     - topic_metadata:
@@ -212,9 +212,9 @@ rosbag2_bagfile_information:
   files:
     - path: bag_0.mcap
       starting_time:
-        nanoseconds_since_epoch: 1797078729968798232
+        nanoseconds_since_epoch: 1797078962935572821
       duration:
-        nanoseconds: 697770773
+        nanoseconds: 1109738559
       message_count: 12952
   custom_data:
     kohonav_recorder.version: "0.1.0"
