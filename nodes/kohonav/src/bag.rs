@@ -116,117 +116,220 @@ pub struct ReadRecords {
     pub problem: Option<String>,
     /// Per topic, the `offered_qos_profiles` channel metadata, if any.
     pub offered_qos: BTreeMap<String, String>,
+    /// Per schema name, its encoding and data (e.g. `ros2msg` text), for rewriting a bag.
+    pub schemas: BTreeMap<String, (String, Vec<u8>)>,
 }
 
 /// Largest chunk kohonav will decompress: a damaged header must not allocate without bound.
 const MAX_CHUNK_BYTES: u64 = 256 << 20;
 
-/// Reads messages record by record with `mcap`'s bounds-checked linear reader, decompressing
-/// chunks here. (`mcap` 0.26's `MessageStream` does not bound record lengths inside its chunk
-/// flattener and panics on an overflowing length: found by the bag_reader fuzz target; regression
-/// test `tests/bag_reader.rs`.) Stops at the first damaged record and says why.
-pub fn read_records(bytes: &[u8]) -> ReadRecords {
-    use mcap::records::Record as R;
-    use std::sync::Arc;
+/// A bounds-checked cursor over one record's body.
+struct Fields<'a>(&'a [u8]);
 
+impl<'a> Fields<'a> {
+    /// Bytes behind a u64 length (a chunk's records).
+    fn bytes32_u64(&mut self) -> Result<&'a [u8], String> {
+        let n = self.u64()?;
+        if n > self.0.len() as u64 {
+            return Err(format!(
+                "a chunk claims {n} bytes of records, {} are there",
+                self.0.len()
+            ));
+        }
+        self.take(n as usize)
+    }
+
+    fn take(&mut self, n: usize) -> Result<&'a [u8], String> {
+        if n > self.0.len() {
+            return Err(format!(
+                "a field of {n} bytes runs past its record ({} left)",
+                self.0.len()
+            ));
+        }
+        let (head, rest) = self.0.split_at(n);
+        self.0 = rest;
+        Ok(head)
+    }
+    fn u16(&mut self) -> Result<u16, String> {
+        Ok(u16::from_le_bytes(
+            self.take(2)?.try_into().expect("2 bytes"),
+        ))
+    }
+    fn u32(&mut self) -> Result<u32, String> {
+        Ok(u32::from_le_bytes(
+            self.take(4)?.try_into().expect("4 bytes"),
+        ))
+    }
+    fn u64(&mut self) -> Result<u64, String> {
+        Ok(u64::from_le_bytes(
+            self.take(8)?.try_into().expect("8 bytes"),
+        ))
+    }
+    fn bytes32(&mut self) -> Result<&'a [u8], String> {
+        let n = self.u32()? as usize;
+        self.take(n)
+    }
+    fn string(&mut self) -> Result<String, String> {
+        String::from_utf8(self.bytes32()?.to_vec()).map_err(|_| "a string is not UTF-8".to_string())
+    }
+}
+
+/// `(opcode, body)` of each record in `buf`, framed as MCAP frames them (opcode u8, length u64).
+fn frames(mut buf: &[u8]) -> impl Iterator<Item = Result<(u8, &[u8]), String>> {
+    std::iter::from_fn(move || {
+        if buf.is_empty() {
+            return None;
+        }
+        if buf.len() < 9 {
+            buf = &[];
+            return Some(Err("the file ends inside a record header".into()));
+        }
+        let op = buf[0];
+        let len = u64::from_le_bytes(buf[1..9].try_into().expect("8 bytes"));
+        let rest = &buf[9..];
+        if len > rest.len() as u64 {
+            buf = &[];
+            return Some(Err(format!(
+                "a record of {len} bytes runs past the end of the file ({} left)",
+                rest.len()
+            )));
+        }
+        let (body, after) = rest.split_at(len as usize);
+        buf = after;
+        Some(Ok((op, body)))
+    })
+}
+
+/// What a reader keeps of schemas and channels while it walks a file.
+#[derive(Default)]
+struct Registry {
+    /// Schema id → name.
+    schemas: BTreeMap<u16, String>,
+    /// Channel id → (topic, schema name).
+    channels: BTreeMap<u16, (String, String)>,
+}
+
+/// One schema, channel or message record (other records are skipped, not parsed).
+fn take_record(
+    op: u8,
+    body: &[u8],
+    out: &mut ReadRecords,
+    reg: &mut Registry,
+) -> Result<(), String> {
+    use mcap::records::op;
+    let mut f = Fields(body);
+    match op {
+        op::SCHEMA => {
+            let id = f.u16()?;
+            let name = f.string()?;
+            let encoding = f.string()?;
+            let data = f.bytes32()?;
+            out.schemas.insert(name.clone(), (encoding, data.to_vec()));
+            reg.schemas.insert(id, name);
+        }
+        op::CHANNEL => {
+            let id = f.u16()?;
+            let schema_id = f.u16()?;
+            let topic = f.string()?;
+            let _encoding = f.string()?;
+            let mut map = Fields(f.bytes32()?);
+            while !map.0.is_empty() {
+                let (k, v) = (map.string()?, map.string()?);
+                if k == "offered_qos_profiles" {
+                    out.offered_qos.insert(topic.clone(), v);
+                }
+            }
+            let schema = reg.schemas.get(&schema_id).cloned().unwrap_or_default();
+            reg.channels.insert(id, (topic, schema));
+        }
+        op::MESSAGE => {
+            let channel = f.u16()?;
+            let _sequence = f.u32()?;
+            let log_time = f.u64()?;
+            let _publish_time = f.u64()?;
+            let (topic, schema) = reg
+                .channels
+                .get(&channel)
+                .ok_or_else(|| format!("message on unknown channel {channel}"))?;
+            out.records.push(Record {
+                topic: topic.clone(),
+                type_name: schema.clone(),
+                log_time,
+                data: f.0.to_vec(),
+            });
+        }
+        _ => {}
+    }
+    Ok(())
+}
+
+/// Reads messages with kohonav's own bounds-checked record parser (schemas, channels, messages
+/// and zstd chunks; every other record is skipped unparsed). The `mcap` 0.26 reader panics on
+/// some damaged files (an overflowing record length in its chunk flattener, an attachment
+/// shorter than its header) and allocates string lengths it has not checked, all found by the
+/// bag_reader fuzz target (fixtures in `tests/fixtures/`). Stops at the first damaged record and
+/// says why, keeping every message before it.
+pub fn read_records(bytes: &[u8]) -> ReadRecords {
+    use mcap::records::op;
     let mut out = ReadRecords::default();
-    if !bytes.starts_with(mcap::MAGIC) {
+    let Some(body) = bytes.strip_prefix(mcap::MAGIC) else {
         out.problem = Some("not an MCAP file (no MCAP magic at its start)".into());
         return out;
-    }
-    let mut schemas: BTreeMap<u16, Arc<String>> = BTreeMap::new();
-    let mut channels: BTreeMap<u16, (String, Arc<String>)> = BTreeMap::new();
-    // Handles the records of the data section and of chunks alike.
-    fn take(
-        record: R<'_>,
-        out: &mut ReadRecords,
-        schemas: &mut BTreeMap<u16, Arc<String>>,
-        channels: &mut BTreeMap<u16, (String, Arc<String>)>,
-    ) -> Result<(), String> {
-        match record {
-            R::Schema { header, .. } => {
-                schemas.insert(header.id, Arc::new(header.name));
-            }
-            R::Channel(c) => {
-                let schema = schemas.get(&c.schema_id).cloned().unwrap_or_default();
-                if let Some(q) = c.metadata.get("offered_qos_profiles") {
-                    out.offered_qos.insert(c.topic.clone(), q.clone());
-                }
-                channels.insert(c.id, (c.topic, schema));
-            }
-            R::Message { header, data } => {
-                let (topic, schema) = channels
-                    .get(&header.channel_id)
-                    .ok_or_else(|| format!("message on unknown channel {}", header.channel_id))?;
-                out.records.push(Record {
-                    topic: topic.clone(),
-                    type_name: schema.as_ref().clone(),
-                    log_time: header.log_time,
-                    data: data.into_owned(),
-                });
-            }
-            R::Footer(_) => out.footer = true,
-            _ => {}
-        }
-        Ok(())
-    }
-    let reader = match mcap::read::LinearReader::new_with_options(
-        bytes,
-        mcap::read::Options::IgnoreEndMagic.into(),
-    ) {
-        Ok(r) => r,
-        Err(e) => {
-            out.problem = Some(format!("not a readable MCAP file: {e}"));
-            return out;
-        }
     };
-    for record in reader {
-        let record = match record {
-            Ok(r) => r,
-            Err(e) => {
-                out.problem = Some(format!(
-                    "truncated or damaged after {} messages: {e}",
-                    out.records.len()
-                ));
-                break;
-            }
-        };
-        let result = match record {
-            R::Chunk { header, data } => {
-                let body: Result<std::borrow::Cow<'_, [u8]>, String> =
-                    match header.compression.as_str() {
-                        "" => Ok(data),
-                        "zstd" if header.uncompressed_size <= MAX_CHUNK_BYTES => {
-                            zstd::bulk::decompress(&data, header.uncompressed_size as usize)
-                                .map(std::borrow::Cow::Owned)
-                                .map_err(|e| format!("a zstd chunk does not decompress: {e}"))
+    let mut reg = Registry::default();
+    let mut rest_after_footer: Option<&[u8]> = None;
+    let mut walked = 0usize;
+    for frame in frames(body) {
+        let result = frame.and_then(|(opcode, record)| {
+            walked += 9 + record.len();
+            match opcode {
+                op::FOOTER => {
+                    out.footer = true;
+                    rest_after_footer = Some(&body[walked..]);
+                    Ok(())
+                }
+                op::CHUNK => {
+                    let mut f = Fields(record);
+                    let (_start, _end) = (f.u64()?, f.u64()?);
+                    let uncompressed = f.u64()?;
+                    let _crc = f.u32()?;
+                    let compression = f.string()?;
+                    let data = f.bytes32_u64()?;
+                    let inner = match compression.as_str() {
+                        "" => std::borrow::Cow::Borrowed(data),
+                        "zstd" if uncompressed <= MAX_CHUNK_BYTES => std::borrow::Cow::Owned(
+                            zstd::bulk::decompress(data, uncompressed as usize)
+                                .map_err(|e| format!("a zstd chunk does not decompress: {e}"))?,
+                        ),
+                        "zstd" => {
+                            return Err(format!("a chunk claims {uncompressed} uncompressed bytes"));
                         }
-                        "zstd" => Err(format!(
-                            "a chunk claims {} uncompressed bytes",
-                            header.uncompressed_size
-                        )),
-                        other => Err(format!("chunk compression {other:?} is not supported")),
+                        other => {
+                            return Err(format!("chunk compression {other:?} is not supported"));
+                        }
                     };
-                body.and_then(|body| {
-                    for inner in mcap::read::LinearReader::sans_magic(&body) {
-                        let inner = inner.map_err(|e| format!("a chunk is damaged: {e}"))?;
-                        take(inner, &mut out, &mut schemas, &mut channels)?;
+                    for inner_frame in frames(&inner) {
+                        let (o, r) = inner_frame.map_err(|e| format!("a chunk is damaged: {e}"))?;
+                        take_record(o, r, &mut out, &mut reg)?;
                     }
                     out.chunks += 1;
                     Ok(())
-                })
+                }
+                other => take_record(other, record, &mut out, &mut reg),
             }
-            other => take(other, &mut out, &mut schemas, &mut channels),
-        };
+        });
         if let Err(problem) = result {
             out.problem = Some(format!(
-                "damaged after {} messages: {problem}",
+                "truncated or damaged after {} messages: {problem}",
                 out.records.len()
             ));
             break;
         }
+        if out.footer {
+            break;
+        }
     }
-    if out.footer && !bytes.ends_with(mcap::MAGIC) {
+    if out.footer && rest_after_footer != Some(mcap::MAGIC) {
         out.footer = false;
     }
     out

@@ -154,6 +154,9 @@ fn inputs_the_fuzzer_found_are_errors_not_panics() {
     // short-lived 4 GB reservation elsewhere); the read still ends in an error.
     let huge = include_bytes!("fixtures/fuzz-mcap-huge-string-length.bin");
     assert!(Bag::from_bytes("huge.mcap".into(), huge).is_err());
+    // An attachment record shorter than its own header (mcap 0.26's parser slices past it).
+    let short = include_bytes!("fixtures/fuzz-mcap-short-attachment.bin");
+    assert!(Bag::from_bytes("short.mcap".into(), short).is_err());
     // A chunk record claiming an absurd length.
     let junk: Vec<u8> = mcap::MAGIC
         .iter()
