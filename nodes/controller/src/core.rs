@@ -205,7 +205,12 @@ impl Core {
         };
         let step = msg.step;
         match &mut self.sync {
-            None => self.warnings.count("outcome_before_sync"),
+            None => {
+                // Not following a driver yet: nothing to learn, and no stray outcome may end a
+                // run that has not started.
+                self.warnings.count("outcome_before_sync");
+                return None;
+            }
             Some(sync) => {
                 let ours = sync.last_acted.is_some_and(|(la, _)| la == step);
                 if ours {
@@ -495,5 +500,15 @@ mod tests {
                 steps: 10
             }))
         );
+    }
+
+    /// Found by the hostile-topic test: before the controller follows a driver, a stray
+    /// `Outcome{targets_remaining: 0}` must not end the run.
+    #[test]
+    fn a_stray_final_outcome_before_sync_does_not_halt() {
+        let mut core = Core::new(policy(PolicyKind::Fixed, 1), 0);
+        let stray = outcome_msg(sim_world::Outcome::Capture, 7, 0, Time::default());
+        assert!(core.on_outcome(&stray).is_none());
+        assert_eq!(core.warnings.total("outcome_before_sync"), 1);
     }
 }
