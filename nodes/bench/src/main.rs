@@ -10,6 +10,9 @@
 //! 3. the same loop with the rclpy controller `tests/py/fixed_controller.py`;
 //! 4. the recorder recording the lockstep run: recorded vs published per topic.
 //!
+//! `kohonav_bench soak --minutes M` (see `soak.rs`) runs the stack for M minutes and checks
+//! the nodes' resident memory, the step-rate trend and the recorder's loss.
+//!
 //! It opens DDS only inside a loopback-only network namespace: started anywhere else it
 //! re-executes itself through `launch_scripts/netns.sh`, and refuses to run if that is not
 //! possible. The other subcommands are the benchmark's own peer processes.
@@ -17,6 +20,7 @@
 mod dds;
 mod pingpong;
 mod probe;
+mod soak;
 mod stats;
 
 use std::path::PathBuf;
@@ -38,6 +42,8 @@ struct Cli {
 enum Cmd {
     /// Steps/s over DDS (Rust and rclpy controllers), the ping-pong floor, recorder loss.
     Dds(dds::DdsArgs),
+    /// A long lockstep run (simulator + controller + recorder): RSS, step-rate trend, loss.
+    Soak(soak::SoakArgs),
     /// Peer process: answers /bench/cmd with `fan` replies (started by `dds`).
     #[command(hide = true)]
     PongServer {
@@ -133,6 +139,7 @@ fn main() -> Result<()> {
     ensure_loopback_namespace()?;
     match cli.command {
         Cmd::Dds(args) => dds::run(args),
+        Cmd::Soak(args) => soak::run(args),
         Cmd::PongServer { domain, fan } => runtime()?.block_on(pingpong::server(domain, fan)),
         Cmd::ProbeController { domain, seed, idle } => {
             let r = runtime()?.block_on(probe::controller(

@@ -1,0 +1,555 @@
+//! The `soak` test: one long lockstep run of kohonav_simulator + kohonav_controller +
+//! kohonav_recorder for `--minutes M` (or `--seconds S`), watching for leaks and slow-downs.
+//!
+//!   cargo run --release -p kohonav_bench -- soak --minutes 10
+//!
+//! The world is big and sparse (300 targets, `--size` growing with the duration) so that one
+//! mission lasts longer than the soak; the controller runs with `--stuck-steps 0` (no STUCK halt);
+//! the soak ends the run with SIGINT (simulator, then controller, then recorder). Every
+//! `--sample-every` seconds it reads each node's resident memory (`VmRSS` in
+//! `/proc/PID/status`) and the simulator's step count (its progress lines, one a second).
+//!
+//! It prints the RSS of every node at the first sample after the warm-up (`--warmup`),
+//! mid-way and at the end, the step rate of the first and last thirds of the run, and the recorder's loss (distinct
+//! steps recorded vs published on the step topics, as `dds` counts it). It exits non-zero if
+//! * a node's RSS grew over the second half of the soak (mid-way sample to the last) by more
+//!   than `--max-rss-growth-pct` percent of the mid-way value plus `--max-rss-growth-mib` MiB
+//!   (the first half is warm-up: DDS caches, the latched map, the learner; a leak keeps
+//!   growing);
+//! * the median step rate of the windows in the last third of the run is more than
+//!   `--max-rate-decay-pct` percent below that of the first third;
+//! * the recorder lost a message, reported one received but not recorded, or exited badly;
+//! * a node exited before the end, or the mission ended early (world exhausted).
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::fs::File;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use kohonav_msgs::{Move, Outcome, SensorReading};
+use serde_json::{Value, json};
+
+use crate::repo_root;
+
+#[derive(Args, Debug, Clone)]
+pub struct SoakArgs {
+    /// How long to run, in minutes.
+    #[arg(long, conflicts_with = "seconds")]
+    minutes: Option<f64>,
+    /// How long to run, in seconds (for short checks).
+    #[arg(long)]
+    seconds: Option<f64>,
+    /// Seconds between samples.
+    #[arg(long, default_value_t = 5.0)]
+    sample_every: f64,
+    /// Seconds after the first move before the baseline sample (discovery, first allocations).
+    #[arg(long, default_value_t = 3.0)]
+    warmup: f64,
+    #[arg(long, default_value = "kohonen")]
+    policy: String,
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Side of the (square torus) world [default: 300 for a soak of up to a minute, and
+    /// 450 × sqrt(minutes) beyond, so that the one mission outlasts the soak: 300 targets in
+    /// 300x300 took 330 000 steps (85 s) to clear].
+    #[arg(long)]
+    size: Option<u32>,
+    #[arg(long, default_value_t = 300)]
+    targets: u32,
+    /// ROS domain id of the run.
+    #[arg(long, default_value_t = 120)]
+    domain: u16,
+    /// RSS bound: growth may be at most this percentage of the baseline ...
+    #[arg(long, default_value_t = 20.0)]
+    max_rss_growth_pct: f64,
+    /// ... plus this many MiB.
+    #[arg(long, default_value_t = 8.0)]
+    max_rss_growth_mib: f64,
+    /// Rate bound: the last windows may be at most this many percent slower than the first.
+    #[arg(long, default_value_t = 30.0)]
+    max_rate_decay_pct: f64,
+    /// Where to keep logs, summaries and the bag (default: target/bench-soak).
+    #[arg(long)]
+    work_dir: Option<PathBuf>,
+    /// Also write the results as JSON here.
+    #[arg(long)]
+    json: Option<PathBuf>,
+    /// Directory of the kohonav_* binaries (default: this binary's directory).
+    #[arg(long)]
+    bin_dir: Option<PathBuf>,
+}
+
+/// A node process, killed if still running when dropped.
+struct Node {
+    name: &'static str,
+    child: Child,
+    log: PathBuf,
+}
+
+impl Node {
+    fn running(&mut self) -> bool {
+        matches!(self.child.try_wait(), Ok(None))
+    }
+
+    fn interrupt(&mut self, timeout: Duration) -> Result<std::process::ExitStatus> {
+        if self.running() {
+            let _ = Command::new("kill")
+                .arg("-INT")
+                .arg(self.child.id().to_string())
+                .status();
+        }
+        let end = Instant::now() + timeout;
+        loop {
+            if let Some(s) = self.child.try_wait()? {
+                return Ok(s);
+            }
+            if Instant::now() > end {
+                bail!("{} did not stop within {timeout:?} of SIGINT", self.name);
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    fn rss_kib(&self) -> Option<u64> {
+        let s = std::fs::read_to_string(format!("/proc/{}/status", self.child.id())).ok()?;
+        s.lines()
+            .find_map(|l| l.strip_prefix("VmRSS:"))
+            .and_then(|v| v.split_whitespace().next()?.parse().ok())
+    }
+}
+
+impl Drop for Node {
+    fn drop(&mut self) {
+        if self.running() {
+            let _ = self.child.kill();
+            let _ = self.child.wait();
+        }
+    }
+}
+
+fn spawn(
+    name: &'static str,
+    bin: &Path,
+    domain: u16,
+    args: &[String],
+    work: &Path,
+) -> Result<Node> {
+    let log = work.join(format!("{name}.log"));
+    let child = Command::new(bin)
+        .arg("--domain")
+        .arg(domain.to_string())
+        .args(args)
+        .env("ROS_DISTRO", "kilted")
+        .env_remove("ROS_DOMAIN_ID")
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(File::create(&log)?)
+        .spawn()
+        .with_context(|| format!("starting {}", bin.display()))?;
+    Ok(Node { name, child, log })
+}
+
+/// The newest `progress: step N` line of the simulator's log: (seconds since its start, N).
+fn last_progress(log: &Path) -> Option<(f64, u64)> {
+    let text = std::fs::read_to_string(log).ok()?;
+    text.lines().rev().find_map(|l| {
+        let (head, rest) = l.split_once(" info: progress: step ")?;
+        let t: f64 = head.split_whitespace().last()?.parse().ok()?;
+        let step: u64 = rest.split(',').next()?.trim().parse().ok()?;
+        Some((t, step))
+    })
+}
+
+/// The distinct steps seen per step topic.
+type StepsSeen = BTreeMap<String, BTreeSet<u64>>;
+
+/// Distinct steps per step topic (and message counts) in every .mcap of `dir`.
+fn count_bag(dir: &Path) -> Result<(BTreeMap<String, u64>, StepsSeen)> {
+    let mut counts: BTreeMap<String, u64> = BTreeMap::new();
+    let mut steps: BTreeMap<String, BTreeSet<u64>> = BTreeMap::new();
+    let mut any = false;
+    for e in std::fs::read_dir(dir).with_context(|| format!("bag {}", dir.display()))? {
+        let p = e?.path();
+        if p.extension().is_none_or(|x| x != "mcap") {
+            continue;
+        }
+        any = true;
+        let buf = std::fs::read(&p)?;
+        for m in mcap::MessageStream::new(&buf)? {
+            let m = m.with_context(|| format!("reading {}", p.display()))?;
+            let topic = m.channel.topic.clone();
+            *counts.entry(topic.clone()).or_insert(0) += 1;
+            let step = if topic.contains("/robot/sensors/") {
+                kohonav_msgs::decode::<SensorReading>(&m.data)
+                    .ok()
+                    .map(|x| x.step)
+            } else if topic.ends_with("/robot/outcome") {
+                kohonav_msgs::decode::<Outcome>(&m.data)
+                    .ok()
+                    .map(|x| x.step)
+            } else if topic.ends_with("/robot/cmd_move") {
+                kohonav_msgs::decode::<Move>(&m.data).ok().map(|x| x.step)
+            } else {
+                None
+            };
+            if let Some(k) = step {
+                steps.entry(topic).or_default().insert(k);
+            }
+        }
+    }
+    if !any {
+        bail!("no .mcap in {}", dir.display());
+    }
+    Ok((counts, steps))
+}
+
+pub fn run(args: SoakArgs) -> Result<()> {
+    let secs = match (args.minutes, args.seconds) {
+        (Some(m), None) => m * 60.0,
+        (None, Some(s)) => s,
+        (None, None) => 60.0,
+        (Some(_), Some(_)) => unreachable!("clap: conflicting"),
+    };
+    if !(secs.is_finite() && secs > 0.0) {
+        bail!("the soak's duration must be positive");
+    }
+    let size = args
+        .size
+        .unwrap_or_else(|| (450.0 * (secs / 60.0).sqrt()).clamp(300.0, 20_000.0) as u32);
+    let sample = Duration::from_secs_f64(args.sample_every.clamp(0.2, 600.0));
+    let work = args
+        .work_dir
+        .clone()
+        .unwrap_or_else(|| repo_root().join("target/bench-soak"));
+    let _ = std::fs::remove_dir_all(&work);
+    std::fs::create_dir_all(&work)?;
+    let bins = match &args.bin_dir {
+        Some(d) => d.clone(),
+        None => std::env::current_exe()?
+            .parent()
+            .context("binary directory")?
+            .to_path_buf(),
+    };
+    let bin = |n: &str| -> Result<PathBuf> {
+        let p = bins.join(n);
+        if !p.exists() {
+            bail!(
+                "{} not built (cargo build --release --workspace)",
+                p.display()
+            );
+        }
+        Ok(p)
+    };
+    let bag = work.join("bag");
+    let sim_json = work.join("simulator.json");
+    let ctl_json = work.join("controller.json");
+    let d = args.domain;
+    let s = |x: &str| x.to_string();
+
+    let mut recorder = spawn(
+        "recorder",
+        &bin("kohonav_recorder")?,
+        d,
+        &[s("--out"), bag.display().to_string()],
+        &work,
+    )?;
+    // Let the recorder's readers be discovered before the run starts.
+    std::thread::sleep(Duration::from_millis(1500));
+    let mut controller = spawn(
+        "controller",
+        &bin("kohonav_controller")?,
+        d,
+        &[
+            s("--policy"),
+            args.policy.clone(),
+            s("--seed"),
+            args.seed.to_string(),
+            s("--stuck-steps"),
+            s("0"),
+            s("--summary"),
+            ctl_json.display().to_string(),
+        ],
+        &work,
+    )?;
+    let mut simulator = spawn(
+        "simulator",
+        &bin("kohonav_simulator")?,
+        d,
+        &[
+            s("--lockstep"),
+            s("--seed"),
+            args.seed.to_string(),
+            s("--size"),
+            size.to_string(),
+            s("--targets"),
+            args.targets.to_string(),
+            s("--progress-interval"),
+            s("1"),
+            s("--summary"),
+            sim_json.display().to_string(),
+        ],
+        &work,
+    )?;
+    eprintln!(
+        "soak: {secs:.0} s of lockstep ({} policy, seed {}, {}x{} world, {} targets), domain {d}, logs in {}",
+        args.policy,
+        args.seed,
+        size,
+        size,
+        args.targets,
+        work.display()
+    );
+
+    // Wait for the first progress line (the run is moving), then warm up.
+    let t_start = Instant::now();
+    while last_progress(&simulator.log).is_none() {
+        if t_start.elapsed() > Duration::from_secs(30) {
+            bail!(
+                "the simulator made no progress within 30 s (see {})",
+                work.display()
+            );
+        }
+        for n in [&mut recorder, &mut controller, &mut simulator] {
+            if !n.running() {
+                bail!("{} exited at start-up (see {})", n.name, n.log.display());
+            }
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    std::thread::sleep(Duration::from_secs_f64(args.warmup.max(0.0)));
+    let end =
+        Instant::now() + Duration::from_secs_f64((secs - args.warmup).max(sample.as_secs_f64()));
+
+    let mut samples: Vec<Value> = Vec::new();
+    let mut rss: BTreeMap<&str, Vec<u64>> = BTreeMap::new();
+    let mut points: Vec<(f64, u64)> = Vec::new();
+    let mut failure: Option<String> = None;
+    loop {
+        let t = t_start.elapsed().as_secs_f64();
+        let mut row = json!({"t_s": t});
+        for n in [&recorder, &controller, &simulator] {
+            if let Some(kib) = n.rss_kib() {
+                rss.entry(n.name).or_default().push(kib);
+                row[n.name] = json!(kib);
+            }
+        }
+        if let Some(p) = last_progress(&simulator.log)
+            && points.last().is_none_or(|q| q.0 < p.0)
+        {
+            points.push(p);
+            row["step"] = json!(p.1);
+        }
+        if let Some(w) = points
+            .len()
+            .checked_sub(2)
+            .map(|i| (points[i], points[i + 1]))
+        {
+            let rate = (w.1.1 - w.0.1) as f64 / (w.1.0 - w.0.0);
+            row["steps_per_s"] = json!(rate);
+        }
+        eprintln!("soak: {row}");
+        samples.push(row);
+        let dead: Vec<&str> = [&mut recorder, &mut controller, &mut simulator]
+            .into_iter()
+            .filter_map(|n| (!n.running()).then_some(n.name))
+            .collect();
+        if !dead.is_empty() {
+            failure = Some(format!(
+                "{} exited before the end of the soak (mission over? see {})",
+                dead.join(", "),
+                work.display()
+            ));
+            break;
+        }
+        if Instant::now() >= end {
+            break;
+        }
+        std::thread::sleep(sample.min(end.saturating_duration_since(Instant::now())));
+    }
+
+    // Stop: the driver first, so that everything it published reaches the recorder.
+    let sim_status = simulator.interrupt(Duration::from_secs(15))?;
+    let ctl_status = controller.interrupt(Duration::from_secs(15))?;
+    std::thread::sleep(Duration::from_millis(700));
+    let rec_status = recorder.interrupt(Duration::from_secs(60))?;
+    let sim: Value = serde_json::from_str(
+        &std::fs::read_to_string(&sim_json)
+            .with_context(|| format!("reading {}", sim_json.display()))?,
+    )?;
+    let steps = sim["steps"].as_u64().unwrap_or(0);
+
+    // Recorder loss, as `dds` counts it: distinct steps 0..S-1 of each step topic.
+    let (counts, distinct) = count_bag(&bag)?;
+    let topics = [
+        "/robot/sensors/left",
+        "/robot/sensors/ahead",
+        "/robot/sensors/right",
+        "/robot/outcome",
+        "/robot/cmd_move",
+    ];
+    let mut per_topic = BTreeMap::new();
+    let (mut expected, mut recorded) = (0u64, 0u64);
+    for t in topics {
+        let got = distinct
+            .get(t)
+            .map_or(0, |s| s.range(..steps).count() as u64);
+        expected += steps;
+        recorded += got;
+        per_topic.insert(t, json!({"recorded": got, "published": steps}));
+    }
+    let lost = expected - recorded;
+    let rec_log = std::fs::read_to_string(&recorder.log).unwrap_or_default();
+    let rec_dropped = rec_log.contains("received but NOT recorded");
+
+    // RSS: start (first sample, after the warm-up), middle and end. The bound applies to the
+    // second half: DDS caches, the latched map and the learner are allocated once early on
+    // and then stay flat, a leak keeps growing.
+    let mut rss_out = BTreeMap::new();
+    let mut problems: Vec<String> = failure.into_iter().collect();
+    for (name, v) in &rss {
+        let (first, mid, last) = (v[0], v[v.len() / 2], *v.last().expect("non-empty"));
+        let peak = v.iter().copied().max().unwrap_or(0);
+        let allowed_kib =
+            mid as f64 * args.max_rss_growth_pct / 100.0 + args.max_rss_growth_mib * 1024.0;
+        let growth = last as f64 - mid as f64;
+        rss_out.insert(
+            *name,
+            json!({"start_kib": first, "mid_kib": mid, "end_kib": last, "peak_kib": peak, "second_half_growth_kib": growth, "allowed_growth_kib": allowed_kib}),
+        );
+        if growth > allowed_kib {
+            problems.push(format!(
+                "{name}: RSS grew {:.1} MiB over the second half ({} → {} KiB), more than the {:.1} MiB allowed",
+                growth / 1024.0,
+                mid,
+                last,
+                allowed_kib / 1024.0
+            ));
+        }
+    }
+
+    // Step rate: the windows (between the simulator's progress lines at the samples) of the
+    // first third of the run vs those of the last third.
+    let rates: Vec<f64> = points
+        .windows(2)
+        .map(|w| (w[1].1 - w[0].1) as f64 / (w[1].0 - w[0].0))
+        .collect();
+    // Medians of the windows in each third: one window slowed by another process on the
+    // machine does not decide it.
+    let median = |v: &[f64]| {
+        let mut v = v.to_vec();
+        v.sort_by(f64::total_cmp);
+        v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+    };
+    let third = rates.len() / 3;
+    let (first_rate, last_rate) = if third >= 1 {
+        (
+            median(&rates[..third]),
+            median(&rates[rates.len() - third..]),
+        )
+    } else {
+        (f64::NAN, f64::NAN)
+    };
+    let decay_pct = 100.0 * (1.0 - last_rate / first_rate);
+    if !decay_pct.is_finite() {
+        problems.push("too few step-rate samples: run longer".into());
+    } else if decay_pct > args.max_rate_decay_pct {
+        problems.push(format!(
+            "step rate fell {decay_pct:.1}% ({first_rate:.0} → {last_rate:.0} steps/s), more than {}%",
+            args.max_rate_decay_pct
+        ));
+    }
+    for (name, st) in [
+        ("simulator", sim_status),
+        ("controller", ctl_status),
+        ("recorder", rec_status),
+    ] {
+        if !st.success() {
+            problems.push(format!("{name} exited with {st}"));
+        }
+    }
+    if sim["stop_reason"] != "sigint" {
+        problems.push(format!(
+            "the simulator stopped by itself ({}), not by the soak",
+            sim["stop_reason"]
+        ));
+    }
+    if lost > 0 {
+        problems.push(format!(
+            "the recorder lost {lost} of {expected} step messages"
+        ));
+    }
+    if rec_dropped {
+        problems.push("the recorder reports messages received but not recorded".into());
+    }
+
+    let report = json!({
+        "duration_s": secs,
+        "steps": steps,
+        "steps_per_s_whole_run": sim["steps_per_s"],
+        "rss": rss_out,
+        "rate": {
+            "windows": rates,
+            "first_steps_per_s": first_rate,
+            "last_steps_per_s": last_rate,
+            "decay_pct": decay_pct,
+            "max_decay_pct": args.max_rate_decay_pct,
+        },
+        "recorder": {
+            "published": expected,
+            "recorded": recorded,
+            "lost": lost,
+            "per_topic": per_topic,
+            "messages": counts,
+            "dropped_reported": rec_dropped,
+        },
+        "bounds": {
+            "max_rss_growth_pct": args.max_rss_growth_pct,
+            "max_rss_growth_mib": args.max_rss_growth_mib,
+            "max_rate_decay_pct": args.max_rate_decay_pct,
+        },
+        "samples": samples,
+        "problems": problems,
+        "ok": problems.is_empty(),
+    });
+
+    println!(
+        "\nsoak: {steps} steps in {secs:.0} s ({:.0} steps/s over the run)",
+        sim["steps_per_s"].as_f64().unwrap_or(0.0)
+    );
+    for (name, r) in &report["rss"].as_object().cloned().unwrap_or_default() {
+        println!(
+            "  {name:<10} RSS {:>7} KiB at start, {:>7} KiB mid-way, {:>7} KiB at the end (peak {}; second half {:+.0} KiB, allowed {:.0})",
+            r["start_kib"],
+            r["mid_kib"],
+            r["end_kib"],
+            r["peak_kib"],
+            r["second_half_growth_kib"].as_f64().unwrap_or(0.0),
+            r["allowed_growth_kib"].as_f64().unwrap_or(0.0)
+        );
+    }
+    println!(
+        "  step rate: first third {first_rate:.0} steps/s, last third {last_rate:.0} steps/s ({decay_pct:+.1}% decay, bound {}%)",
+        args.max_rate_decay_pct
+    );
+    println!(
+        "  recorder: {recorded} of {expected} step messages recorded, {lost} lost{}",
+        if rec_dropped {
+            "; it reports drops"
+        } else {
+            ""
+        }
+    );
+    if let Some(p) = &args.json {
+        std::fs::write(p, serde_json::to_vec_pretty(&report)?)
+            .with_context(|| format!("writing {}", p.display()))?;
+    }
+    println!("SOAK {report}");
+    if !problems.is_empty() {
+        bail!("soak failed:\n  {}", problems.join("\n  "));
+    }
+    println!("soak: OK");
+    Ok(())
+}

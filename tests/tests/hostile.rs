@@ -1,0 +1,522 @@
+//! Hostile input from another process (kohonav_hostile) while the stack runs in lockstep: the
+//! nodes keep running, count the bad input by kind, rate-limit their warnings, and the run
+//! moves exactly as `kohonav experiment --runs 1`; the recorder under the same attack keeps
+//! recording a readable bag; and a short soak (`kohonav_bench soak`) holds its bounds.
+//!
+//! kohonav_hostile sends only messages no node may accept: undecodable bytes, contract
+//! violations (NaN / infinite / negative distances, unknown codes, wrong frame_ids, ...), and
+//! valid messages of steps at least 10 before the controller's newest move or a million or
+//! more after it (those only once the controller is synced). It checks every payload as the
+//! nodes would decode it and discards, unsent, any that could pass for a current step, so the
+//! run must not change.
+//!
+//! Run inside the loopback-only namespace: `launch_scripts/netns.sh cargo test --release -p
+//! kohonav_tests --test hostile`. Domains 61..=69. The tests take a lock so that they run one
+//! at a time (each floods the loopback; two at once on two cores would slow each other).
+
+use std::fs::File;
+use std::path::PathBuf;
+use std::process::{Command, Stdio};
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+use kohonav_tests::{Proc, bin, require_loopback_only, scratch_dir};
+use serde_json::Value;
+
+static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
+
+struct Run {
+    dir: PathBuf,
+    domain: u16,
+    procs: Vec<Proc>,
+}
+
+impl Run {
+    fn new(name: &str, domain: u16) -> Run {
+        require_loopback_only();
+        Run {
+            dir: scratch_dir(name),
+            domain,
+            procs: Vec::new(),
+        }
+    }
+
+    fn path(&self, file: &str) -> PathBuf {
+        self.dir.join(file)
+    }
+
+    /// `binary --domain D args...`, stderr to `<log>.log`, stdout to `<log>.out`.
+    fn spawn(&mut self, log: &str, binary: &str, args: &[&str]) -> usize {
+        let mut cmd = Command::new(bin(binary));
+        cmd.arg("--domain")
+            .arg(self.domain.to_string())
+            .args(args)
+            .env("ROS_DISTRO", "kilted")
+            .env_remove("ROS_DOMAIN_ID")
+            .stdin(Stdio::null())
+            .stdout(File::create(self.path(&format!("{log}.out"))).expect("out file"))
+            .stderr(File::create(self.path(&format!("{log}.log"))).expect("log file"));
+        self.procs.push(Proc::spawn(log, &mut cmd));
+        self.procs.len() - 1
+    }
+
+    fn log(&self, name: &str) -> String {
+        std::fs::read_to_string(self.path(&format!("{name}.log"))).unwrap_or_default()
+    }
+
+    fn out(&self, name: &str) -> String {
+        std::fs::read_to_string(self.path(&format!("{name}.out"))).unwrap_or_default()
+    }
+
+    fn logs(&self) -> String {
+        let mut s = String::new();
+        for p in &self.procs {
+            let log = self.log(&p.name);
+            // The hostile's and the nodes' logs can be long; the tail is what matters.
+            let tail: String = log
+                .chars()
+                .rev()
+                .take(4000)
+                .collect::<Vec<_>>()
+                .into_iter()
+                .rev()
+                .collect();
+            s += &format!("--- {}.log (tail)\n{tail}\n", p.name);
+        }
+        s
+    }
+
+    fn expect_exit_ok(&mut self, i: usize, timeout: Duration) {
+        let status = self.procs[i].wait_timeout(timeout);
+        let name = self.procs[i].name.clone();
+        match status {
+            Some(s) => assert!(s.success(), "{name} exited with {s}\n{}", self.logs()),
+            None => panic!("{name} still running after {timeout:?}\n{}", self.logs()),
+        }
+        let log = self.log(&name);
+        assert!(!log.contains("panicked"), "{name} panicked:\n{log}");
+    }
+
+    fn interrupt_ok(&mut self, i: usize) {
+        let status = self.procs[i].interrupt(Duration::from_secs(10));
+        let name = self.procs[i].name.clone();
+        match status {
+            Some(s) => assert!(
+                s.success(),
+                "{name} exited with {s} on SIGINT\n{}",
+                self.logs()
+            ),
+            None => panic!("{name} did not stop on SIGINT\n{}", self.logs()),
+        }
+        assert!(!self.log(&name).contains("panicked"), "{name} panicked");
+    }
+
+    fn json(&self, file: &str) -> Value {
+        let p = self.path(file);
+        let text = std::fs::read_to_string(&p)
+            .unwrap_or_else(|e| panic!("{}: {e}\n{}", p.display(), self.logs()));
+        serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+    }
+
+    /// Waits until `name`'s log contains `what`.
+    fn wait_for_log(&self, name: &str, what: &str, timeout: Duration) {
+        let end = Instant::now() + timeout;
+        while !self.log(name).contains(what) {
+            assert!(
+                Instant::now() < end,
+                "no {what:?} in {name}.log\n{}",
+                self.logs()
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+}
+
+fn str_of<'a>(v: &'a Value, key: &str) -> &'a str {
+    v[key]
+        .as_str()
+        .unwrap_or_else(|| panic!("no string {key} in {v}"))
+}
+
+fn count(v: &Value, key: &str) -> u64 {
+    v[key].as_u64().unwrap_or(0)
+}
+
+/// `kohonav experiment --policy P --runs 1 --seed S --json [extra]`: that run's steps per
+/// target.
+fn experiment_counts(policy: &str, seed: u64, extra: &[&str]) -> Vec<u64> {
+    let out = Command::new(bin("kohonav"))
+        .args(["experiment", "--policy", policy, "--runs", "1", "--json"])
+        .args(["--seed", &seed.to_string()])
+        .args(extra)
+        .stderr(Stdio::null())
+        .output()
+        .expect("running kohonav experiment");
+    assert!(out.status.success(), "kohonav experiment failed");
+    let v: Value = serde_json::from_slice(&out.stdout).expect("experiment JSON");
+    let p = &v["policies"][policy];
+    assert_eq!(p["capped_runs"], 0, "seed {seed} must be a complete run");
+    p["mean_steps_per_target"]
+        .as_array()
+        .expect("means")
+        .iter()
+        .map(|m| m.as_f64().expect("every target captured") as u64)
+        .collect()
+}
+
+/// Lines a node logged at warn level.
+fn warn_lines(log: &str) -> usize {
+    log.lines().filter(|l| l.contains(" warn: ")).count()
+}
+
+/// What the hostile sent to `topic`, summed over categories (`only`: these categories).
+fn sent_to(report: &Value, topic: &str, only: Option<&[&str]>) -> u64 {
+    report["sent"][topic]
+        .as_object()
+        .map(|m| {
+            m.iter()
+                .filter(|(k, _)| only.is_none_or(|o| o.contains(&k.as_str())))
+                .map(|(_, v)| v.as_u64().unwrap_or(0))
+                .sum()
+        })
+        .unwrap_or(0)
+}
+
+const SENSORS: [&str; 3] = [
+    "/robot/sensors/left",
+    "/robot/sensors/ahead",
+    "/robot/sensors/right",
+];
+
+/// One attacked lockstep run of `policy`, seed 1, on `domain`; checks everything of (a).
+fn attacked_run(policy: &str, domain: u16, world: &[&str]) {
+    let expected = experiment_counts(policy, 1, world);
+    let total: u64 = expected.iter().sum();
+    let mut run = Run::new(&format!("hostile_{policy}"), domain);
+    // The attack starts first and lasts until both nodes are done (SIGINT ends it).
+    let hostile = run.spawn(
+        "hostile",
+        "kohonav_hostile",
+        &["--duration", "40", "--rate-multiplier", "10", "--seed", "1"],
+    );
+    run.wait_for_log("hostile", "loopback only", Duration::from_secs(10));
+    std::thread::sleep(Duration::from_millis(300));
+    let ctl = run.spawn(
+        "controller",
+        "kohonav_controller",
+        &[
+            "--policy",
+            policy,
+            "--seed",
+            "1",
+            "--summary",
+            run.path("controller.json").to_str().unwrap(),
+        ],
+    );
+    let mut sim_args = vec![
+        "--lockstep",
+        "--seed",
+        "1",
+        "--summary",
+        run.path("simulator.json")
+            .to_str()
+            .unwrap()
+            .to_string()
+            .leak(),
+    ];
+    sim_args.extend_from_slice(world);
+    let sim = run.spawn("simulator", "kohonav_simulator", &sim_args);
+    run.expect_exit_ok(sim, Duration::from_secs(40));
+    run.expect_exit_ok(ctl, Duration::from_secs(10));
+    run.interrupt_ok(hostile);
+    let h: Value = serde_json::from_str(&run.out("hostile"))
+        .unwrap_or_else(|e| panic!("hostile report: {e}\n{}", run.out("hostile")));
+    let s = run.json("simulator.json");
+    let c = run.json("controller.json");
+
+    // The key assertion: the run is exactly the experiment's.
+    assert_eq!(str_of(&s, "stop_reason"), "mission_complete", "{s}");
+    assert_eq!(str_of(&c, "stop_reason"), "mission_complete", "{c}");
+    let got: Vec<u64> = s["steps_per_target"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_u64().unwrap())
+        .collect();
+    assert_eq!(
+        got, expected,
+        "{policy} seed 1 under attack vs kohonav experiment\nhostile: {h}\ncontroller: {c}\nsimulator: {s}"
+    );
+    assert_eq!(count(&s, "steps"), total);
+    assert_eq!(count(&c, "acts"), total, "one move per step: {c}");
+    assert_eq!(count(&c, "outcomes_applied"), total, "{c}");
+    assert_eq!(c["beacons"], serde_json::json!(["mission_complete"]), "{c}");
+    assert_eq!(count(&c, "syncs"), 1, "synced once, to the simulator: {c}");
+
+    // The attack covered the whole run: it saw the controller's last move.
+    assert_eq!(h["last_live_step"].as_u64(), Some(total - 1), "{h}");
+    assert_eq!(h["publish_errors"], 0, "{h}");
+    let sent = count(&h, "total_sent");
+    assert!(sent > 2000, "a flood: {h}");
+
+    // Bad input counted by kind.
+    let cm = &c["messages"];
+    for kind in [
+        "bad_reading",
+        "undecodable_reading",
+        "stale_reading",
+        "far_future_reading",
+        "bad_outcome",
+        "undecodable_outcome",
+        "stale_outcome",
+        "far_future_outcome",
+    ] {
+        assert!(
+            count(cm, kind) > 0,
+            "controller {kind} in {cm}\nhostile {h}"
+        );
+    }
+    let sm = &s["messages"];
+    for kind in [
+        "bad_move",
+        "undecodable_move",
+        "stale_move",
+        "far_future_move",
+    ] {
+        assert!(count(sm, kind) > 0, "simulator {kind} in {sm}\nhostile {h}");
+    }
+    // No more counted than sent (the nodes saw only part of the attack: it outlived them).
+    let to_sensors: u64 = SENSORS.iter().map(|t| sent_to(&h, t, None)).sum();
+    let ctl_readings: u64 = [
+        "bad_reading",
+        "undecodable_reading",
+        "stale_reading",
+        "far_future_reading",
+    ]
+    .iter()
+    .map(|k| count(cm, k))
+    .sum();
+    assert!(ctl_readings <= to_sensors, "{cm} vs {h}");
+    let ctl_outcomes: u64 = [
+        "bad_outcome",
+        "undecodable_outcome",
+        "stale_outcome",
+        "far_future_outcome",
+    ]
+    .iter()
+    .map(|k| count(cm, k))
+    .sum();
+    assert!(
+        ctl_outcomes <= sent_to(&h, "/robot/outcome", None),
+        "{cm} vs {h}"
+    );
+    let sim_moves: u64 = ["bad_move", "undecodable_move", "far_future_move"]
+        .iter()
+        .map(|k| count(sm, k))
+        .sum();
+    assert!(
+        sim_moves <= sent_to(&h, "/robot/cmd_move", None),
+        "{sm} vs {h}"
+    );
+
+    // Rate-limited: at most one line per kind per second (plus the exit flush), far fewer
+    // than the bad messages.
+    let ctl_bad = ctl_readings + ctl_outcomes;
+    let (cw, sw) = (
+        warn_lines(&run.log("controller")),
+        warn_lines(&run.log("simulator")),
+    );
+    let ctl_kinds = cm.as_object().unwrap().len() as f64;
+    let ctl_secs = c["elapsed_s"].as_f64().unwrap();
+    assert!(
+        (cw as f64) <= ctl_kinds * (ctl_secs + 2.0),
+        "{cw} warning lines from the controller in {ctl_secs:.1} s"
+    );
+    assert!(
+        cw * 10 < ctl_bad as usize,
+        "{cw} warning lines for {ctl_bad} bad messages"
+    );
+    assert!(
+        sw * 10 < sim_moves as usize,
+        "{sw} warning lines for {sim_moves} bad moves"
+    );
+    eprintln!(
+        "{policy}: {total} steps at {:.0} steps/s under attack; hostile sent {sent} ({} discarded as dangerous); \
+         controller counted {ctl_bad} bad in {cw} warning lines, simulator {sim_moves} in {sw}",
+        s["steps_per_s"].as_f64().unwrap(),
+        h["discarded_dangerous"]
+    );
+}
+
+#[test]
+fn hostile_input_does_not_change_a_kohonen_run() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    attacked_run("kohonen", 61, &[]);
+}
+
+#[test]
+fn hostile_input_does_not_change_a_fixed_run() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    attacked_run("fixed", 62, &[]);
+}
+
+/// (b) The recorder under the same attack keeps recording; its bag is readable.
+#[test]
+fn recorder_under_attack_writes_a_readable_bag() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let expected = experiment_counts("fixed", 1, &[]);
+    let total: u64 = expected.iter().sum();
+    let mut run = Run::new("hostile_recorder", 63);
+    let bag = run.path("bag");
+    let hostile = run.spawn(
+        "hostile",
+        "kohonav_hostile",
+        &["--duration", "40", "--seed", "2"],
+    );
+    let rec = run.spawn(
+        "recorder",
+        "kohonav_recorder",
+        &["--out", bag.to_str().unwrap()],
+    );
+    run.wait_for_log("recorder", "loopback only", Duration::from_secs(10));
+    std::thread::sleep(Duration::from_millis(1000));
+    let ctl = run.spawn(
+        "controller",
+        "kohonav_controller",
+        &[
+            "--policy",
+            "fixed",
+            "--summary",
+            run.path("controller.json").to_str().unwrap(),
+        ],
+    );
+    let sim = run.spawn(
+        "simulator",
+        "kohonav_simulator",
+        &[
+            "--lockstep",
+            "--summary",
+            run.path("simulator.json").to_str().unwrap(),
+        ],
+    );
+    run.expect_exit_ok(sim, Duration::from_secs(40));
+    run.expect_exit_ok(ctl, Duration::from_secs(10));
+    // The recorder stops by itself after MISSION_COMPLETE, under the flood.
+    run.expect_exit_ok(rec, Duration::from_secs(20));
+    run.interrupt_ok(hostile);
+    let s = run.json("simulator.json");
+    assert_eq!(str_of(&s, "stop_reason"), "mission_complete", "{s}");
+    let got: Vec<u64> = s["steps_per_target"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_u64().unwrap())
+        .collect();
+    assert_eq!(got, expected, "the recorded run is the experiment's");
+    let rec_log = run.log("recorder");
+    assert!(
+        !rec_log.contains("NOT recorded"),
+        "the recorder dropped messages:\n{rec_log}"
+    );
+    let h: Value = serde_json::from_str(&run.out("hostile")).expect("hostile report");
+
+    let out = Command::new(bin("kohonav"))
+        .args(["bag", "info", "--json"])
+        .arg(&bag)
+        .output()
+        .expect("kohonav bag info");
+    assert!(
+        out.status.success(),
+        "kohonav bag info failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let info: Value = serde_json::from_slice(&out.stdout).expect("bag info JSON");
+    let text = Command::new(bin("kohonav"))
+        .args(["bag", "info"])
+        .arg(&bag)
+        .output()
+        .expect("kohonav bag info");
+    assert!(text.status.success());
+    // The bag holds the run and the attack: undecodable messages among them.
+    assert!(count(&info, "undecodable") > 0, "{info}");
+    let topics = info["topics"].as_array().expect("topics");
+    let on = |t: &str| {
+        topics
+            .iter()
+            .find(|x| x["topic"] == t)
+            .map_or(0, |x| count(x, "count"))
+    };
+    for t in SENSORS {
+        assert!(on(t) > total, "{t}: {} messages for {total} steps", on(t));
+    }
+    assert!(on("/robot/cmd_move") > total);
+    assert!(on("/robot/outcome") > total);
+    assert_eq!(
+        info["beacons"][0]["reason"], "MISSION_COMPLETE",
+        "{}",
+        info["beacons"]
+    );
+    eprintln!(
+        "recorder under attack: {} messages in the bag, {} undecodable; hostile sent {}",
+        info["messages"], info["undecodable"], h["total_sent"]
+    );
+}
+
+/// A short soak: `kohonav_bench soak --seconds 20` (simulator + controller + recorder) holds
+/// its RSS bound (second half: at most 20% + 8 MiB), step-rate bound (last third at most 40%
+/// slower than the first here; 30% is the command's default) and loses nothing.
+#[test]
+fn short_soak_holds_its_bounds() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    require_loopback_only();
+    let dir = scratch_dir("hostile_soak");
+    let report = dir.join("soak.json");
+    let out = Command::new(bin("kohonav_bench"))
+        .args([
+            "soak",
+            "--seconds",
+            "20",
+            "--sample-every",
+            "2",
+            "--domain",
+            "64",
+            // The machine's two cores are shared: another process can slow a few windows.
+            "--max-rate-decay-pct",
+            "40",
+        ])
+        .arg("--work-dir")
+        .arg(dir.join("work"))
+        .arg("--json")
+        .arg(&report)
+        .env_remove("ROS_DOMAIN_ID")
+        .output()
+        .expect("kohonav_bench soak");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "soak failed:\n{stdout}\n{stderr}");
+    let v: Value = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    assert_eq!(v["ok"], true, "{v}");
+    assert_eq!(v["recorder"]["lost"], 0, "{v}");
+    assert!(count(&v["recorder"], "published") > 0);
+    let steps = count(&v, "steps");
+    assert!(steps > 10_000, "{steps} steps in 20 s");
+    for node in ["simulator", "controller", "recorder"] {
+        let r = &v["rss"][node];
+        assert!(count(r, "end_kib") > 0, "{node}: {r}");
+        assert!(
+            r["second_half_growth_kib"].as_f64().unwrap()
+                <= r["allowed_growth_kib"].as_f64().unwrap(),
+            "{node}: {r}"
+        );
+    }
+    let decay = v["rate"]["decay_pct"].as_f64().unwrap();
+    assert!(decay <= 40.0, "step rate decayed {decay:.1}%");
+    eprintln!(
+        "{}",
+        stdout
+            .lines()
+            .filter(|l| !l.starts_with("SOAK"))
+            .collect::<Vec<_>>()
+            .join("\n")
+    );
+}
