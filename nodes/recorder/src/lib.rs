@@ -17,6 +17,7 @@
 pub mod bag;
 pub mod qos;
 pub mod raw;
+pub mod recover;
 pub mod topics;
 pub mod yaml;
 

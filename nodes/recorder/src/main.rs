@@ -1,6 +1,9 @@
 //! `kohonav_recorder`: the ROS 2 node `recorder`. Records the kohonav robot and world topics
 //! into a rosbag2-style bag directory (metadata.yaml + `<bagname>_0.mcap`).
 //!
+//! `kohonav_recorder recover BAGDIR` finishes the bag of a recorder that died (see
+//! `kohonav_recorder::recover`).
+//!
 //! Exit status: 0 when the bag was finished (dropped messages are reported, not an error),
 //! 1 on an error (bag not creatable or writable, DDS set-up failed), 2 on bad arguments,
 //! 130 on a second signal while finishing.
@@ -52,7 +55,47 @@ fn seconds(s: f64, what: &str) -> Result<Duration, String> {
         .map_err(|_| format!("--{what}: {s} is not a duration in seconds"))
 }
 
+/// `kohonav_recorder recover BAGDIR`: finishes the bag of a recorder that died.
+#[derive(Parser, Debug)]
+#[command(
+    name = "kohonav_recorder recover",
+    about = "Rewrites the bag of a recorder that died (kill -9, power loss) into a complete bag: \
+             keeps every message of every complete chunk, drops the incomplete trailing one, \
+             writes summary, index and metadata.yaml. A complete bag is left as it is."
+)]
+struct RecoverArgs {
+    /// The bag directory (metadata.yaml, if any, and one .mcap file).
+    bagdir: PathBuf,
+    /// Also print the result as JSON on stdout.
+    #[arg(long)]
+    json: bool,
+}
+
+fn recover(args: impl Iterator<Item = std::ffi::OsString>) -> ExitCode {
+    let args =
+        RecoverArgs::parse_from(std::iter::once("kohonav_recorder recover".into()).chain(args));
+    match kohonav_recorder::recover::recover(&args.bagdir) {
+        Ok(r) => {
+            eprint!("{}", r.text());
+            if args.json {
+                println!("{}", r.json());
+            }
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("kohonav_recorder recover: error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
 fn main() -> ExitCode {
+    let mut argv = std::env::args_os();
+    if std::env::args_os().nth(1).is_some_and(|a| a == "recover") {
+        argv.next();
+        argv.next();
+        return recover(argv);
+    }
     let args = Args::parse();
     kohonav_node::logging::init("recorder");
     let durations = seconds(args.halt_drain, "halt-drain")

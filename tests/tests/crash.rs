@@ -1,0 +1,670 @@
+//! Surviving faults: a controller killed with SIGKILL mid-run and restarted with `--resume`
+//! continues from its last saved state and the mission completes; the state file is never
+//! half-written, whenever the kill lands; a recorder killed with SIGKILL leaves an MCAP file
+//! the streaming readers read up to its last complete chunk, and `kohonav_recorder recover`
+//! turns it into a complete bag (summary, index, metadata.yaml with the real counts).
+//!
+//! A controller killed with SIGKILL cannot say goodbye: its DDS participant stays in the
+//! simulator's graph for the participant lease, and its reliable readers never acknowledge
+//! again. rustdds lets a reliable writer run at most 8192 unacknowledged samples ahead of its
+//! slowest matched reader, so about 8192 steps after such a kill every simulator publish blocks
+//! and times out, and a lockstep run stalls until the lease expires. The runs after a kill here
+//! are kept well below that (a 10-target world; a step limit).
+//!
+//! Run inside the loopback-only namespace: `launch_scripts/netns.sh cargo test -p kohonav_tests
+//! --release --test crash` (after `cargo build --workspace --release`). Domains 71..=79.
+
+use std::fs::File;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+use kohonav_tests::{Proc, bin, repo_root, require_loopback_only, scratch_dir, venv_python};
+use serde_json::Value;
+
+/// A scratch directory and the processes of one test.
+struct Run {
+    dir: PathBuf,
+    domain: u16,
+    procs: Vec<Proc>,
+}
+
+impl Run {
+    fn new(name: &str, domain: u16) -> Run {
+        require_loopback_only();
+        Run {
+            dir: scratch_dir(name),
+            domain,
+            procs: Vec::new(),
+        }
+    }
+
+    fn path(&self, file: &str) -> PathBuf {
+        self.dir.join(file)
+    }
+
+    /// `binary --domain D args...`, stderr to `<log>.log`, stdout to `<log>.out`.
+    fn spawn(&mut self, log: &str, binary: &str, args: &[&str]) -> usize {
+        let stderr = File::create(self.path(&format!("{log}.log"))).expect("log file");
+        let stdout = File::create(self.path(&format!("{log}.out"))).expect("out file");
+        let mut cmd = Command::new(bin(binary));
+        cmd.arg("--domain")
+            .arg(self.domain.to_string())
+            .args(args)
+            .env("ROS_DISTRO", "kilted")
+            .env_remove("ROS_DOMAIN_ID")
+            .stdin(Stdio::null())
+            .stdout(stdout)
+            .stderr(stderr);
+        self.procs.push(Proc::spawn(log, &mut cmd));
+        self.procs.len() - 1
+    }
+
+    fn log(&self, name: &str) -> String {
+        std::fs::read_to_string(self.path(&format!("{name}.log"))).unwrap_or_default()
+    }
+
+    fn logs(&self) -> String {
+        let mut s = String::new();
+        for p in &self.procs {
+            s += &format!("--- {}.log\n{}\n", p.name, self.log(&p.name));
+        }
+        s
+    }
+
+    fn expect_exit_ok(&mut self, i: usize, timeout: Duration) {
+        let status = self.procs[i].wait_timeout(timeout);
+        let name = self.procs[i].name.clone();
+        match status {
+            Some(s) => assert!(s.success(), "{name} exited with {s}\n{}", self.logs()),
+            None => panic!("{name} still running after {timeout:?}\n{}", self.logs()),
+        }
+        let log = self.log(&name);
+        assert!(!log.contains("panicked"), "{name} panicked:\n{log}");
+    }
+
+    /// SIGKILL (`kill -9`): no handler runs, nothing is flushed or finished.
+    fn kill9(&mut self, i: usize) {
+        let status = Command::new("kill")
+            .arg("-KILL")
+            .arg(self.procs[i].child.id().to_string())
+            .status()
+            .expect("kill -9");
+        assert!(status.success(), "kill -9 {}", self.procs[i].name);
+        let s = self.procs[i].child.wait().expect("reaping");
+        assert!(
+            !s.success() && s.code().is_none(),
+            "{} was not killed by the signal: {s}",
+            self.procs[i].name
+        );
+    }
+
+    fn interrupt_ok(&mut self, i: usize) {
+        let status = self.procs[i].interrupt(Duration::from_secs(10));
+        let name = self.procs[i].name.clone();
+        match status {
+            Some(s) => assert!(
+                s.success(),
+                "{name} exited with {s} on SIGINT\n{}",
+                self.logs()
+            ),
+            None => panic!("{name} did not stop on SIGINT\n{}", self.logs()),
+        }
+    }
+
+    fn json(&self, file: &str) -> Value {
+        let p = self.path(file);
+        let text = std::fs::read_to_string(&p)
+            .unwrap_or_else(|e| panic!("{}: {e}\n{}", p.display(), self.logs()));
+        serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+    }
+
+    /// Polls `f` every few milliseconds until it gives a value; panics with the logs after
+    /// `timeout`.
+    fn wait_for<T>(&self, what: &str, timeout: Duration, f: impl Fn(&Run) -> Option<T>) -> T {
+        let end = Instant::now() + timeout;
+        loop {
+            if let Some(v) = f(self) {
+                return v;
+            }
+            assert!(
+                Instant::now() < end,
+                "timed out after {timeout:?} waiting for {what}\n{}",
+                self.logs()
+            );
+            std::thread::sleep(Duration::from_millis(3));
+        }
+    }
+}
+
+fn str_of<'a>(v: &'a Value, key: &str) -> &'a str {
+    v[key]
+        .as_str()
+        .unwrap_or_else(|| panic!("no string {key} in {v}"))
+}
+
+fn u64_of(v: &Value, key: &str) -> u64 {
+    v[key]
+        .as_u64()
+        .unwrap_or_else(|| panic!("no count {key} in {v}"))
+}
+
+/// The learner steps in a Kohonen state file (`KOHONAV-LEARNER-STATE 1`, checksum line, JSON),
+/// or None if it is missing or does not parse. The full check is [`state_loads`].
+fn state_steps(path: &Path) -> Option<u64> {
+    let bytes = std::fs::read(path).ok()?;
+    let mut parts = bytes.splitn(3, |&b| b == b'\n');
+    let magic = parts.next()?;
+    if !magic.starts_with(b"KOHONAV-LEARNER-STATE ") {
+        return None;
+    }
+    parts.next()?;
+    let v: Value = serde_json::from_slice(parts.next()?).ok()?;
+    v["kohonen"]["steps"].as_u64()
+}
+
+/// The state file loads (header, version, checksum, consistent arrays): `kohonav network plot`
+/// reads it with the controller's loader.
+fn state_loads(path: &Path) -> Result<(), String> {
+    let out = Command::new(bin("kohonav"))
+        .args(["network", "plot", "--out", "/dev/null"])
+        .arg(path)
+        .output()
+        .expect("running kohonav network plot");
+    if out.status.success() {
+        Ok(())
+    } else {
+        Err(String::from_utf8_lossy(&out.stderr).into_owned())
+    }
+}
+
+/// A little randomness without a dependency: the clock's nanoseconds.
+fn random_below(n: u64) -> u64 {
+    let t = SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .unwrap()
+        .subsec_nanos() as u64;
+    (t.wrapping_mul(6_364_136_223_846_793_005) >> 20) % n
+}
+
+const SAVE_EVERY: u64 = 500;
+/// World of the controller crash test: seed 3 with 10 targets (1031 steps undisturbed), so the
+/// resumed run stays well inside the 8192-sample reliable window a killed reader leaves
+/// (see the module documentation).
+const SEED: &str = "3";
+const TARGETS: &str = "10";
+
+/// kill -9 the controller mid-run; a new one with `--resume` continues from the last saved
+/// state (losing at most --save-every steps of learning) and the mission completes.
+#[test]
+fn killed_controller_resumes_from_its_last_save_and_the_mission_completes() {
+    let mut run = Run::new("crash_controller", 71);
+    let state = run.path("learner.state");
+    let state_s = state.to_str().unwrap().to_string();
+    let every = SAVE_EVERY.to_string();
+    let sim = run.spawn(
+        "simulator",
+        "kohonav_simulator",
+        &[
+            "--lockstep",
+            "--seed",
+            SEED,
+            "--targets",
+            TARGETS,
+            "--progress-every",
+            "100",
+            "--progress-interval",
+            "0",
+            "--summary",
+            run.path("simulator.json").to_str().unwrap(),
+        ],
+    );
+    let c1 = run.spawn(
+        "controller1",
+        "kohonav_controller",
+        &[
+            "--policy",
+            "kohonen",
+            "--seed",
+            SEED,
+            "--state",
+            &state_s,
+            "--save-every",
+            &every,
+        ],
+    );
+    // Kill it as soon as its first save (step 500) is in the file. Saves run beside the
+    // learner, which at ~10k lockstep steps/s goes on a few dozen steps while the file is
+    // written and synced: the learning a kill loses is those steps, at most --save-every plus
+    // the steps of one save in flight.
+    let seen = run.wait_for("the save of step 500", Duration::from_secs(30), |r| {
+        assert!(
+            !r.log("controller1").contains("MISSION_COMPLETE"),
+            "the run ended before the first save reached the file\n{}",
+            r.logs()
+        );
+        state_steps(&state).filter(|&s| s >= SAVE_EVERY)
+    });
+    run.kill9(c1);
+    let saved = state_steps(&state).expect("the state file parses after kill -9");
+    state_loads(&state).expect("the state file loads after kill -9");
+    assert!(saved >= seen, "saved {saved}, seen {seen}");
+
+    let c2 = run.spawn(
+        "controller2",
+        "kohonav_controller",
+        &[
+            "--resume",
+            "--state",
+            &state_s,
+            "--save-every",
+            &every,
+            "--summary",
+            run.path("controller2.json").to_str().unwrap(),
+        ],
+    );
+    run.expect_exit_ok(sim, Duration::from_secs(45));
+    run.expect_exit_ok(c2, Duration::from_secs(10));
+    let s = run.json("simulator.json");
+    let c2 = run.json("controller2.json");
+    assert_eq!(str_of(&s, "stop_reason"), "mission_complete", "{s}");
+    assert_eq!(str_of(&c2, "stop_reason"), "mission_complete", "{c2}");
+    assert_eq!(s["targets_captured"], 10, "{s}");
+    assert_eq!(c2["resumed"], true);
+    assert_eq!(str_of(&c2, "policy"), "kohonen");
+    // The driver waited at step `killed_at` (lockstep): controller 1 made the moves of steps
+    // 0..killed_at, controller 2 answered from there.
+    let killed_at = u64_of(&c2, "first_step");
+    let acts2 = u64_of(&c2, "acts");
+    assert!(
+        saved <= killed_at,
+        "the saved state ({saved} steps) is not newer than the kill ({killed_at} steps)"
+    );
+    assert!(
+        killed_at - saved <= SAVE_EVERY,
+        "lost {} steps of learning, more than --save-every {SAVE_EVERY}",
+        killed_at - saved
+    );
+    assert_eq!(
+        u64_of(&s, "steps"),
+        killed_at + acts2,
+        "every step of the run got exactly one move: {s}\n{c2}"
+    );
+    // Controller 2 learned on top of the saved state: its final state is saved + its moves.
+    let final_steps = state_steps(&state).expect("final state");
+    assert_eq!(
+        final_steps,
+        saved + acts2,
+        "controller 2 started from the saved state"
+    );
+    eprintln!(
+        "controller crash: killed at step {killed_at}, state saved at step {saved} (lost {} steps \
+         of learning, --save-every {SAVE_EVERY}); resumed controller made {acts2} moves; mission \
+         complete after {} steps, 10/10 targets",
+        killed_at - saved,
+        u64_of(&s, "steps")
+    );
+}
+
+/// kill -9 lands at random times while the controller saves after every move (`--save-every
+/// 1`: each save starts as soon as the last is done): the state file always loads, never goes
+/// back, and each resumed controller starts from it. Real time (400 steps/s, a fixed number of
+/// steps) so that a slow disk cannot let one controller run through the whole test between two
+/// saves.
+const MAX_STEPS: u64 = 3200;
+
+#[test]
+fn state_file_is_never_half_written() {
+    let mut run = Run::new("crash_state_file", 72);
+    let state = run.path("learner.state");
+    let state_s = state.to_str().unwrap().to_string();
+    let sim = run.spawn(
+        "simulator",
+        "kohonav_simulator",
+        &[
+            "--rate",
+            "400",
+            "--seed",
+            "2",
+            "--max-steps",
+            &MAX_STEPS.to_string(),
+            "--summary",
+            run.path("simulator.json").to_str().unwrap(),
+        ],
+    );
+    let mut ctl = run.spawn(
+        "controller0",
+        "kohonav_controller",
+        &[
+            "--policy",
+            "kohonen",
+            "--seed",
+            "2",
+            "--state",
+            &state_s,
+            "--save-every",
+            "1",
+        ],
+    );
+    let mut last = 0;
+    let mut history = Vec::new();
+    for round in 1..=5 {
+        // Once this controller has saved a random number of steps more, kill it: it saves
+        // continuously (a new save as soon as the last is done), so the kill lands anywhere in
+        // a save.
+        let target = last + 1 + random_below(120);
+        run.wait_for("the controller saving", Duration::from_secs(20), |_| {
+            state_steps(&state).filter(|&s| s >= target)
+        });
+        std::thread::sleep(Duration::from_micros(random_below(3000)));
+        run.kill9(ctl);
+        if let Err(e) = state_loads(&state) {
+            panic!("after kill -9 number {round} the state file does not load: {e}");
+        }
+        let steps = state_steps(&state).expect("steps");
+        assert!(steps > last, "the state went back: {steps} after {last}");
+        history.push(steps);
+        last = steps;
+        let save_every = if round == 5 { "100" } else { "1" };
+        ctl = run.spawn(
+            &format!("controller{round}"),
+            "kohonav_controller",
+            &[
+                "--resume",
+                "--state",
+                &state_s,
+                "--save-every",
+                save_every,
+                "--summary",
+                run.path(&format!("controller{round}.json"))
+                    .to_str()
+                    .unwrap(),
+            ],
+        );
+    }
+    run.expect_exit_ok(sim, Duration::from_secs(45));
+    run.interrupt_ok(ctl);
+    let s = run.json("simulator.json");
+    assert!(
+        u64_of(&s, "steps") == MAX_STEPS || str_of(&s, "stop_reason") == "mission_complete",
+        "{s}"
+    );
+    let c = run.json("controller5.json");
+    assert_eq!(c["resumed"], true);
+    state_loads(&state).expect("final state loads");
+    assert_eq!(state_steps(&state), Some(last + u64_of(&c, "acts")));
+    eprintln!(
+        "state file: 5 kills at random times during per-move saves, learner steps saved at the \
+         kills {history:?}; the file loaded every time; the run went on to step {}",
+        u64_of(&s, "steps")
+    );
+}
+
+/// The streaming (non-seeking) reader of the `mcap` Python package over a file without a
+/// summary: messages read before it stopped, and why it stopped.
+fn python_stream_read(mcap: &Path) -> Value {
+    const SCRIPT: &str = r#"
+import json, sys
+from mcap.stream_reader import StreamReader
+from mcap.records import Channel, Message, Footer
+n, err, footer = 0, None, False
+first, last, pose_channels = None, None, set()
+with open(sys.argv[1], "rb") as f:
+    try:
+        for r in StreamReader(f).records:
+            if isinstance(r, Channel) and r.topic.endswith("/robot/pose"):
+                pose_channels.add(r.id)
+            elif isinstance(r, Message):
+                n += 1
+                if r.channel_id in pose_channels:
+                    first = first or r.data
+                    last = r.data
+            elif isinstance(r, Footer):
+                footer = True
+    except Exception as e:
+        err = f"{type(e).__name__}: {e}"
+# The flood publisher numbers its poses in position.x: 0, 1, 2, ...
+xs = None
+if first is not None:
+    from rclpy.serialization import deserialize_message
+    from geometry_msgs.msg import PoseStamped
+    xs = [int(deserialize_message(d, PoseStamped).pose.position.x) for d in (first, last)]
+print(json.dumps({"messages": n, "error": err, "footer": footer, "pose_x": xs}))
+"#;
+    let out = Command::new(venv_python())
+        .arg("-c")
+        .arg(SCRIPT)
+        .arg(mcap)
+        .output()
+        .expect("python");
+    assert!(
+        out.status.success(),
+        "python streaming reader: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("python JSON")
+}
+
+fn recover(bag: &Path) -> (bool, Value, String) {
+    let out = Command::new(bin("kohonav_recorder"))
+        .arg("recover")
+        .arg(bag)
+        .arg("--json")
+        .env("ROS_DISTRO", "kilted")
+        .output()
+        .expect("kohonav_recorder recover");
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    let json = serde_json::from_slice(&out.stdout).unwrap_or(Value::Null);
+    (out.status.success(), json, err)
+}
+
+/// tests/py/read_bag.py: every check of a complete bag (summary, indexes, metadata.yaml).
+fn read_bag(bag: &Path) -> Value {
+    let out = Command::new(venv_python())
+        .arg(repo_root().join("tests/py/read_bag.py"))
+        .arg(bag)
+        .output()
+        .expect("read_bag.py");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let r: Value = serde_json::from_str(stdout.trim()).unwrap_or_else(|e| {
+        panic!(
+            "read_bag.py output {stdout:?}: {e}\n{}",
+            String::from_utf8_lossy(&out.stderr)
+        )
+    });
+    assert!(
+        out.status.success() && r["ok"] == Value::Bool(true),
+        "read_bag.py found problems in {}: {:#}",
+        bag.display(),
+        r["failures"]
+    );
+    r
+}
+
+/// metadata.yaml's top-level `message_count` and the per-topic counts.
+fn metadata_counts(bag: &Path) -> (u64, u64) {
+    let meta = std::fs::read_to_string(bag.join("metadata.yaml")).expect("metadata.yaml");
+    let total = meta
+        .lines()
+        .find_map(|l| l.strip_prefix("  message_count: "))
+        .and_then(|n| n.parse().ok())
+        .expect("message_count");
+    let per_topic = meta
+        .lines()
+        .skip_while(|l| !l.starts_with("  topics_with_message_count:"))
+        .take_while(|l| !l.starts_with("  compression_format:"))
+        .filter_map(|l| l.strip_prefix("      message_count: "))
+        .map(|n| n.parse::<u64>().expect("a count"))
+        .sum();
+    (total, per_topic)
+}
+
+/// kill -9 the recorder while it records a flood: the truncated file is read up to its last
+/// complete chunk, `recover` makes a complete bag of it, and recovering again changes nothing.
+#[test]
+fn killed_recorder_leaves_a_bag_that_recover_completes() {
+    let mut run = Run::new("crash_recorder", 73);
+    let bag = run.path("flood");
+    let mcap = bag.join("flood_0.mcap");
+    // Big chunks closed every 1.5 s: the open chunk's compressed bytes reach the file (the
+    // writer's 256 KiB buffer overflows) long before the chunk is finished.
+    let rec = run.spawn(
+        "recorder",
+        "kohonav_recorder",
+        &[
+            "--out",
+            bag.to_str().unwrap(),
+            "--chunk-size",
+            "67108864",
+            "--flush-interval",
+            "1.5",
+        ],
+    );
+    let publisher = run.spawn(
+        "publisher",
+        "kohonav_recorder_selftest_pub",
+        &["--flood-rate", "10000", "--flood-seconds", "12"],
+    );
+    // Kill when at least two chunks are complete and part of the next one is on disk.
+    let before = run.wait_for(
+        "two complete chunks and a partial one in the file",
+        Duration::from_secs(20),
+        |_| {
+            let bytes = std::fs::read(&mcap).ok()?;
+            let r = kohonav::bag::read_records(&bytes);
+            (r.chunks >= 2 && r.problem.is_some()).then_some((r.records.len(), r.chunks))
+        },
+    );
+    run.kill9(rec);
+    run.kill9(publisher);
+    assert!(!bag.join("metadata.yaml").exists());
+    let crashed_len = std::fs::metadata(&mcap).unwrap().len();
+
+    // Readers of the truncated file: everything up to the last complete chunk.
+    let bytes = std::fs::read(&mcap).unwrap();
+    let tolerant = kohonav::bag::read_records(&bytes);
+    assert!(!tolerant.footer);
+    assert!(
+        tolerant.problem.is_some(),
+        "the file ends inside a chunk: {crashed_len} bytes"
+    );
+    assert!(tolerant.records.len() >= before.0 && tolerant.chunks >= before.1);
+    let py = python_stream_read(&mcap);
+    assert_eq!(py["footer"], false);
+    assert!(
+        py["error"].is_string(),
+        "the Python reader stopped at the incomplete chunk: {py}"
+    );
+    assert_eq!(
+        py["messages"].as_u64(),
+        Some(tolerant.records.len() as u64),
+        "Python streaming reader and kohonav's tolerant reader agree: {py}"
+    );
+    let x = |i: usize| {
+        py["pose_x"][i]
+            .as_u64()
+            .unwrap_or_else(|| panic!("pose numbers: {py}"))
+    };
+    let (first_x, last_x) = (x(0), x(1));
+    let published = last_x - first_x + 1;
+    let poses = tolerant
+        .records
+        .iter()
+        .filter(|r| r.topic.ends_with("/robot/pose"))
+        .count() as u64;
+    assert!(poses <= published, "{py}");
+    // `kohonav bag info` refuses the truncated file (no footer).
+    let info = Command::new(bin("kohonav"))
+        .args(["bag", "info"])
+        .arg(&bag)
+        .output()
+        .unwrap();
+    assert!(!info.status.success());
+
+    let (ok, r, err) = recover(&bag);
+    assert!(ok, "recover failed: {err}");
+    assert_eq!(r["intact"], false, "{r}");
+    let recovered = u64_of(&r, "messages");
+    assert_eq!(recovered, tolerant.records.len() as u64, "{r}");
+    assert_eq!(u64_of(&r, "chunks_read"), tolerant.chunks as u64, "{r}");
+    assert_eq!(u64_of(&r, "original_bytes"), crashed_len);
+    let dropped = u64_of(&r, "dropped_bytes");
+    assert!(dropped > 0, "{r}");
+    assert_eq!(u64_of(&r, "kept_bytes") + dropped, crashed_len);
+    assert!(
+        err.contains(&format!("saved {recovered} messages")),
+        "{err}"
+    );
+    assert!(err.contains(&format!("dropped {dropped} bytes")), "{err}");
+
+    // The recovered bag is complete.
+    let checked = read_bag(&bag);
+    let in_file: u64 = checked["counts"]
+        .as_object()
+        .unwrap()
+        .values()
+        .map(|v| v.as_u64().unwrap())
+        .sum();
+    assert_eq!(in_file, recovered);
+    assert_eq!(metadata_counts(&bag), (recovered, recovered));
+    let info = Command::new(bin("kohonav"))
+        .args(["bag", "info", "--json"])
+        .arg(&bag)
+        .output()
+        .unwrap();
+    assert!(
+        info.status.success(),
+        "kohonav bag info: {}",
+        String::from_utf8_lossy(&info.stderr)
+    );
+    let bytes = std::fs::read(&mcap).unwrap();
+    let reread = kohonav::bag::read_records(&bytes);
+    assert!(reread.footer && reread.problem.is_none());
+    assert_eq!(reread.records.len() as u64, recovered);
+    let py = python_stream_read(&mcap);
+    assert_eq!(py["footer"], true, "{py}");
+    assert!(py["error"].is_null(), "{py}");
+    assert_eq!(py["messages"].as_u64(), Some(recovered));
+
+    // Recovering a complete bag changes nothing.
+    let meta = std::fs::read(bag.join("metadata.yaml")).unwrap();
+    let (ok, r2, err) = recover(&bag);
+    assert!(ok, "{err}");
+    assert_eq!(r2["intact"], true, "{r2}");
+    assert_eq!(u64_of(&r2, "messages"), recovered);
+    assert_eq!(std::fs::read(&mcap).unwrap(), bytes);
+    assert_eq!(std::fs::read(bag.join("metadata.yaml")).unwrap(), meta);
+    eprintln!(
+        "recorder crash: killed with {} messages in {} complete chunks on disk ({crashed_len} \
+         bytes); recovered {recovered} messages, dropped {dropped} bytes of the incomplete \
+         chunk; {poses} of them poses, of the {published} (numbers {first_x}..={last_x}) the \
+         publisher had sent up to the last recovered one",
+        tolerant.records.len(),
+        tolerant.chunks
+    );
+}
+
+/// `recover` of something that is not a bag fails clearly and touches nothing.
+#[test]
+fn recover_refuses_what_is_not_an_mcap_bag() {
+    let dir = scratch_dir("crash_recover_refuses");
+    let bag = dir.join("junk");
+    std::fs::create_dir_all(&bag).unwrap();
+    let (ok, _, err) = recover(&bag);
+    assert!(!ok);
+    assert!(err.contains("holds no .mcap file"), "{err}");
+    let file = bag.join("junk_0.mcap");
+    std::fs::write(&file, b"this is not an MCAP file at all\n").unwrap();
+    let (ok, _, err) = recover(&bag);
+    assert!(!ok);
+    assert!(err.contains("not an MCAP file"), "{err}");
+    assert_eq!(
+        std::fs::read(&file).unwrap(),
+        b"this is not an MCAP file at all\n"
+    );
+    let entries: Vec<_> = std::fs::read_dir(&bag).unwrap().collect();
+    assert_eq!(entries.len(), 1, "nothing written beside it");
+    let (ok, _, err) = recover(&dir.join("missing"));
+    assert!(!ok);
+    assert!(err.contains("is not a bag directory"), "{err}");
+}
