@@ -117,3 +117,149 @@ pub fn scratch_dir(name: &str) -> PathBuf {
     std::fs::create_dir_all(&dir).expect("scratch dir");
     dir
 }
+
+/// The processes of one system test, with a scratch directory for their logs and summaries.
+/// Every process is started as `binary --domain D args...` with stderr to `<log>.log` and stdout
+/// to `<log>.out`; they are killed when the run is dropped.
+pub struct Run {
+    pub dir: PathBuf,
+    pub domain: u16,
+    pub procs: Vec<Proc>,
+}
+
+impl Run {
+    /// Refuses to start outside a loopback-only network namespace.
+    pub fn new(name: &str, domain: u16) -> Run {
+        require_loopback_only();
+        Run {
+            dir: scratch_dir(name),
+            domain,
+            procs: Vec::new(),
+        }
+    }
+
+    pub fn path(&self, file: &str) -> PathBuf {
+        self.dir.join(file)
+    }
+
+    /// Starts `binary` on the run's domain; returns its index in [`Run::procs`].
+    pub fn spawn(&mut self, log: &str, binary: &str, args: &[&str]) -> usize {
+        let mut cmd = Command::new(bin(binary));
+        cmd.arg("--domain")
+            .arg(self.domain.to_string())
+            .args(args)
+            .env("ROS_DISTRO", "kilted")
+            .env_remove("ROS_DOMAIN_ID")
+            .stdin(std::process::Stdio::null())
+            .stdout(std::fs::File::create(self.path(&format!("{log}.out"))).expect("out file"))
+            .stderr(std::fs::File::create(self.path(&format!("{log}.log"))).expect("log file"));
+        self.procs.push(Proc::spawn(log, &mut cmd));
+        self.procs.len() - 1
+    }
+
+    /// What process `name` wrote to stderr so far.
+    pub fn log(&self, name: &str) -> String {
+        std::fs::read_to_string(self.path(&format!("{name}.log"))).unwrap_or_default()
+    }
+
+    /// What process `name` wrote to stdout so far.
+    pub fn out(&self, name: &str) -> String {
+        std::fs::read_to_string(self.path(&format!("{name}.out"))).unwrap_or_default()
+    }
+
+    /// The tail of every log of the run, for assertion messages.
+    pub fn logs(&self) -> String {
+        let mut s = String::new();
+        for p in &self.procs {
+            let log = self.log(&p.name);
+            let tail: String = log
+                .chars()
+                .rev()
+                .take(4000)
+                .collect::<Vec<_>>()
+                .into_iter()
+                .rev()
+                .collect();
+            s += &format!("--- {}.log (tail)\n{tail}\n", p.name);
+        }
+        s
+    }
+
+    /// Waits for process `i` to exit; panics (with the logs) if it does not, fails or panicked.
+    pub fn expect_exit_ok(&mut self, i: usize, timeout: Duration) {
+        let status = self.procs[i].wait_timeout(timeout);
+        let name = self.procs[i].name.clone();
+        match status {
+            Some(s) => assert!(s.success(), "{name} exited with {s}\n{}", self.logs()),
+            None => panic!("{name} still running after {timeout:?}\n{}", self.logs()),
+        }
+        let log = self.log(&name);
+        assert!(!log.contains("panicked"), "{name} panicked:\n{log}");
+    }
+
+    /// SIGINT, and a clean exit within 10 s.
+    pub fn interrupt_ok(&mut self, i: usize) {
+        let status = self.procs[i].interrupt(Duration::from_secs(10));
+        let name = self.procs[i].name.clone();
+        match status {
+            Some(s) => assert!(
+                s.success(),
+                "{name} exited with {s} on SIGINT\n{}",
+                self.logs()
+            ),
+            None => panic!("{name} did not stop on SIGINT\n{}", self.logs()),
+        }
+    }
+
+    /// SIGKILL (`kill -9`): no handler runs, nothing is flushed or finished.
+    pub fn kill9(&mut self, i: usize) {
+        let status = Command::new("kill")
+            .arg("-KILL")
+            .arg(self.procs[i].child.id().to_string())
+            .status()
+            .expect("kill -9");
+        assert!(status.success(), "kill -9 {}", self.procs[i].name);
+        let s = self.procs[i].child.wait().expect("reaping");
+        assert!(
+            !s.success() && s.code().is_none(),
+            "{} was not killed by the signal: {s}",
+            self.procs[i].name
+        );
+    }
+
+    /// A JSON file of the run (a node's `--summary`).
+    pub fn json(&self, file: &str) -> serde_json::Value {
+        let p = self.path(file);
+        let text = std::fs::read_to_string(&p)
+            .unwrap_or_else(|e| panic!("{}: {e}\n{}", p.display(), self.logs()));
+        serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+    }
+
+    /// Polls until `f` gives a value; panics with the logs after `timeout`.
+    pub fn wait_for<T>(&self, what: &str, timeout: Duration, f: impl Fn(&Run) -> Option<T>) -> T {
+        let end = Instant::now() + timeout;
+        loop {
+            if let Some(v) = f(self) {
+                return v;
+            }
+            assert!(
+                Instant::now() < end,
+                "timed out after {timeout:?} waiting for {what}\n{}",
+                self.logs()
+            );
+            std::thread::sleep(Duration::from_millis(3));
+        }
+    }
+
+    /// Polls until `f` holds; panics with the logs after `timeout`.
+    pub fn wait_until(&self, what: &str, timeout: Duration, f: impl Fn(&Run) -> bool) {
+        self.wait_for(what, timeout, |r| f(r).then_some(()))
+    }
+
+    /// Waits until `name`'s log contains `what`.
+    pub fn wait_for_log(&self, name: &str, what: &str, timeout: Duration) {
+        self.wait_until(&format!("{what:?} in {name}.log"), timeout, |r| {
+            r.log(name).contains(what)
+        })
+    }
+}

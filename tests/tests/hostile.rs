@@ -14,123 +14,14 @@
 //! kohonav_tests --test hostile`. Domains 61..=69. The tests take a lock so that they run one
 //! at a time (each floods the loopback; two at once on two cores would slow each other).
 
-use std::fs::File;
-use std::path::PathBuf;
 use std::process::{Command, Stdio};
 use std::sync::Mutex;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
-use kohonav_tests::{Proc, bin, require_loopback_only, scratch_dir};
+use kohonav_tests::{Run, bin, require_loopback_only, scratch_dir};
 use serde_json::Value;
 
 static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
-
-struct Run {
-    dir: PathBuf,
-    domain: u16,
-    procs: Vec<Proc>,
-}
-
-impl Run {
-    fn new(name: &str, domain: u16) -> Run {
-        require_loopback_only();
-        Run {
-            dir: scratch_dir(name),
-            domain,
-            procs: Vec::new(),
-        }
-    }
-
-    fn path(&self, file: &str) -> PathBuf {
-        self.dir.join(file)
-    }
-
-    /// `binary --domain D args...`, stderr to `<log>.log`, stdout to `<log>.out`.
-    fn spawn(&mut self, log: &str, binary: &str, args: &[&str]) -> usize {
-        let mut cmd = Command::new(bin(binary));
-        cmd.arg("--domain")
-            .arg(self.domain.to_string())
-            .args(args)
-            .env("ROS_DISTRO", "kilted")
-            .env_remove("ROS_DOMAIN_ID")
-            .stdin(Stdio::null())
-            .stdout(File::create(self.path(&format!("{log}.out"))).expect("out file"))
-            .stderr(File::create(self.path(&format!("{log}.log"))).expect("log file"));
-        self.procs.push(Proc::spawn(log, &mut cmd));
-        self.procs.len() - 1
-    }
-
-    fn log(&self, name: &str) -> String {
-        std::fs::read_to_string(self.path(&format!("{name}.log"))).unwrap_or_default()
-    }
-
-    fn out(&self, name: &str) -> String {
-        std::fs::read_to_string(self.path(&format!("{name}.out"))).unwrap_or_default()
-    }
-
-    fn logs(&self) -> String {
-        let mut s = String::new();
-        for p in &self.procs {
-            let log = self.log(&p.name);
-            // The hostile's and the nodes' logs can be long; the tail is what matters.
-            let tail: String = log
-                .chars()
-                .rev()
-                .take(4000)
-                .collect::<Vec<_>>()
-                .into_iter()
-                .rev()
-                .collect();
-            s += &format!("--- {}.log (tail)\n{tail}\n", p.name);
-        }
-        s
-    }
-
-    fn expect_exit_ok(&mut self, i: usize, timeout: Duration) {
-        let status = self.procs[i].wait_timeout(timeout);
-        let name = self.procs[i].name.clone();
-        match status {
-            Some(s) => assert!(s.success(), "{name} exited with {s}\n{}", self.logs()),
-            None => panic!("{name} still running after {timeout:?}\n{}", self.logs()),
-        }
-        let log = self.log(&name);
-        assert!(!log.contains("panicked"), "{name} panicked:\n{log}");
-    }
-
-    fn interrupt_ok(&mut self, i: usize) {
-        let status = self.procs[i].interrupt(Duration::from_secs(10));
-        let name = self.procs[i].name.clone();
-        match status {
-            Some(s) => assert!(
-                s.success(),
-                "{name} exited with {s} on SIGINT\n{}",
-                self.logs()
-            ),
-            None => panic!("{name} did not stop on SIGINT\n{}", self.logs()),
-        }
-        assert!(!self.log(&name).contains("panicked"), "{name} panicked");
-    }
-
-    fn json(&self, file: &str) -> Value {
-        let p = self.path(file);
-        let text = std::fs::read_to_string(&p)
-            .unwrap_or_else(|e| panic!("{}: {e}\n{}", p.display(), self.logs()));
-        serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
-    }
-
-    /// Waits until `name`'s log contains `what`.
-    fn wait_for_log(&self, name: &str, what: &str, timeout: Duration) {
-        let end = Instant::now() + timeout;
-        while !self.log(name).contains(what) {
-            assert!(
-                Instant::now() < end,
-                "no {what:?} in {name}.log\n{}",
-                self.logs()
-            );
-            std::thread::sleep(Duration::from_millis(20));
-        }
-    }
-}
 
 fn str_of<'a>(v: &'a Value, key: &str) -> &'a str {
     v[key]

@@ -6,131 +6,12 @@
 //! Run inside the loopback-only namespace: `launch_scripts/netns.sh cargo test -p kohonav_tests
 //! --release` (after `cargo build --workspace --release`). Domains 11..=19.
 
-use std::fs::File;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use kohonav_tests::{Proc, bin, require_loopback_only, scratch_dir};
+use kohonav_tests::{Run, bin, require_loopback_only, scratch_dir};
 use serde_json::Value;
-
-/// A scratch directory and the processes of one test.
-struct Run {
-    dir: PathBuf,
-    domain: u16,
-    procs: Vec<Proc>,
-}
-
-impl Run {
-    fn new(name: &str, domain: u16) -> Run {
-        require_loopback_only();
-        Run {
-            dir: scratch_dir(name),
-            domain,
-            procs: Vec::new(),
-        }
-    }
-
-    fn path(&self, file: &str) -> PathBuf {
-        self.dir.join(file)
-    }
-
-    /// `binary --domain D args...`, stderr to `<log>.log` in the scratch directory.
-    fn spawn(&mut self, log: &str, binary: &str, args: &[&str]) -> usize {
-        self.spawn_cmd(log, binary, args, false)
-    }
-
-    /// Like [`Run::spawn`], with stdout to `<log>.out`.
-    fn spawn_with_stdout(&mut self, log: &str, binary: &str, args: &[&str]) -> usize {
-        self.spawn_cmd(log, binary, args, true)
-    }
-
-    fn spawn_cmd(&mut self, log: &str, binary: &str, args: &[&str], stdout: bool) -> usize {
-        let stderr = File::create(self.path(&format!("{log}.log"))).expect("log file");
-        let mut cmd = Command::new(bin(binary));
-        cmd.arg("--domain")
-            .arg(self.domain.to_string())
-            .args(args)
-            .env("ROS_DISTRO", "kilted")
-            .env_remove("ROS_DOMAIN_ID")
-            .stdin(Stdio::null())
-            .stderr(stderr);
-        if stdout {
-            cmd.stdout(File::create(self.path(&format!("{log}.out"))).expect("out file"));
-        } else {
-            cmd.stdout(Stdio::null());
-        }
-        self.procs.push(Proc::spawn(log, &mut cmd));
-        self.procs.len() - 1
-    }
-
-    fn log(&self, name: &str) -> String {
-        std::fs::read_to_string(self.path(&format!("{name}.log"))).unwrap_or_default()
-    }
-
-    fn out(&self, name: &str) -> String {
-        std::fs::read_to_string(self.path(&format!("{name}.out"))).unwrap_or_default()
-    }
-
-    /// Every log of the run, for assertion messages.
-    fn logs(&self) -> String {
-        let mut s = String::new();
-        for p in &self.procs {
-            s += &format!("--- {}.log\n{}\n", p.name, self.log(&p.name));
-        }
-        s
-    }
-
-    /// Waits for process `i` to exit; panics (with the logs) if it does not, or fails.
-    fn expect_exit_ok(&mut self, i: usize, timeout: Duration) {
-        let status = self.procs[i].wait_timeout(timeout);
-        let name = self.procs[i].name.clone();
-        match status {
-            Some(s) => assert!(s.success(), "{name} exited with {s}\n{}", self.logs()),
-            None => panic!("{name} still running after {timeout:?}\n{}", self.logs()),
-        }
-        let log = self.log(&name);
-        assert!(!log.contains("panicked"), "{name} panicked:\n{log}");
-    }
-
-    fn interrupt_ok(&mut self, i: usize) {
-        let status = self.procs[i].interrupt(Duration::from_secs(10));
-        let name = self.procs[i].name.clone();
-        match status {
-            Some(s) => assert!(
-                s.success(),
-                "{name} exited with {s} on SIGINT\n{}",
-                self.logs()
-            ),
-            None => panic!("{name} did not stop on SIGINT\n{}", self.logs()),
-        }
-    }
-
-    fn kill(&mut self, i: usize) {
-        let _ = self.procs[i].child.kill();
-        let _ = self.procs[i].child.wait();
-    }
-
-    fn json(&self, file: &str) -> Value {
-        let p = self.path(file);
-        let text = std::fs::read_to_string(&p)
-            .unwrap_or_else(|e| panic!("{}: {e}\n{}", p.display(), self.logs()));
-        serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
-    }
-
-    /// Waits until `f` holds, polling; panics with the logs after `timeout`.
-    fn wait_until(&self, what: &str, timeout: Duration, f: impl Fn(&Run) -> bool) {
-        let end = Instant::now() + timeout;
-        while !f(self) {
-            assert!(
-                Instant::now() < end,
-                "timed out after {timeout:?} waiting for {what}\n{}",
-                self.logs()
-            );
-            std::thread::sleep(Duration::from_millis(50));
-        }
-    }
-}
 
 fn u64s(v: &Value) -> Vec<u64> {
     v.as_array()
@@ -350,7 +231,7 @@ fn operator_halt_stops_controller_and_simulator() {
 #[test]
 fn sensor_timeout_is_raised_and_the_controller_resumes() {
     let mut run = Run::new("lockstep_sensor_timeout", 15);
-    let watch = run.spawn_with_stdout("watch", "kohonav_inject", &["watch-beacons"]);
+    let watch = run.spawn("watch", "kohonav_inject", &["watch-beacons"]);
     let ctl = run.spawn(
         "controller",
         "kohonav_controller",
@@ -369,7 +250,7 @@ fn sensor_timeout_is_raised_and_the_controller_resumes() {
     run.wait_until("simulator A to step", Duration::from_secs(15), |r| {
         r.log("simulator_a").contains("progress: step 10,")
     });
-    run.kill(sim_a);
+    run.kill9(sim_a);
     run.wait_until(
         "SENSOR_TIMEOUT on the beacon topic",
         Duration::from_secs(5),

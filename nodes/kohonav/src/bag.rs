@@ -302,7 +302,9 @@ pub fn read_records(bytes: &[u8]) -> ReadRecords {
                                 .map_err(|e| format!("a zstd chunk does not decompress: {e}"))?,
                         ),
                         "zstd" => {
-                            return Err(format!("a chunk claims {uncompressed} uncompressed bytes"));
+                            return Err(format!(
+                                "a chunk claims {uncompressed} uncompressed bytes"
+                            ));
                         }
                         other => {
                             return Err(format!("chunk compression {other:?} is not supported"));
