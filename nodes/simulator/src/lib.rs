@@ -123,10 +123,7 @@ pub struct Cli {
 }
 
 fn secs(name: &str, v: f64) -> anyhow::Result<Duration> {
-    if !(0.0..=1e6).contains(&v) {
-        bail!("--{name} must be a number of seconds in 0..=1e6, got {v}");
-    }
-    Ok(Duration::from_secs_f64(v))
+    kohonav_node::seconds_arg(name, v).map_err(anyhow::Error::msg)
 }
 
 impl Cli {
