@@ -165,7 +165,6 @@ impl StepWork {
 
 /// The learner's whole state: everything needed to continue a run exactly.
 #[derive(Debug, Clone, Serialize, Deserialize)]
-#[serde(from = "Saved")]
 pub struct KohonenLearner {
     params: KohonenParams,
     rng: KohonavRng,
@@ -184,6 +183,8 @@ pub struct KohonenLearner {
     #[serde(skip)]
     work: StepWork,
     /// Distances and biased distances of the winner scan, 2N long; no allocation per step.
+    /// This and the ρ tables are caches, not state: left out of a saved state and rebuilt on
+    /// the first step after loading (see [`KohonenLearner::winners`]).
     #[serde(skip)]
     scratch: Vec<f32>,
     /// `ρ` for offsets `−(⌊r⌋−1)..=⌊r⌋−1` at the current weight radius, and at `r_a`.
@@ -193,47 +194,6 @@ pub struct KohonenLearner {
     rho_radius: f32,
     #[serde(skip)]
     activity_rho: Vec<f32>,
-}
-
-/// The serialised learner, whose caches are rebuilt on load.
-#[derive(Deserialize)]
-struct Saved {
-    params: KohonenParams,
-    rng: KohonavRng,
-    weights: [Vec<f32>; 3],
-    frequency: Vec<f32>,
-    values: Vec<f32>,
-    activity: Vec<f32>,
-    alpha: f32,
-    radius: f32,
-    alpha_factor: f32,
-    radius_factor: f32,
-    steps: u64,
-    last_winner: Option<usize>,
-}
-
-impl From<Saved> for KohonenLearner {
-    fn from(s: Saved) -> Self {
-        KohonenLearner {
-            scratch: vec![0.0; 2 * s.params.neurons],
-            rho: rho_table(s.radius),
-            rho_radius: s.radius.floor(),
-            activity_rho: rho_table(s.params.activity_radius),
-            work: StepWork::default(),
-            params: s.params,
-            rng: s.rng,
-            weights: s.weights,
-            frequency: s.frequency,
-            values: s.values,
-            activity: s.activity,
-            alpha: s.alpha,
-            radius: s.radius,
-            alpha_factor: s.alpha_factor,
-            radius_factor: s.radius_factor,
-            steps: s.steps,
-            last_winner: s.last_winner,
-        }
-    }
 }
 
 impl KohonenLearner {
@@ -376,6 +336,12 @@ impl KohonenLearner {
     /// Ties go to the lowest index.
     pub fn winners(&mut self, x: [f32; 3]) -> (usize, usize) {
         let n = self.params.neurons;
+        if self.scratch.len() != 2 * n {
+            // A learner just loaded from a state file: rebuild the caches serde left out
+            // (the weight ρ table follows the radius in `update_weights`).
+            self.scratch = vec![0.0; 2 * n];
+            self.activity_rho = rho_table(self.params.activity_radius);
+        }
         let [wl, wa, wr] = &self.weights;
         let (dist, biased) = self.scratch.split_at_mut(n);
         kernels::distances(
@@ -475,6 +441,7 @@ impl KohonenLearner {
     pub fn act_on(&mut self, x: [f32; 3]) -> Move {
         self.work = StepWork::default();
         let n = self.params.neurons;
+
         let (closest, winner) = self.winners(x);
         self.work.winner_scan = n;
         kernels::decay_frequencies(&mut self.frequency, self.params.conscience_beta);
