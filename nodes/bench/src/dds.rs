@@ -556,19 +556,7 @@ fn us(x: f64) -> String {
 }
 
 pub fn run(args: DdsArgs) -> Result<()> {
-    let work = args
-        .work_dir
-        .clone()
-        .unwrap_or_else(|| repo_root().join("target/bench-dds"));
-    let _ = std::fs::remove_dir_all(&work);
-    std::fs::create_dir_all(&work)?;
-    let bins = match &args.bin_dir {
-        Some(d) => d.clone(),
-        None => std::env::current_exe()?
-            .parent()
-            .ok_or_else(|| anyhow!("no exe dir"))?
-            .to_path_buf(),
-    };
+    let (work, bins) = crate::work_and_bins(&args.work_dir, "bench-dds", &args.bin_dir)?;
     let cores = std::thread::available_parallelism()
         .map(|n| n.get())
         .unwrap_or(1);

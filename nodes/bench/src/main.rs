@@ -98,6 +98,29 @@ pub fn repo_root() -> PathBuf {
         .unwrap_or_else(|_| PathBuf::from("."))
 }
 
+/// A fresh work directory (`work_dir`, else `target/<default>`) and the directory of the node
+/// binaries (`bin_dir`, else this binary's own).
+pub fn work_and_bins(
+    work_dir: &Option<PathBuf>,
+    default: &str,
+    bin_dir: &Option<PathBuf>,
+) -> anyhow::Result<(PathBuf, PathBuf)> {
+    use anyhow::Context;
+    let work = work_dir
+        .clone()
+        .unwrap_or_else(|| repo_root().join("target").join(default));
+    let _ = std::fs::remove_dir_all(&work);
+    std::fs::create_dir_all(&work).with_context(|| format!("creating {}", work.display()))?;
+    let bins = match bin_dir {
+        Some(d) => d.clone(),
+        None => std::env::current_exe()?
+            .parent()
+            .context("binary directory")?
+            .to_path_buf(),
+    };
+    Ok((work, bins))
+}
+
 /// Re-executes this command inside `launch_scripts/netns.sh` unless already loopback-only.
 fn ensure_loopback_namespace() -> Result<()> {
     if loopback_only() {

@@ -32,8 +32,6 @@ use clap::Args;
 use kohonav_msgs::{Move, Outcome, SensorReading};
 use serde_json::{Value, json};
 
-use crate::repo_root;
-
 #[derive(Args, Debug, Clone)]
 pub struct SoakArgs {
     /// How long to run, in minutes.
@@ -220,19 +218,7 @@ pub fn run(args: SoakArgs) -> Result<()> {
         .size
         .unwrap_or_else(|| (450.0 * (secs / 60.0).sqrt()).clamp(300.0, 20_000.0) as u32);
     let sample = Duration::from_secs_f64(args.sample_every.clamp(0.2, 600.0));
-    let work = args
-        .work_dir
-        .clone()
-        .unwrap_or_else(|| repo_root().join("target/bench-soak"));
-    let _ = std::fs::remove_dir_all(&work);
-    std::fs::create_dir_all(&work)?;
-    let bins = match &args.bin_dir {
-        Some(d) => d.clone(),
-        None => std::env::current_exe()?
-            .parent()
-            .context("binary directory")?
-            .to_path_buf(),
-    };
+    let (work, bins) = crate::work_and_bins(&args.work_dir, "bench-soak", &args.bin_dir)?;
     let bin = |n: &str| -> Result<PathBuf> {
         let p = bins.join(n);
         if !p.exists() {
