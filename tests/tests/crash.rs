@@ -79,7 +79,7 @@ const SEED: &str = "3";
 const TARGETS: &str = "10";
 
 /// kill -9 the controller mid-run; a new one with `--resume` continues from the last saved
-/// state (losing at most --save-every steps of learning) and the mission completes.
+/// state (losing less than --save-every steps of learning) and the mission completes.
 #[test]
 fn killed_controller_resumes_from_its_last_save_and_the_mission_completes() {
     let mut run = Run::new("crash_controller", 71);
@@ -117,10 +117,8 @@ fn killed_controller_resumes_from_its_last_save_and_the_mission_completes() {
             &every,
         ],
     );
-    // Kill it as soon as its first save (step 500) is in the file. Saves run beside the
-    // learner, which at ~10k lockstep steps/s goes on a few dozen steps while the file is
-    // written and synced: the learning a kill loses is those steps, at most --save-every plus
-    // the steps of one save in flight.
+    // Kill it as soon as its first save (step 500) is in the file. A save is written and
+    // synced before the next move, so the learning a kill loses is less than --save-every.
     let seen = run.wait_for("the save of step 500", Duration::from_secs(30), |r| {
         assert!(
             !r.log("controller1").contains("MISSION_COMPLETE"),
@@ -165,8 +163,8 @@ fn killed_controller_resumes_from_its_last_save_and_the_mission_completes() {
         "the saved state ({saved} steps) is not newer than the kill ({killed_at} steps)"
     );
     assert!(
-        killed_at - saved <= SAVE_EVERY,
-        "lost {} steps of learning, more than --save-every {SAVE_EVERY}",
+        killed_at - saved < SAVE_EVERY,
+        "lost {} steps of learning, --save-every {SAVE_EVERY}",
         killed_at - saved
     );
     assert_eq!(

@@ -52,7 +52,8 @@ pub struct Cli {
     /// Raise SENSOR_TIMEOUT after this many seconds without a reading.
     #[arg(long, value_name = "SECS", default_value_t = 2.0)]
     pub sensor_timeout: f64,
-    /// Save the learned state to --state every N moves (0: only at exit).
+    /// Save the learned state to --state every N moves (0: only at exit). A save is written and
+    /// synced before the next move, so a crash loses fewer than N moves of learning.
     #[arg(long, value_name = "N", default_value_t = 1000)]
     pub save_every: u64,
     /// Learned-state file, written atomically every --save-every moves and at exit.
@@ -271,55 +272,36 @@ fn reason_name(r: u8) -> &'static str {
     }
 }
 
-/// Periodic, non-blocking state saves (the file write and fsync run on a blocking thread).
+/// Periodic state saves. Each save (write, fsync, rename, fsync of the directory) is awaited
+/// before the next move, so a `kill -9` loses at most `every - 1` moves of learning: a save
+/// running in the background while moves go on cannot keep that bound when fsync is slow
+/// (seen: up to 76 ms, i.e. hundreds of lockstep steps). The file I/O runs on a blocking
+/// thread so the DDS tasks keep running meanwhile.
 struct Saver {
     path: Option<PathBuf>,
     every: u64,
     acts_since: u64,
-    inflight: Option<tokio::task::JoinHandle<kohonav_node::Result<()>>>,
     saves: u64,
+    /// Longest save so far (reported at exit: it is what a save costs a step).
+    longest: Duration,
 }
 
 impl Saver {
-    fn reap(&mut self, warnings: &mut kohonav_node::Warnings) {
-        if self.inflight.as_ref().is_some_and(|h| h.is_finished()) {
-            let h = self.inflight.take().expect("checked");
-            // Finished, so this does not block.
-            match futures::executor::block_on(h) {
-                Ok(Ok(())) => self.saves += 1,
-                Ok(Err(e)) => {
-                    warnings.warn("save_failed", e);
-                }
-                Err(e) => {
-                    warnings.warn("save_failed", e);
-                }
-            }
+    fn new(path: Option<PathBuf>, every: u64) -> Saver {
+        Saver {
+            path,
+            every,
+            acts_since: 0,
+            saves: 0,
+            longest: Duration::ZERO,
         }
     }
 
-    /// Starts a save if one is due and none is running.
-    fn maybe_save(&mut self, policy: &AnyPolicy, warnings: &mut kohonav_node::Warnings) {
-        self.reap(warnings);
-        let Some(path) = &self.path else { return };
-        if self.every == 0 || self.acts_since < self.every || self.inflight.is_some() {
-            return;
-        }
-        let bytes = learners::state::to_bytes(policy);
-        let path = path.clone();
-        self.inflight = Some(tokio::task::spawn_blocking(move || {
-            fsutil::atomic_write(&path, &bytes)
-        }));
-        self.acts_since = 0;
-    }
-
-    /// The exit save: waits for a running one, then writes the final state.
-    async fn finish(&mut self, policy: &AnyPolicy) -> anyhow::Result<()> {
-        if let Some(h) = self.inflight.take() {
-            let _ = h.await;
-        }
+    async fn write(&mut self, policy: &AnyPolicy) -> anyhow::Result<()> {
         let Some(path) = &self.path else {
             return Ok(());
         };
+        let t0 = Instant::now();
         let bytes = learners::state::to_bytes(policy);
         let p = path.clone();
         tokio::task::spawn_blocking(move || fsutil::atomic_write(&p, &bytes))
@@ -327,7 +309,34 @@ impl Saver {
             .context("state save task")?
             .with_context(|| format!("saving the learned state to {}", path.display()))?;
         self.saves += 1;
-        log::info!("controller: learned state saved to {}", path.display());
+        self.longest = self.longest.max(t0.elapsed());
+        Ok(())
+    }
+
+    /// Saves if `every` moves were made since the last save. A failed save is a counted,
+    /// rate-limited warning (the run goes on; the next save tries again).
+    async fn maybe_save(&mut self, policy: &AnyPolicy, warnings: &mut kohonav_node::Warnings) {
+        if self.path.is_none() || self.every == 0 || self.acts_since < self.every {
+            return;
+        }
+        self.acts_since = 0;
+        if let Err(e) = self.write(policy).await {
+            warnings.warn("save_failed", format!("{e:#}"));
+        }
+    }
+
+    /// The exit save: the final state.
+    async fn finish(&mut self, policy: &AnyPolicy) -> anyhow::Result<()> {
+        if self.path.is_none() {
+            return Ok(());
+        }
+        self.write(policy).await?;
+        log::info!(
+            "controller: learned state saved to {} ({} saves, longest {:.1} ms)",
+            self.path.as_ref().expect("checked").display(),
+            self.saves,
+            self.longest.as_secs_f64() * 1e3
+        );
         Ok(())
     }
 }
@@ -400,13 +409,7 @@ async fn run_policy(config: Config, policy: AnyPolicy) -> anyhow::Result<Summary
     );
 
     let mut core = Core::new(policy, config.stuck_steps);
-    let mut saver = Saver {
-        path: config.state.clone(),
-        every: config.save_every,
-        acts_since: 0,
-        inflight: None,
-        saves: 0,
-    };
+    let mut saver = Saver::new(config.state.clone(), config.save_every);
     let mut beacons: Vec<&'static str> = Vec::new();
     let mut sensor_timeouts = 0u64;
     let start = Instant::now();
@@ -455,7 +458,6 @@ async fn run_policy(config: Config, policy: AnyPolicy) -> anyhow::Result<Summary
                 Some(r) = ahead.next() => reading = Some((1, r)),
                 Some(r) = right.next() => reading = Some((2, r)),
                 _ = house.tick() => {
-                    saver.reap(&mut core.warnings);
                     if let Some(t) = last_fresh
                         && !timed_out
                         && t.elapsed() >= config.sensor_timeout
@@ -512,7 +514,7 @@ async fn run_policy(config: Config, policy: AnyPolicy) -> anyhow::Result<Summary
             }
             if core.ready() {
                 let (policy, warnings) = core.policy_and_warnings();
-                saver.maybe_save(policy, warnings);
+                saver.maybe_save(policy, warnings).await;
                 match core.act() {
                     Some(Ok((step, mv))) => {
                         saver.acts_since += 1;
