@@ -51,6 +51,7 @@ pub fn header(frame_id: impl Into<String>) -> Header {
 /// thread besides). `KOHONAV_RUNTIME=current` gives a single-thread runtime instead; on the
 /// 2-core test machine it stepped the lockstep loop no faster (see the report).
 pub fn runtime() -> std::io::Result<tokio::runtime::Runtime> {
+    limit_malloc_arenas();
     match std::env::var("KOHONAV_RUNTIME").as_deref() {
         Ok("current") => tokio::runtime::Builder::new_current_thread()
             .enable_all()
@@ -59,6 +60,24 @@ pub fn runtime() -> std::io::Result<tokio::runtime::Runtime> {
             .worker_threads(2)
             .enable_all()
             .build(),
+    }
+}
+
+/// Caps glibc malloc at two arenas (unless `MALLOC_ARENA_MAX` is set). Call before threads
+/// start. Why: a rustdds reliable writer frees acknowledged samples only every 6 s, so a
+/// node's heap is a sawtooth (heaptrack, simulator at ~2700 steps/s: 5 to 38 MB and back,
+/// no trend over 148 s). With glibc's default of up to 8 arenas per core, each thread's
+/// arena keeps its own high-water mark and resident memory crept up for minutes (3-minute
+/// soak: simulator 31.9 -> 50.4 -> 67.8 MiB); with two arenas it levels off after about
+/// a minute (62.3 MiB from 60 s to 180 s).
+pub fn limit_malloc_arenas() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    if std::env::var_os("MALLOC_ARENA_MAX").is_none() {
+        // SAFETY: mallopt only sets an allocator parameter; M_ARENA_MAX takes effect for
+        // arenas created later.
+        unsafe {
+            libc::mallopt(libc::M_ARENA_MAX, 2);
+        }
     }
 }
 

@@ -225,6 +225,7 @@ fn select_topics(names: &Option<Vec<String>>) -> anyhow::Result<Vec<TopicSpec>> 
 /// could not be created or written, or DDS could not be set up (the bag is then still
 /// finished with what it has).
 pub fn run(config: Config) -> anyhow::Result<Report> {
+    kohonav_node::limit_malloc_arenas();
     let rt = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .thread_name("recorder-dds")
