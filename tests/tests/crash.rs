@@ -5,11 +5,11 @@
 //! turns it into a complete bag (summary, index, metadata.yaml with the real counts).
 //!
 //! A controller killed with SIGKILL cannot say goodbye: its DDS participant stays in the
-//! simulator's graph for the participant lease, and its reliable readers never acknowledge
-//! again. rustdds lets a reliable writer run at most 8192 unacknowledged samples ahead of its
-//! slowest matched reader, so about 8192 steps after such a kill every simulator publish blocks
-//! and times out, and a lockstep run stalls until the lease expires. The runs after a kill here
-//! are kept well below that (a 10-target world; a step limit).
+//! simulator's graph for the participant lease (50 s), and its reliable readers never
+//! acknowledge again. rustdds lets a reliable writer run at most 8192 unacknowledged samples
+//! ahead of its slowest matched reader, so without `kohonav_node::RenewingPublisher` the run
+//! would stall 8192 steps after the kill until the lease expired. The controller crash test
+//! runs 30 000 steps, so the simulator has to renew its writers several times (asserted).
 //!
 //! Run inside the loopback-only namespace: `launch_scripts/netns.sh cargo test -p kohonav_tests
 //! --release --test crash` (after `cargo build --workspace --release`). Domains 71..=79.
@@ -72,16 +72,18 @@ fn random_below(n: u64) -> u64 {
 }
 
 const SAVE_EVERY: u64 = 500;
-/// World of the controller crash test: seed 3 with 10 targets (1031 steps undisturbed), so the
-/// resumed run stays well inside the 8192-sample reliable window a killed reader leaves
-/// (see the module documentation).
+/// World of the controller crash test: seed 3, a 120x120 torus with 200 targets, stopped at
+/// step 30 000 (far from the last capture), so the resumed controller runs for more than three
+/// of the 8192-sample reliable windows the killed one leaves behind.
 const SEED: &str = "3";
-const TARGETS: &str = "10";
+const TARGETS: &str = "200";
+const SIZE: &str = "120";
+const CRASH_RUN_STEPS: u64 = 30_000;
 
 /// kill -9 the controller mid-run; a new one with `--resume` continues from the last saved
-/// state (losing less than --save-every steps of learning) and the mission completes.
+/// state (losing less than --save-every steps of learning) and the run goes on to its end.
 #[test]
-fn killed_controller_resumes_from_its_last_save_and_the_mission_completes() {
+fn killed_controller_resumes_from_its_last_save_and_the_run_completes() {
     let mut run = Run::new("crash_controller", 71);
     let state = run.path("learner.state");
     let state_s = state.to_str().unwrap().to_string();
@@ -95,6 +97,10 @@ fn killed_controller_resumes_from_its_last_save_and_the_mission_completes() {
             SEED,
             "--targets",
             TARGETS,
+            "--size",
+            SIZE,
+            "--max-steps",
+            &CRASH_RUN_STEPS.to_string(),
             "--progress-every",
             "100",
             "--progress-interval",
@@ -145,13 +151,19 @@ fn killed_controller_resumes_from_its_last_save_and_the_mission_completes() {
             run.path("controller2.json").to_str().unwrap(),
         ],
     );
-    run.expect_exit_ok(sim, Duration::from_secs(45));
-    run.expect_exit_ok(c2, Duration::from_secs(10));
+    run.expect_exit_ok(sim, Duration::from_secs(120));
+    run.interrupt_ok(c2);
     let s = run.json("simulator.json");
     let c2 = run.json("controller2.json");
-    assert_eq!(str_of(&s, "stop_reason"), "mission_complete", "{s}");
-    assert_eq!(str_of(&c2, "stop_reason"), "mission_complete", "{c2}");
-    assert_eq!(s["targets_captured"], 10, "{s}");
+    assert_eq!(str_of(&s, "stop_reason"), "max_steps", "{s}");
+    assert_eq!(u64_of(&s, "steps"), CRASH_RUN_STEPS, "{s}");
+    // The killed controller's readers held each simulator writer up 8192 samples after the
+    // kill; the simulator replaced them instead of stalling for the lease.
+    let renewals = u64_of(&s, "writer_renewals");
+    assert!(
+        renewals >= 5,
+        "no writer renewals in a 30 000-step run after a kill: {s}"
+    );
     assert_eq!(c2["resumed"], true);
     assert_eq!(str_of(&c2, "policy"), "kohonen");
     // The driver waited at step `killed_at` (lockstep): controller 1 made the moves of steps
@@ -181,10 +193,11 @@ fn killed_controller_resumes_from_its_last_save_and_the_mission_completes() {
     );
     eprintln!(
         "controller crash: killed at step {killed_at}, state saved at step {saved} (lost {} steps \
-         of learning, --save-every {SAVE_EVERY}); resumed controller made {acts2} moves; mission \
-         complete after {} steps, 10/10 targets",
+         of learning, --save-every {SAVE_EVERY}); resumed controller made {acts2} moves; run \
+         complete at step {}, {} captures, {renewals} simulator writers renewed",
         killed_at - saved,
-        u64_of(&s, "steps")
+        u64_of(&s, "steps"),
+        s["targets_captured"]
     );
 }
 

@@ -228,6 +228,9 @@ fn operator_halt_stops_controller_and_simulator() {
 }
 
 /// SENSOR_TIMEOUT when the driver dies; the controller carries on by itself with a new one.
+/// The new driver runs 20 000 lockstep steps: more than twice the 8192 moves after which the
+/// dead driver's move reader, still matched for its 50 s lease, would stall the controller's
+/// move writer, so the controller has to renew it (asserted).
 #[test]
 fn sensor_timeout_is_raised_and_the_controller_resumes() {
     let mut run = Run::new("lockstep_sensor_timeout", 15);
@@ -261,17 +264,21 @@ fn sensor_timeout_is_raised_and_the_controller_resumes() {
         "kohonav_simulator",
         &[
             "--lockstep",
-            "--max-steps",
+            "--size",
+            "120",
+            "--targets",
             "300",
+            "--max-steps",
+            "20000",
             "--summary",
             run.path("simulator_b.json").to_str().unwrap(),
         ],
     );
-    run.expect_exit_ok(sim_b, Duration::from_secs(20));
+    run.expect_exit_ok(sim_b, Duration::from_secs(90));
     let b = run.json("simulator_b.json");
     assert_eq!(str_of(&b, "stop_reason"), "max_steps", "{b}");
     assert_eq!(
-        b["steps"], 300,
+        b["steps"], 20000,
         "the controller drove the new simulator: {b}"
     );
     run.interrupt_ok(ctl);
@@ -286,6 +293,11 @@ fn sensor_timeout_is_raised_and_the_controller_resumes() {
     );
     let log = run.log("controller");
     assert!(log.contains("readings are back"), "{log}");
+    let renewed = c["messages"]["publisher_renewed"].as_u64().unwrap_or(0);
+    assert!(
+        renewed >= 1,
+        "20 000 moves after the old driver died without renewing the move writer: {c}"
+    );
 }
 
 /// STUCK: no capture for --stuck-steps steps halts the controller and the simulator.

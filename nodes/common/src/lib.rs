@@ -6,6 +6,8 @@
 //! * [`topics`]: every topic name of the protocol and its type and QoS.
 //! * [`qos`]: the two QoS profiles (step topics, latched topics).
 //! * [`steps`]: the step window (stale / far-future) every node applies to incoming messages.
+//! * [`RenewingPublisher`]: a reliable publisher that renews its writer when a killed peer
+//!   stops acknowledging, instead of stalling until the peer's lease ends.
 //! * [`Warnings`]: counted, rate-limited warnings for dropped or bad messages.
 //! * [`shutdown`]: SIGINT / SIGTERM as a future.
 //! * [`convert`]: sim_world values ⇄ kohonav_msgs messages (readings, moves, outcomes, map,
@@ -20,6 +22,7 @@ mod error;
 pub mod fsutil;
 pub mod logging;
 pub mod qos;
+mod renewing;
 pub mod shutdown;
 pub mod steps;
 pub mod topics;
@@ -29,6 +32,7 @@ pub use dds::{
     DdsArgs, DdsConfig, Namespace, RosNode, loopback_context, parse_domain, read_only_parameters,
 };
 pub use error::{Error, Result};
+pub use renewing::RenewingPublisher;
 pub use warnings::{WarnTotals, Warnings};
 
 use kohonav_msgs::builtin_interfaces::Time;

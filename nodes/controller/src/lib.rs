@@ -16,7 +16,8 @@ use kohonav_msgs::{Beacon, Move as MoveMsg, Outcome as OutcomeMsg, SensorReading
 use kohonav_node::convert::move_msg;
 use kohonav_node::shutdown::Shutdown;
 use kohonav_node::{
-    DdsArgs, DdsConfig, RosNode, WarnTotals, fsutil, qos, read_only_parameters, topics,
+    DdsArgs, DdsConfig, RenewingPublisher, RosNode, WarnTotals, fsutil, qos, read_only_parameters,
+    topics,
 };
 use learners::{AnyPolicy, PolicyKind, PolicyParams};
 use ros2_client::{NodeOptions, ParameterValue, Publisher};
@@ -384,7 +385,9 @@ async fn run_policy(config: Config, policy: AnyPolicy) -> anyhow::Result<Summary
     let mut node = RosNode::new(&config.dds, NODE, config.parameters(kind))
         .context("creating the controller node")?;
     let step_qos = qos::step();
-    let move_pub = node.publisher::<MoveMsg>(topics::CMD_MOVE, step_qos.clone())?;
+    // Renewing: a killed simulator or recorder would stall it 8192 moves later until its lease ends.
+    let mut move_pub =
+        RenewingPublisher::<MoveMsg>::new(&mut node, topics::CMD_MOVE, step_qos.clone())?;
     let beacon_pub = node.publisher::<Beacon>(topics::BEACON, qos::latched())?;
     let sensor_subs = [
         node.subscription::<SensorReading>(topics::SENSOR_LEFT, step_qos.clone())?,
@@ -496,7 +499,7 @@ async fn run_policy(config: Config, policy: AnyPolicy) -> anyhow::Result<Summary
                         {
                             last_resend = Some(Instant::now());
                             core.warnings.count("move_resent");
-                            publish_move(&move_pub, &mut core, step, mv).await;
+                            publish_move(&mut move_pub, &mut node, &mut core, step, mv);
                         }
                     }
                 }
@@ -518,7 +521,7 @@ async fn run_policy(config: Config, policy: AnyPolicy) -> anyhow::Result<Summary
                 match core.act() {
                     Some(Ok((step, mv))) => {
                         saver.acts_since += 1;
-                        publish_move(&move_pub, &mut core, step, mv).await;
+                        publish_move(&mut move_pub, &mut node, &mut core, step, mv);
                     }
                     Some(Err(Halt::Stuck { step, steps })) => {
                         publish_beacon(
@@ -600,11 +603,13 @@ async fn run_policy(config: Config, policy: AnyPolicy) -> anyhow::Result<Summary
     Ok(summary)
 }
 
-async fn publish_move(publisher: &Publisher<MoveMsg>, core: &mut Core, step: u64, mv: Move) {
-    if let Err(e) = publisher
-        .async_publish(move_msg(mv, step, kohonav_node::now()))
-        .await
-    {
-        core.warnings.warn("publish_failed", e);
-    }
+fn publish_move(
+    publisher: &mut RenewingPublisher<MoveMsg>,
+    node: &mut RosNode,
+    core: &mut Core,
+    step: u64,
+    mv: Move,
+) {
+    let msg = move_msg(mv, step, kohonav_node::now());
+    publisher.publish(node, msg, &mut core.warnings);
 }

@@ -229,36 +229,18 @@ impl AnyPublisher {
         }
     }
 
+    /// The blocking write: with a full reliable window it fails after the QoS's `WhenFull`
+    /// wait (100 ms), where rustdds' async write would wait, unwoken, for the stuck reader's
+    /// whole lease (see `kohonav_node::RenewingPublisher`).
     async fn publish(&self, data: &[u8]) -> Result<(), String> {
         match self {
-            AnyPublisher::Sensor(p) => p
-                .async_publish(typed(data)?)
-                .await
-                .map_err(|e| format!("{e:?}")),
-            AnyPublisher::Outcome(p) => p
-                .async_publish(typed(data)?)
-                .await
-                .map_err(|e| format!("{e:?}")),
-            AnyPublisher::Move(p) => p
-                .async_publish(typed(data)?)
-                .await
-                .map_err(|e| format!("{e:?}")),
-            AnyPublisher::Beacon(p) => p
-                .async_publish(typed(data)?)
-                .await
-                .map_err(|e| format!("{e:?}")),
-            AnyPublisher::Pose(p) => p
-                .async_publish(typed(data)?)
-                .await
-                .map_err(|e| format!("{e:?}")),
-            AnyPublisher::Map(p) => p
-                .async_publish(typed(data)?)
-                .await
-                .map_err(|e| format!("{e:?}")),
-            AnyPublisher::Targets(p) => p
-                .async_publish(typed(data)?)
-                .await
-                .map_err(|e| format!("{e:?}")),
+            AnyPublisher::Sensor(p) => p.publish(typed(data)?).map_err(|e| e.to_string()),
+            AnyPublisher::Outcome(p) => p.publish(typed(data)?).map_err(|e| e.to_string()),
+            AnyPublisher::Move(p) => p.publish(typed(data)?).map_err(|e| e.to_string()),
+            AnyPublisher::Beacon(p) => p.publish(typed(data)?).map_err(|e| e.to_string()),
+            AnyPublisher::Pose(p) => p.publish(typed(data)?).map_err(|e| e.to_string()),
+            AnyPublisher::Map(p) => p.publish(typed(data)?).map_err(|e| e.to_string()),
+            AnyPublisher::Targets(p) => p.publish(typed(data)?).map_err(|e| e.to_string()),
         }
     }
 }

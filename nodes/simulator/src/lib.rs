@@ -32,9 +32,10 @@ use kohonav_node::convert::{
 use kohonav_node::shutdown::Shutdown;
 use kohonav_node::steps::{StepClass, classify};
 use kohonav_node::{
-    DdsArgs, DdsConfig, RosNode, WarnTotals, Warnings, fsutil, qos, read_only_parameters, topics,
+    DdsArgs, DdsConfig, RenewingPublisher, RosNode, WarnTotals, Warnings, fsutil, qos,
+    read_only_parameters, topics,
 };
-use ros2_client::{NodeOptions, ParameterValue, Publisher};
+use ros2_client::{NodeOptions, ParameterValue};
 use serde::Serialize;
 use sim_world::rng::rng_from_seed;
 use sim_world::{Move, Outcome, RunSeeds, World, WorldConfig};
@@ -316,6 +317,8 @@ pub struct Summary {
     pub stand_stills: u64,
     /// Lockstep: how often a step was published again for want of its move.
     pub resends: u64,
+    /// Writers replaced because a matched reader stopped acknowledging (a killed peer).
+    pub writer_renewals: u64,
     /// Dropped and odd messages by kind (stale_move, early_move, far_future_move, bad_move,
     /// undecodable_move, bad_beacon, ...).
     pub messages: WarnTotals,
@@ -345,6 +348,9 @@ impl Summary {
         }
         if self.resends > 0 {
             s += &format!(", {} re-sends", self.resends);
+        }
+        if self.writer_renewals > 0 {
+            s += &format!(", {} writers renewed", self.writer_renewals);
         }
         if !self.messages.is_empty() {
             let m: Vec<String> = self
@@ -469,39 +475,59 @@ impl Sim {
     }
 }
 
+/// The simulator's writers. Renewing: a killed controller or recorder would otherwise stall
+/// them 8192 messages later until its lease ends (see [`RenewingPublisher`]).
 struct Pubs {
-    sensors: [Publisher<SensorReading>; 3],
-    outcome: Publisher<kohonav_msgs::Outcome>,
-    pose: Publisher<kohonav_msgs::geometry_msgs::PoseStamped>,
-    targets: Publisher<kohonav_msgs::geometry_msgs::PoseArray>,
+    sensors: [RenewingPublisher<SensorReading>; 3],
+    outcome: RenewingPublisher<kohonav_msgs::Outcome>,
+    pose: RenewingPublisher<kohonav_msgs::geometry_msgs::PoseStamped>,
+    targets: RenewingPublisher<kohonav_msgs::geometry_msgs::PoseArray>,
 }
 
 impl Pubs {
+    fn new(node: &mut RosNode) -> kohonav_node::Result<Pubs> {
+        let step_qos = qos::step();
+        Ok(Pubs {
+            sensors: [
+                RenewingPublisher::new(node, topics::SENSOR_LEFT, step_qos.clone())?,
+                RenewingPublisher::new(node, topics::SENSOR_AHEAD, step_qos.clone())?,
+                RenewingPublisher::new(node, topics::SENSOR_RIGHT, step_qos.clone())?,
+            ],
+            outcome: RenewingPublisher::new(node, topics::OUTCOME, step_qos.clone())?,
+            pose: RenewingPublisher::new(node, topics::POSE, step_qos)?,
+            targets: RenewingPublisher::new(node, topics::TARGETS, qos::latched())?,
+        })
+    }
+
+    fn renewals(&self) -> u64 {
+        self.sensors.iter().map(|p| p.renewals()).sum::<u64>()
+            + self.outcome.renewals()
+            + self.pose.renewals()
+            + self.targets.renewals()
+    }
+
     /// `Outcome{k-1}` (if any), the readings of step k, and (unless a re-send) the pose.
-    async fn step(&self, sim: &mut Sim, with_pose: bool) {
+    fn step(&mut self, node: &mut RosNode, sim: &mut Sim, with_pose: bool) {
         let stamp = kohonav_node::now();
         let k = sim.step;
         if let Some(o) = sim.last_outcome {
             let msg = outcome_msg(o, k - 1, sim.targets_remaining(), stamp);
-            if let Err(e) = self.outcome.async_publish(msg).await {
-                sim.warnings.warn("publish_failed", e);
-            }
+            self.outcome.publish(node, msg, &mut sim.warnings);
         }
         let readings = sim.world.sense();
-        for (i, publisher) in self.sensors.iter().enumerate() {
+        for (i, publisher) in self.sensors.iter_mut().enumerate() {
             let msg = reading_msg(readings[i], i, k, sim.max_range, stamp);
-            if let Err(e) = publisher.async_publish(msg).await {
-                sim.warnings.warn("publish_failed", e);
-            }
+            publisher.publish(node, msg, &mut sim.warnings);
         }
-        if with_pose && let Err(e) = self.pose.async_publish(pose_msg(&sim.world, stamp)).await {
-            sim.warnings.warn("publish_failed", e);
+        if with_pose {
+            let msg = pose_msg(&sim.world, stamp);
+            self.pose.publish(node, msg, &mut sim.warnings);
         }
         sim.published_at = Instant::now();
     }
 
     /// The final outcome only (max steps reached).
-    async fn last_outcome(&self, sim: &mut Sim) {
+    fn last_outcome(&mut self, node: &mut RosNode, sim: &mut Sim) {
         if let Some(o) = sim.last_outcome {
             let msg = outcome_msg(
                 o,
@@ -509,17 +535,13 @@ impl Pubs {
                 sim.targets_remaining(),
                 kohonav_node::now(),
             );
-            if let Err(e) = self.outcome.async_publish(msg).await {
-                sim.warnings.warn("publish_failed", e);
-            }
+            self.outcome.publish(node, msg, &mut sim.warnings);
         }
     }
 
-    async fn targets(&self, sim: &mut Sim) {
+    fn targets(&mut self, node: &mut RosNode, sim: &mut Sim) {
         let msg = targets_msg(&sim.world, kohonav_node::now());
-        if let Err(e) = self.targets.async_publish(msg).await {
-            sim.warnings.warn("publish_failed", e);
-        }
+        self.targets.publish(node, msg, &mut sim.warnings);
     }
 }
 
@@ -541,21 +563,10 @@ async fn run_world(config: Config, world: World) -> anyhow::Result<Summary> {
     let mut shutdown = Shutdown::install()?;
     let mut node = RosNode::new(&config.dds, NODE, config.parameters())
         .context("creating the simulator node")?;
-    let step_qos = qos::step();
-    let sensors = [
-        node.publisher::<SensorReading>(topics::SENSOR_LEFT, step_qos.clone())?,
-        node.publisher::<SensorReading>(topics::SENSOR_AHEAD, step_qos.clone())?,
-        node.publisher::<SensorReading>(topics::SENSOR_RIGHT, step_qos.clone())?,
-    ];
-    let pubs = Pubs {
-        sensors,
-        outcome: node.publisher(topics::OUTCOME, step_qos.clone())?,
-        pose: node.publisher(topics::POSE, step_qos.clone())?,
-        targets: node.publisher(topics::TARGETS, qos::latched())?,
-    };
+    let mut pubs = Pubs::new(&mut node)?;
     let map_pub =
         node.publisher::<kohonav_msgs::nav_msgs::OccupancyGrid>(topics::MAP, qos::latched())?;
-    let move_sub = node.subscription::<MoveMsg>(topics::CMD_MOVE, step_qos)?;
+    let move_sub = node.subscription::<MoveMsg>(topics::CMD_MOVE, qos::step())?;
     let beacon_sub = node.subscription::<Beacon>(topics::BEACON, qos::latched())?;
 
     let max_range = world.sensor_range() as f32;
@@ -611,8 +622,8 @@ async fn run_world(config: Config, world: World) -> anyhow::Result<Summary> {
         {
             sim.warnings.warn("publish_failed", e);
         }
-        pubs.targets(&mut sim).await;
-        pubs.step(&mut sim, true).await;
+        pubs.targets(&mut node, &mut sim);
+        pubs.step(&mut node, &mut sim, true);
 
         loop {
             // What happened this round: a move to execute (lockstep) or a tick (real time).
@@ -668,7 +679,7 @@ async fn run_world(config: Config, world: World) -> anyhow::Result<Summary> {
                     {
                         sim.resends += 1;
                         log::debug!("{}: no move for step {} yet, publishing it again", node.name(), sim.step);
-                        pubs.step(&mut sim, false).await;
+                        pubs.step(&mut node, &mut sim, false);
                     }
                     if !config.progress_interval.is_zero()
                         && last_progress.0.elapsed() >= config.progress_interval
@@ -680,13 +691,13 @@ async fn run_world(config: Config, world: World) -> anyhow::Result<Summary> {
             if let Some(mv) = execute {
                 let outcome = sim.execute(mv);
                 if outcome == Outcome::Capture {
-                    pubs.targets(&mut sim).await;
+                    pubs.targets(&mut node, &mut sim);
                 }
                 if config.progress_every > 0 && sim.step.is_multiple_of(config.progress_every) {
                     progress(&sim, targets_total, &mut last_progress);
                 }
                 if config.max_steps.is_some_and(|m| sim.step >= m) {
-                    pubs.last_outcome(&mut sim).await;
+                    pubs.last_outcome(&mut node, &mut sim);
                     log::info!("{}: --max-steps {} reached", node.name(), sim.step);
                     break StopReason::MaxSteps;
                 }
@@ -698,12 +709,13 @@ async fn run_world(config: Config, world: World) -> anyhow::Result<Summary> {
                         sim.step
                     );
                 }
-                pubs.step(&mut sim, true).await;
+                pubs.step(&mut node, &mut sim, true);
             }
         }
     };
     let elapsed = start.elapsed().as_secs_f64();
     let moving = sim.first_move_at.map_or(0.0, |t| t.elapsed().as_secs_f64());
+    let writer_renewals = pubs.renewals();
     drop(pubs);
     drop(map_pub);
     drop((move_sub, beacon_sub));
@@ -725,6 +737,7 @@ async fn run_world(config: Config, world: World) -> anyhow::Result<Summary> {
         collisions: sim.collisions,
         stand_stills: sim.stand_stills,
         resends: sim.resends,
+        writer_renewals,
         messages: sim.warnings.totals(),
         stop_reason: stop,
         elapsed_s: elapsed,

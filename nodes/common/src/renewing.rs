@@ -1,0 +1,92 @@
+//! A reliable publisher that does not stall behind a dead reader.
+//!
+//! A rustdds 0.15 reliable writer admits at most 8192 samples that some matched reliable reader
+//! has not acknowledged; the next write waits and fails. (The async write checks its timeout
+//! only when woken, and nothing wakes it while the window stays full, so it can hang for the
+//! whole lease; this type uses the blocking write, which does time out after the QoS's
+//! `WhenFull` wait, 100 ms for kohonav's profiles, and admits at once otherwise.) A peer
+//! killed with `kill -9` stays matched until its participant lease runs out (rustdds announces
+//! 50 s, Fast DDS 20 s) and never acknowledges again, so without this every writer it read
+//! from stops 8192 messages after the kill: measured, a lockstep run stalled for 44 s after
+//! the controller was killed and resumed, and went on only when the lease expired.
+//!
+//! [`RenewingPublisher`] answers a timed-out write by replacing its DDS writer with a new one
+//! on the same topic and QoS and writing the sample again. The new writer starts with an empty
+//! window, live readers match it as a new writer (reliable repair covers the discovery race),
+//! and the dead reader can hold it up for another 8192 samples at most, until its lease ends.
+//! A live reader that is merely slow loses the old writer's unacknowledged samples, which is
+//! what keep-last history means for it anyway. Each renewal is a counted, rate-limited
+//! `publisher_renewed` warning.
+
+use kohonav_msgs::RosMessage;
+use ros2_client::error::WriteError;
+use ros2_client::{Publisher, QosProfile};
+
+use crate::{RosNode, Warnings};
+
+/// A [`Publisher`] that renews its DDS writer when a write times out (see the module docs).
+pub struct RenewingPublisher<T: RosMessage> {
+    path: String,
+    qos: QosProfile,
+    inner: Publisher<T>,
+    renewals: u64,
+}
+
+impl<T: RosMessage> RenewingPublisher<T> {
+    /// A publisher on protocol topic `path` (namespace applied) with exactly `qos`.
+    pub fn new(node: &mut RosNode, path: &str, qos: QosProfile) -> crate::Result<Self> {
+        Ok(RenewingPublisher {
+            path: path.to_string(),
+            inner: node.publisher(path, qos.clone())?,
+            qos,
+            renewals: 0,
+        })
+    }
+
+    /// Publishes `msg`. A write that times out renews the writer and is written again; what
+    /// still fails is a `publish_failed` warning (the message is then lost, and counted).
+    pub fn publish(&mut self, node: &mut RosNode, msg: T, warnings: &mut Warnings) {
+        let msg = match self.inner.publish(msg) {
+            Ok(()) => return,
+            Err(WriteError::WouldBlock { data }) => data,
+            Err(e) => {
+                warnings.warn("publish_failed", format_args!("{}: {e}", self.path));
+                return;
+            }
+        };
+        match node.publisher(&self.path, self.qos.clone()) {
+            Ok(p) => {
+                // The old writer goes here (rustdds disposes of it without blocking).
+                self.inner = p;
+                self.renewals += 1;
+                warnings.warn(
+                    "publisher_renewed",
+                    format_args!(
+                        "{}: a matched reader stopped acknowledging (a killed peer?); new writer",
+                        self.path
+                    ),
+                );
+            }
+            Err(e) => {
+                warnings.warn(
+                    "publish_failed",
+                    format_args!("{}: renewing: {e}", self.path),
+                );
+                return;
+            }
+        }
+        if let Err(e) = self.inner.publish(msg) {
+            warnings.warn("publish_failed", format_args!("{}: {e}", self.path));
+        }
+    }
+
+    /// How many times the writer was renewed.
+    pub fn renewals(&self) -> u64 {
+        self.renewals
+    }
+
+    /// The current DDS writer (for matching waits and the like).
+    pub fn inner(&self) -> &Publisher<T> {
+        &self.inner
+    }
+}
