@@ -9,7 +9,8 @@
 //! acknowledge again. rustdds lets a reliable writer run at most 8192 unacknowledged samples
 //! ahead of its slowest matched reader, so without `kohonav_node::RenewingPublisher` the run
 //! would stall 8192 steps after the kill until the lease expired. The controller crash test
-//! runs 30 000 steps, so the simulator has to renew its writers several times (asserted).
+//! runs 30 000 steps, so the simulator has to renew its writers several times (asserted); a
+//! recorder killed beside a lockstep run makes both the simulator and the controller renew.
 //!
 //! Run inside the loopback-only namespace: `launch_scripts/netns.sh cargo test -p kohonav_tests
 //! --release --test crash` (after `cargo build --workspace --release`). Domains 71..=79.
@@ -292,6 +293,83 @@ fn state_file_is_never_half_written() {
         "state file: 5 kills at random times during per-move saves, learner steps saved at the \
          kills {history:?}; the file loaded every time; the run went on to step {}",
         u64_of(&s, "steps")
+    );
+}
+
+/// kill -9 the recorder beside a lockstep run: its readers stay matched for their lease and
+/// never acknowledge, so both the simulator's writers and the controller's move writer reach
+/// the 8192-sample window; they renew instead of stalling, and the run reaches its step limit.
+#[test]
+fn killed_recorder_does_not_stall_the_run() {
+    let mut run = Run::new("crash_recorder_in_stack", 74);
+    let sim = run.spawn(
+        "simulator",
+        "kohonav_simulator",
+        &[
+            "--lockstep",
+            "--seed",
+            SEED,
+            "--targets",
+            TARGETS,
+            "--size",
+            SIZE,
+            "--max-steps",
+            "20000",
+            "--progress-every",
+            "1000",
+            "--progress-interval",
+            "0",
+            "--summary",
+            run.path("simulator.json").to_str().unwrap(),
+        ],
+    );
+    let ctl = run.spawn(
+        "controller",
+        "kohonav_controller",
+        &[
+            "--seed",
+            SEED,
+            "--summary",
+            run.path("controller.json").to_str().unwrap(),
+        ],
+    );
+    let bag = run.path("bag");
+    let rec = run.spawn(
+        "recorder",
+        "kohonav_recorder",
+        &["--out", bag.to_str().unwrap()],
+    );
+    // Kill it once it is part of the run: the simulator is past step 3000 and the recorder has
+    // flushed a chunk of received messages (every second by default).
+    let mcap = bag.join("bag_0.mcap");
+    run.wait_until(
+        "step 3000 and a recorded chunk",
+        Duration::from_secs(60),
+        |r| {
+            r.log("simulator").contains("progress: step 3000,")
+                && std::fs::metadata(&mcap).is_ok_and(|m| m.len() > 16 * 1024)
+        },
+    );
+    run.kill9(rec);
+    run.expect_exit_ok(sim, Duration::from_secs(120));
+    run.interrupt_ok(ctl);
+    let s = run.json("simulator.json");
+    let c = run.json("controller.json");
+    assert_eq!(str_of(&s, "stop_reason"), "max_steps", "{s}");
+    assert_eq!(u64_of(&s, "steps"), 20_000, "{s}");
+    let sim_renewals = u64_of(&s, "writer_renewals");
+    let ctl_renewals = c["messages"]["publisher_renewed"].as_u64().unwrap_or(0);
+    assert!(
+        sim_renewals >= 5,
+        "simulator writers not renewed after the kill: {s}"
+    );
+    assert!(
+        ctl_renewals >= 1,
+        "controller move writer not renewed after the kill: {c}"
+    );
+    eprintln!(
+        "recorder killed after step 3000 of a 20,000-step lockstep run: the run completed, \
+         {sim_renewals} simulator and {ctl_renewals} controller writers renewed"
     );
 }
 
