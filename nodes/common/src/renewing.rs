@@ -29,7 +29,6 @@ pub struct RenewingPublisher<T: RosMessage> {
     path: String,
     qos: QosProfile,
     inner: Publisher<T>,
-    renewals: u64,
 }
 
 impl<T: RosMessage> RenewingPublisher<T> {
@@ -39,7 +38,6 @@ impl<T: RosMessage> RenewingPublisher<T> {
             path: path.to_string(),
             inner: node.publisher(path, qos.clone())?,
             qos,
-            renewals: 0,
         })
     }
 
@@ -58,7 +56,6 @@ impl<T: RosMessage> RenewingPublisher<T> {
             Ok(p) => {
                 // The old writer goes here (rustdds disposes of it without blocking).
                 self.inner = p;
-                self.renewals += 1;
                 warnings.warn(
                     "publisher_renewed",
                     format_args!(
@@ -78,15 +75,5 @@ impl<T: RosMessage> RenewingPublisher<T> {
         if let Err(e) = self.inner.publish(msg) {
             warnings.warn("publish_failed", format_args!("{}: {e}", self.path));
         }
-    }
-
-    /// How many times the writer was renewed.
-    pub fn renewals(&self) -> u64 {
-        self.renewals
-    }
-
-    /// The current DDS writer (for matching waits and the like).
-    pub fn inner(&self) -> &Publisher<T> {
-        &self.inner
     }
 }

@@ -328,16 +328,15 @@ impl Saver {
 
     /// The exit save: the final state.
     async fn finish(&mut self, policy: &AnyPolicy) -> anyhow::Result<()> {
-        if self.path.is_none() {
-            return Ok(());
-        }
         self.write(policy).await?;
-        log::info!(
-            "controller: learned state saved to {} ({} saves, longest {:.1} ms)",
-            self.path.as_ref().expect("checked").display(),
-            self.saves,
-            self.longest.as_secs_f64() * 1e3
-        );
+        if let Some(path) = &self.path {
+            log::info!(
+                "controller: learned state saved to {} ({} saves, longest {:.1} ms)",
+                path.display(),
+                self.saves,
+                self.longest.as_secs_f64() * 1e3
+            );
+        }
         Ok(())
     }
 }

@@ -499,13 +499,6 @@ impl Pubs {
         })
     }
 
-    fn renewals(&self) -> u64 {
-        self.sensors.iter().map(|p| p.renewals()).sum::<u64>()
-            + self.outcome.renewals()
-            + self.pose.renewals()
-            + self.targets.renewals()
-    }
-
     /// `Outcome{k-1}` (if any), the readings of step k, and (unless a re-send) the pose.
     fn step(&mut self, node: &mut RosNode, sim: &mut Sim, with_pose: bool) {
         let stamp = kohonav_node::now();
@@ -715,12 +708,12 @@ async fn run_world(config: Config, world: World) -> anyhow::Result<Summary> {
     };
     let elapsed = start.elapsed().as_secs_f64();
     let moving = sim.first_move_at.map_or(0.0, |t| t.elapsed().as_secs_f64());
-    let writer_renewals = pubs.renewals();
     drop(pubs);
     drop(map_pub);
     drop((move_sub, beacon_sub));
     node.shutdown(Duration::from_secs(2)).await;
     sim.warnings.flush();
+    let messages = sim.warnings.totals();
 
     let summary = Summary {
         seed: config.seed,
@@ -737,8 +730,9 @@ async fn run_world(config: Config, world: World) -> anyhow::Result<Summary> {
         collisions: sim.collisions,
         stand_stills: sim.stand_stills,
         resends: sim.resends,
-        writer_renewals,
-        messages: sim.warnings.totals(),
+        // RenewingPublisher counts each renewal as a `publisher_renewed` warning.
+        writer_renewals: messages.get("publisher_renewed").copied().unwrap_or(0),
+        messages,
         stop_reason: stop,
         elapsed_s: elapsed,
         steps_per_s: if moving > 0.0 {
