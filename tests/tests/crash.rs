@@ -81,15 +81,11 @@ const TARGETS: &str = "200";
 const SIZE: &str = "120";
 const CRASH_RUN_STEPS: u64 = 30_000;
 
-/// kill -9 the controller mid-run; a new one with `--resume` continues from the last saved
-/// state (losing less than --save-every steps of learning) and the run goes on to its end.
-#[test]
-fn killed_controller_resumes_from_its_last_save_and_the_run_completes() {
-    let mut run = Run::new("crash_controller", 71);
-    let state = run.path("learner.state");
-    let state_s = state.to_str().unwrap().to_string();
-    let every = SAVE_EVERY.to_string();
-    let sim = run.spawn(
+/// The lockstep simulator of the long crash runs (the world above), stopping at `max_steps`,
+/// with a progress line every 100 steps and its summary in `simulator.json`.
+fn spawn_long_run(run: &mut Run, max_steps: u64) -> usize {
+    let summary = run.path("simulator.json");
+    run.spawn(
         "simulator",
         "kohonav_simulator",
         &[
@@ -101,15 +97,26 @@ fn killed_controller_resumes_from_its_last_save_and_the_run_completes() {
             "--size",
             SIZE,
             "--max-steps",
-            &CRASH_RUN_STEPS.to_string(),
+            &max_steps.to_string(),
             "--progress-every",
             "100",
             "--progress-interval",
             "0",
             "--summary",
-            run.path("simulator.json").to_str().unwrap(),
+            summary.to_str().unwrap(),
         ],
-    );
+    )
+}
+
+/// kill -9 the controller mid-run; a new one with `--resume` continues from the last saved
+/// state (losing less than --save-every steps of learning) and the run goes on to its end.
+#[test]
+fn killed_controller_resumes_from_its_last_save_and_the_run_completes() {
+    let mut run = Run::new("crash_controller", 71);
+    let state = run.path("learner.state");
+    let state_s = state.to_str().unwrap().to_string();
+    let every = SAVE_EVERY.to_string();
+    let sim = spawn_long_run(&mut run, CRASH_RUN_STEPS);
     let c1 = run.spawn(
         "controller1",
         "kohonav_controller",
@@ -302,27 +309,7 @@ fn state_file_is_never_half_written() {
 #[test]
 fn killed_recorder_does_not_stall_the_run() {
     let mut run = Run::new("crash_recorder_in_stack", 74);
-    let sim = run.spawn(
-        "simulator",
-        "kohonav_simulator",
-        &[
-            "--lockstep",
-            "--seed",
-            SEED,
-            "--targets",
-            TARGETS,
-            "--size",
-            SIZE,
-            "--max-steps",
-            "20000",
-            "--progress-every",
-            "1000",
-            "--progress-interval",
-            "0",
-            "--summary",
-            run.path("simulator.json").to_str().unwrap(),
-        ],
-    );
+    let sim = spawn_long_run(&mut run, 20_000);
     let ctl = run.spawn(
         "controller",
         "kohonav_controller",
