@@ -7,7 +7,7 @@ use std::fmt::Write;
 use kohonav_msgs::{Outcome, decode};
 
 use crate::bag::{Bag, OUTCOME_TOPIC, map, steps_per_target, trajectory};
-use crate::network_plot::escape;
+use crate::svg;
 
 const CELL: f64 = 12.0;
 const BARS_H: f64 = 140.0;
@@ -26,21 +26,7 @@ pub fn bag_svg(bag: &Bag, title: &str) -> anyhow::Result<String> {
     let (mw, mh) = (f64::from(w) * CELL, f64::from(h) * CELL);
     let width = mw.max(400.0) + 40.0;
     let height = 40.0 + mh + 30.0 + BARS_H + 30.0;
-    let mut s = String::new();
-    let _ = writeln!(
-        s,
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" viewBox="0 0 {width} {height}" font-family="sans-serif" font-size="12">"#
-    );
-    let _ = writeln!(
-        s,
-        r#"<rect width="{width}" height="{height}" fill="white"/>"#
-    );
-    let _ = writeln!(
-        s,
-        r#"<text x="{}" y="24" text-anchor="middle" font-size="14">{}</text>"#,
-        width / 2.0,
-        escape(title)
-    );
+    let mut s = svg::page_start(width, height, 24.0, title);
     let (ox, oy) = (20.0, 40.0);
     let _ = writeln!(
         s,

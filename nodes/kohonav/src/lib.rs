@@ -9,4 +9,5 @@ pub mod paper;
 pub mod plot;
 pub mod report;
 pub mod stats;
+mod svg;
 pub mod sweep;

@@ -6,6 +6,8 @@ use std::fmt::Write;
 
 use learners::KohonenLearner;
 
+use crate::svg;
+
 /// What colours the neurons.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Colouring {
@@ -44,21 +46,7 @@ pub fn network_svg(net: &KohonenLearner, colouring: Colouring, title: &str) -> S
     ];
     let width = 3.0 * PANEL + 4.0 * GAP;
     let height = PANEL + TOP + 70.0;
-    let mut s = String::new();
-    let _ = writeln!(
-        s,
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" viewBox="0 0 {width} {height}" font-family="sans-serif" font-size="12">"#
-    );
-    let _ = writeln!(
-        s,
-        r#"<rect width="{width}" height="{height}" fill="white"/>"#
-    );
-    let _ = writeln!(
-        s,
-        r#"<text x="{}" y="24" text-anchor="middle" font-size="14">{}</text>"#,
-        width / 2.0,
-        escape(title)
-    );
+    let mut s = svg::page_start(width, height, 24.0, title);
     let values = net.state_values();
     let activity = &net.activities()[..n];
     for (p, &(xn, xi, yn, yi)) in panels.iter().enumerate() {
@@ -142,10 +130,4 @@ pub fn network_svg(net: &KohonenLearner, colouring: Colouring, title: &str) -> S
     );
     s.push_str("</svg>\n");
     s
-}
-
-pub(crate) fn escape(text: &str) -> String {
-    text.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
 }

@@ -7,6 +7,7 @@ use learners::PolicyKind;
 
 use crate::experiment::PolicyOutcome;
 use crate::paper::{SEGMENTS, paper_segments};
+use crate::svg;
 
 const W: f64 = 760.0;
 const H: f64 = 460.0;
@@ -54,17 +55,10 @@ pub fn figure5_svg(outcomes: &[PolicyOutcome], runs: u32, seed: u64) -> String {
     );
     let x = |t: f64| LEFT + (t - 1.0) / (targets as f64 - 1.0) * (W - LEFT - RIGHT);
     let y = |v: f64| TOP + (dhi - v.log10()) / (dhi - dlo) * (H - TOP - BOTTOM);
-    let mut s = String::new();
-    let _ = writeln!(
-        s,
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H}" viewBox="0 0 {W} {H}" font-family="sans-serif" font-size="12">"#
+    let title = format!(
+        "Steps per target (mean of {runs} runs, seed {seed}); dashed: the paper's segment means"
     );
-    let _ = writeln!(s, r#"<rect width="{W}" height="{H}" fill="white"/>"#);
-    let _ = writeln!(
-        s,
-        r#"<text x="{}" y="22" text-anchor="middle" font-size="14">Steps per target (mean of {runs} runs, seed {seed}); dashed: the paper's segment means</text>"#,
-        W / 2.0
-    );
+    let mut s = svg::page_start(W, H, 22.0, &title);
     // Axes, decade grid lines and labels.
     let _ = writeln!(
         s,
