@@ -3,7 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 use sim_world::rng::rng_from_seed;
-use sim_world::{Outcome, RunSeeds, World, WorldConfig};
+use sim_world::{Move, Outcome, Readings, RunSeeds, World, WorldConfig};
 
 use crate::{AnyPolicy, Policy, PolicyKind, PolicyParams, Result};
 
@@ -34,6 +34,31 @@ pub fn train_run(
 
 /// Steps `policy` in `world` until it is empty or `step_cap` steps have been taken.
 pub fn run_in(world: &mut World, policy: &mut impl Policy, step_cap: u64) -> RunResult {
+    run_observed(world, policy, step_cap, |_, _| {})
+}
+
+/// One step as [`run_observed`] shows it to its observer.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Step {
+    /// Targets captured before this step: the step hunts target `captured + 1`.
+    pub captured: usize,
+    /// What the policy saw.
+    pub readings: Readings,
+    /// What it chose.
+    pub mv: Move,
+    /// What the move led to.
+    pub outcome: Outcome,
+}
+
+/// [`run_in`] with an observer called after every step (after the policy has seen the
+/// outcome) with the step and the policy. The run itself is exactly [`run_in`]'s: the observer
+/// only reads.
+pub fn run_observed<P: Policy>(
+    world: &mut World,
+    policy: &mut P,
+    step_cap: u64,
+    mut observer: impl FnMut(&Step, &P),
+) -> RunResult {
     let mut result = RunResult {
         steps_per_target: Vec::with_capacity(world.targets_remaining() as usize),
         total_steps: 0,
@@ -46,9 +71,19 @@ pub fn run_in(world: &mut World, policy: &mut impl Policy, step_cap: u64) -> Run
             result.capped = true;
             break;
         }
-        let mv = policy.act(&world.sense());
+        let readings = world.sense();
+        let mv = policy.act(&readings);
         let outcome = world.apply(mv);
         policy.outcome(outcome);
+        observer(
+            &Step {
+                captured: result.steps_per_target.len(),
+                readings,
+                mv,
+                outcome,
+            },
+            policy,
+        );
         result.total_steps += 1;
         since_capture += 1;
         match outcome {

@@ -3,6 +3,7 @@
 
 pub mod bag;
 pub mod bag_plot;
+pub mod diagnose;
 pub mod experiment;
 pub mod network_plot;
 pub mod paper;

@@ -24,6 +24,22 @@ struct Cli {
 enum Command {
     /// Figure 5: N training runs per policy, mean steps per target beside the paper's numbers.
     Experiment(ExperimentArgs),
+    /// The experiment's paired runs, instrumented: why a policy needs the steps it needs.
+    ///
+    /// Per policy and per segment (a step belongs to the target hunted when it was taken; a run
+    /// counts in a segment only if it captured all its targets; counts pooled over runs):
+    /// 1 P(AHEAD | ahead sensor sees a target), per distance band d = 0, 1-5, 6-15, 16+ and
+    /// overall, with the step counts. 2 Steps with no target ahead and a target on exactly one
+    /// side: fractions that turned toward it, turned away, went AHEAD. 3 Steps with no target
+    /// in sight, per target, and P(AHEAD) in them. 4 Collisions per target. 5 Dithers per target (a turn reversing
+    /// the previous step's turn: L right after R or R right after L) and alternating runs per
+    /// target (maximal runs of consecutive dithering turns L R L R..., of at least 4 turns,
+    /// counted at their last turn). 6 Kohonen only: neurons that never won in the segment and
+    /// in the run so far (mean over runs); per input class of x = scale_and_mask(readings)
+    /// (target: a component > 0; wall: none > 0, one < 0; empty: all 0; and the left-only /
+    /// right-only target states) the distinct winners (mean over runs with such a step) and
+    /// the share of the class's steps won by each run's most used neuron (pooled).
+    Diagnose(DiagnoseArgs),
     /// Calibration sweeps for the values the paper leaves open.
     Sweep {
         #[command(subcommand)]
@@ -180,6 +196,31 @@ struct ExperimentArgs {
     world: WorldArgs,
 }
 
+#[derive(Args)]
+struct DiagnoseArgs {
+    #[arg(long, value_enum, default_value = "all")]
+    policy: PolicyChoice,
+    /// Independent training runs per policy.
+    #[arg(long, default_value_t = 10, allow_negative_numbers = true)]
+    runs: u32,
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Print the result as JSON instead of the tables.
+    #[arg(long)]
+    json: bool,
+    /// Steps after which a run stops and is counted as capped.
+    #[arg(long, default_value_t = DEFAULT_STEP_CAP)]
+    step_cap: u64,
+    /// Half-life in steps of the Kohonen learning rate α.
+    #[arg(long, allow_negative_numbers = true)]
+    alpha_half_life: Option<f32>,
+    /// Half-life in steps of the Kohonen neighbourhood radius r.
+    #[arg(long, allow_negative_numbers = true)]
+    radius_half_life: Option<f32>,
+    #[command(flatten)]
+    world: WorldArgs,
+}
+
 #[derive(Subcommand)]
 enum SweepCommand {
     /// Wall count × length range, scored by the fixed behaviour against the paper's column.
@@ -269,6 +310,35 @@ fn experiment(args: ExperimentArgs) -> anyhow::Result<()> {
         )
         .with_context(|| format!("writing the plot to {}", path.display()))?;
         eprintln!("Figure 5 drawn to {}", path.display());
+    }
+    Ok(())
+}
+
+fn diagnose(args: DiagnoseArgs) -> anyhow::Result<()> {
+    use kohonav::diagnose;
+    let mut config = ExperimentConfig::new(args.policy.kinds(), args.runs, args.seed);
+    config.step_cap = args.step_cap;
+    apply_world(&mut config.world, &args.world);
+    if let Some(v) = args.alpha_half_life {
+        config.params.kohonen.alpha_half_life = v;
+    }
+    if let Some(v) = args.radius_half_life {
+        config.params.kohonen.radius_half_life = v;
+    }
+    config.validate()?;
+    let bar = progress_bar(
+        u64::from(config.runs) * config.policies.len() as u64,
+        "runs",
+    );
+    let diagnoses = diagnose::run_diagnosis(&config, &|| bar.inc(1))?;
+    bar.finish_and_clear();
+    if args.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&diagnose::json(&config, &diagnoses))?
+        );
+    } else {
+        print!("{}", diagnose::table(&config, &diagnoses));
     }
     Ok(())
 }
@@ -473,6 +543,7 @@ fn main() -> anyhow::Result<()> {
         Command::Bag { what } => bag(what),
         Command::Network { what } => network(what),
         Command::Experiment(args) => experiment(args),
+        Command::Diagnose(args) => diagnose(args),
         Command::Sweep { what } => sweep(what),
         Command::World { seed, svg, world } => {
             let mut config = sim_world::WorldConfig::default();
