@@ -4,6 +4,7 @@
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
+use learners::kohonen::ReadingPreset;
 use learners::{FixedBehaviour, KohonenLearner, KohonenParams, LionParams, LionStandIn, Policy};
 use sim_world::rng::rng_from_seed;
 use sim_world::{Outcome, Readings, RunSeeds, World, WorldConfig};
@@ -52,6 +53,12 @@ fn steps(c: &mut Criterion) {
         c,
         "kohonen_step",
         KohonenLearner::new(KohonenParams::default(), 1).unwrap(),
+        &inputs,
+    );
+    bench_step(
+        c,
+        "kohonen_step_spec",
+        KohonenLearner::new(KohonenParams::preset(ReadingPreset::Spec), 1).unwrap(),
         &inputs,
     );
     bench_step(

@@ -18,6 +18,12 @@ pub enum Error {
         "learner state format version {found} is not supported (this build reads version {supported})"
     )]
     StateVersion { found: u32, supported: u32 },
+    #[error("unknown {switch} {value:?}; expected one of {choices}")]
+    UnknownSwitchValue {
+        switch: &'static str,
+        value: String,
+        choices: String,
+    },
     #[error("learner state is corrupt: {0}")]
     CorruptState(String),
 }

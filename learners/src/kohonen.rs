@@ -1,26 +1,33 @@
-//! The Kohonen learner of Dekker & Piggott (1995), exactly as `SPEC.md` §3 restores it.
+//! The Kohonen learner of Dekker & Piggott (1995), described in the project's own words in
+//! `docs/algorithm.md`: what each step does, and the readings of the paper's garbled or silent
+//! points as named switches of [`KohonenParams`] ([`ReadingPreset::Corrected`] by default,
+//! [`ReadingPreset::Spec`] for the first restoration).
 //!
 //! A chain of N neurons, each with a weight vector in the scaled sensor cube, a state value and
 //! three move values, and matching activities. One step ([`Policy::act`]) runs, in this order
-//! (the paper leaves the order open; this one is fixed here and never changes):
+//! (fixed here and never changed):
 //!
 //! 1. **sense**: scale and mask the readings to `x = (L, A, R)`;
 //! 2. **winner**: the closest neuron `c` (Manhattan) and the winner `i` with DeSieno's
-//!    conscience, both from the frequencies *before* this step; then the frequencies learn `c`;
-//! 3. **values**: every negative value decays by `1 − α/30`; then every value moves by its own
-//!    activity from the winner's (decayed) state value `V_i`: toward `V_i` when it is negative,
-//!    away from the network's mean state value when it is positive; clamped to `[−1, 1]`.
-//!    The activities used are those left by the previous steps, so a state is judged by where
-//!    it led;
-//! 4. **weights**: the winner's neighbourhood moves toward `x` by `αρ`;
+//!    conscience (from the frequencies before or after they learn `c`: [`ConscienceTiming`]);
+//! 3. **values**: one pass over all values: every negative value decays by `1 − α/30`, and the
+//!    value shift from a state value moves every value by its own activity: toward `V_i` when
+//!    it is negative, away from the mean `V̄` ([`MeanValue`]) when it is positive; clamped to
+//!    `[−1, 1]`; the activities decay by 3/4 in the same pass. At
+//!    [`ShiftTiming::BeforeMove`] the shift is this step's, from the winner's decayed `V_i`
+//!    with the activities the previous steps left; at the after-move timings it is the
+//!    previous step's shift, once its outcome came to nothing (so with the activities that
+//!    include its own move), and this step's `V_i` and `V̄` wait for the outcome;
+//! 4. **weights**: the winner's neighbourhood moves toward `x` by `αρ` ([`RhoShape`]);
 //! 5. **move**: sampled from the winner's move values with the paper's `q`/`p` rule;
-//! 6. **activities**: all decay by 3/4, then the winner's neighbourhood (radius 12) gains `ρ`
-//!    in its state activity and in the activity of the move just chosen (capped at 1);
-//! 7. α and r shrink one step toward their floors.
+//! 6. **activities**: the winner's neighbourhood (radius 12) raises its state activity and
+//!    that of the move just chosen ([`ActivityRule`], with its own [`RhoShape`]);
+//! 7. α and r shrink one tick toward their floors (if the [`DecayClock`] counts steps).
 //!
 //! The outcome of the move ([`Policy::outcome`]) then credits a capture (`V → +1` by `a`) or a
 //! collision (`V → −1` by `a`) with the activities of step 6, which include the move just
-//! taken, and clears all activities.
+//! taken, and clears all activities (dropping a pending shift, or first running it at
+//! [`ShiftTiming::AfterMoveAndTerminal`]); a capture ticks the [`DecayClock::Captures`] clock.
 //!
 //! Every step touches the same number of entries whatever the history (see
 //! [`KohonenLearner::last_step_work`]).
@@ -32,8 +39,200 @@ use sim_world::{Move, Outcome, Readings, scale_and_mask};
 use crate::error::check;
 use crate::{Policy, Result};
 
-/// Every constant of the learner. `Default` is the paper's, with the two decay half-lives
-/// the paper leaves open chosen by `kohonav sweep decay` (README, "Calibration").
+/// Shape of the neighbourhood function `ρ(i, j, r)` for `d = |i − j| < ⌊r⌋`. The paper's formula
+/// (§5) is garbled in print; its words, "equal to 1 if i = j, decreasing as |i − j| increases,
+/// down to 0 when |i − j| = r", fit both (docs/algorithm.md, "ρ").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RhoShape {
+    /// `1 − (d/⌊r⌋)²`: flat near the winner, steep at the edge (SPEC.md's reading).
+    OneMinusSquare,
+    /// `(1 − d/⌊r⌋)²`: peaked at the winner, flat at the edge.
+    SquareOfOneMinus,
+}
+
+impl RhoShape {
+    pub const ALL: [RhoShape; 2] = [RhoShape::OneMinusSquare, RhoShape::SquareOfOneMinus];
+
+    /// `ρ` at offset `d` from the winner for the integer radius `rr = ⌊r⌋ ≥ 1`; 0 from `rr` on.
+    pub fn rho(self, d: usize, rr: usize) -> f32 {
+        if d >= rr {
+            return 0.0;
+        }
+        let q = d as f32 / rr as f32;
+        match self {
+            RhoShape::OneMinusSquare => 1.0 - q * q,
+            RhoShape::SquareOfOneMinus => (1.0 - q) * (1.0 - q),
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            RhoShape::OneMinusSquare => "one_minus_square",
+            RhoShape::SquareOfOneMinus => "square_of_one_minus",
+        }
+    }
+}
+
+/// How the winner's neighbourhood raises its activities (§4 prose: the winner's activity is
+/// "set to 1, and activities in a neighbourhood ... set to lesser values"; §5 prints a garbled
+/// `max(1, A + ρ)`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ActivityRule {
+    /// `a := min(1, a + ρ)` (§5 with the cap that makes the winner 1; SPEC.md).
+    AddCapped,
+    /// `a := max(a, ρ)` (§4: set to ρ unless already higher).
+    Max,
+}
+
+impl ActivityRule {
+    pub const ALL: [ActivityRule; 2] = [ActivityRule::AddCapped, ActivityRule::Max];
+
+    pub fn apply(self, a: f32, rho: f32) -> f32 {
+        match self {
+            ActivityRule::AddCapped => (a + rho).min(1.0),
+            ActivityRule::Max => a.max(rho),
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            ActivityRule::AddCapped => "add_capped",
+            ActivityRule::Max => "max",
+        }
+    }
+}
+
+/// When the value shift from the winner's state value `V_i` runs (§5 says only "we also update
+/// values based on the perceived value V_i of the current sensor state", beside the updates on
+/// capture and collision).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ShiftTiming {
+    /// At the start of the step, with the activities the previous steps left: the current
+    /// state judges the states and moves that led to it (SPEC.md's order).
+    BeforeMove,
+    /// After the move is chosen and the activities raised, once the step's outcome is known,
+    /// and only when it was neither a capture nor a collision (those credit instead).
+    AfterMove,
+    /// As `AfterMove`, and also on a capture or collision step, before the terminal credit.
+    AfterMoveAndTerminal,
+}
+
+impl ShiftTiming {
+    pub const ALL: [ShiftTiming; 3] = [
+        ShiftTiming::BeforeMove,
+        ShiftTiming::AfterMove,
+        ShiftTiming::AfterMoveAndTerminal,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            ShiftTiming::BeforeMove => "before_move",
+            ShiftTiming::AfterMove => "after_move",
+            ShiftTiming::AfterMoveAndTerminal => "after_move_and_terminal",
+        }
+    }
+}
+
+/// Which mean the positive shift moves values away from ("using V̄ as an estimate of the
+/// average value over the network").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MeanValue {
+    /// The mean of the N state values `V_i`, before the step's updates.
+    StateValues,
+    /// The mean of all 4N values, state and move.
+    AllValues,
+}
+
+impl MeanValue {
+    pub const ALL: [MeanValue; 2] = [MeanValue::StateValues, MeanValue::AllValues];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            MeanValue::StateValues => "state_values",
+            MeanValue::AllValues => "all_values",
+        }
+    }
+}
+
+/// Which frequencies the conscience bias uses ("at each training step, we first find the
+/// weight vector closest to the data point, and update f").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ConscienceTiming {
+    /// The frequencies before this step's update (one pass; SPEC.md).
+    OldFrequencies,
+    /// The frequencies after the closest neuron has been counted.
+    NewFrequencies,
+}
+
+impl ConscienceTiming {
+    pub const ALL: [ConscienceTiming; 2] = [
+        ConscienceTiming::OldFrequencies,
+        ConscienceTiming::NewFrequencies,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            ConscienceTiming::OldFrequencies => "old_frequencies",
+            ConscienceTiming::NewFrequencies => "new_frequencies",
+        }
+    }
+}
+
+/// What α and r decay with ("decreases with time"): half-lives count ticks of this clock.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DecayClock {
+    /// One tick per step.
+    Steps,
+    /// One tick per captured target.
+    Captures,
+}
+
+impl DecayClock {
+    pub const ALL: [DecayClock; 2] = [DecayClock::Steps, DecayClock::Captures];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            DecayClock::Steps => "steps",
+            DecayClock::Captures => "captures",
+        }
+    }
+}
+
+macro_rules! from_name {
+    ($($t:ty),*) => {$(
+        impl std::str::FromStr for $t {
+            type Err = crate::Error;
+            fn from_str(s: &str) -> Result<Self> {
+                let s = s.replace('-', "_");
+                <$t>::ALL.into_iter().find(|v| v.name() == s).ok_or_else(|| {
+                    crate::Error::UnknownSwitchValue {
+                        switch: stringify!($t),
+                        value: s.to_string(),
+                        choices: <$t>::ALL.map(|v| v.name()).join(", "),
+                    }
+                })
+            }
+        }
+    )*};
+}
+from_name!(
+    RhoShape,
+    ActivityRule,
+    ShiftTiming,
+    MeanValue,
+    ConscienceTiming,
+    DecayClock
+);
+
+/// Every constant of the learner, and the readings of what the paper leaves open.
+/// `Default` is [`ReadingPreset::Corrected`]; the constants the paper prints are the same in
+/// every preset.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct KohonenParams {
     /// Neurons in the chain (paper: 256).
@@ -59,22 +258,96 @@ pub struct KohonenParams {
     pub negative_decay_divisor: f32,
     /// Initial move value of AHEAD (paper: 0.5; LEFT, RIGHT and the state value start at 0).
     pub initial_ahead_value: f32,
+    // The readings of what the paper leaves garbled or unsaid (docs/algorithm.md). A state file
+    // written before these existed was written under SPEC.md's reading, so that is what a
+    // missing field means.
+    /// `ρ` of the weight update.
+    #[serde(default = "spec_rho")]
+    pub rho_weight: RhoShape,
+    /// `ρ` of the activity update.
+    #[serde(default = "spec_rho")]
+    pub rho_activity: RhoShape,
+    #[serde(default = "spec_activity_rule")]
+    pub activity_rule: ActivityRule,
+    #[serde(default = "spec_shift_timing")]
+    pub shift_timing: ShiftTiming,
+    #[serde(default = "spec_mean_value")]
+    pub mean_value: MeanValue,
+    #[serde(default = "spec_conscience")]
+    pub conscience: ConscienceTiming,
+    /// The clock of the α and r half-lives.
+    #[serde(default = "spec_decay_clock")]
+    pub decay_clock: DecayClock,
 }
 
-/// Calibrated half-lives (README, "Calibration").
-pub const DEFAULT_ALPHA_HALF_LIFE: f32 = 1600.0;
-pub const DEFAULT_RADIUS_HALF_LIFE: f32 = 400.0;
+fn spec_rho() -> RhoShape {
+    RhoShape::OneMinusSquare
+}
+fn spec_activity_rule() -> ActivityRule {
+    ActivityRule::AddCapped
+}
+fn spec_shift_timing() -> ShiftTiming {
+    ShiftTiming::BeforeMove
+}
+fn spec_mean_value() -> MeanValue {
+    MeanValue::StateValues
+}
+fn spec_conscience() -> ConscienceTiming {
+    ConscienceTiming::OldFrequencies
+}
+fn spec_decay_clock() -> DecayClock {
+    DecayClock::Steps
+}
+
+/// Named sets of readings (`--reading`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ReadingPreset {
+    /// SPEC.md's reading with the half-lives of the first calibration (α 1600, r 400 steps):
+    /// kohonav's behaviour before the reproduction study, kept so its results stay reproducible.
+    Spec,
+    /// The reading that best reproduces Figure 5 among those the text admits (the default).
+    Corrected,
+}
+
+impl ReadingPreset {
+    pub const ALL: [ReadingPreset; 2] = [ReadingPreset::Spec, ReadingPreset::Corrected];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            ReadingPreset::Spec => "spec",
+            ReadingPreset::Corrected => "corrected",
+        }
+    }
+}
+
+from_name!(ReadingPreset);
+
+/// Half-lives of the `spec` preset (the first calibration, README "Calibration").
+pub const SPEC_ALPHA_HALF_LIFE: f32 = 1600.0;
+pub const SPEC_RADIUS_HALF_LIFE: f32 = 400.0;
+/// Half-lives of the `corrected` preset (the reading study).
+pub const CORRECTED_ALPHA_HALF_LIFE: f32 = 6400.0;
+pub const CORRECTED_RADIUS_HALF_LIFE: f32 = 50.0;
 
 impl Default for KohonenParams {
+    /// The default reading, [`ReadingPreset::Corrected`].
     fn default() -> Self {
-        KohonenParams {
+        KohonenParams::preset(ReadingPreset::Corrected)
+    }
+}
+
+impl KohonenParams {
+    /// The paper's constants under the readings of `preset`.
+    pub fn preset(preset: ReadingPreset) -> KohonenParams {
+        let spec = KohonenParams {
             neurons: 256,
             alpha_start: 1.0,
             alpha_floor: 1.0 / 32.0,
-            alpha_half_life: DEFAULT_ALPHA_HALF_LIFE,
+            alpha_half_life: SPEC_ALPHA_HALF_LIFE,
             radius_start: 32.0,
             radius_floor: 6.0,
-            radius_half_life: DEFAULT_RADIUS_HALF_LIFE,
+            radius_half_life: SPEC_RADIUS_HALF_LIFE,
             activity_radius: 12.0,
             activity_decay: 0.75,
             conscience_beta: 1.0 / 1024.0,
@@ -82,7 +355,53 @@ impl Default for KohonenParams {
             move_offset: 0.03,
             negative_decay_divisor: 30.0,
             initial_ahead_value: 0.5,
+            rho_weight: spec_rho(),
+            rho_activity: spec_rho(),
+            activity_rule: spec_activity_rule(),
+            shift_timing: spec_shift_timing(),
+            mean_value: spec_mean_value(),
+            conscience: spec_conscience(),
+            decay_clock: spec_decay_clock(),
+        };
+        match preset {
+            ReadingPreset::Spec => spec,
+            // Chosen by `kohonav study readings` on seed 1, confirmed on seed 2
+            // (docs/algorithm.md, "Evidence").
+            ReadingPreset::Corrected => KohonenParams {
+                rho_weight: RhoShape::SquareOfOneMinus,
+                rho_activity: RhoShape::SquareOfOneMinus,
+                activity_rule: ActivityRule::Max,
+                shift_timing: ShiftTiming::AfterMove,
+                mean_value: MeanValue::AllValues,
+                alpha_half_life: CORRECTED_ALPHA_HALF_LIFE,
+                radius_half_life: CORRECTED_RADIUS_HALF_LIFE,
+                ..spec
+            },
         }
+    }
+
+    /// The preset whose readings and half-lives these are, if any.
+    pub fn preset_name(&self) -> Option<&'static str> {
+        ReadingPreset::ALL
+            .into_iter()
+            .find(|&p| KohonenParams::preset(p) == *self)
+            .map(ReadingPreset::name)
+    }
+
+    /// The readings, one `name=value` each, for tables and logs.
+    pub fn readings(&self) -> String {
+        format!(
+            "rho_weight={} rho_activity={} activity_rule={} shift_timing={} mean_value={} conscience={} decay_clock={} alpha_half_life={} radius_half_life={}",
+            self.rho_weight.name(),
+            self.rho_activity.name(),
+            self.activity_rule.name(),
+            self.shift_timing.name(),
+            self.mean_value.name(),
+            self.conscience.name(),
+            self.decay_clock.name(),
+            self.alpha_half_life,
+            self.radius_half_life
+        )
     }
 }
 
@@ -180,6 +499,10 @@ pub struct KohonenLearner {
     radius_factor: f32,
     steps: u64,
     last_winner: Option<usize>,
+    /// `(V_i, V̄)` of a shift that runs once the step's outcome is known
+    /// ([`ShiftTiming::AfterMove`]).
+    #[serde(default)]
+    pending_shift: Option<(f32, f32)>,
     #[serde(skip)]
     work: StepWork,
     /// Distances and biased distances of the winner scan, 2N long; no allocation per step.
@@ -215,6 +538,9 @@ impl KohonenLearner {
                 .flatten()
                 .chain(&self.frequency)
                 .all(|x| x.is_finite())
+            && self
+                .pending_shift
+                .is_none_or(|(v, m)| v.is_finite() && m.is_finite())
             && self.alpha.is_finite()
             && self.radius.is_finite()
             && self.radius >= 1.0;
@@ -228,14 +554,11 @@ impl KohonenLearner {
     }
 }
 
-/// `ρ(i, j, r) = 1 − (|i − j| / ⌊r⌋)²` for `j − i` from `−(⌊r⌋−1)` to `⌊r⌋−1`.
-fn rho_table(r: f32) -> Vec<f32> {
+/// `ρ(i, j, r)` of `shape` for `j − i` from `−(⌊r⌋−1)` to `⌊r⌋−1`.
+fn rho_table(r: f32, shape: RhoShape) -> Vec<f32> {
     let rr = (r.floor() as i64).max(1);
     (-(rr - 1)..rr)
-        .map(|d| {
-            let q = d.unsigned_abs() as f32 / rr as f32;
-            1.0 - q * q
-        })
+        .map(|d| shape.rho(d.unsigned_abs() as usize, rr as usize))
         .collect()
 }
 
@@ -260,11 +583,12 @@ impl KohonenLearner {
             radius_factor: KohonenParams::factor(params.radius_half_life),
             steps: 0,
             last_winner: None,
+            pending_shift: None,
             work: StepWork::default(),
             scratch: vec![0.0; 2 * n],
-            rho: rho_table(params.radius_start),
+            rho: rho_table(params.radius_start, params.rho_weight),
             rho_radius: params.radius_start.floor(),
-            activity_rho: rho_table(params.activity_radius),
+            activity_rho: rho_table(params.activity_radius, params.rho_activity),
             params,
         })
     }
@@ -308,7 +632,8 @@ impl KohonenLearner {
         ]
     }
 
-    /// All values, `[V_i | V_iL | V_iA | V_iR]`.
+    /// All values, `[V_i | V_iL | V_iA | V_iR]`. At the after-move timings the last step's
+    /// shift, if pending, is not in them yet: it runs in the next step's pass.
     pub fn values(&self) -> &[f32] {
         &self.values
     }
@@ -340,7 +665,7 @@ impl KohonenLearner {
             // A learner just loaded from a state file: rebuild the caches serde left out
             // (the weight ρ table follows the radius in `update_weights`).
             self.scratch = vec![0.0; 2 * n];
-            self.activity_rho = rho_table(self.params.activity_radius);
+            self.activity_rho = rho_table(self.params.activity_radius, self.params.rho_activity);
         }
         let [wl, wa, wr] = &self.weights;
         let (dist, biased) = self.scratch.split_at_mut(n);
@@ -358,10 +683,21 @@ impl KohonenLearner {
         (kernels::argmin(dist), kernels::argmin(biased))
     }
 
-    /// Mean state value over the network, summed in fixed lanes.
-    fn mean_state_value(&self) -> f32 {
+    /// The mean `V̄` of [`MeanValue`], summed in fixed lanes.
+    fn mean_value(&self) -> f32 {
         let n = self.params.neurons;
-        kernels::sum(&self.values[..n]) / n as f32
+        match self.params.mean_value {
+            MeanValue::StateValues => kernels::sum(&self.values[..n]) / n as f32,
+            MeanValue::AllValues => kernels::sum(&self.values) / self.values.len() as f32,
+        }
+    }
+
+    /// Entries read to compute `V̄`.
+    fn mean_work(&self) -> usize {
+        match self.params.mean_value {
+            MeanValue::StateValues => self.params.neurons,
+            MeanValue::AllValues => self.values.len(),
+        }
     }
 
     /// The neighbourhood `|i − j| < ⌊r⌋` of `i` on the unwrapped chain as `lo..=hi`, and the
@@ -373,16 +709,21 @@ impl KohonenLearner {
         (lo, hi, lo + rr - 1 - i)
     }
 
-    /// Step 3: negative decay, then the shift from the winner's state value; the activities'
-    /// decay of step 6 runs in the same pass.
+    /// Step 3: negative decay, then (at [`ShiftTiming::BeforeMove`]) the shift from the winner's
+    /// state value; the activities' decay of step 6 runs in the same pass. At the later timings
+    /// the shift's `V_i` and `V̄` are kept for after the move ([`Self::shift_after_move`]).
     fn update_values(&mut self, winner: usize) {
         let neg_factor = 1.0 - self.alpha / self.params.negative_decay_divisor;
+        let decay = self.params.activity_decay;
+        if self.params.shift_timing != ShiftTiming::BeforeMove {
+            self.shift_and_decay(winner, neg_factor, decay);
+            return;
+        }
         let raw = self.values[winner];
         let vi = if raw < 0.0 { raw * neg_factor } else { raw };
-        let decay = self.params.activity_decay;
         if vi > 0.0 {
-            let mean = self.mean_state_value();
-            self.work.value_updates += self.params.neurons;
+            let mean = self.mean_value();
+            self.work.value_updates += self.mean_work();
             kernels::values_away(
                 &mut self.values,
                 &mut self.activity,
@@ -398,12 +739,68 @@ impl KohonenLearner {
         self.work.value_updates += self.values.len();
     }
 
+    /// Step 3 at the after-move timings: the last step's shift, if its outcome left one pending,
+    /// then this step's negative and activity decay, in one pass that also sums `V̄` (the values
+    /// as the last step left them, as at [`ShiftTiming::BeforeMove`]). Doing the last shift here
+    /// rather than at its outcome saves a pass over the network; the arithmetic, and its order,
+    /// is the same.
+    fn shift_and_decay(&mut self, winner: usize, neg: f32, decay: f32) {
+        let n = self.params.neurons;
+        // The shift as `v := k·a·c + (1 + s·k·a)·v`: toward `V_i` (c = V_i, s = −1) or away
+        // from `V̄` (c = −V̄, s = +1); k = 0 shifts nothing.
+        let (k, c, s) = match self.pending_shift.take() {
+            Some((vi, mean)) if vi > 0.0 => (vi.abs(), -mean, 1.0),
+            Some((vi, _)) => (vi.abs(), vi, -1.0),
+            None => (0.0, 0.0, -1.0),
+        };
+        let ka = k * self.activity[winner];
+        let shifted = (ka * c + (1.0 + s * ka) * self.values[winner]).clamp(-1.0, 1.0);
+        let vi = kernels::decay_negative_flushed(shifted, neg);
+        // The sum comes from the same pass.
+        let (values, activity) = (&mut self.values, &mut self.activity);
+        let mean = match self.params.mean_value {
+            MeanValue::AllValues => {
+                let sum = kernels::shift_then_decay(values, activity, k, c, s, neg, decay);
+                sum / values.len() as f32
+            }
+            MeanValue::StateValues => {
+                let (sv, mv) = values.split_at_mut(n);
+                let (sa, ma) = activity.split_at_mut(n);
+                let sum = kernels::shift_then_decay(sv, sa, k, c, s, neg, decay);
+                kernels::shift_then_decay(mv, ma, k, c, s, neg, decay);
+                sum / n as f32
+            }
+        };
+        self.pending_shift = Some((vi, mean));
+        self.work.value_updates += self.values.len();
+    }
+
+    /// The step's outcome decides its pending shift: it waits for the next step's pass after
+    /// nothing happened; a capture or collision credits instead, and drops it unless the timing
+    /// is [`ShiftTiming::AfterMoveAndTerminal`] (then it runs now, before the credit).
+    fn shift_after_move(&mut self, outcome: Outcome) {
+        if outcome == Outcome::Nothing {
+            return;
+        }
+        let Some((vi, mean)) = self.pending_shift.take() else {
+            return;
+        };
+        if self.params.shift_timing == ShiftTiming::AfterMoveAndTerminal {
+            if vi > 0.0 {
+                kernels::values_away(&mut self.values, &mut self.activity, vi, mean, 1.0, 1.0);
+            } else {
+                kernels::values_toward(&mut self.values, &mut self.activity, vi, 1.0, 1.0);
+            }
+            self.work.value_updates += self.values.len();
+        }
+    }
+
     /// Step 4.
     fn update_weights(&mut self, winner: usize, x: [f32; 3]) {
         let n = self.params.neurons;
         if self.radius.floor() != self.rho_radius {
             self.rho_radius = self.radius.floor();
-            self.rho = rho_table(self.rho_radius);
+            self.rho = rho_table(self.rho_radius, self.params.rho_weight);
         }
         let (lo, hi, off) = Self::neighbourhood(winner, self.radius, n);
         let rho = &self.rho[off..];
@@ -431,9 +828,17 @@ impl KohonenLearner {
         let n = self.params.neurons;
         let (lo, hi, off) = Self::neighbourhood(winner, self.params.activity_radius, n);
         let rho = &self.activity_rho[off..];
-        kernels::raise(&mut self.activity[lo..=hi], rho);
         let block = (1 + mv.index()) * n;
-        kernels::raise(&mut self.activity[block + lo..=block + hi], rho);
+        match self.params.activity_rule {
+            ActivityRule::AddCapped => {
+                kernels::raise(&mut self.activity[lo..=hi], rho);
+                kernels::raise(&mut self.activity[block + lo..=block + hi], rho);
+            }
+            ActivityRule::Max => {
+                kernels::raise_max(&mut self.activity[lo..=hi], rho);
+                kernels::raise_max(&mut self.activity[block + lo..=block + hi], rho);
+            }
+        }
         self.work.activity_updates += 2 * (hi - lo + 1);
     }
 
@@ -442,22 +847,33 @@ impl KohonenLearner {
         self.work = StepWork::default();
         let n = self.params.neurons;
 
-        let (closest, winner) = self.winners(x);
+        let (closest, mut winner) = self.winners(x);
         self.work.winner_scan = n;
         kernels::decay_frequencies(&mut self.frequency, self.params.conscience_beta);
         self.frequency[closest] += self.params.conscience_beta;
         self.work.frequency_updates = n;
+        if self.params.conscience == ConscienceTiming::NewFrequencies {
+            winner = self.winners(x).1;
+            self.work.winner_scan += n;
+        }
 
         self.update_values(winner);
         self.update_weights(winner, x);
         let mv = self.choose_move(winner);
         self.raise_activities(winner, mv);
 
-        self.alpha = (self.alpha * self.alpha_factor).max(self.params.alpha_floor);
-        self.radius = (self.radius * self.radius_factor).max(self.params.radius_floor);
+        if self.params.decay_clock == DecayClock::Steps {
+            self.shrink();
+        }
         self.steps += 1;
         self.last_winner = Some(winner);
         mv
+    }
+
+    /// Step 7: α and r one tick of their clock toward their floors.
+    fn shrink(&mut self) {
+        self.alpha = (self.alpha * self.alpha_factor).max(self.params.alpha_floor);
+        self.radius = (self.radius * self.radius_factor).max(self.params.radius_floor);
     }
 
     /// Terminal update: every value toward `target` (±1) by its activity; activities cleared.
@@ -475,9 +891,15 @@ impl Policy for KohonenLearner {
     }
 
     fn outcome(&mut self, outcome: Outcome) {
+        self.shift_after_move(outcome);
         match outcome {
             Outcome::Nothing => {}
-            Outcome::Capture => self.reinforce(1.0),
+            Outcome::Capture => {
+                self.reinforce(1.0);
+                if self.params.decay_clock == DecayClock::Captures {
+                    self.shrink();
+                }
+            }
             Outcome::Collision => self.reinforce(-1.0),
         }
     }
@@ -493,6 +915,9 @@ mod kernels {
     /// machine while the compiler is free to vectorise each lane.
     const LANES: usize = 16;
 
+    /// Lanes of the sum fused into the value pass.
+    const WIDE_LANES: usize = 16;
+
     /// Activities and frequencies that decay below this are set to exactly 0. Left alone they
     /// would pass through the subnormal floats, which cost about a hundred times a normal
     /// operation on x86; flushing them in the code (not with a CPU flag) keeps every machine's
@@ -507,6 +932,19 @@ mod kernels {
     #[inline(always)]
     fn decay_negative(v: f32, factor: f32) -> f32 {
         if v < 0.0 { v * factor } else { v }
+    }
+
+    /// Negative decay, and a negative value that has decayed above `−FLUSH_BELOW` set to 0: at
+    /// the corrected reading α stays high, so `1 − α/30` takes forgotten values into the
+    /// subnormals within a run.
+    #[inline(always)]
+    pub fn decay_negative_flushed(v: f32, factor: f32) -> f32 {
+        if v < 0.0 {
+            let d = v * factor;
+            if d > -FLUSH_BELOW { 0.0 } else { d }
+        } else {
+            v
+        }
     }
 
     /// Manhattan distance of every neuron to `x`, and that distance less the conscience bias
@@ -583,6 +1021,15 @@ mod kernels {
         }
     }
 
+    /// `a := max(a, ρ)` over one contiguous neighbourhood.
+    #[multiversion(targets("x86_64+avx512f+avx512vl", "x86_64+avx2"))]
+    pub fn raise_max(a: &mut [f32], rho: &[f32]) {
+        let rho = &rho[..a.len()];
+        for (a, &r) in a.iter_mut().zip(rho) {
+            *a = a.max(r);
+        }
+    }
+
     #[multiversion(targets("x86_64+avx512f+avx512vl", "x86_64+avx2"))]
     pub fn sum(xs: &[f32]) -> f32 {
         let mut lanes = [0.0f32; LANES];
@@ -617,6 +1064,44 @@ mod kernels {
             *v = (ka * vi + (1.0 - ka) * decay_negative(*v, neg)).clamp(-1.0, 1.0);
             *a = flush(*a * decay);
         }
+    }
+
+    /// The last step's shift `V := k·a·c + (1 + s·k·a)·V`, clamped (see `shift_and_decay`);
+    /// then this step's negative decay and `a := decay·a`, flushed. Returns the lane sum of the
+    /// shifted values over [`WIDE_LANES`] lanes.
+    #[allow(clippy::too_many_arguments)]
+    #[multiversion(targets("x86_64+avx512f+avx512vl", "x86_64+avx2"))]
+    pub fn shift_then_decay(
+        values: &mut [f32],
+        activity: &mut [f32],
+        k: f32,
+        c: f32,
+        s: f32,
+        neg: f32,
+        decay: f32,
+    ) -> f32 {
+        let activity = &mut activity[..values.len()];
+        let mut lanes = [0.0f32; WIDE_LANES];
+        let mut vc = values.chunks_exact_mut(WIDE_LANES);
+        let mut ac = activity.chunks_exact_mut(WIDE_LANES);
+        for (vs, as_) in (&mut vc).zip(&mut ac) {
+            for j in 0..WIDE_LANES {
+                let ka = k * as_[j];
+                let v = (ka * c + (1.0 + s * ka) * vs[j]).clamp(-1.0, 1.0);
+                lanes[j] += v;
+                vs[j] = decay_negative_flushed(v, neg);
+                as_[j] = flush(as_[j] * decay);
+            }
+        }
+        let (vr, ar) = (vc.into_remainder(), ac.into_remainder());
+        for (j, (v, a)) in vr.iter_mut().zip(ar.iter_mut()).enumerate() {
+            let ka = k * *a;
+            let x = (ka * c + (1.0 + s * ka) * *v).clamp(-1.0, 1.0);
+            lanes[j] += x;
+            *v = decay_negative_flushed(x, neg);
+            *a = flush(*a * decay);
+        }
+        lanes.iter().sum()
     }
 
     /// Negative decay, then `V := −|V_i|a·V̄ + (1 + |V_i|a)·V` (away from the mean `V̄`, for a

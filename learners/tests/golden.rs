@@ -3,6 +3,7 @@
 //! deliberate: regenerate with `KOHONAV_BLESS=1 cargo test --release -p learners --test golden`
 //! and say why in the commit.
 
+use learners::kohonen::{KohonenParams, ReadingPreset};
 use learners::training::train_run;
 use learners::{PolicyKind, PolicyParams};
 use sim_world::rng::{below, rng_from_seed};
@@ -38,6 +39,26 @@ fn training_runs_match_the_golden_file() {
                 r.capped, r.collisions, r.steps_per_target
             );
         }
+    }
+    // SPEC.md's reading (`--reading spec`), kohonav's Kohonen learner before the reading
+    // study: these lines are the `kohonen` lines of the golden file before that change.
+    let spec = PolicyParams {
+        kohonen: KohonenParams::preset(ReadingPreset::Spec),
+        ..PolicyParams::default()
+    };
+    for seed in [1, 2] {
+        let r = train_run(
+            &WorldConfig::default(),
+            PolicyKind::Kohonen,
+            &spec,
+            RunSeeds::new(seed, 0),
+            100_000,
+        )
+        .unwrap();
+        out += &format!(
+            "kohonen --reading spec seed {seed}: capped {} collisions {} steps {:?}\n",
+            r.capped, r.collisions, r.steps_per_target
+        );
     }
     golden("training_runs.txt", out);
 }

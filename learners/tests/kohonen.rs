@@ -58,8 +58,11 @@ fn first_step_moves_the_winner_onto_the_input_and_activates_it() {
         1.0,
         "activity of the move taken"
     );
-    // Neighbours get lesser activity, 12 and more away none.
-    assert!(k.activities()[w + 1] < 1.0 && k.activities()[w + 1] > 0.9);
+    // Neighbours get lesser activity (ρ of the activity update at r_a = 12), 12 and more
+    // away none.
+    let rho = k.params().rho_activity;
+    assert_eq!(k.activities()[w + 1], rho.rho(1, 12));
+    assert!(k.activities()[w + 1] < 1.0 && k.activities()[w + 6] > 0.0);
     assert_eq!(k.activities()[w + 12], 0.0);
 }
 
@@ -137,9 +140,9 @@ fn step_work_does_not_grow_with_history() {
     let mut k = KohonenLearner::new(KohonenParams::default(), 4).unwrap();
     let mut rng = rng_from_seed(5);
     let n = k.neurons();
-    // The most any step may touch: winner scan, frequencies, 4N values (+N for the mean),
+    // The most any step may touch: winner scan, frequencies, 4N values (+4N for the mean),
     // the weight neighbourhood (2⌊r⌋−1 ≤ 63) and 2 activities per activity neighbour (≤ 23).
-    let bound = n + n + 5 * n + 63 + 2 * 23;
+    let bound = n + n + 8 * n + 63 + 2 * 23;
     let mut early = Vec::new();
     let mut late = Vec::new();
     for step in 0..30_000 {
