@@ -6,11 +6,16 @@ use rayon::prelude::*;
 use serde::Serialize;
 use sim_world::{RunSeeds, WorldConfig};
 
-use crate::paper::SEGMENTS;
-use crate::stats::Estimate;
+use crate::paper::{SEGMENTS, paper_segments};
+use crate::stats::{Estimate, Plausibility, plausibility};
 
 /// Steps after which a run is stopped and counted as capped.
 pub const DEFAULT_STEP_CAP: u64 = 100_000;
+
+/// The paper averaged 10 training runs; plausibility draws subsets of that size...
+pub const PAPER_RUNS: usize = 10;
+/// ...this many times.
+pub const PLAUSIBILITY_DRAWS: u32 = 20_000;
 
 #[derive(Debug, Clone)]
 pub struct ExperimentConfig {
@@ -51,6 +56,42 @@ pub struct PolicyOutcome {
     pub kind: PolicyKind,
     pub runs: Vec<RunResult>,
     pub summary: Summary,
+    /// How often 10 of these runs average at or below the paper's figure for this policy.
+    pub plausibility: Option<Plausibility>,
+}
+
+/// One run's mean steps per target in each of [`SEGMENTS`]; `None` for a segment it did not
+/// finish (a capped run) or that the world's target count does not reach.
+pub fn segment_means(run: &RunResult, targets: usize) -> [Option<f64>; 5] {
+    SEGMENTS.map(|seg| {
+        let (lo, hi) = (seg.targets.0 - 1, seg.targets.1.min(targets));
+        (lo < hi && run.steps_per_target.len() >= hi)
+            .then(|| run.steps_per_target[lo..hi].iter().sum::<u64>() as f64 / (hi - lo) as f64)
+    })
+}
+
+/// The plausibility of the paper's Figure 5 column for `kind` under `runs`: subsets of
+/// [`PAPER_RUNS`] runs, [`PLAUSIBILITY_DRAWS`] draws from a stream of its own derived from
+/// `seed`. `None` below 10 runs, or when the world has fewer targets than the paper's 40.
+pub fn paper_plausibility(
+    kind: PolicyKind,
+    runs: &[RunResult],
+    targets: usize,
+    seed: u64,
+) -> Option<Plausibility> {
+    if targets < 40 {
+        return None;
+    }
+    let per_run: Vec<[Option<f64>; 5]> = runs.iter().map(|r| segment_means(r, targets)).collect();
+    // "plausibl" in ASCII: the draws' stream, apart from every run's.
+    let stream = seed ^ 0x706c_6175_7369_626c;
+    plausibility(
+        &per_run,
+        &paper_segments(kind),
+        PAPER_RUNS,
+        PLAUSIBILITY_DRAWS,
+        stream,
+    )
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -79,20 +120,11 @@ impl Summary {
                 }
             })
             .collect();
-        let segments = SEGMENTS
-            .iter()
-            .map(|seg| {
-                let (lo, hi) = (seg.targets.0 - 1, seg.targets.1.min(targets));
-                // A run counts in a segment only if it captured every target of the segment.
-                let per_run: Vec<f64> = runs
-                    .iter()
-                    .filter(|r| r.steps_per_target.len() >= hi && lo < hi)
-                    .map(|r| {
-                        r.steps_per_target[lo..hi].iter().sum::<u64>() as f64 / (hi - lo) as f64
-                    })
-                    .collect();
-                Estimate::of(&per_run)
-            })
+        // A run counts in a segment only if it captured every target of the segment.
+        let per_run: Vec<[Option<f64>; 5]> =
+            runs.iter().map(|r| segment_means(r, targets)).collect();
+        let segments = (0..SEGMENTS.len())
+            .map(|k| Estimate::of(&per_run.iter().filter_map(|r| r[k]).collect::<Vec<f64>>()))
             .collect();
         Summary {
             mean_steps_per_target,
@@ -142,6 +174,7 @@ pub fn run_experiment(
             kind,
             runs: runs.to_vec(),
             summary: Summary::of(runs, targets),
+            plausibility: paper_plausibility(kind, runs, targets, config.seed),
         })
         .collect())
 }

@@ -10,5 +10,6 @@ pub mod paper;
 pub mod plot;
 pub mod report;
 pub mod stats;
+pub mod study;
 mod svg;
 pub mod sweep;

@@ -6,6 +6,10 @@ use indicatif::{ProgressBar, ProgressStyle};
 use kohonav::experiment::{DEFAULT_STEP_CAP, ExperimentConfig, run_experiment};
 use kohonav::{plot, report, sweep};
 use learners::PolicyKind;
+use learners::kohonen::{
+    ActivityRule, ConscienceTiming, DecayClock, KohonenParams, MeanValue, ReadingPreset, RhoShape,
+    ShiftTiming,
+};
 use sim_world::rng::rng_from_seed;
 use sim_world::{RunSeeds, World};
 
@@ -40,6 +44,11 @@ enum Command {
     /// right-only target states) the distinct winners (mean over runs with such a step) and
     /// the share of the class's steps won by each run's most used neuron (pooled).
     Diagnose(DiagnoseArgs),
+    /// The reproduction study: the Kohonen learner under the readings the paper admits.
+    Study {
+        #[command(subcommand)]
+        what: StudyCommand,
+    },
     /// Calibration sweeps for the values the paper leaves open.
     Sweep {
         #[command(subcommand)]
@@ -56,6 +65,8 @@ enum Command {
         /// Write the learner's final state here (the controller's --state format).
         #[arg(long)]
         state_out: Option<PathBuf>,
+        #[command(flatten)]
+        reading: ReadingArgs,
     },
     /// Read recorded bags: what is in them, a learner over their sensor stream, a picture.
     Bag {
@@ -101,6 +112,8 @@ enum BagCommand {
         state: Option<PathBuf>,
         #[arg(long)]
         json: bool,
+        #[command(flatten)]
+        reading: ReadingArgs,
     },
     /// The world map with the trajectory, captures and collisions, and steps per target.
     Plot {
@@ -168,8 +181,74 @@ struct WorldArgs {
     targets: Option<u32>,
 }
 
+/// Which reading of the paper the Kohonen learner runs (docs/algorithm.md): a preset, then any
+/// single switch overridden.
+#[derive(Args, Clone)]
+struct ReadingArgs {
+    /// Preset: `corrected` (the default; best reproduces Figure 5) or `spec` (SPEC.md's
+    /// reading with half-lives 1600/400, kohonav's behaviour before the reproduction study).
+    #[arg(long, default_value = "corrected")]
+    reading: ReadingPreset,
+    /// ρ of the weight update: one_minus_square (1 − (d/⌊r⌋)²) or square_of_one_minus ((1 − d/⌊r⌋)²).
+    #[arg(long)]
+    rho_weight: Option<RhoShape>,
+    /// ρ of the activity update (same choices).
+    #[arg(long)]
+    rho_activity: Option<RhoShape>,
+    /// add_capped (a := min(1, a + ρ)) or max (a := max(a, ρ)).
+    #[arg(long)]
+    activity_rule: Option<ActivityRule>,
+    /// before_move, after_move or after_move_and_terminal.
+    #[arg(long)]
+    shift_timing: Option<ShiftTiming>,
+    /// V̄ of the positive shift: state_values or all_values.
+    #[arg(long)]
+    mean_value: Option<MeanValue>,
+    /// Conscience bias from old_frequencies or new_frequencies.
+    #[arg(long)]
+    conscience: Option<ConscienceTiming>,
+    /// What the α and r half-lives count: steps or captures.
+    #[arg(long)]
+    decay_clock: Option<DecayClock>,
+    /// Half-life of the Kohonen learning rate α, in ticks of the decay clock.
+    #[arg(long, allow_negative_numbers = true)]
+    alpha_half_life: Option<f32>,
+    /// Half-life of the Kohonen neighbourhood radius r, in ticks of the decay clock.
+    #[arg(long, allow_negative_numbers = true)]
+    radius_half_life: Option<f32>,
+}
+
+impl ReadingArgs {
+    fn params(&self) -> KohonenParams {
+        let mut p = KohonenParams::preset(self.reading);
+        macro_rules! set {
+            ($($f:ident),*) => {$( if let Some(v) = self.$f { p.$f = v; } )*};
+        }
+        set!(
+            rho_weight,
+            rho_activity,
+            activity_rule,
+            shift_timing,
+            mean_value,
+            conscience,
+            decay_clock,
+            alpha_half_life,
+            radius_half_life
+        );
+        p
+    }
+
+    fn policy_params(&self) -> learners::PolicyParams {
+        learners::PolicyParams {
+            kohonen: self.params(),
+            ..learners::PolicyParams::default()
+        }
+    }
+}
+
+/// What selects a set of paired training runs: policies, count, seed, cap, reading, world.
 #[derive(Args)]
-struct ExperimentArgs {
+struct RunsArgs {
     #[arg(long, value_enum, default_value = "all")]
     policy: PolicyChoice,
     /// Independent training runs per policy.
@@ -177,48 +256,147 @@ struct ExperimentArgs {
     runs: u32,
     #[arg(long, default_value_t = 1)]
     seed: u64,
+    /// Steps after which a run stops and is counted as capped.
+    #[arg(long, default_value_t = DEFAULT_STEP_CAP)]
+    step_cap: u64,
+    #[command(flatten)]
+    reading: ReadingArgs,
+    #[command(flatten)]
+    world: WorldArgs,
+}
+
+impl RunsArgs {
+    fn config(&self) -> anyhow::Result<ExperimentConfig> {
+        let mut config = ExperimentConfig::new(self.policy.kinds(), self.runs, self.seed);
+        config.step_cap = self.step_cap;
+        apply_world(&mut config.world, &self.world);
+        config.params.kohonen = self.reading.params();
+        config.validate()?;
+        Ok(config)
+    }
+}
+
+#[derive(Args)]
+struct ExperimentArgs {
+    #[command(flatten)]
+    runs: RunsArgs,
     /// Print the result as JSON instead of the table.
     #[arg(long)]
     json: bool,
     /// Also draw Figure 5 to this SVG file.
     #[arg(long)]
     plot: Option<PathBuf>,
-    /// Steps after which a run stops and is counted as capped.
-    #[arg(long, default_value_t = DEFAULT_STEP_CAP)]
-    step_cap: u64,
-    /// Half-life in steps of the Kohonen learning rate α.
-    #[arg(long, allow_negative_numbers = true)]
-    alpha_half_life: Option<f32>,
-    /// Half-life in steps of the Kohonen neighbourhood radius r.
-    #[arg(long, allow_negative_numbers = true)]
-    radius_half_life: Option<f32>,
-    #[command(flatten)]
-    world: WorldArgs,
 }
 
 #[derive(Args)]
 struct DiagnoseArgs {
-    #[arg(long, value_enum, default_value = "all")]
-    policy: PolicyChoice,
-    /// Independent training runs per policy.
-    #[arg(long, default_value_t = 10, allow_negative_numbers = true)]
-    runs: u32,
-    #[arg(long, default_value_t = 1)]
-    seed: u64,
+    #[command(flatten)]
+    runs: RunsArgs,
     /// Print the result as JSON instead of the tables.
     #[arg(long)]
     json: bool,
-    /// Steps after which a run stops and is counted as capped.
+}
+
+#[derive(Subcommand)]
+enum StudyCommand {
+    /// Every combination of the given switch values, each a full experiment on paired worlds
+    /// (search seed), ordered by fit to the paper's Kohonen column; the best `--top` cells are
+    /// rerun on `--confirm-seed`. A switch not listed keeps the `--reading` preset's value.
+    Readings(StudyArgs),
+}
+
+#[derive(Args)]
+struct StudyArgs {
+    #[arg(long, default_value_t = 1000)]
+    runs: u32,
+    /// The search seed.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// The fresh seed the best cells are confirmed on.
+    #[arg(long, default_value_t = 2)]
+    confirm_seed: u64,
+    /// How many of the best cells to confirm.
+    #[arg(long, default_value_t = 5)]
+    top: usize,
     #[arg(long, default_value_t = DEFAULT_STEP_CAP)]
     step_cap: u64,
-    /// Half-life in steps of the Kohonen learning rate α.
-    #[arg(long, allow_negative_numbers = true)]
-    alpha_half_life: Option<f32>,
-    /// Half-life in steps of the Kohonen neighbourhood radius r.
-    #[arg(long, allow_negative_numbers = true)]
-    radius_half_life: Option<f32>,
-    #[command(flatten)]
-    world: WorldArgs,
+    /// The preset the unlisted switches come from.
+    #[arg(long, default_value = "spec")]
+    reading: ReadingPreset,
+    #[arg(long, value_delimiter = ',')]
+    rho_weight: Vec<RhoShape>,
+    #[arg(long, value_delimiter = ',')]
+    rho_activity: Vec<RhoShape>,
+    #[arg(long, value_delimiter = ',')]
+    activity_rule: Vec<ActivityRule>,
+    #[arg(long, value_delimiter = ',')]
+    shift_timing: Vec<ShiftTiming>,
+    #[arg(long, value_delimiter = ',')]
+    mean_value: Vec<MeanValue>,
+    #[arg(long, value_delimiter = ',')]
+    conscience: Vec<ConscienceTiming>,
+    #[arg(long, value_delimiter = ',')]
+    decay_clock: Vec<DecayClock>,
+    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
+    alpha_half_life: Vec<f32>,
+    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
+    radius_half_life: Vec<f32>,
+    /// Print every cell as JSON instead of the tables.
+    #[arg(long)]
+    json: bool,
+}
+
+fn study(what: StudyCommand) -> anyhow::Result<()> {
+    let StudyCommand::Readings(a) = what;
+    let mut base = ExperimentConfig::new(vec![PolicyKind::Kohonen], a.runs, a.seed);
+    base.step_cap = a.step_cap;
+    base.params.kohonen = KohonenParams::preset(a.reading);
+    let k = &base.params.kohonen;
+    // An unlisted switch is the preset's one value.
+    fn or<T: Copy>(v: Vec<T>, base: T) -> Vec<T> {
+        if v.is_empty() { vec![base] } else { v }
+    }
+    let design = kohonav::study::Design {
+        rho_weight: or(a.rho_weight, k.rho_weight),
+        rho_activity: or(a.rho_activity, k.rho_activity),
+        activity_rule: or(a.activity_rule, k.activity_rule),
+        shift_timing: or(a.shift_timing, k.shift_timing),
+        mean_value: or(a.mean_value, k.mean_value),
+        conscience: or(a.conscience, k.conscience),
+        decay_clock: or(a.decay_clock, k.decay_clock),
+        alpha_half_life: or(a.alpha_half_life, k.alpha_half_life),
+        radius_half_life: or(a.radius_half_life, k.radius_half_life),
+    };
+    anyhow::ensure!(
+        a.confirm_seed != a.seed,
+        "--confirm-seed must differ from --seed"
+    );
+    let tick = |done: usize, total: usize| eprintln!("  study cell {done}/{total} done");
+    let (search, confirm) = kohonav::study::readings(&base, &design, a.confirm_seed, a.top, &tick)?;
+    if a.json {
+        let doc = serde_json::json!({"runs": a.runs, "search": search, "confirm": confirm});
+        println!("{}", serde_json::to_string_pretty(&doc)?);
+        return Ok(());
+    }
+    let varied = design.varied();
+    println!(
+        "Reading study: Kohonen learner, {} runs per cell, base preset {}; paper 23 | 27 | 160 | 276 | 43; fit = mean |ln(kohonav/paper)| over the five segments; plausibility = fraction of 20000 draws of 10 runs at or below the paper\n",
+        a.runs,
+        a.reading.name()
+    );
+    println!(
+        "Search seed {} ({} cells, best fit first):\n",
+        a.seed,
+        search.len()
+    );
+    print!("{}", kohonav::study::markdown(&search, &varied));
+    println!(
+        "\nConfirmation seed {} (the {} best cells of the search, same order):\n",
+        a.confirm_seed,
+        confirm.len()
+    );
+    print!("{}", kohonav::study::markdown(&confirm, &varied));
+    Ok(())
 }
 
 #[derive(Subcommand)]
@@ -279,16 +457,7 @@ fn progress_bar(total: u64, what: &str) -> ProgressBar {
 }
 
 fn experiment(args: ExperimentArgs) -> anyhow::Result<()> {
-    let mut config = ExperimentConfig::new(args.policy.kinds(), args.runs, args.seed);
-    config.step_cap = args.step_cap;
-    apply_world(&mut config.world, &args.world);
-    if let Some(v) = args.alpha_half_life {
-        config.params.kohonen.alpha_half_life = v;
-    }
-    if let Some(v) = args.radius_half_life {
-        config.params.kohonen.radius_half_life = v;
-    }
-    config.validate()?;
+    let config = args.runs.config()?;
     let bar = progress_bar(
         u64::from(config.runs) * config.policies.len() as u64,
         "runs",
@@ -316,16 +485,7 @@ fn experiment(args: ExperimentArgs) -> anyhow::Result<()> {
 
 fn diagnose(args: DiagnoseArgs) -> anyhow::Result<()> {
     use kohonav::diagnose;
-    let mut config = ExperimentConfig::new(args.policy.kinds(), args.runs, args.seed);
-    config.step_cap = args.step_cap;
-    apply_world(&mut config.world, &args.world);
-    if let Some(v) = args.alpha_half_life {
-        config.params.kohonen.alpha_half_life = v;
-    }
-    if let Some(v) = args.radius_half_life {
-        config.params.kohonen.radius_half_life = v;
-    }
-    config.validate()?;
+    let config = args.runs.config()?;
     let bar = progress_bar(
         u64::from(config.runs) * config.policies.len() as u64,
         "runs",
@@ -408,6 +568,7 @@ fn run_once(
     seed: u64,
     step_cap: u64,
     state_out: Option<PathBuf>,
+    reading: &ReadingArgs,
 ) -> anyhow::Result<()> {
     let kind = single(policy)?;
     anyhow::ensure!(step_cap > 0, "--step-cap must be at least 1");
@@ -416,8 +577,7 @@ fn run_once(
         &sim_world::WorldConfig::default(),
         &mut rng_from_seed(seeds.world),
     )?;
-    let mut learner =
-        learners::AnyPolicy::new(kind, &learners::PolicyParams::default(), seeds.policy)?;
+    let mut learner = learners::AnyPolicy::new(kind, &reading.policy_params(), seeds.policy)?;
     let result = learners::training::run_in(&mut world, &mut learner, step_cap);
     println!(
         "{kind} seed {seed}: {} steps, {} targets, {} collisions{}",
@@ -452,6 +612,7 @@ fn bag(what: BagCommand) -> anyhow::Result<()> {
             seed,
             state,
             json,
+            reading,
         } => {
             let kind = single(policy)?;
             let learner = match state {
@@ -470,7 +631,7 @@ fn bag(what: BagCommand) -> anyhow::Result<()> {
                 }
                 None => learners::AnyPolicy::new(
                     kind,
-                    &learners::PolicyParams::default(),
+                    &reading.policy_params(),
                     RunSeeds::new(seed, 0).policy,
                 )?,
             };
@@ -539,12 +700,14 @@ fn main() -> anyhow::Result<()> {
             seed,
             step_cap,
             state_out,
-        } => run_once(policy, seed, step_cap, state_out),
+            reading,
+        } => run_once(policy, seed, step_cap, state_out, &reading),
         Command::Bag { what } => bag(what),
         Command::Network { what } => network(what),
         Command::Experiment(args) => experiment(args),
         Command::Diagnose(args) => diagnose(args),
         Command::Sweep { what } => sweep(what),
+        Command::Study { what } => study(what),
         Command::World { seed, svg, world } => {
             let mut config = sim_world::WorldConfig::default();
             apply_world(&mut config, &world);

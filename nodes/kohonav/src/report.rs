@@ -42,6 +42,34 @@ pub fn table(config: &ExperimentConfig, outcomes: &[PolicyOutcome]) -> String {
         }
         let _ = writeln!(out, "{row}");
     }
+    let _ = writeln!(
+        out,
+        "\nPlausibility of the paper's 10-run means: the fraction of {} seeded draws of {} distinct runs whose mean is at or below the paper's figure",
+        crate::experiment::PLAUSIBILITY_DRAWS,
+        crate::experiment::PAPER_RUNS
+    );
+    let labels = SEGMENTS.iter().map(|s| s.label).chain(["all five at once"]);
+    for (i, label) in labels.enumerate() {
+        let mut row = format!("{label:<16}");
+        for o in outcomes {
+            let f = o
+                .plausibility
+                .as_ref()
+                .map(|p| p.per_statistic.get(i).copied().unwrap_or(p.all_at_once));
+            let text = f.map_or("-".into(), |f| format!("{f:.3}"));
+            let _ = write!(row, " | {:>8} {text:>6}", o.kind.name());
+        }
+        let _ = writeln!(out, "{row}");
+    }
+    if config.policies.contains(&learners::PolicyKind::Kohonen) {
+        let k = &config.params.kohonen;
+        let _ = writeln!(
+            out,
+            "Kohonen reading: {} ({})",
+            k.preset_name().unwrap_or("custom"),
+            k.readings()
+        );
+    }
     for o in outcomes {
         let _ = writeln!(
             out,
@@ -93,6 +121,17 @@ pub fn json(config: &ExperimentConfig, outcomes: &[PolicyOutcome]) -> Value {
             .iter()
             .map(|&m| if m.is_finite() { json!(m) } else { Value::Null })
             .collect();
+        let plausibility = o.plausibility.as_ref().map_or(Value::Null, |p| {
+            let mut m = Map::new();
+            for (seg, f) in SEGMENTS.iter().zip(&p.per_statistic) {
+                m.insert(seg.key.into(), json!(f));
+            }
+            m.insert("all_five".into(), json!(p.all_at_once));
+            m.insert("subset".into(), json!(p.subset));
+            m.insert("draws".into(), json!(p.draws));
+            Value::Object(m)
+        });
+        let per_run_steps: Vec<&Vec<u64>> = o.runs.iter().map(|r| &r.steps_per_target).collect();
         policies.insert(
             o.kind.name().into(),
             json!({
@@ -103,6 +142,8 @@ pub fn json(config: &ExperimentConfig, outcomes: &[PolicyOutcome]) -> Value {
                 "paper_segments": paper,
                 "capped_runs": o.summary.capped_runs,
                 "total_steps": o.summary.total_steps,
+                "plausibility": plausibility,
+                "per_run_steps": per_run_steps,
             }),
         );
     }
@@ -110,6 +151,9 @@ pub fn json(config: &ExperimentConfig, outcomes: &[PolicyOutcome]) -> Value {
         "runs": config.runs,
         "seed": config.seed,
         "step_cap": config.step_cap,
+        "kohonen_params": config.params.kohonen,
+        "kohonen_reading": config.params.kohonen.preset_name(),
+        "lion_params": config.params.lion,
         "policies": policies,
     })
 }

@@ -34,6 +34,70 @@ impl Estimate {
     }
 }
 
+/// How plausible a figure reported as the mean of a few runs is under a sample of many runs:
+/// the fraction of random subsets of `subset` distinct runs whose mean is at or below the
+/// figure, for each of `K` statistics alone and for all `K` at once.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Plausibility {
+    pub per_statistic: Vec<f64>,
+    pub all_at_once: f64,
+    pub subset: usize,
+    pub draws: u32,
+}
+
+/// Draws the subsets of [`Plausibility`] with kohonav's seeded RNG. `per_run[r][k]` is run r's
+/// value of statistic k, `None` where the run never finished it (capped): a subset holding
+/// such a run is counted as not at or below the figure for that statistic, since the reported
+/// runs all finished. `None` when there are fewer runs than `subset`.
+pub fn plausibility<const K: usize>(
+    per_run: &[[Option<f64>; K]],
+    figures: &[f64; K],
+    subset: usize,
+    draws: u32,
+    seed: u64,
+) -> Option<Plausibility> {
+    let n = per_run.len();
+    if subset == 0 || n < subset || draws == 0 {
+        return None;
+    }
+    let mut rng = sim_world::rng::rng_from_seed(seed);
+    // A permutation shuffled in place, partly, per draw: its first `subset` entries are then a
+    // uniform draw of distinct runs whatever order earlier draws left it in.
+    let mut order: Vec<usize> = (0..n).collect();
+    let mut at_or_below = [0u32; K];
+    let mut all = 0u32;
+    for _ in 0..draws {
+        for i in 0..subset {
+            let j = i + sim_world::rng::below(&mut rng, (n - i) as u32) as usize;
+            order.swap(i, j);
+        }
+        let mut every = true;
+        for k in 0..K {
+            let mut sum = 0.0;
+            let mut finished = true;
+            for &r in &order[..subset] {
+                match per_run[r][k] {
+                    Some(v) => sum += v,
+                    None => finished = false,
+                }
+            }
+            let ok = finished && sum / subset as f64 <= figures[k];
+            at_or_below[k] += u32::from(ok);
+            every &= ok;
+        }
+        all += u32::from(every);
+    }
+    Some(Plausibility {
+        per_statistic: at_or_below
+            .iter()
+            .map(|&c| f64::from(c) / f64::from(draws))
+            .collect(),
+        all_at_once: f64::from(all) / f64::from(draws),
+        subset,
+        draws,
+    })
+}
+
 /// Two-sided 97.5% quantile of Student's t with `df` degrees of freedom.
 pub fn t975(df: usize) -> f64 {
     const TABLE: [f64; 30] = [
@@ -67,5 +131,42 @@ mod tests {
         assert!(Estimate::of(&[]).is_none());
         assert!((t975(1000) - 1.962).abs() < 1e-3);
         assert!((t975(31) - 2.040).abs() < 1e-3);
+    }
+
+    /// `C(n, k)` as a float (small n).
+    fn choose(n: u64, k: u64) -> f64 {
+        (0..k).fold(1.0, |c, i| c * (n - i) as f64 / (i + 1) as f64)
+    }
+
+    #[test]
+    fn plausibility_of_a_sample_with_a_known_answer() {
+        // 12 runs of 0 and 8 runs of 100 for statistic 0; subsets of 10 have mean <= 30 when
+        // they hold at most 3 runs of 100: a hypergeometric probability, exactly.
+        let mut per_run: Vec<[Option<f64>; 2]> = (0..20)
+            .map(|r| [Some(if r < 12 { 0.0 } else { 100.0 }), Some(1.0)])
+            .collect();
+        let exact: f64 = (0..=3)
+            .map(|k| choose(8, k) * choose(12, 10 - k))
+            .sum::<f64>()
+            / choose(20, 10);
+        let draws = 40_000;
+        let p = plausibility(&per_run, &[30.0, 1.0], 10, draws, 7).unwrap();
+        let sigma = (exact * (1.0 - exact) / f64::from(draws)).sqrt();
+        assert!(
+            (p.per_statistic[0] - exact).abs() < 4.0 * sigma,
+            "{p:?} vs {exact}"
+        );
+        // Statistic 1 is always exactly at the figure: every subset counts.
+        assert_eq!(p.per_statistic[1], 1.0);
+        assert_eq!(p.all_at_once, p.per_statistic[0]);
+        // Seeded: the same draws again.
+        assert_eq!(plausibility(&per_run, &[30.0, 1.0], 10, draws, 7), Some(p));
+
+        // A run that never finished statistic 1 fails every subset that holds it: half of them.
+        per_run[19][1] = None;
+        let q = plausibility(&per_run, &[30.0, 1.0], 10, draws, 8).unwrap();
+        let sigma = (0.25 / f64::from(draws)).sqrt();
+        assert!((q.per_statistic[1] - 0.5).abs() < 4.0 * sigma, "{q:?}");
+        assert!(plausibility(&per_run, &[30.0, 1.0], 21, draws, 7).is_none());
     }
 }

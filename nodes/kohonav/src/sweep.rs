@@ -30,19 +30,22 @@ fn row(
         .iter()
         .map(|e| e.map_or(f64::NAN, |e| e.mean))
         .collect();
-    let paper = paper_segments(kind);
-    let log_error = segments
+    Ok(SweepRow {
+        log_error: log_error(&segments, &paper_segments(kind)),
+        settings,
+        segments,
+        capped_runs: outcome.summary.capped_runs,
+    })
+}
+
+/// Mean |ln(kohonav / paper)| over the five segments (NaN if a segment has no value).
+pub fn log_error(segments: &[f64], paper: &[f64; 5]) -> f64 {
+    segments
         .iter()
         .zip(paper)
         .map(|(k, p)| (k / p).ln().abs())
         .sum::<f64>()
-        / SEGMENTS.len() as f64;
-    Ok(SweepRow {
-        settings,
-        segments,
-        capped_runs: outcome.summary.capped_runs,
-        log_error,
-    })
+        / SEGMENTS.len() as f64
 }
 
 /// Wall counts and length ranges, scored by the fixed behaviour against the paper's fixed column.

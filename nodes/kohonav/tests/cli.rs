@@ -67,12 +67,193 @@ fn figure5_experiment_1000_runs() {
     );
     assert_eq!(doc["policies"]["fixed"]["capped_runs"], 0);
 
+    // The reproduction study's acceptance figures for the default reading (README, "Reproducing
+    // Figure 5"), and the plausibility recomputed here from the JSON's own per-run steps.
+    let seg = |name: &str, key: &str| doc["policies"][name]["segments"][key].as_f64().unwrap();
+    assert!(
+        seg("kohonen", "all_40") <= 70.0,
+        "{}",
+        seg("kohonen", "all_40")
+    );
+    assert!(seg("kohonen", "middle_30") <= 35.0);
+    assert!(seg("lion", "middle_30") <= 26.0);
+    for name in ["kohonen", "lion", "fixed"] {
+        let p = &doc["policies"][name];
+        let runs: Vec<Vec<u64>> = serde_json::from_value(p["per_run_steps"].clone()).unwrap();
+        assert_eq!(runs.len(), 1000, "{name}");
+        let capped = runs.iter().filter(|r| r.len() < 40).count();
+        assert_eq!(Some(capped as u64), p["capped_runs"].as_u64(), "{name}");
+        let paper: Vec<f64> = SEGMENTS
+            .iter()
+            .map(|(k, _, _)| p["paper_segments"][k].as_f64().unwrap())
+            .collect();
+        let mine = subset_plausibility(&runs, &paper, 20_000);
+        for (i, (key, _, _)) in SEGMENTS.iter().enumerate() {
+            let reported = p["plausibility"][key].as_f64().unwrap();
+            // Two independent 20000-draw estimates of one probability: 5 sigma of their
+            // difference at worst p = 0.5.
+            assert!(
+                (reported - mine[i]).abs() < 5.0 * (2.0 * 0.25 / 20_000.0f64).sqrt(),
+                "{name} {key}: reported {reported}, recomputed {}",
+                mine[i]
+            );
+            if name == "kohonen" {
+                assert!(reported >= 0.05, "kohonen {key} plausibility {reported}");
+            }
+        }
+    }
+
     let svg_text = std::fs::read_to_string(&svg).expect("--plot wrote the SVG");
     std::fs::remove_file(&svg).ok();
     assert!(svg_text.starts_with("<svg") && svg_text.trim_end().ends_with("</svg>"));
     assert_eq!(svg_text.matches("<polyline class=\"policy").count(), 3);
     // Four dashed paper segments per policy (first 5, middle 30, last 5, final).
     assert_eq!(svg_text.matches("class=\"paper").count(), 12);
+}
+
+/// The Figure 5 segments: key and first and last target (1-based).
+const SEGMENTS: [(&str, usize, usize); 5] = [
+    ("first_5", 1, 5),
+    ("middle_30", 6, 35),
+    ("last_5", 36, 40),
+    ("final", 40, 40),
+    ("all_40", 1, 40),
+];
+
+/// The plausibility statistic written again from its definition, with its own generator
+/// (xorshift64*): per segment, the fraction of `draws` subsets of 10 distinct runs whose mean is
+/// at or below `paper`, a run that never finished the segment failing its subset.
+fn subset_plausibility(runs: &[Vec<u64>], paper: &[f64], draws: u32) -> Vec<f64> {
+    let mut state = 0x2545_f491_4f6c_dd1du64;
+    let mut next = |n: usize| {
+        state ^= state >> 12;
+        state ^= state << 25;
+        state ^= state >> 27;
+        (state.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 11) as usize % n
+    };
+    let mut hits = vec![0u32; SEGMENTS.len()];
+    for _ in 0..draws {
+        let mut pick: Vec<usize> = Vec::with_capacity(10);
+        while pick.len() < 10 {
+            let r = next(runs.len());
+            if !pick.contains(&r) {
+                pick.push(r);
+            }
+        }
+        for (i, &(_, lo, hi)) in SEGMENTS.iter().enumerate() {
+            let means: Option<Vec<f64>> = pick
+                .iter()
+                .map(|&r| {
+                    let steps = &runs[r];
+                    (steps.len() >= hi).then(|| {
+                        steps[lo - 1..hi].iter().sum::<u64>() as f64 / (hi - lo + 1) as f64
+                    })
+                })
+                .collect();
+            if let Some(m) = means
+                && m.iter().sum::<f64>() / 10.0 <= paper[i]
+            {
+                hits[i] += 1;
+            }
+        }
+    }
+    hits.iter()
+        .map(|&h| f64::from(h) / f64::from(draws))
+        .collect()
+}
+
+#[test]
+fn the_spec_reading_reproduces_the_first_calibration() {
+    // kohonav's Kohonen learner before the reading study: 149.3 ± 13.9 over all 40 at seed 1.
+    let doc = json_of(&kohonav(&[
+        "experiment",
+        "--policy",
+        "kohonen",
+        "--runs",
+        "1000",
+        "--seed",
+        "1",
+        "--reading",
+        "spec",
+        "--json",
+    ]));
+    let k = &doc["policies"]["kohonen"];
+    assert_eq!(doc["kohonen_reading"], "spec");
+    let all = k["segments"]["all_40"].as_f64().unwrap();
+    let ci = k["segments_ci95"]["all_40"].as_f64().unwrap();
+    assert_eq!(
+        (format!("{all:.1}"), format!("{ci:.1}")),
+        ("149.3".into(), "13.9".into())
+    );
+    assert_eq!(k["capped_runs"], 14);
+    // One switch overridden on top of a preset is no longer that preset.
+    let doc = json_of(&kohonav(&[
+        "experiment",
+        "--policy",
+        "kohonen",
+        "--runs",
+        "2",
+        "--reading",
+        "spec",
+        "--activity-rule",
+        "max",
+        "--json",
+    ]));
+    assert_eq!(doc["kohonen_reading"], Value::Null);
+    assert_eq!(doc["kohonen_params"]["activity_rule"], "max");
+}
+
+#[test]
+fn the_reading_study_orders_cells_by_fit_and_confirms_the_best() {
+    let doc = json_of(&kohonav(&[
+        "study",
+        "readings",
+        "--runs",
+        "40",
+        "--seed",
+        "3",
+        "--confirm-seed",
+        "4",
+        "--top",
+        "2",
+        "--rho-weight",
+        "one_minus_square,square_of_one_minus",
+        "--activity-rule",
+        "add_capped,max",
+        "--json",
+    ]));
+    let search = doc["search"].as_array().unwrap();
+    let confirm = doc["confirm"].as_array().unwrap();
+    assert_eq!((search.len(), confirm.len()), (4, 2));
+    let fits: Vec<f64> = search.iter().map(|c| c["fit"].as_f64().unwrap()).collect();
+    assert!(fits.windows(2).all(|w| w[0] <= w[1]), "{fits:?}");
+    for (c, s) in confirm.iter().zip(search) {
+        assert_eq!(c["params"], s["params"]);
+        assert_eq!((c["seed"].as_u64(), s["seed"].as_u64()), (Some(4), Some(3)));
+    }
+    // A cell is the experiment of its reading: the best cell's segments again.
+    let best = &search[0]["params"];
+    let doc = json_of(&kohonav(&[
+        "experiment",
+        "--policy",
+        "kohonen",
+        "--runs",
+        "40",
+        "--seed",
+        "3",
+        "--reading",
+        "spec",
+        "--rho-weight",
+        best["rho_weight"].as_str().unwrap(),
+        "--activity-rule",
+        best["activity_rule"].as_str().unwrap(),
+        "--json",
+    ]));
+    let seg = &doc["policies"]["kohonen"]["segments"];
+    let cell = search[0]["segments"].as_array().unwrap();
+    for (i, (key, _, _)) in SEGMENTS.iter().enumerate() {
+        assert_eq!(seg[key].as_f64(), cell[i].as_f64(), "{key}");
+    }
 }
 
 #[test]
@@ -186,6 +367,29 @@ fn bad_arguments_get_clear_messages() {
         "writing the plot",
     );
     refused(&["sweep", "walls", "--lengths", "3to9"], "not MIN-MAX");
+    refused(
+        &["experiment", "--reading", "paper"],
+        "expected one of spec, corrected",
+    );
+    refused(
+        &["experiment", "--rho-weight", "cubic"],
+        "expected one of one_minus_square, square_of_one_minus",
+    );
+    refused(
+        &["study", "readings", "--runs", "1", "--confirm-seed", "1"],
+        "--confirm-seed must differ from --seed",
+    );
+    refused(
+        &[
+            "study",
+            "readings",
+            "--runs",
+            "1",
+            "--alpha-half-life",
+            "100,-1",
+        ],
+        "must not be negative",
+    );
 }
 
 #[test]
