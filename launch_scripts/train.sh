@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # One full training run of the kohonav node stack, recorded:
 #
-#   launch_scripts/train.sh [--seed S] [--policy kohonen|lion|fixed]
+#   launch_scripts/train.sh [--seed S] [--policy kohonen|lion|fixed] [--reading corrected|spec]
 #                           [--lockstep | --rate HZ] [--bag-dir DIR] [--domain D]
 #                           [--targets N] [--max-steps N]
 #
@@ -26,12 +26,13 @@ ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 SELF="$ROOT/launch_scripts/$(basename "${BASH_SOURCE[0]}")"
 BIN="${CARGO_TARGET_DIR:-$ROOT/target}/release"
 
-usage() { sed -n '2,5p' "$SELF" | sed 's/^# \{0,1\}//' >&2; }
+usage() { sed -n '2,6p' "$SELF" | sed 's/^# \{0,1\}//' >&2; }
 die() { echo "train.sh: error: $*" >&2; exit 1; }
 bad_args() { echo "train.sh: $*" >&2; usage; exit 2; }
 
 seed=1
 policy=kohonen
+reading=corrected
 clock=(--lockstep)
 bag_dir="$ROOT/bags"
 domain=""
@@ -41,6 +42,7 @@ while [[ $# -gt 0 ]]; do
     case "$1" in
         --seed) [[ $# -ge 2 ]] || bad_args "--seed needs a value"; seed="$2"; shift 2 ;;
         --policy) [[ $# -ge 2 ]] || bad_args "--policy needs a value"; policy="$2"; shift 2 ;;
+        --reading) [[ $# -ge 2 ]] || bad_args "--reading needs a value"; reading="$2"; shift 2 ;;
         --lockstep) clock=(--lockstep); shift ;;
         --rate) [[ $# -ge 2 ]] || bad_args "--rate needs a value"; clock=(--rate "$2"); shift 2 ;;
         --bag-dir) [[ $# -ge 2 ]] || bad_args "--bag-dir needs a value"; bag_dir="$2"; shift 2 ;;
@@ -54,6 +56,7 @@ while [[ $# -gt 0 ]]; do
 done
 [[ "$seed" =~ ^[0-9]+$ ]] || bad_args "--seed must be a non-negative integer, got '$seed'"
 case "$policy" in kohonen|lion|fixed) ;; *) bad_args "--policy must be kohonen, lion or fixed, got '$policy'" ;; esac
+case "$reading" in corrected|spec) ;; *) bad_args "--reading must be corrected or spec, got '$reading'" ;; esac
 if [[ "${clock[0]}" == --rate ]]; then
     [[ "${clock[1]}" =~ ^[0-9]*\.?[0-9]+$ ]] || bad_args "--rate must be a number of Hz, got '${clock[1]}'"
 fi
@@ -156,7 +159,7 @@ start recorder "$BIN/kohonav_recorder" --domain "$domain" --out "$run_dir/bag"
 sleep 0.5
 reap recorder
 alive recorder || die "the recorder exited at once (status ${rc[recorder]:-?}); see $logs/recorder.log"
-start controller "$BIN/kohonav_controller" --domain "$domain" --policy "$policy" --seed "$seed" \
+start controller "$BIN/kohonav_controller" --domain "$domain" --policy "$policy" --reading "$reading" --seed "$seed" \
     --state "$run_dir/learner.state" --summary "$run_dir/controller.json"
 start simulator "$BIN/kohonav_simulator" --domain "$domain" --seed "$seed" "${clock[@]}" ${world[@]+"${world[@]}"} \
     --summary "$run_dir/simulator.json"

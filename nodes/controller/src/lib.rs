@@ -19,7 +19,8 @@ use kohonav_node::{
     DdsArgs, DdsConfig, RenewingPublisher, RosNode, WarnTotals, fsutil, qos, read_only_parameters,
     topics,
 };
-use learners::{AnyPolicy, PolicyKind, PolicyParams};
+use learners::kohonen::ReadingPreset;
+use learners::{AnyPolicy, KohonenParams, PolicyKind, PolicyParams};
 use ros2_client::{NodeOptions, ParameterValue, Publisher};
 use serde::Serialize;
 use sim_world::{Move, RunSeeds};
@@ -30,6 +31,10 @@ const NODE: &str = "controller";
 
 fn parse_policy(s: &str) -> Result<PolicyKind, String> {
     s.parse::<PolicyKind>().map_err(|e| e.to_string())
+}
+
+fn parse_reading(s: &str) -> Result<ReadingPreset, String> {
+    s.parse::<ReadingPreset>().map_err(|e| e.to_string())
 }
 
 #[derive(Debug, Parser)]
@@ -47,6 +52,10 @@ pub struct Cli {
     /// kohonen, lion or fixed [default: kohonen, or the policy of the --resume state].
     #[arg(long, value_parser = parse_policy)]
     pub policy: Option<PolicyKind>,
+    /// The Kohonen learner's reading of the paper (docs/algorithm.md): corrected or spec.
+    /// A --resume state keeps the reading it was saved with.
+    #[arg(long, value_parser = parse_reading, default_value = "corrected")]
+    pub reading: ReadingPreset,
     /// Raise STUCK and halt after this many steps without a capture (0: never).
     #[arg(long, value_name = "N", default_value_t = 20_000)]
     pub stuck_steps: u64,
@@ -82,7 +91,10 @@ impl Cli {
             dds: self.dds.resolve()?,
             seed: self.seed,
             policy: self.policy,
-            params: PolicyParams::default(),
+            params: PolicyParams {
+                kohonen: KohonenParams::preset(self.reading),
+                ..PolicyParams::default()
+            },
             stuck_steps: self.stuck_steps,
             sensor_timeout,
             save_every: self.save_every,
@@ -198,6 +210,12 @@ impl Config {
             vec![
                 ("seed", int(self.seed)),
                 ("policy", ParameterValue::String(kind.name().into())),
+                (
+                    "reading",
+                    ParameterValue::String(
+                        self.params.kohonen.preset_name().unwrap_or("custom").into(),
+                    ),
+                ),
                 ("stuck_steps", int(self.stuck_steps)),
                 (
                     "sensor_timeout",
