@@ -45,7 +45,7 @@ use crate::{Policy, Result};
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum RhoShape {
-    /// `1 − (d/⌊r⌋)²`: flat near the winner, steep at the edge (SPEC.md's reading).
+    /// `1 − (d/⌊r⌋)²`: flat near the winner, steep at the edge (the `spec` reading).
     OneMinusSquare,
     /// `(1 − d/⌊r⌋)²`: peaked at the winner, flat at the edge.
     SquareOfOneMinus,
@@ -80,7 +80,7 @@ impl RhoShape {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum ActivityRule {
-    /// `a := min(1, a + ρ)` (§5 with the cap that makes the winner 1; SPEC.md).
+    /// `a := min(1, a + ρ)` (§5 with the cap that makes the winner 1; the `spec` reading).
     AddCapped,
     /// `a := max(a, ρ)` (§4: set to ρ unless already higher).
     Max,
@@ -111,7 +111,7 @@ impl ActivityRule {
 #[serde(rename_all = "snake_case")]
 pub enum ShiftTiming {
     /// At the start of the step, with the activities the previous steps left: the current
-    /// state judges the states and moves that led to it (SPEC.md's order).
+    /// state judges the states and moves that led to it (the `spec` reading's order).
     BeforeMove,
     /// After the move is chosen and the activities raised, once the step's outcome is known,
     /// and only when it was neither a capture nor a collision (those credit instead).
@@ -163,7 +163,7 @@ impl MeanValue {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum ConscienceTiming {
-    /// The frequencies before this step's update (one pass; SPEC.md).
+    /// The frequencies before this step's update (one pass; the `spec` reading).
     OldFrequencies,
     /// The frequencies after the closest neuron has been counted.
     NewFrequencies,
@@ -259,7 +259,7 @@ pub struct KohonenParams {
     /// Initial move value of AHEAD (paper: 0.5; LEFT, RIGHT and the state value start at 0).
     pub initial_ahead_value: f32,
     // The readings of what the paper leaves garbled or unsaid (docs/algorithm.md). A state file
-    // written before these existed was written under SPEC.md's reading, so that is what a
+    // written before these existed was written under the `spec` reading, so that is what a
     // missing field means.
     /// `ρ` of the weight update.
     #[serde(default = "spec_rho")]
@@ -278,6 +278,12 @@ pub struct KohonenParams {
     /// The clock of the α and r half-lives.
     #[serde(default = "spec_decay_clock")]
     pub decay_clock: DecayClock,
+    /// Set weights within ±1e-30 to 0. Not a reading: arithmetic. A masked sensor's input is
+    /// 0, and with α high (the corrected half-life) the repeated pulls toward it take weights
+    /// into the subnormal floats, which made every later winner scan cost 1.6× as much. Off in
+    /// the `spec` preset, whose results were measured without it.
+    #[serde(default)]
+    pub flush_weights: bool,
 }
 
 fn spec_rho() -> RhoShape {
@@ -303,7 +309,7 @@ fn spec_decay_clock() -> DecayClock {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum ReadingPreset {
-    /// SPEC.md's reading with the half-lives of the first calibration (α 1600, r 400 steps):
+    /// The first restoration of the garbled formulas, with the half-lives of the first calibration (α 1600, r 400 steps):
     /// kohonav's behaviour before the reproduction study, kept so its results stay reproducible.
     Spec,
     /// The reading that best reproduces Figure 5 among those the text admits (the default).
@@ -362,6 +368,7 @@ impl KohonenParams {
             mean_value: spec_mean_value(),
             conscience: spec_conscience(),
             decay_clock: spec_decay_clock(),
+            flush_weights: false,
         };
         match preset {
             ReadingPreset::Spec => spec,
@@ -375,6 +382,7 @@ impl KohonenParams {
                 mean_value: MeanValue::AllValues,
                 alpha_half_life: CORRECTED_ALPHA_HALF_LIFE,
                 radius_half_life: CORRECTED_RADIUS_HALF_LIFE,
+                flush_weights: true,
                 ..spec
             },
         }
@@ -804,8 +812,13 @@ impl KohonenLearner {
         }
         let (lo, hi, off) = Self::neighbourhood(winner, self.radius, n);
         let rho = &self.rho[off..];
+        let flush = if self.params.flush_weights {
+            kernels::FLUSH_BELOW
+        } else {
+            0.0
+        };
         for (w, xs) in self.weights.iter_mut().zip(x) {
-            kernels::pull(&mut w[lo..=hi], rho, self.alpha, xs);
+            kernels::pull(&mut w[lo..=hi], rho, self.alpha, xs, flush);
         }
         self.work.weight_updates += hi - lo + 1;
     }
@@ -922,7 +935,7 @@ mod kernels {
     /// would pass through the subnormal floats, which cost about a hundred times a normal
     /// operation on x86; flushing them in the code (not with a CPU flag) keeps every machine's
     /// results identical. Their effect on any value is below 1e-30.
-    const FLUSH_BELOW: f32 = 1e-30;
+    pub const FLUSH_BELOW: f32 = 1e-30;
 
     #[inline(always)]
     fn flush(x: f32) -> f32 {
@@ -934,17 +947,13 @@ mod kernels {
         if v < 0.0 { v * factor } else { v }
     }
 
-    /// Negative decay, and a negative value that has decayed above `−FLUSH_BELOW` set to 0: at
-    /// the corrected reading α stays high, so `1 − α/30` takes forgotten values into the
-    /// subnormals within a run.
+    /// Negative decay, then any value within `±FLUSH_BELOW` set to 0: at the corrected reading
+    /// α stays high, so `1 − α/30` takes forgotten values into the subnormals within a run, and
+    /// shifts by tiny activities leave tiny values of either sign.
     #[inline(always)]
     pub fn decay_negative_flushed(v: f32, factor: f32) -> f32 {
-        if v < 0.0 {
-            let d = v * factor;
-            if d > -FLUSH_BELOW { 0.0 } else { d }
-        } else {
-            v
-        }
+        let d = if v < 0.0 { v * factor } else { v };
+        if d.abs() < FLUSH_BELOW { 0.0 } else { d }
     }
 
     /// Manhattan distance of every neuron to `x`, and that distance less the conscience bias
@@ -1002,13 +1011,15 @@ mod kernels {
         index[k] as usize
     }
 
-    /// `w := αρ·x + (1 − αρ)·w` over one contiguous neighbourhood, `rho[j]` for `w[j]`.
+    /// `w := αρ·x + (1 − αρ)·w` over one contiguous neighbourhood, `rho[j]` for `w[j]`; a
+    /// weight within `±flush_below` is set to 0 (0 flushes nothing).
     #[multiversion(targets("x86_64+avx512f+avx512vl", "x86_64+avx2"))]
-    pub fn pull(w: &mut [f32], rho: &[f32], alpha: f32, x: f32) {
+    pub fn pull(w: &mut [f32], rho: &[f32], alpha: f32, x: f32, flush_below: f32) {
         let rho = &rho[..w.len()];
         for (w, &r) in w.iter_mut().zip(rho) {
             let ar = alpha * r;
-            *w = ar * x + (1.0 - ar) * *w;
+            let v = ar * x + (1.0 - ar) * *w;
+            *w = if v.abs() < flush_below { 0.0 } else { v };
         }
     }
 

@@ -219,6 +219,11 @@ fn presets_and_names() {
         (spec.alpha_half_life, spec.radius_half_life),
         (1600.0, 400.0)
     );
+    assert!(
+        !spec.flush_weights,
+        "spec keeps the arithmetic it was measured with"
+    );
+    assert!(KohonenParams::default().flush_weights);
     assert_eq!(spec.preset_name(), Some("spec"));
     assert_eq!(
         KohonenParams::default(),
@@ -273,6 +278,7 @@ fn a_state_saved_before_the_switches_loads_as_the_spec_reading() {
         "mean_value",
         "conscience",
         "decay_clock",
+        "flush_weights",
     ] {
         params.remove(f).unwrap();
     }
@@ -282,4 +288,39 @@ fn a_state_saved_before_the_switches_loads_as_the_spec_reading() {
     assert_eq!(old.params().rho_weight, spec.rho_weight);
     assert_eq!(old.params().shift_timing, spec.shift_timing);
     assert_eq!(old.params().decay_clock, spec.decay_clock);
+    assert_eq!(old.params().flush_weights, spec.flush_weights);
+}
+
+#[test]
+fn flushed_weights_never_reach_the_subnormals() {
+    // A sensor masked to 0 for many steps pulls the weights' other components toward 0; with
+    // flush_weights they stop at exactly 0 instead of passing through the subnormal floats.
+    let readings = [Reading::EMPTY, Reading::target(2), Reading::EMPTY];
+    for flush in [false, true] {
+        let mut p = KohonenParams::default();
+        p.flush_weights = flush;
+        let mut k = KohonenLearner::new(p, 5).unwrap();
+        for _ in 0..3000 {
+            k.act(&readings);
+            k.outcome(Outcome::Nothing);
+        }
+        let w = k.weight(k.last_winner().unwrap());
+        let subnormal = (0..256)
+            .flat_map(|i| k.weight(i))
+            .filter(|x| *x != 0.0 && x.abs() < f32::MIN_POSITIVE)
+            .count();
+        if flush {
+            assert_eq!(subnormal, 0);
+            assert_eq!(
+                (w[0], w[2]),
+                (0.0, 0.0),
+                "the masked components are exactly 0"
+            );
+        } else {
+            assert!(
+                subnormal > 0,
+                "without the flush the pulls reach the subnormals"
+            );
+        }
+    }
 }
