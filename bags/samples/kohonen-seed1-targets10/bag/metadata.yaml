@@ -2,10 +2,10 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 745747143
+    nanoseconds: 691891026
   starting_time:
-    nanoseconds_since_epoch: 1797078960207504277
-  message_count: 11416
+    nanoseconds_since_epoch: 1797402175695228328
+  message_count: 6880
   topics_with_message_count:
     - topic_metadata:
         name: /robot/sensors/left
@@ -28,7 +28,7 @@ rosbag2_bagfile_information:
               nsec: 854775807
             avoid_ros_namespace_conventions: false
         type_description_hash: RIHS01_6faeb5ad90d18a93fe59cae2017c6060d4836276825392badf9c12e5e3e06d5a
-      message_count: 1901
+      message_count: 1145
     - topic_metadata:
         name: /robot/sensors/ahead
         type: kohonav_msgs/msg/SensorReading
@@ -50,7 +50,7 @@ rosbag2_bagfile_information:
               nsec: 854775807
             avoid_ros_namespace_conventions: false
         type_description_hash: RIHS01_6faeb5ad90d18a93fe59cae2017c6060d4836276825392badf9c12e5e3e06d5a
-      message_count: 1901
+      message_count: 1145
     - topic_metadata:
         name: /robot/sensors/right
         type: kohonav_msgs/msg/SensorReading
@@ -72,7 +72,7 @@ rosbag2_bagfile_information:
               nsec: 854775807
             avoid_ros_namespace_conventions: false
         type_description_hash: RIHS01_6faeb5ad90d18a93fe59cae2017c6060d4836276825392badf9c12e5e3e06d5a
-      message_count: 1901
+      message_count: 1145
     - topic_metadata:
         name: /robot/outcome
         type: kohonav_msgs/msg/Outcome
@@ -94,7 +94,7 @@ rosbag2_bagfile_information:
               nsec: 854775807
             avoid_ros_namespace_conventions: false
         type_description_hash: RIHS01_415ce19fa645bc6bfa8ab8f4f164486068679071d5ad270365cccd5d04c2f652
-      message_count: 1900
+      message_count: 1144
     - topic_metadata:
         name: /robot/cmd_move
         type: kohonav_msgs/msg/Move
@@ -116,7 +116,7 @@ rosbag2_bagfile_information:
               nsec: 854775807
             avoid_ros_namespace_conventions: false
         type_description_hash: RIHS01_7173af349d702328d7fe2fc31e05e4cfa94e9a42a48f8647f44e5768008d8ea5
-      message_count: 1900
+      message_count: 1144
     - topic_metadata:
         name: /robot/beacon
         type: kohonav_msgs/msg/Beacon
@@ -204,7 +204,7 @@ rosbag2_bagfile_information:
               nsec: 854775807
             avoid_ros_namespace_conventions: false
         type_description_hash: RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8
-      message_count: 1900
+      message_count: 1144
   compression_format: ""
   compression_mode: ""
   relative_file_paths:
@@ -212,10 +212,10 @@ rosbag2_bagfile_information:
   files:
     - path: bag_0.mcap
       starting_time:
-        nanoseconds_since_epoch: 1797078960207504277
+        nanoseconds_since_epoch: 1797402175695228328
       duration:
-        nanoseconds: 745747143
-      message_count: 11416
+        nanoseconds: 691891026
+      message_count: 6880
   custom_data:
     kohonav_recorder.version: "0.1.0"
     kohonav_recorder.stop_reason: "halting beacon MISSION_COMPLETE"
