@@ -198,7 +198,7 @@ impl Config {
         )?)
     }
 
-    fn parameters(&self, kind: PolicyKind) -> NodeOptions {
+    fn parameters(&self, kind: PolicyKind, reading: &str) -> NodeOptions {
         let int = |v: u64| ParameterValue::Integer(i64::try_from(v).unwrap_or(i64::MAX));
         let state = self
             .state
@@ -210,12 +210,7 @@ impl Config {
             vec![
                 ("seed", int(self.seed)),
                 ("policy", ParameterValue::String(kind.name().into())),
-                (
-                    "reading",
-                    ParameterValue::String(
-                        self.params.kohonen.preset_name().unwrap_or("custom").into(),
-                    ),
-                ),
+                ("reading", ParameterValue::String(reading.into())),
                 ("stuck_steps", int(self.stuck_steps)),
                 (
                     "sensor_timeout",
@@ -259,6 +254,8 @@ impl StopReason {
 #[derive(Debug, Clone, Serialize)]
 pub struct Summary {
     pub policy: PolicyKind,
+    /// The Kohonen learner's reading (docs/algorithm.md), "-" for the other policies.
+    pub reading: &'static str,
     pub seed: u64,
     pub resumed: bool,
     /// Moves published (not counting re-sends).
@@ -382,6 +379,15 @@ async fn publish_beacon(
     }
 }
 
+/// The Kohonen reading the policy runs ("custom" for none of the presets, "-" for the other
+/// policies): that of the --resume state when resuming.
+fn reading_of(policy: &AnyPolicy) -> &'static str {
+    match policy {
+        AnyPolicy::Kohonen(k) => k.params().preset_name().unwrap_or("custom"),
+        _ => "-",
+    }
+}
+
 /// Validates `config`, then runs the controller until it halts; prints and writes the summary.
 /// Builds its own tokio runtime.
 pub fn run(config: Config) -> anyhow::Result<Summary> {
@@ -398,8 +404,9 @@ pub async fn run_async(config: Config) -> anyhow::Result<Summary> {
 
 async fn run_policy(config: Config, policy: AnyPolicy) -> anyhow::Result<Summary> {
     let kind = policy.kind();
+    let reading = reading_of(&policy);
     let mut shutdown = Shutdown::install()?;
-    let mut node = RosNode::new(&config.dds, NODE, config.parameters(kind))
+    let mut node = RosNode::new(&config.dds, NODE, config.parameters(kind, reading))
         .context("creating the controller node")?;
     let step_qos = qos::step();
     // Renewing: a killed simulator or recorder would stall it 8192 moves later until its lease ends.
@@ -587,6 +594,7 @@ async fn run_policy(config: Config, policy: AnyPolicy) -> anyhow::Result<Summary
 
     let summary = Summary {
         policy: kind,
+        reading,
         seed: config.seed,
         resumed: config.resume,
         acts: core.stats.acts,
