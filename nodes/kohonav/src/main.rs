@@ -185,8 +185,8 @@ struct WorldArgs {
 /// single switch overridden.
 #[derive(Args, Clone)]
 struct ReadingArgs {
-    /// Preset: `corrected` (the default; best reproduces Figure 5) or `spec` (SPEC.md's
-    /// reading with half-lives 1600/400, kohonav's behaviour before the reproduction study).
+    /// Preset: `corrected` (the default; best reproduces Figure 5) or `spec` (the first
+    /// restoration, half-lives 1600/400: kohonav's behaviour before the reading study).
     #[arg(long, default_value = "corrected")]
     reading: ReadingPreset,
     /// ρ of the weight update: one_minus_square (1 − (d/⌊r⌋)²) or square_of_one_minus ((1 − d/⌊r⌋)²).
@@ -415,6 +415,9 @@ enum SweepCommand {
     },
     /// Half-lives of α and r, scored by the Kohonen learner's all-40 mean.
     Decay {
+        /// The reading whose half-lives are swept.
+        #[arg(long, default_value = "corrected")]
+        reading: ReadingPreset,
         #[arg(long, default_value_t = 200)]
         runs: u32,
         #[arg(long, default_value_t = 1)]
@@ -535,12 +538,14 @@ fn sweep(what: SweepCommand) -> anyhow::Result<()> {
             print!("{}", sweep::markdown(&rows, false));
         }
         SweepCommand::Decay {
+            reading,
             runs,
             seed,
             alpha,
             radius,
         } => {
-            let base = ExperimentConfig::new(vec![PolicyKind::Kohonen], runs, seed);
+            let mut base = ExperimentConfig::new(vec![PolicyKind::Kohonen], runs, seed);
+            base.params.kohonen = KohonenParams::preset(reading);
             base.validate()?;
             let rows = sweep::decay(&base, &alpha, &radius, &tick)?;
             println!(
