@@ -3,7 +3,7 @@ use sim_world::{Kind, Move, Outcome, Readings};
 
 use crate::Policy;
 
-/// The paper's fixed behaviour (§2, SPEC §4): toward a visible target, ahead first, then left,
+/// The paper's fixed behaviour (§2; docs/algorithm.md): toward a visible target, ahead first, then left,
 /// then right; otherwise a uniformly random move. It does not learn.
 #[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct FixedBehaviour {

@@ -40,7 +40,7 @@ fn training_runs_match_the_golden_file() {
             );
         }
     }
-    // SPEC.md's reading (`--reading spec`), kohonav's Kohonen learner before the reading
+    // The first restoration (`--reading spec`), kohonav's Kohonen learner before the reading
     // study: these lines are the `kohonen` lines of the golden file before that change.
     let spec = PolicyParams {
         kohonen: KohonenParams::preset(ReadingPreset::Spec),

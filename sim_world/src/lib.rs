@@ -1,5 +1,5 @@
 //! The testbed of Dekker & Piggott (1995), §2: a toroidal grid with walls and targets, a robot
-//! with eight headings and three moves, and three line-of-sight sensors (SPEC §1–2).
+//! with eight headings and three moves, and three line-of-sight sensors (docs/algorithm.md).
 //!
 //! Pure and deterministic: no I/O, no clocks, no DDS. Every random choice takes a
 //! [`KohonavRng`] that the caller seeds.

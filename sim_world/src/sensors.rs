@@ -1,4 +1,4 @@
-//! What the three sensors report and how the robot scales it (SPEC §2).
+//! What the three sensors report and how the robot scales it (docs/algorithm.md, §3 of the paper).
 
 use serde::{Deserialize, Serialize};
 
@@ -102,7 +102,7 @@ mod tests {
 
     #[test]
     fn table1_distances_scale_as_printed() {
-        // SPEC §2 checks: d = 24 → 0.20, 2 → 0.87, 5 → 0.72, 1 → 0.93, 0 → 1.00.
+        // The paper's Table 1 checks: d = 24 → 0.20, 2 → 0.87, 5 → 0.72, 1 → 0.93, 0 → 1.00.
         for (d, s) in [(24, 0.20), (2, 0.87), (5, 0.72), (1, 0.93), (0, 1.00)] {
             assert!(close(scale_reading(Reading::target(d)), s), "target d={d}");
             assert!(close(scale_reading(Reading::wall(d)), -s), "wall d={d}");

@@ -55,7 +55,7 @@ impl Outcome {
 }
 
 /// A grid world with its robot. Moving ahead onto a target captures it and the robot enters
-/// the vacated cell (SPEC leaves this open; kohonav always enters). Moving ahead into a wall is
+/// the vacated cell (the paper leaves this open; kohonav always enters: docs/algorithm.md). Moving ahead into a wall is
 /// a collision and the robot stays where it is.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct World {
