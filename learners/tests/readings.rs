@@ -297,8 +297,10 @@ fn flushed_weights_never_reach_the_subnormals() {
     // flush_weights they stop at exactly 0 instead of passing through the subnormal floats.
     let readings = [Reading::EMPTY, Reading::target(2), Reading::EMPTY];
     for flush in [false, true] {
-        let mut p = KohonenParams::default();
-        p.flush_weights = flush;
+        let p = KohonenParams {
+            flush_weights: flush,
+            ..KohonenParams::default()
+        };
         let mut k = KohonenLearner::new(p, 5).unwrap();
         for _ in 0..3000 {
             k.act(&readings);
