@@ -52,10 +52,9 @@ use std::fmt::Write;
 
 use learners::training::{Step, run_observed};
 use learners::{AnyPolicy, PolicyKind};
-use rayon::prelude::*;
 use serde::Serialize;
 use sim_world::rng::rng_from_seed;
-use sim_world::{Kind, Move, Outcome, RunSeeds, World, scale_and_mask};
+use sim_world::{Kind, Move, Outcome, World, scale_and_mask};
 
 use crate::experiment::ExperimentConfig;
 use crate::paper::SEGMENTS;
@@ -481,28 +480,14 @@ pub fn run_diagnosis(
     config: &ExperimentConfig,
     tick: &(dyn Fn() + Sync),
 ) -> anyhow::Result<Vec<PolicyDiagnosis>> {
-    config.validate()?;
-    let jobs: Vec<(PolicyKind, u32)> = config
-        .policies
+    let per_policy = crate::experiment::paired_runs(config, tick, |kind, seeds| {
+        let world = World::generate(&config.world, &mut rng_from_seed(seeds.world))?;
+        let policy = AnyPolicy::new(kind, &config.params, seeds.policy)?;
+        Ok(diagnose_run(world, policy, config.step_cap))
+    })?;
+    Ok(per_policy
         .iter()
-        .flat_map(|&k| (0..config.runs).map(move |r| (k, r)))
-        .collect();
-    let results: Vec<RunDiagnosis> = jobs
-        .par_iter()
-        .map(|&(kind, run)| -> anyhow::Result<RunDiagnosis> {
-            let seeds = RunSeeds::new(config.seed, u64::from(run));
-            let world = World::generate(&config.world, &mut rng_from_seed(seeds.world))?;
-            let policy = AnyPolicy::new(kind, &config.params, seeds.policy)?;
-            let d = diagnose_run(world, policy, config.step_cap);
-            tick();
-            Ok(d)
-        })
-        .collect::<anyhow::Result<_>>()?;
-    Ok(config
-        .policies
-        .iter()
-        .zip(results.chunks(config.runs as usize))
-        .map(|(&kind, runs)| PolicyDiagnosis::pool(kind, runs))
+        .map(|(kind, runs)| PolicyDiagnosis::pool(*kind, runs))
         .collect())
 }
 

@@ -134,6 +134,14 @@ impl Summary {
         }
     }
 
+    /// The mean of each segment, NaN where no run finished it.
+    pub fn segment_means(&self) -> Vec<f64> {
+        self.segments
+            .iter()
+            .map(|e| e.map_or(f64::NAN, |e| e.mean))
+            .collect()
+    }
+
     /// The segment estimate by key (`first_5`, `all_40`, ...).
     pub fn segment(&self, key: &str) -> Option<Estimate> {
         SEGMENTS
@@ -143,38 +151,60 @@ impl Summary {
     }
 }
 
-/// Runs every (policy, run) pair on all cores. Run `r` of every policy sees the same world
-/// (`RunSeeds::new(seed, r)`), so the policies are compared on paired worlds. `tick` is called
-/// once per finished run (for a progress bar).
-pub fn run_experiment(
+/// Runs `run` for every (policy, run) pair of `config` on all cores, after validating it. Run
+/// `r` of every policy gets `RunSeeds::new(seed, r)`, so the policies are compared on paired
+/// worlds. `tick` is called once per finished run (for a progress bar). The results come back
+/// per policy, in `config.policies` order, each in run order.
+pub fn paired_runs<T: Send>(
     config: &ExperimentConfig,
     tick: &(dyn Fn() + Sync),
-) -> anyhow::Result<Vec<PolicyOutcome>> {
+    run: impl Fn(PolicyKind, RunSeeds) -> anyhow::Result<T> + Sync,
+) -> anyhow::Result<Vec<(PolicyKind, Vec<T>)>> {
     config.validate()?;
     let jobs: Vec<(PolicyKind, u32)> = config
         .policies
         .iter()
         .flat_map(|&k| (0..config.runs).map(move |r| (k, r)))
         .collect();
-    let results: Vec<RunResult> = jobs
+    let mut results: Vec<T> = jobs
         .par_iter()
-        .map(|&(kind, run)| {
-            let seeds = RunSeeds::new(config.seed, u64::from(run));
-            let r = train_run(&config.world, kind, &config.params, seeds, config.step_cap);
+        .map(|&(kind, r)| {
+            let out = run(kind, RunSeeds::new(config.seed, u64::from(r)));
             tick();
-            r
+            out
         })
-        .collect::<Result<_, _>>()?;
-    let targets = config.world.targets as usize;
-    Ok(config
-        .policies
-        .iter()
-        .zip(results.chunks(config.runs as usize))
-        .map(|(&kind, runs)| PolicyOutcome {
+        .collect::<anyhow::Result<_>>()?;
+    let mut grouped = Vec::with_capacity(config.policies.len());
+    for &kind in config.policies.iter().rev() {
+        let runs = results.split_off(results.len() - config.runs as usize);
+        grouped.push((kind, runs));
+    }
+    grouped.reverse();
+    Ok(grouped)
+}
+
+/// Every (policy, run) pair of `config` as a training run ([`paired_runs`]), summarised.
+pub fn run_experiment(
+    config: &ExperimentConfig,
+    tick: &(dyn Fn() + Sync),
+) -> anyhow::Result<Vec<PolicyOutcome>> {
+    let per_policy = paired_runs(config, tick, |kind, seeds| {
+        Ok(train_run(
+            &config.world,
             kind,
-            runs: runs.to_vec(),
-            summary: Summary::of(runs, targets),
-            plausibility: paper_plausibility(kind, runs, targets, config.seed),
+            &config.params,
+            seeds,
+            config.step_cap,
+        )?)
+    })?;
+    let targets = config.world.targets as usize;
+    Ok(per_policy
+        .into_iter()
+        .map(|(kind, runs)| PolicyOutcome {
+            kind,
+            summary: Summary::of(&runs, targets),
+            plausibility: paper_plausibility(kind, &runs, targets, config.seed),
+            runs,
         })
         .collect())
 }

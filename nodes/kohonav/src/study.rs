@@ -123,12 +123,7 @@ pub fn run_cell(
     config.seed = seed;
     config.params.kohonen = params.clone();
     let outcome = run_experiment(&config, &|| {})?.remove(0);
-    let segments: Vec<f64> = outcome
-        .summary
-        .segments
-        .iter()
-        .map(|e| e.map_or(f64::NAN, |e| e.mean))
-        .collect();
+    let segments = outcome.summary.segment_means();
     let ci95 = outcome
         .summary
         .segments

@@ -24,12 +24,7 @@ fn row(
     kind: PolicyKind,
 ) -> anyhow::Result<SweepRow> {
     let outcome = run_experiment(config, &|| {})?.remove(0);
-    let segments: Vec<f64> = outcome
-        .summary
-        .segments
-        .iter()
-        .map(|e| e.map_or(f64::NAN, |e| e.mean))
-        .collect();
+    let segments = outcome.summary.segment_means();
     Ok(SweepRow {
         log_error: log_error(&segments, &paper_segments(kind)),
         settings,
