@@ -15,6 +15,8 @@ fn golden(name: &str, actual: String) {
         .join(name);
     if std::env::var_os("KOHONAV_BLESS").is_some() {
         std::fs::write(&path, &actual).unwrap();
+        // A blessing run compares nothing: it must not pass as a check.
+        panic!("{name} blessed; rerun without KOHONAV_BLESS");
     }
     let expected =
         std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
