@@ -470,6 +470,18 @@ pub fn move_probabilities(values: [f32; 3], offset: f32) -> [f32; 3] {
     q.map(|x| x / sum)
 }
 
+/// The move that a uniform draw `u` in `[0, 1)` picks from the probabilities `p` of
+/// (LEFT, AHEAD, RIGHT): LEFT below `p_L`, AHEAD below `p_L + p_A`, RIGHT above.
+pub fn pick_move(p: [f32; 3], u: f32) -> Move {
+    if u < p[0] {
+        Move::Left
+    } else if u < p[0] + p[1] {
+        Move::Ahead
+    } else {
+        Move::Right
+    }
+}
+
 /// Entries one step read or wrote, by kind; the total is independent of history.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct StepWork {
@@ -826,14 +838,7 @@ impl KohonenLearner {
     /// Step 5.
     fn choose_move(&mut self, winner: usize) -> Move {
         let p = move_probabilities(self.move_values(winner), self.params.move_offset);
-        let u = unit_f64(&mut self.rng) as f32;
-        if u < p[0] {
-            Move::Left
-        } else if u < p[0] + p[1] {
-            Move::Ahead
-        } else {
-            Move::Right
-        }
+        pick_move(p, unit_f64(&mut self.rng) as f32)
     }
 
     /// Step 6 (the decay of all activities already ran, fused into step 3).

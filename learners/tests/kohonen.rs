@@ -1,6 +1,6 @@
 #![allow(clippy::field_reassign_with_default)] // tests tweak one field of a default
 
-use learners::kohonen::{StepWork, move_probabilities};
+use learners::kohonen::{StepWork, move_probabilities, pick_move};
 use learners::training::{run_in, train_run};
 use learners::{KohonenLearner, KohonenParams, Policy, PolicyKind, PolicyParams};
 use sim_world::rng::{rng_from_seed, unit_f64};
@@ -268,20 +268,37 @@ fn bad_parameters_are_refused() {
 
 #[test]
 fn moves_follow_the_probabilities() {
-    // Fresh network: the winner's move values are (0, 0.5, 0), so p = (q, 1, q)/Σ with
-    // q = (0.03/0.53)², i.e. AHEAD about 99.4% of the time.
-    let mut ahead = 0;
-    let trials = 2000;
-    for seed in 0..trials {
-        let mut k = KohonenLearner::new(KohonenParams::default(), seed).unwrap();
-        if k.act(&[Reading::EMPTY; 3]) == Move::Ahead {
-            ahead += 1;
-        }
+    // The sampler on a spread distribution, Table 1 row 1's move values (0.07, −0.71, −0.18):
+    // each move's count within 4σ of its binomial expectation over 100,000 seeded draws.
+    let p = move_probabilities([0.07, -0.71, -0.18], 0.03);
+    let mut rng = rng_from_seed(41);
+    let n = 100_000;
+    let mut counts = [0u32; 3];
+    for _ in 0..n {
+        counts[pick_move(p, unit_f64(&mut rng) as f32).index()] += 1;
     }
-    let p = move_probabilities([0.0, 0.5, 0.0], 0.03)[1];
-    let expected = p as f64 * trials as f64;
+    for k in 0..3 {
+        let (pk, c) = (f64::from(p[k]), f64::from(counts[k]));
+        let sigma = (f64::from(n) * pk * (1.0 - pk)).sqrt();
+        assert!(
+            (c - f64::from(n) * pk).abs() <= 4.0 * sigma.max(1.0),
+            "move {k}: {c} of {n}, p = {pk}"
+        );
+    }
+    // And the learner draws its move with exactly that sampler and its own seeded stream: a
+    // fresh network's winner has move values (0, 0.5, 0), so the first move of the learner of
+    // seed s is the sampler's pick for the first draw of rng_from_seed(s). An argmax learner
+    // fails the seeds whose draw picks a turn.
+    let fresh = move_probabilities([0.0, 0.5, 0.0], 0.03);
+    let mut turns = 0;
+    for seed in 0..3000 {
+        let mut k = KohonenLearner::new(KohonenParams::default(), seed).unwrap();
+        let want = pick_move(fresh, unit_f64(&mut rng_from_seed(seed)) as f32);
+        assert_eq!(k.act(&[Reading::EMPTY; 3]), want, "seed {seed}");
+        turns += usize::from(want != Move::Ahead);
+    }
     assert!(
-        (ahead as f64 - expected).abs() < 15.0,
-        "{ahead} vs {expected}"
+        turns > 0,
+        "no seed drew a turn; the check above proved nothing"
     );
 }
