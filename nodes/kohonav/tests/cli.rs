@@ -504,3 +504,37 @@ fn bag_commands_refuse_what_is_not_a_bag() {
     );
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// Figure 5 as the README shows it: the whole table of the 1000-run, three-policy experiment
+/// of seed 1 (every policy, segment, interval and plausibility) against the committed output in
+/// docs/calibration/figure5_1000runs.txt, so any change to any number is seen. After a
+/// deliberate change: `KOHONAV_BLESS=1 cargo test --release -p kohonav --test cli figure5`,
+/// then update the README's tables from the file.
+#[test]
+fn figure5_table_matches_the_committed_output() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../docs/calibration/figure5_1000runs.txt");
+    let command = "$ cargo run --release -p kohonav -- experiment --policy all --runs 1000 --seed 1 --plot docs/figure5.svg";
+    let out = kohonav(&[
+        "experiment",
+        "--policy",
+        "all",
+        "--runs",
+        "1000",
+        "--seed",
+        "1",
+    ]);
+    assert!(out.status.success());
+    let actual = format!("{command}\n{}", String::from_utf8(out.stdout).unwrap());
+    if std::env::var_os("KOHONAV_BLESS").is_some() {
+        std::fs::write(&path, &actual).unwrap();
+        panic!("{} blessed; rerun without KOHONAV_BLESS", path.display());
+    }
+    let expected = std::fs::read_to_string(&path).unwrap();
+    assert_eq!(
+        actual,
+        expected,
+        "Figure 5 changed; see {} and the test's docs",
+        path.display()
+    );
+}
