@@ -703,8 +703,9 @@ impl KohonenLearner {
         (kernels::argmin(dist), kernels::argmin(biased))
     }
 
-    /// The mean `V̄` of [`MeanValue`], summed in fixed lanes.
-    fn mean_value(&self) -> f32 {
+    /// The mean `V̄` of [`MeanValue`] over the values as they are now, summed in fixed lanes
+    /// (the after-move pass sums the same values in its own lanes).
+    pub fn mean_value(&self) -> f32 {
         let n = self.params.neurons;
         match self.params.mean_value {
             MeanValue::StateValues => kernels::sum(&self.values[..n]) / n as f32,

@@ -326,3 +326,35 @@ fn flushed_weights_never_reach_the_subnormals() {
         }
     }
 }
+
+#[test]
+fn the_mean_value_averages_the_states_or_every_value() {
+    // A fresh network: state values 0, move values (0, 0.5, 0) for each of the 256 neurons.
+    let mut p = KohonenParams::preset(ReadingPreset::Spec);
+    p.mean_value = MeanValue::StateValues;
+    assert_eq!(KohonenLearner::new(p.clone(), 1).unwrap().mean_value(), 0.0);
+    p.mean_value = MeanValue::AllValues;
+    // 256 × 0.5 over 1024 values.
+    assert_eq!(KohonenLearner::new(p, 1).unwrap().mean_value(), 0.125);
+}
+
+#[test]
+fn the_conscience_uses_the_old_or_the_updated_frequencies() {
+    // An input exactly on neuron 128's weight. With the old frequencies every bias is 0 and
+    // 128 wins. With the updated ones, 128 has just been counted closest: its bias is
+    // −γβ(1 − 1/N), which at γ = 100 (0.097) outweighs a neighbour's distance (3 · 2/255 =
+    // 0.024), so a neighbour wins.
+    for timing in ConscienceTiming::ALL {
+        let mut p = KohonenParams::preset(ReadingPreset::Spec);
+        p.conscience = timing;
+        p.conscience_gamma = 100.0;
+        let mut k = KohonenLearner::new(p, 1).unwrap();
+        let x = k.weight(128);
+        k.act_on(x);
+        let w = k.last_winner().unwrap();
+        match timing {
+            ConscienceTiming::OldFrequencies => assert_eq!(w, 128),
+            ConscienceTiming::NewFrequencies => assert!(w == 127 || w == 129, "winner {w}"),
+        }
+    }
+}
