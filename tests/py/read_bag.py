@@ -21,6 +21,7 @@ Checks, every one a failure if it does not hold:
   serialized_metadata equal (as YAML) to metadata.yaml's content.
 * Messages: every message decodes with mcap_ros2 and rclpy, except the ones --expect lists
   as undecodable (those must fail in both); publish_time = header stamp where positive.
+  Without --expect, any message that does not decode is a failure (named by topic and count).
 * --expect: `{"published": {topic: n}, "undecodable": {topic: n}}` (what
   kohonav_recorder_selftest_pub prints): per-topic counts equal `published`, topics not
   listed have 0 messages; optional `"bytes": {topic: [hex]}` (bag_rclpy_pub.py): the
@@ -248,6 +249,14 @@ def main():
             cd.get("kohonav_recorder.undecodable_recorded") == str(sum(exp_bad.values())),
             "custom_data undecodable_recorded",
         )
+    else:
+        # Nothing allows an undecodable message: every one is a failure.
+        for topic, n in sorted(undecodable.items()):
+            check(
+                False,
+                f"{topic}: {n} of {counts[topic]} messages do not decode (mcap_ros2 and rclpy); "
+                "only --expect can allow undecodable messages",
+            )
     if args.no_loss:
         check(meta["custom_data"].get("kohonav_recorder.lost_total") == "0", "custom_data lost_total")
     return report(meta, counts, undecodable)

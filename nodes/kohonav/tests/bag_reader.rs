@@ -122,26 +122,92 @@ fn reads_every_message_of_a_written_bag() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
+/// Per chunk of an uncut bag, from its summary: (end offset of the chunk record, messages in it).
+/// The message counts come from the message indexes the chunk index points at (a chunk index
+/// itself has no count); the statistics record must agree that every message is in a chunk.
+fn chunk_ends_and_counts(bytes: &[u8]) -> Vec<(usize, usize)> {
+    let summary = mcap::read::Summary::read(bytes)
+        .expect("the uncut bag's summary reads")
+        .expect("the uncut bag has a summary");
+    let mut chunks: Vec<(usize, usize)> = summary
+        .chunk_indexes
+        .iter()
+        .map(|ci| {
+            // A chunk of schemas and channels only has no message index (the mcap crate calls
+            // that a bad index); the statistics check below catches a chunk of unindexed messages.
+            if ci.message_index_offsets.is_empty() {
+                return ((ci.chunk_start_offset + ci.chunk_length) as usize, 0);
+            }
+            let messages: usize = summary
+                .read_message_indexes(bytes, ci)
+                .expect("message indexes of a chunk")
+                .values()
+                .map(Vec::len)
+                .sum();
+            ((ci.chunk_start_offset + ci.chunk_length) as usize, messages)
+        })
+        .collect();
+    chunks.sort();
+    let in_chunks: usize = chunks.iter().map(|&(_, n)| n).sum();
+    let stats = summary.stats.expect("the uncut bag has statistics");
+    assert_eq!(
+        stats.message_count as usize, in_chunks,
+        "every message of the uncut bag is in an indexed chunk"
+    );
+    assert_eq!(stats.chunk_count as usize, chunks.len());
+    chunks
+}
+
 #[test]
 fn truncated_bags_fail_clearly_and_keep_what_was_whole() {
     let bytes = small_bag(Some(64));
-    for cut in [bytes.len() - 1, bytes.len() - 30, bytes.len() / 2, 20, 9] {
+    let whole = read_records(&bytes);
+    assert_eq!(whole.records.len(), 12);
+    let chunks = chunk_ends_and_counts(&bytes);
+    assert!(chunks.len() > 2, "small chunks: {chunks:?}");
+    let mut intermediate = 0;
+    for cut in 0..bytes.len() {
         let err = Bag::from_bytes("cut.mcap".into(), &bytes[..cut])
             .unwrap_err()
             .to_string();
-        assert!(
-            err.contains("truncated") || err.contains("damaged"),
-            "cut at {cut}: {err}"
-        );
-        // The tolerant reader keeps the messages of every complete chunk before the cut.
+        if cut < mcap::MAGIC.len() {
+            assert!(err.contains("not an MCAP file"), "cut at {cut}: {err}");
+        } else {
+            assert!(
+                err.contains("truncated") || err.contains("damaged"),
+                "cut at {cut}: {err}"
+            );
+        }
+        // The tolerant reader keeps the messages of every chunk that ends at or before the cut
+        // (all of them in this bag are in chunks), and nothing of a chunk the cut goes through.
+        let whole_chunks: Vec<usize> = chunks
+            .iter()
+            .filter(|&&(end, _)| end <= cut)
+            .map(|&(_, n)| n)
+            .collect();
+        let expected: usize = whole_chunks.iter().sum();
         let read = read_records(&bytes[..cut]);
-        assert!(!read.footer);
-        assert!(read.records.len() <= 12);
+        assert!(!read.footer, "cut at {cut}");
+        assert_eq!(
+            read.records.len(),
+            expected,
+            "cut at {cut} of {}: messages kept (chunks {chunks:?})",
+            bytes.len()
+        );
+        assert_eq!(read.chunks, whole_chunks.len(), "cut at {cut}: chunks read");
+        // They are the first messages of the uncut bag, unchanged.
+        for (got, want) in read.records.iter().zip(&whole.records) {
+            assert_eq!(
+                (&got.topic, &got.type_name, got.log_time, &got.data),
+                (&want.topic, &want.type_name, want.log_time, &want.data),
+                "cut at {cut}"
+            );
+        }
+        if 0 < expected && expected < 12 {
+            intermediate += 1;
+        }
     }
-    assert!(
-        read_records(&bytes[..bytes.len() / 2]).records.len() >= 3,
-        "half a bag keeps its first chunks"
-    );
+    assert!(intermediate > 0, "some cuts keep part of the bag");
 }
 
 #[test]
