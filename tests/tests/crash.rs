@@ -73,12 +73,15 @@ fn random_below(n: u64) -> u64 {
 }
 
 const SAVE_EVERY: u64 = 500;
-/// World of the controller crash test: seed 3, a 120x120 torus with 200 targets, stopped at
+/// World of the controller crash test: seed 3, a 300x300 torus with 300 targets, stopped at
 /// step 30 000 (far from the last capture), so the resumed controller runs for more than three
-/// of the 8192-sample reliable windows the killed one leaves behind.
+/// of the 8192-sample reliable windows the killed one leaves behind. (On 120x120 with 200
+/// targets the corrected Kohonen reading sometimes finished the mission within 30 000 steps;
+/// here no run of `kohonav experiment --size 300 --targets 300 --seed 3 --runs 20` captures
+/// more than 146 targets in 60 000 steps.)
 const SEED: &str = "3";
-const TARGETS: &str = "200";
-const SIZE: &str = "120";
+const TARGETS: &str = "300";
+const SIZE: &str = "300";
 const CRASH_RUN_STEPS: u64 = 30_000;
 
 /// The lockstep simulator of the long crash runs (the world above), stopping at `max_steps`,

@@ -264,8 +264,9 @@ fn sensor_timeout_is_raised_and_the_controller_resumes() {
         "kohonav_simulator",
         &[
             "--lockstep",
+            // Sparse enough that no learner finishes it within the 20 000 steps (see crash.rs).
             "--size",
-            "120",
+            "300",
             "--targets",
             "300",
             "--max-steps",
