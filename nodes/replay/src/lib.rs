@@ -615,13 +615,24 @@ async fn lockstep(
         }
         previous_outcome = msgs.outcome;
     }
-    // The last outcome (the mission's end, if the run finished).
+    // The last outcome (the mission's end, if the run finished). Nothing answers it, so like
+    // every step it is re-sent every 0.2 s, for 1 s: a single sample can still be in flight
+    // when the replay shuts its writer down, and a controller that never sees the mission's
+    // end waits for it forever.
     if let Some(o) = previous_outcome {
         publishers[topics::OUTCOME].publish(o).await.ok();
         *summary
             .published
             .entry(topics::OUTCOME.to_string())
             .or_default() += 1;
+        let resends = if stopped == "end of bag" { 5 } else { 0 };
+        for _ in 0..resends {
+            tokio::select! {
+                _ = tokio::time::sleep(Duration::from_millis(200)) => {}
+                signal = shutdown.recv() => { stopped = signal.to_string(); break; }
+            }
+            publishers[topics::OUTCOME].publish(o).await.ok();
+        }
     }
     Ok((agreement_of(&recorded, &live), stopped))
 }
