@@ -124,12 +124,9 @@ fn classes(x: [f32; 3]) -> (usize, Option<usize>) {
     }
 }
 
-/// Targets `lo+1..=hi` of segment `i` in a world of `targets` targets, as in
-/// [`crate::experiment::Summary::of`]; `None` when the world has none of them.
+/// Targets `lo+1..=hi` of segment `i` in a world of `targets` targets ([`crate::paper::Segment::range`]).
 fn segment_range(i: usize, targets: usize) -> Option<(usize, usize)> {
-    let seg = SEGMENTS[i];
-    let (lo, hi) = (seg.targets.0 - 1, seg.targets.1.min(targets));
-    (lo < hi).then_some((lo, hi))
+    SEGMENTS[i].range(targets)
 }
 
 /// Pooled step counters of one segment (additive over runs).

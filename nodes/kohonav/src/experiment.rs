@@ -64,8 +64,8 @@ pub struct PolicyOutcome {
 /// finish (a capped run) or that the world's target count does not reach.
 pub fn segment_means(run: &RunResult, targets: usize) -> [Option<f64>; 5] {
     SEGMENTS.map(|seg| {
-        let (lo, hi) = (seg.targets.0 - 1, seg.targets.1.min(targets));
-        (lo < hi && run.steps_per_target.len() >= hi)
+        let (lo, hi) = seg.range(targets)?;
+        (run.steps_per_target.len() >= hi)
             .then(|| run.steps_per_target[lo..hi].iter().sum::<u64>() as f64 / (hi - lo) as f64)
     })
 }

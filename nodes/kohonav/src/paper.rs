@@ -40,6 +40,15 @@ pub const SEGMENTS: [Segment; 5] = [
     },
 ];
 
+impl Segment {
+    /// The segment's targets as the 0-based range `lo..hi` in a world of `targets` targets;
+    /// `None` when the world has none of them.
+    pub fn range(&self, targets: usize) -> Option<(usize, usize)> {
+        let (lo, hi) = (self.targets.0 - 1, self.targets.1.min(targets));
+        (lo < hi).then_some((lo, hi))
+    }
+}
+
 #[derive(Debug, Deserialize)]
 struct Figure5File {
     segments: std::collections::BTreeMap<String, PaperSegment>,
