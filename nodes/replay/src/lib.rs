@@ -547,6 +547,8 @@ async fn lockstep(
     let mut stream = pin!(moves.async_stream());
     let mut previous_outcome: Option<&[u8]> = None;
     let mut stopped = "end of bag".to_string();
+    // The mission's last outcome, once sent: nothing answers it, so it is re-sent below.
+    let mut last_outcome: Option<&[u8]> = None;
     'steps: for (&step, msgs) in &steps {
         let [Some(l), Some(a), Some(r)] = msgs.readings else {
             warnings.count("incomplete_step");
@@ -562,6 +564,7 @@ async fn lockstep(
                     .published
                     .entry(topics::OUTCOME.to_string())
                     .or_default() += 1;
+                last_outcome = Some(o);
             }
             for (path, data) in topics::SENSORS.iter().zip([l, a, r]) {
                 publishers[path].publish(data).await.ok();
@@ -625,6 +628,9 @@ async fn lockstep(
             .published
             .entry(topics::OUTCOME.to_string())
             .or_default() += 1;
+        last_outcome = Some(o);
+    }
+    if let Some(o) = last_outcome {
         let resends = if stopped == "end of bag" { 5 } else { 0 };
         for _ in 0..resends {
             tokio::select! {
