@@ -78,6 +78,10 @@ pub struct Cli {
     /// Seconds to stay up after raising a halting beacon, so that it is delivered.
     #[arg(long, value_name = "SECS", default_value_t = 1.0)]
     pub linger: f64,
+    /// TEST ONLY (tests/tests/crash.rs): before each save's rename, once its `.tmp` is written
+    /// and synced, log that and pause this long, so a test's kill certainly lands mid-save.
+    #[arg(long, value_name = "SECS", hide = true)]
+    pub test_pause_before_rename: Option<f64>,
 }
 
 fn secs(name: &str, v: f64) -> anyhow::Result<Duration> {
@@ -102,6 +106,10 @@ impl Cli {
             resume: self.resume,
             summary: self.summary,
             linger: secs("linger", self.linger)?,
+            test_pause_before_rename: self
+                .test_pause_before_rename
+                .map(|v| secs("test-pause-before-rename", v))
+                .transpose()?,
         })
     }
 }
@@ -121,6 +129,8 @@ pub struct Config {
     pub resume: bool,
     pub summary: Option<PathBuf>,
     pub linger: Duration,
+    /// Test only: a pause between each save's complete `.tmp` and its rename.
+    pub test_pause_before_rename: Option<Duration>,
 }
 
 impl Config {
@@ -138,6 +148,7 @@ impl Config {
             resume: false,
             summary: None,
             linger: Duration::from_secs(1),
+            test_pause_before_rename: None,
         }
     }
 
@@ -300,16 +311,19 @@ struct Saver {
     saves: u64,
     /// Longest save so far (reported at exit: it is what a save costs a step).
     longest: Duration,
+    /// Test only: pause before each rename (`--test-pause-before-rename`).
+    pause_before_rename: Option<Duration>,
 }
 
 impl Saver {
-    fn new(path: Option<PathBuf>, every: u64) -> Saver {
+    fn new(path: Option<PathBuf>, every: u64, pause_before_rename: Option<Duration>) -> Saver {
         Saver {
             path,
             every,
             acts_since: 0,
             saves: 0,
             longest: Duration::ZERO,
+            pause_before_rename,
         }
     }
 
@@ -320,10 +334,24 @@ impl Saver {
         let t0 = Instant::now();
         let bytes = learners::state::to_bytes(policy);
         let p = path.clone();
-        tokio::task::spawn_blocking(move || fsutil::atomic_write(&p, &bytes))
-            .await
-            .context("state save task")?
-            .with_context(|| format!("saving the learned state to {}", path.display()))?;
+        let pause = self.pause_before_rename;
+        let steps = learner_steps(policy);
+        tokio::task::spawn_blocking(move || {
+            fsutil::atomic_write_with(&p, &bytes, || {
+                if let Some(pause) = pause {
+                    log::warn!(
+                        "controller: test pause before the rename: {} holds the save of {steps} \
+                         learner steps; renaming in {:.1} s",
+                        fsutil::tmp_path(&p).display(),
+                        pause.as_secs_f64()
+                    );
+                    std::thread::sleep(pause);
+                }
+            })
+        })
+        .await
+        .context("state save task")?
+        .with_context(|| format!("saving the learned state to {}", path.display()))?;
         self.saves += 1;
         self.longest = self.longest.max(t0.elapsed());
         Ok(())
@@ -376,6 +404,14 @@ async fn publish_beacon(
     };
     if let Err(e) = publisher.async_publish(b).await {
         log::error!("controller: publishing a beacon failed: {e}");
+    }
+}
+
+/// The Kohonen learner's steps ("-" for the other policies), for the test pause's log line.
+fn learner_steps(policy: &AnyPolicy) -> String {
+    match policy {
+        AnyPolicy::Kohonen(k) => k.steps().to_string(),
+        _ => "-".into(),
     }
 }
 
@@ -436,7 +472,11 @@ async fn run_policy(config: Config, policy: AnyPolicy) -> anyhow::Result<Summary
     );
 
     let mut core = Core::new(policy, config.stuck_steps);
-    let mut saver = Saver::new(config.state.clone(), config.save_every);
+    let mut saver = Saver::new(
+        config.state.clone(),
+        config.save_every,
+        config.test_pause_before_rename,
+    );
     let mut beacons: Vec<&'static str> = Vec::new();
     let mut sensor_timeouts = 0u64;
     let start = Instant::now();
