@@ -12,15 +12,22 @@
 //! runs 30 000 steps, so the simulator has to renew its writers several times (asserted); a
 //! recorder killed beside a lockstep run makes both the simulator and the controller renew.
 //!
+//! The random choices of the controller tests (kill moments) come from a seed they print;
+//! `KOHONAV_TEST_SEED=S` repeats them.
+//!
 //! Run inside the loopback-only namespace: `launch_scripts/netns.sh cargo test -p kohonav_tests
 //! --release --test crash` (after `cargo build --workspace --release`). Domains 71..=79.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::Command;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 use kohonav_tests::{Run, bin, repo_root, scratch_dir, venv_python};
+use learners::AnyPolicy;
 use serde_json::Value;
+use sim_world::rng::{KohonavRng, below, rng_from_seed};
 
 fn str_of<'a>(v: &'a Value, key: &str) -> &'a str {
     v[key]
@@ -34,42 +41,56 @@ fn u64_of(v: &Value, key: &str) -> u64 {
         .unwrap_or_else(|| panic!("no count {key} in {v}"))
 }
 
-/// The learner steps in a Kohonen state file (`KOHONAV-LEARNER-STATE 1`, checksum line, JSON),
-/// or None if it is missing or does not parse. The full check is [`state_loads`].
-fn state_steps(path: &Path) -> Option<u64> {
-    let bytes = std::fs::read(path).ok()?;
-    let mut parts = bytes.splitn(3, |&b| b == b'\n');
-    let magic = parts.next()?;
-    if !magic.starts_with(b"KOHONAV-LEARNER-STATE ") {
-        return None;
-    }
-    parts.next()?;
-    let v: Value = serde_json::from_slice(parts.next()?).ok()?;
-    v["kohonen"]["steps"].as_u64()
-}
-
-/// The state file loads (header, version, checksum, consistent arrays): `kohonav network plot`
-/// reads it with the controller's loader.
-fn state_loads(path: &Path) -> Result<(), String> {
-    let out = Command::new(bin("kohonav"))
-        .args(["network", "plot", "--out", "/dev/null"])
-        .arg(path)
-        .output()
-        .expect("running kohonav network plot");
-    if out.status.success() {
-        Ok(())
-    } else {
-        Err(String::from_utf8_lossy(&out.stderr).into_owned())
+/// Loads state-file bytes as `--resume` does (header, version, checksum, consistent arrays);
+/// the Kohonen learner's steps.
+fn load_bytes(bytes: &[u8]) -> Result<u64, String> {
+    match learners::state::from_bytes(bytes) {
+        Ok(AnyPolicy::Kohonen(k)) => Ok(k.steps()),
+        Ok(p) => Err(format!("a {} state, not kohonen", p.kind())),
+        Err(e) => Err(format!("{} bytes that do not load: {e}", bytes.len())),
     }
 }
 
-/// A little randomness without a dependency: the clock's nanoseconds.
-fn random_below(n: u64) -> u64 {
-    let t = SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .unwrap()
-        .subsec_nanos() as u64;
-    (t.wrapping_mul(6_364_136_223_846_793_005) >> 20) % n
+/// The learner steps in the state file at `path`, which must exist and load.
+fn load_state(path: &Path) -> Result<u64, String> {
+    let bytes = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    load_bytes(&bytes).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// The learner steps in the state file, None while there is none yet; a file that is there
+/// but does not load fails the test (it is a torn save, not "not yet").
+fn poll_steps(path: &Path) -> Option<u64> {
+    match std::fs::read(path) {
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => None,
+        Err(e) => panic!("reading {}: {e}", path.display()),
+        Ok(bytes) => Some(
+            load_bytes(&bytes)
+                .unwrap_or_else(|e| panic!("torn state file {}: {e}", path.display())),
+        ),
+    }
+}
+
+/// The `.tmp` an atomic save writes before its rename.
+fn tmp_of(path: &Path) -> PathBuf {
+    let mut name = path.file_name().unwrap().to_os_string();
+    name.push(".tmp");
+    path.with_file_name(name)
+}
+
+/// The test's random choices: from `KOHONAV_TEST_SEED` or else the clock, printed so that a
+/// failure can be repeated.
+fn test_rng(test: &str) -> KohonavRng {
+    let seed = match std::env::var("KOHONAV_TEST_SEED") {
+        Ok(s) => s
+            .parse()
+            .unwrap_or_else(|_| panic!("KOHONAV_TEST_SEED={s:?} is not a u64")),
+        Err(_) => SystemTime::now()
+            .duration_since(UNIX_EPOCH)
+            .unwrap()
+            .as_nanos() as u64,
+    };
+    eprintln!("{test}: random choices from seed {seed} (KOHONAV_TEST_SEED={seed} repeats them)");
+    rng_from_seed(seed)
 }
 
 const SAVE_EVERY: u64 = 500;
@@ -142,11 +163,10 @@ fn killed_controller_resumes_from_its_last_save_and_the_run_completes() {
             "the run ended before the first save reached the file\n{}",
             r.logs()
         );
-        state_steps(&state).filter(|&s| s >= SAVE_EVERY)
+        poll_steps(&state).filter(|&s| s >= SAVE_EVERY)
     });
     run.kill9(c1);
-    let saved = state_steps(&state).expect("the state file parses after kill -9");
-    state_loads(&state).expect("the state file loads after kill -9");
+    let saved = load_state(&state).expect("the state file loads after kill -9");
     assert!(saved >= seen, "saved {saved}, seen {seen}");
 
     let c2 = run.spawn(
@@ -196,7 +216,7 @@ fn killed_controller_resumes_from_its_last_save_and_the_run_completes() {
         "every step of the run got exactly one move: {s}\n{c2}"
     );
     // Controller 2 learned on top of the saved state: its final state is saved + its moves.
-    let final_steps = state_steps(&state).expect("final state");
+    let final_steps = load_state(&state).expect("final state");
     assert_eq!(
         final_steps,
         saved + acts2,
@@ -212,18 +232,98 @@ fn killed_controller_resumes_from_its_last_save_and_the_run_completes() {
     );
 }
 
+/// A reader polling the state file in a loop as fast as it can, beside the run (as a backup
+/// or a second controller's `--resume` would): any read of the file that does not load is a
+/// torn save; so is the file vanishing once it exists, or its learner going back.
+struct TightReader {
+    stop: Arc<AtomicBool>,
+    torn: Arc<AtomicU64>,
+    thread: std::thread::JoinHandle<ReaderReport>,
+}
+
+#[derive(Debug, Default)]
+struct ReaderReport {
+    /// Reads that found the file.
+    reads: u64,
+    /// Reads that found it and could not load it, vanished or went back; the first few why.
+    torn: u64,
+    why: Vec<String>,
+    /// The distinct learner steps seen.
+    distinct: u64,
+}
+
+impl TightReader {
+    fn start(path: PathBuf) -> TightReader {
+        let stop = Arc::new(AtomicBool::new(false));
+        let torn = Arc::new(AtomicU64::new(0));
+        let (stop2, torn2) = (stop.clone(), torn.clone());
+        let thread = std::thread::spawn(move || {
+            let mut r = ReaderReport::default();
+            let mut last: Option<u64> = None;
+            let bad = |r: &mut ReaderReport, why: String| {
+                r.torn += 1;
+                torn2.fetch_add(1, Ordering::Relaxed);
+                if r.why.len() < 5 {
+                    r.why.push(why);
+                }
+            };
+            while !stop2.load(Ordering::Relaxed) {
+                match std::fs::read(&path) {
+                    Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+                        if last.is_some() {
+                            bad(&mut r, "the file vanished".into());
+                        }
+                    }
+                    Err(e) => bad(&mut r, format!("read error {e}")),
+                    Ok(bytes) => {
+                        r.reads += 1;
+                        match load_bytes(&bytes) {
+                            Err(e) => bad(&mut r, e),
+                            Ok(s) => {
+                                if last.is_some_and(|l| s < l) {
+                                    bad(&mut r, format!("went back from {last:?} to {s}"));
+                                }
+                                if last != Some(s) {
+                                    r.distinct += 1;
+                                }
+                                last = Some(s);
+                            }
+                        }
+                    }
+                }
+            }
+            r
+        });
+        TightReader { stop, torn, thread }
+    }
+
+    fn torn_so_far(&self) -> u64 {
+        self.torn.load(Ordering::Relaxed)
+    }
+
+    fn finish(self) -> ReaderReport {
+        self.stop.store(true, Ordering::Relaxed);
+        self.thread.join().expect("the reader thread")
+    }
+}
+
 /// kill -9 lands at random times while the controller saves after every move (`--save-every
-/// 1`: each save starts as soon as the last is done): the state file always loads, never goes
-/// back, and each resumed controller starts from it. Real time (400 steps/s, a fixed number of
-/// steps) so that a slow disk cannot let one controller run through the whole test between two
-/// saves.
+/// 1`: each save starts as soon as the last is done), and once certainly mid-save (the
+/// controller's test pause between the complete `.tmp` and the rename). A tight reader beside
+/// the run never sees a file that does not load; after every kill the file loads and never
+/// goes back, and each resumed controller starts from it. Real time (400 steps/s, a fixed
+/// number of steps) so that a slow disk cannot let one controller run through the whole test
+/// between two saves.
 const MAX_STEPS: u64 = 3200;
 
 #[test]
 fn state_file_is_never_half_written() {
+    let mut rng = test_rng("state file");
     let mut run = Run::new("crash_state_file", 72);
     let state = run.path("learner.state");
+    let tmp = tmp_of(&state);
     let state_s = state.to_str().unwrap().to_string();
+    let reader = TightReader::start(state.clone());
     let sim = run.spawn(
         "simulator",
         "kohonav_simulator",
@@ -252,56 +352,110 @@ fn state_file_is_never_half_written() {
             "1",
         ],
     );
+    let resume = |run: &mut Run, name: &str, extra: &[&str]| {
+        let mut args = vec!["--resume", "--state", state_s.as_str()];
+        args.extend_from_slice(extra);
+        run.spawn(name, "kohonav_controller", &args)
+    };
     let mut last = 0;
     let mut history = Vec::new();
+    let mut tmp_left = 0;
     for round in 1..=5 {
         // Once this controller has saved a random number of steps more, kill it: it saves
         // continuously (a new save as soon as the last is done), so the kill lands anywhere in
         // a save.
-        let target = last + 1 + random_below(120);
+        let target = last + 1 + u64::from(below(&mut rng, 120));
         run.wait_for("the controller saving", Duration::from_secs(20), |_| {
-            state_steps(&state).filter(|&s| s >= target)
+            poll_steps(&state).filter(|&s| s >= target)
         });
-        std::thread::sleep(Duration::from_micros(random_below(3000)));
+        std::thread::sleep(Duration::from_micros(u64::from(below(&mut rng, 3000))));
         run.kill9(ctl);
-        if let Err(e) = state_loads(&state) {
-            panic!("after kill -9 number {round} the state file does not load: {e}");
-        }
-        let steps = state_steps(&state).expect("steps");
+        let steps = load_state(&state).unwrap_or_else(|e| {
+            panic!("after kill -9 number {round} the state file does not load: {e}")
+        });
         assert!(steps > last, "the state went back: {steps} after {last}");
         history.push(steps);
+        tmp_left += u64::from(tmp.exists());
         last = steps;
-        let save_every = if round == 5 { "100" } else { "1" };
-        ctl = run.spawn(
-            &format!("controller{round}"),
-            "kohonav_controller",
-            &[
-                "--resume",
-                "--state",
-                &state_s,
-                "--save-every",
-                save_every,
-                "--summary",
-                run.path(&format!("controller{round}.json"))
-                    .to_str()
-                    .unwrap(),
-            ],
-        );
+        if round < 5 {
+            ctl = resume(
+                &mut run,
+                &format!("controller{round}"),
+                &["--save-every", "1"],
+            );
+        }
     }
+    assert_eq!(
+        reader.torn_so_far(),
+        0,
+        "the tight reader saw torn saves during the random kills"
+    );
+    // Kill 6, certainly mid-save: the resumed controller's first save waits before its
+    // rename, and the kill lands there.
+    let before = std::fs::read(&state).unwrap();
+    let paused = resume(
+        &mut run,
+        "controller5",
+        &["--save-every", "1", "--test-pause-before-rename", "60"],
+    );
+    run.wait_for_log(
+        "controller5",
+        "test pause before the rename",
+        Duration::from_secs(20),
+    );
+    run.kill9(paused);
+    assert!(
+        std::fs::read(&state).unwrap() == before,
+        "a kill before the rename left the previous complete save in the file"
+    );
+    let in_tmp = load_state(&tmp).expect("the interrupted save's complete .tmp is left behind");
+    assert_eq!(
+        in_tmp,
+        last + 1,
+        "the paused save is the resumed learner's first"
+    );
+
+    // The last controller resumes beside the stale .tmp; its saves replace it.
+    let summary6 = run.path("controller6.json");
+    let ctl = resume(
+        &mut run,
+        "controller6",
+        &[
+            "--save-every",
+            "100",
+            "--summary",
+            summary6.to_str().unwrap(),
+        ],
+    );
     run.expect_exit_ok(sim, Duration::from_secs(45));
     run.interrupt_ok(ctl);
+    let report = reader.finish();
     let s = run.json("simulator.json");
     assert!(
         u64_of(&s, "steps") == MAX_STEPS || str_of(&s, "stop_reason") == "mission_complete",
         "{s}"
     );
-    let c = run.json("controller5.json");
+    let c = run.json("controller6.json");
     assert_eq!(c["resumed"], true);
-    state_loads(&state).expect("final state loads");
-    assert_eq!(state_steps(&state), Some(last + u64_of(&c, "acts")));
+    assert_eq!(load_state(&state), Ok(last + u64_of(&c, "acts")));
+    assert!(!tmp.exists(), "the stale .tmp was replaced");
+    assert_eq!(
+        report.torn, 0,
+        "the tight reader saw {} torn reads of the state file in {} reads: {:?}",
+        report.torn, report.reads, report.why
+    );
+    // It read the file far more often than it changed, so it saw every save it could.
+    assert!(
+        report.reads > 10 * report.distinct,
+        "the reader was not tight: {report:?}"
+    );
     eprintln!(
-        "state file: 5 kills at random times during per-move saves, learner steps saved at the \
-         kills {history:?}; the file loaded every time; the run went on to step {}",
+        "state file: 5 kills at random times during per-move saves (learner steps saved at the \
+         kills {history:?}; {tmp_left} of them left a .tmp, i.e. landed mid-save) and one kill \
+         in a paused save (.tmp of step {in_tmp} left, file still at step {last}); a tight reader \
+         loaded the file {} times ({} distinct states), never torn; the run went on to step {}",
+        report.reads,
+        report.distinct,
         u64_of(&s, "steps")
     );
 }
