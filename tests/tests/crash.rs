@@ -93,6 +93,37 @@ fn test_rng(test: &str) -> KohonavRng {
     rng_from_seed(seed)
 }
 
+/// The step controller `name` first followed the driver at (its log line): in lockstep, the
+/// step the driver was waiting at, so the controller before it made the moves of 0..that.
+fn followed_from(run: &Run, name: &str) -> u64 {
+    run.wait_for(
+        &format!("{name} to follow the driver"),
+        Duration::from_secs(30),
+        |r| {
+            r.log(name).lines().find_map(|l| {
+                let n = l.split("following the driver from step ").nth(1)?;
+                Some(n.trim().parse().expect("a step number"))
+            })
+        },
+    )
+}
+
+/// The simulator's last progress line's step.
+fn progress_step(run: &Run) -> u64 {
+    run.log("simulator")
+        .lines()
+        .rev()
+        .find_map(|l| {
+            l.split("progress: step ")
+                .nth(1)?
+                .split(',')
+                .next()?
+                .parse()
+                .ok()
+        })
+        .unwrap_or(0)
+}
+
 const SAVE_EVERY: u64 = 500;
 /// World of the controller crash test: seed 3, a 300x300 torus with 300 targets, stopped at
 /// step 30 000 (far from the last capture), so the resumed controller runs for more than three
@@ -132,15 +163,32 @@ fn spawn_long_run(run: &mut Run, max_steps: u64) -> usize {
     )
 }
 
-/// kill -9 the controller mid-run; a new one with `--resume` continues from the last saved
-/// state (losing less than --save-every steps of learning) and the run goes on to its end.
+/// kill -9 the controller three times in one lockstep run, each time a new one `--resume`s:
+/// right after a save, in the middle of the next save (the latest moment before it is in the
+/// file: the controller's test pause holds it between the complete `.tmp` and the rename) and
+/// at a random moment. Each kill loses at most --save-every N moves of learning (the moves
+/// made since the state in the file), exactly N when it lands mid-save; the last controller
+/// takes the run to its end.
 #[test]
 fn killed_controller_resumes_from_its_last_save_and_the_run_completes() {
+    let mut rng = test_rng("controller crash");
     let mut run = Run::new("crash_controller", 71);
     let state = run.path("learner.state");
+    let tmp = tmp_of(&state);
     let state_s = state.to_str().unwrap().to_string();
     let every = SAVE_EVERY.to_string();
     let sim = spawn_long_run(&mut run, CRASH_RUN_STEPS);
+    let resume = |run: &mut Run, name: &str, extra: &[&str]| {
+        let mut args = vec![
+            "--resume",
+            "--state",
+            &state_s,
+            "--save-every",
+            every.as_str(),
+        ];
+        args.extend_from_slice(extra);
+        run.spawn(name, "kohonav_controller", &args)
+    };
     let c1 = run.spawn(
         "controller1",
         "kohonav_controller",
@@ -155,9 +203,9 @@ fn killed_controller_resumes_from_its_last_save_and_the_run_completes() {
             &every,
         ],
     );
-    // Kill it as soon as its first save (step 500) is in the file. A save is written and
-    // synced before the next move, so the learning a kill loses is less than --save-every.
-    let seen = run.wait_for("the save of step 500", Duration::from_secs(30), |r| {
+
+    // Kill 1, right after a save: as soon as the first save (step 500) is in the file.
+    run.wait_for("the save of step 500", Duration::from_secs(30), |r| {
         assert!(
             !r.log("controller1").contains("MISSION_COMPLETE"),
             "the run ended before the first save reached the file\n{}",
@@ -166,67 +214,106 @@ fn killed_controller_resumes_from_its_last_save_and_the_run_completes() {
         poll_steps(&state).filter(|&s| s >= SAVE_EVERY)
     });
     run.kill9(c1);
-    let saved = load_state(&state).expect("the state file loads after kill -9");
-    assert!(saved >= seen, "saved {saved}, seen {seen}");
+    let saved1 = load_state(&state).expect("the state file loads after kill -9");
+    // What a killed learner had learned (the steps of the state it started from plus its
+    // moves) against the state in the file after the kill.
+    let mut kills = Vec::new();
+    let mut lost = |when: &str, learned: u64, saved: u64| {
+        assert!(
+            saved <= learned && learned - saved <= SAVE_EVERY,
+            "kill {when}: the learner had {learned} steps, the file holds {saved}: lost more \
+             than --save-every {SAVE_EVERY}"
+        );
+        kills.push(format!("{when} {} ({saved} of {learned})", learned - saved));
+    };
 
-    let c2 = run.spawn(
+    // Kill 2, mid-save: controller 2's first save is complete in the .tmp, not yet renamed.
+    let before = std::fs::read(&state).unwrap();
+    let c2 = resume(
+        &mut run,
         "controller2",
-        "kohonav_controller",
-        &[
-            "--resume",
-            "--state",
-            &state_s,
-            "--save-every",
-            &every,
-            "--summary",
-            run.path("controller2.json").to_str().unwrap(),
-        ],
+        &["--test-pause-before-rename", "60"],
     );
+    run.wait_for_log(
+        "controller2",
+        "test pause before the rename",
+        Duration::from_secs(30),
+    );
+    run.kill9(c2);
+    let k1 = followed_from(&run, "controller2");
+    assert!(
+        std::fs::read(&state).unwrap() == before,
+        "a kill before the rename left the previous save in the file"
+    );
+    let in_tmp = load_state(&tmp).expect("the interrupted save's complete .tmp is left behind");
+    lost("right after a save", k1, saved1);
+
+    // Kill 3, at a random moment: past a random step between one and three saves after
+    // controller 3 started (on the simulator's 100-step progress lines), plus 0-30 ms.
+    let c3 = resume(&mut run, "controller3", &[]);
+    let k2 = followed_from(&run, "controller3");
+    lost("mid-save", saved1 + (k2 - k1), saved1);
+    // Controller 2 blocked in its first save: after N moves the driver got no move.
+    assert_eq!(
+        (k2 - k1, in_tmp),
+        (SAVE_EVERY, saved1 + SAVE_EVERY),
+        "controller 2's moves and the learner steps of its first save"
+    );
+    let kill_after = k2 + SAVE_EVERY + u64::from(below(&mut rng, 2 * SAVE_EVERY as u32));
+    let extra_ms = below(&mut rng, 30);
+    run.wait_until(
+        &format!("step {kill_after}"),
+        Duration::from_secs(30),
+        |r| progress_step(r) >= kill_after,
+    );
+    std::thread::sleep(Duration::from_millis(u64::from(extra_ms)));
+    run.kill9(c3);
+    let saved3 = load_state(&state).expect("the state file loads after kill -9");
+
+    let summary4 = run.path("controller4.json");
+    let c4 = resume(
+        &mut run,
+        "controller4",
+        &["--summary", summary4.to_str().unwrap()],
+    );
+    let k3 = followed_from(&run, "controller4");
+    lost("at a random moment", saved1 + (k3 - k2), saved3);
     run.expect_exit_ok(sim, Duration::from_secs(120));
-    run.interrupt_ok(c2);
+    run.interrupt_ok(c4);
     let s = run.json("simulator.json");
-    let c2 = run.json("controller2.json");
+    let c4 = run.json("controller4.json");
     assert_eq!(str_of(&s, "stop_reason"), "max_steps", "{s}");
     assert_eq!(u64_of(&s, "steps"), CRASH_RUN_STEPS, "{s}");
-    // The killed controller's readers held each simulator writer up 8192 samples after the
+    // The killed controllers' readers held each simulator writer up 8192 samples after a
     // kill; the simulator replaced them instead of stalling for the lease.
     let renewals = u64_of(&s, "writer_renewals");
     assert!(
         renewals >= 5,
         "no writer renewals in a 30 000-step run after a kill: {s}"
     );
-    assert_eq!(c2["resumed"], true);
-    assert_eq!(str_of(&c2, "policy"), "kohonen");
-    // The driver waited at step `killed_at` (lockstep): controller 1 made the moves of steps
-    // 0..killed_at, controller 2 answered from there.
-    let killed_at = u64_of(&c2, "first_step");
-    let acts2 = u64_of(&c2, "acts");
-    assert!(
-        saved <= killed_at,
-        "the saved state ({saved} steps) is not newer than the kill ({killed_at} steps)"
-    );
-    assert!(
-        killed_at - saved < SAVE_EVERY,
-        "lost {} steps of learning, --save-every {SAVE_EVERY}",
-        killed_at - saved
-    );
+    assert_eq!(c4["resumed"], true);
+    assert_eq!(str_of(&c4, "policy"), "kohonen");
+    assert_eq!(u64_of(&c4, "first_step"), k3);
+    let acts4 = u64_of(&c4, "acts");
     assert_eq!(
         u64_of(&s, "steps"),
-        killed_at + acts2,
-        "every step of the run got exactly one move: {s}\n{c2}"
+        k3 + acts4,
+        "every step of the run got exactly one move: {s}\n{c4}"
     );
-    // Controller 2 learned on top of the saved state: its final state is saved + its moves.
+    // Controller 4 learned on top of the saved state: its final state is saved + its moves.
     let final_steps = load_state(&state).expect("final state");
     assert_eq!(
         final_steps,
-        saved + acts2,
-        "controller 2 started from the saved state"
+        saved3 + acts4,
+        "controller 4 started from the saved state"
     );
+    assert!(!tmp.exists(), "the stale .tmp was replaced by later saves");
     eprintln!(
-        "controller crash: killed at step {killed_at}, state saved at step {saved} (lost {} steps \
-         of learning, --save-every {SAVE_EVERY}); resumed controller made {acts2} moves; run \
-         complete at step {}, {} captures, {renewals} simulator writers renewed",
-        killed_at - saved,
+        "controller crash: driver steps at the kills {k1}, {k2} (mid-save), {k3} (random: past \
+         step {kill_after} + {extra_ms} ms); steps of learning lost per kill: {}, --save-every \
+         {SAVE_EVERY}; the last controller made {acts4} moves; run complete at step {}, {} \
+         captures, {renewals} simulator writers renewed",
+        kills.join(", "),
         u64_of(&s, "steps"),
         s["targets_captured"]
     );
