@@ -11,7 +11,11 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use kohonav_tests::{Run, bin, require_loopback_only, scratch_dir};
+use learners::kohonen::{KohonenParams, ReadingPreset};
+use learners::{AnyPolicy, Policy, PolicyKind, PolicyParams};
 use serde_json::Value;
+use sim_world::rng::rng_from_seed;
+use sim_world::{Outcome, RunSeeds, World, WorldConfig};
 
 fn u64s(v: &Value) -> Vec<u64> {
     v.as_array()
@@ -333,23 +337,106 @@ fn stuck_halts_the_stack() {
     assert_eq!(c["beacons"], serde_json::json!(["stuck"]));
 }
 
-/// A controller stopped mid-run and restarted with --resume continues from its saved state at
-/// the driver's current step, and the run completes.
+/// The learner steps in the Kohonen state file at `path`, None while there is none; a file
+/// that is there but does not load fails the test.
+fn saved_steps(path: &Path) -> Option<u64> {
+    let bytes = match std::fs::read(path) {
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return None,
+        r => r.unwrap_or_else(|e| panic!("reading {}: {e}", path.display())),
+    };
+    match learners::state::from_bytes(&bytes) {
+        Ok(AnyPolicy::Kohonen(k)) => Some(k.steps()),
+        Ok(p) => panic!("{} holds a {} state", path.display(), p.kind()),
+        Err(e) => panic!("{} does not load: {e}", path.display()),
+    }
+}
+
+/// What the offline twin of a resumed lockstep run (sim_world and learners, no DDS) did.
+struct Twin {
+    steps_per_target: Vec<u64>,
+    steps: u64,
+    mission_complete: bool,
+    /// The fresh learner's state after `saved` steps, as a state file.
+    fresh_at_saved: Vec<u8>,
+    /// The resumed learner's final state, as a state file.
+    resumed_final: Vec<u8>,
+}
+
+/// The resumed lockstep run of `seed` without DDS: the fresh learner (as controller 1 with
+/// `--seed`) makes the moves of steps 0..`first` and its state after `saved` steps is kept;
+/// then the learner of the state file `state` makes `acts` moves from step `first` on,
+/// learning from the first `learned` of their outcomes.
+fn resumed_twin(seed: u64, saved: u64, first: u64, state: &[u8], acts: u64, learned: u64) -> Twin {
+    assert!(
+        saved <= first,
+        "saved {saved} steps, killed at step {first}"
+    );
+    let seeds = RunSeeds::new(seed, 0);
+    let mut world = World::generate(&WorldConfig::default(), &mut rng_from_seed(seeds.world))
+        .expect("the world of the seed");
+    let params = PolicyParams {
+        kohonen: KohonenParams::preset(ReadingPreset::Corrected),
+        ..PolicyParams::default()
+    };
+    let mut fresh = AnyPolicy::new(PolicyKind::Kohonen, &params, seeds.policy).unwrap();
+    let mut steps_per_target = Vec::new();
+    let mut since = 0;
+    let mut step = |world: &mut World, p: &mut AnyPolicy, learn: bool| {
+        let mv = p.act(&world.sense());
+        let outcome = world.apply(mv);
+        if learn {
+            p.outcome(outcome);
+        }
+        since += 1;
+        if outcome == Outcome::Capture {
+            steps_per_target.push(since);
+            since = 0;
+        }
+    };
+    let mut fresh_at_saved = Vec::new();
+    for t in 0..first {
+        if t == saved {
+            fresh_at_saved = learners::state::to_bytes(&fresh);
+        }
+        step(&mut world, &mut fresh, true);
+    }
+    if saved == first {
+        fresh_at_saved = learners::state::to_bytes(&fresh);
+    }
+    let mut resumed = learners::state::from_bytes(state).expect("the saved state loads");
+    for i in 0..acts {
+        step(&mut world, &mut resumed, i < learned);
+    }
+    Twin {
+        steps_per_target,
+        steps: first + acts,
+        mission_complete: world.targets_remaining() == 0,
+        fresh_at_saved,
+        resumed_final: learners::state::to_bytes(&resumed),
+    }
+}
+
+/// A Kohonen controller killed mid-run and restarted with --resume continues the learner of
+/// its state file (step count, weights, values, activities, random stream) at the driver's
+/// current step: the run, and the resumed controller's final state, equal byte for byte an
+/// offline run in which the learner of seed 1 makes the first moves and the learner from the
+/// file (the fresh one after the saved steps) the rest. A resume that read only the policy
+/// name, or the step count, would move differently.
 #[test]
 fn resumed_controller_continues_at_the_drivers_step() {
     let mut run = Run::new("lockstep_resume", 17);
     let state = run.path("learner.state");
-    let state = state.to_str().unwrap().to_string();
+    let state_s = state.to_str().unwrap().to_string();
     let sim = run.spawn(
         "simulator",
         "kohonav_simulator",
         &[
+            "--lockstep",
             "--seed",
             "1",
-            "--rate",
-            "400",
-            "--progress-every",
-            "100",
+            // A bound on a resumed learner's slow last targets; the twin follows either end.
+            "--max-steps",
+            "20000",
             "--summary",
             run.path("simulator.json").to_str().unwrap(),
         ],
@@ -359,52 +446,100 @@ fn resumed_controller_continues_at_the_drivers_step() {
         "kohonav_controller",
         &[
             "--policy",
-            "fixed",
+            "kohonen",
+            "--seed",
+            "1",
             "--state",
-            &state,
+            &state_s,
             "--save-every",
-            "50",
-            "--summary",
-            run.path("controller1.json").to_str().unwrap(),
+            "200",
         ],
     );
-    run.wait_until("300 steps", Duration::from_secs(20), |r| {
-        r.log("simulator").contains("progress: step 300,")
+    run.wait_for("the save of step 200", Duration::from_secs(30), |r| {
+        assert!(
+            !r.log("controller1").contains("MISSION_COMPLETE"),
+            "the run ended before the first save\n{}",
+            r.logs()
+        );
+        saved_steps(&state).filter(|&s| s >= 200)
     });
-    run.interrupt_ok(c1);
-    let c1 = run.json("controller1.json");
-    let stopped_at = c1["last_step"].as_u64().unwrap();
-    assert!(stopped_at >= 299, "{c1}");
-    assert!(c1["state_saves"].as_u64().unwrap() >= 2, "{c1}");
-    assert!(Path::new(&state).exists());
+    run.kill9(c1);
+    let saved_state = std::fs::read(&state).unwrap();
+    let saved = saved_steps(&state).unwrap();
+    // Another seed and reading on the command line: a resumed learner keeps the file's.
     let c2 = run.spawn(
         "controller2",
         "kohonav_controller",
         &[
             "--resume",
             "--state",
-            &state,
+            &state_s,
+            "--seed",
+            "2",
+            "--reading",
+            "spec",
             "--summary",
             run.path("controller2.json").to_str().unwrap(),
         ],
     );
-    run.expect_exit_ok(sim, Duration::from_secs(30));
-    run.expect_exit_ok(c2, Duration::from_secs(10));
+    run.expect_exit_ok(sim, Duration::from_secs(60));
     let s = run.json("simulator.json");
+    let mission_complete = match str_of(&s, "stop_reason") {
+        "mission_complete" => true,
+        "max_steps" => false,
+        other => panic!("simulator stopped by {other}: {s}"),
+    };
+    if mission_complete {
+        run.expect_exit_ok(c2, Duration::from_secs(10));
+    } else {
+        run.interrupt_ok(c2);
+    }
     let c2 = run.json("controller2.json");
-    assert_eq!(str_of(&s, "stop_reason"), "mission_complete", "{s}");
     assert_eq!(c2["resumed"], true);
+    assert_eq!(str_of(&c2, "policy"), "kohonen", "{c2}");
     assert_eq!(
-        str_of(&c2, "policy"),
-        "fixed",
-        "the policy comes from the state file"
+        str_of(&c2, "reading"),
+        "corrected",
+        "the file's reading: {c2}"
     );
-    let first = c2["first_step"].as_u64().unwrap();
+    let num = |v: &Value, k: &str| v[k].as_u64().unwrap_or_else(|| panic!("no {k} in {v}"));
+    let (first, acts, learned) = (
+        num(&c2, "first_step"),
+        num(&c2, "acts"),
+        num(&c2, "outcomes_applied"),
+    );
+    // In lockstep every outcome is learned before the next move; only the last one can be
+    // cut off by the stop at --max-steps.
     assert!(
-        first > stopped_at,
-        "controller 2 started at the driver's step {first}, after controller 1's last {stopped_at}"
+        learned == acts || (!mission_complete && learned + 1 == acts),
+        "{c2}"
     );
-    assert_eq!(s["targets_captured"], 40);
+
+    let twin = resumed_twin(1, saved, first, &saved_state, acts, learned);
+    assert!(
+        twin.fresh_at_saved == saved_state,
+        "the state file holds the learner of seed 1 after its {saved} steps"
+    );
+    assert_eq!(
+        u64s(&s["steps_per_target"]),
+        twin.steps_per_target,
+        "the resumed run's captures: DDS vs the offline twin (saved at {saved}, resumed at step \
+         {first})"
+    );
+    assert_eq!(s["steps"].as_u64(), Some(twin.steps), "{s}");
+    assert_eq!(twin.mission_complete, mission_complete);
+    assert!(
+        std::fs::read(&state).unwrap() == twin.resumed_final,
+        "controller 2's final state is the learner from the file after its {acts} moves"
+    );
+    let final_steps = saved_steps(&state).unwrap();
+    assert_eq!(final_steps, saved + acts);
+    eprintln!(
+        "resume: state saved after {saved} steps, controller killed, the resumed one followed \
+         the driver from step {first} and made {acts} moves ({} to the end: {}), learner steps \
+         {final_steps}; captures and final state equal the offline twin's",
+        s["stop_reason"], s["targets_captured"]
+    );
 }
 
 /// --resume with a missing or corrupt state file fails before any DDS traffic, clearly.
