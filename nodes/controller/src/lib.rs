@@ -63,7 +63,7 @@ pub struct Cli {
     #[arg(long, value_name = "SECS", default_value_t = 2.0)]
     pub sensor_timeout: f64,
     /// Save the learned state to --state every N moves (0: only at exit). A save is written and
-    /// synced before the next move, so a crash loses fewer than N moves of learning.
+    /// synced before the next move, so a crash loses at most N moves of learning.
     #[arg(long, value_name = "N", default_value_t = 1000)]
     pub save_every: u64,
     /// Learned-state file, written atomically every --save-every moves and at exit.
