@@ -34,10 +34,14 @@
 
 use serde::{Deserialize, Serialize};
 use sim_world::rng::{KohonavRng, rng_from_seed, unit_f64};
-use sim_world::{Move, Outcome, Readings, scale_and_mask};
+use sim_world::{Move, Outcome, Readings};
 
 use crate::error::check;
 use crate::{Policy, Result};
+
+#[path = "kohonen_variants.rs"]
+mod variants;
+pub use variants::{DitherPenalty, HeadingMemory, Masking, VariantState};
 
 /// Shape of the neighbourhood function `ρ(i, j, r)` for `d = |i − j| < ⌊r⌋`. The paper's formula
 /// (§5) is garbled in print; its words, "equal to 1 if i = j, decreasing as |i − j| increases,
@@ -284,6 +288,13 @@ pub struct KohonenParams {
     /// the `spec` preset, whose results were measured without it.
     #[serde(default)]
     pub flush_weights: bool,
+    // The further-work variants (docs/algorithm.md, "Variants"); off in every preset.
+    /// Penalise dithering (`kohonen-dither`).
+    #[serde(default)]
+    pub dither: Option<DitherPenalty>,
+    /// Masking of walls beside a target: the paper's, none, or learned (`kohonen-gate`).
+    #[serde(default)]
+    pub masking: Masking,
 }
 
 fn spec_rho() -> RhoShape {
@@ -369,6 +380,8 @@ impl KohonenParams {
             conscience: spec_conscience(),
             decay_clock: spec_decay_clock(),
             flush_weights: false,
+            dither: None,
+            masking: Masking::Imposed,
         };
         match preset {
             ReadingPreset::Spec => spec,
@@ -389,11 +402,34 @@ impl KohonenParams {
     }
 
     /// The preset whose readings and half-lives these are, if any.
+    /// The variants' switches do not count: a variant runs under a reading like any learner.
     pub fn preset_name(&self) -> Option<&'static str> {
+        let reading = KohonenParams {
+            dither: None,
+            masking: Masking::Imposed,
+            ..self.clone()
+        };
         ReadingPreset::ALL
             .into_iter()
-            .find(|&p| KohonenParams::preset(p) == *self)
+            .find(|&p| KohonenParams::preset(p) == reading)
             .map(ReadingPreset::name)
+    }
+
+    /// The variants' switches, `name=value` each, or "" when none is on.
+    pub fn variants(&self) -> String {
+        let mut out = Vec::new();
+        if let Some(d) = self.dither {
+            out.push(format!(
+                "dither_strength={} dither_warmup_steps={}",
+                d.strength, d.warmup_steps
+            ));
+        }
+        match self.masking {
+            Masking::Imposed => {}
+            Masking::Unmasked => out.push("masking=unmasked".into()),
+            Masking::Learned { rate } => out.push(format!("masking=learned gate_rate={rate}")),
+        }
+        out.join(" ")
     }
 
     /// The readings, one `name=value` each, for tables and logs.
@@ -448,7 +484,11 @@ impl KohonenParams {
             self.initial_ahead_value.into(),
             -1.0,
             1.0,
-        )
+        )?;
+        if let Some(d) = &self.dither {
+            d.validate()?;
+        }
+        self.masking.validate()
     }
 
     /// Per-step factor of an exponential decay with the given half-life.
@@ -490,6 +530,9 @@ pub struct StepWork {
     pub value_updates: usize,
     pub weight_updates: usize,
     pub activity_updates: usize,
+    /// The dithering penalty's pass over the values, on a step that earned one.
+    #[serde(default)]
+    pub penalty_updates: usize,
 }
 
 impl StepWork {
@@ -499,6 +542,7 @@ impl StepWork {
             + self.value_updates
             + self.weight_updates
             + self.activity_updates
+            + self.penalty_updates
     }
 }
 
@@ -523,6 +567,11 @@ pub struct KohonenLearner {
     /// ([`ShiftTiming::AfterMove`]).
     #[serde(default)]
     pending_shift: Option<(f32, f32)>,
+    /// The move of the last `act`, for the variants' part of its outcome.
+    #[serde(default)]
+    last_move: Option<Move>,
+    #[serde(default)]
+    variant: VariantState,
     #[serde(skip)]
     work: StepWork,
     /// Distances and biased distances of the winner scan, 2N long; no allocation per step.
@@ -563,7 +612,8 @@ impl KohonenLearner {
                 .is_none_or(|(v, m)| v.is_finite() && m.is_finite())
             && self.alpha.is_finite()
             && self.radius.is_finite()
-            && self.radius >= 1.0;
+            && self.radius >= 1.0
+            && self.variant.is_consistent();
         if ok {
             Ok(())
         } else {
@@ -604,6 +654,8 @@ impl KohonenLearner {
             steps: 0,
             last_winner: None,
             pending_shift: None,
+            last_move: None,
+            variant: VariantState::default(),
             work: StepWork::default(),
             scratch: vec![0.0; 2 * n],
             rho: rho_table(params.radius_start, params.rho_weight),
@@ -906,10 +958,22 @@ impl KohonenLearner {
 
 impl Policy for KohonenLearner {
     fn act(&mut self, readings: &Readings) -> Move {
-        self.act_on(scale_and_mask(readings))
+        let x = self.sense(readings);
+        let mv = self.act_on(x);
+        self.last_move = Some(mv);
+        mv
     }
 
     fn outcome(&mut self, outcome: Outcome) {
+        self.outcome_of_step(outcome);
+        let mv = self.last_move.take();
+        self.variants_outcome(mv, outcome);
+    }
+}
+
+impl KohonenLearner {
+    /// The paper's credit for a step's outcome.
+    fn outcome_of_step(&mut self, outcome: Outcome) {
         self.shift_after_move(outcome);
         match outcome {
             Outcome::Nothing => {}

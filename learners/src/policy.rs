@@ -4,6 +4,7 @@ use std::str::FromStr;
 use serde::{Deserialize, Serialize};
 use sim_world::{Move, Outcome, Readings};
 
+use crate::kohonen::{DitherPenalty, Masking};
 use crate::{
     Error, FixedBehaviour, KohonenLearner, KohonenParams, LionParams, LionStandIn, Result,
 };
@@ -17,21 +18,34 @@ pub trait Policy {
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
+#[serde(rename_all = "kebab-case")]
 pub enum PolicyKind {
     Kohonen,
     Lion,
     Fixed,
+    /// The Kohonen learner with the dithering penalty (docs/algorithm.md, "Variants").
+    KohonenDither,
+    /// The Kohonen learner with learned masking gates instead of the paper's masking.
+    KohonenGate,
 }
 
 impl PolicyKind {
-    pub const ALL: [PolicyKind; 3] = [PolicyKind::Kohonen, PolicyKind::Lion, PolicyKind::Fixed];
+    /// The paper's three systems, then the variants.
+    pub const ALL: [PolicyKind; 5] = [
+        PolicyKind::Kohonen,
+        PolicyKind::Lion,
+        PolicyKind::Fixed,
+        PolicyKind::KohonenDither,
+        PolicyKind::KohonenGate,
+    ];
 
     pub fn name(self) -> &'static str {
         match self {
             PolicyKind::Kohonen => "kohonen",
             PolicyKind::Lion => "lion",
             PolicyKind::Fixed => "fixed",
+            PolicyKind::KohonenDither => "kohonen-dither",
+            PolicyKind::KohonenGate => "kohonen-gate",
         }
     }
 
@@ -41,6 +55,54 @@ impl PolicyKind {
             PolicyKind::Kohonen => "Kohonen network",
             PolicyKind::Lion => "Lion stand-in (tabular Q)",
             PolicyKind::Fixed => "fixed behaviour",
+            PolicyKind::KohonenDither => "Kohonen + dithering penalty",
+            PolicyKind::KohonenGate => "Kohonen + learned masking",
+        }
+    }
+
+    /// The paper's system this one is, if it is one (the variants are kohonav's).
+    pub fn in_paper(self) -> bool {
+        matches!(
+            self,
+            PolicyKind::Kohonen | PolicyKind::Lion | PolicyKind::Fixed
+        )
+    }
+
+    /// Whether the policy is a Kohonen learner (the base or a variant).
+    pub fn is_kohonen(self) -> bool {
+        matches!(
+            self,
+            PolicyKind::Kohonen | PolicyKind::KohonenDither | PolicyKind::KohonenGate
+        )
+    }
+
+    /// The Kohonen parameters of this policy: `base` with the variant's switch turned on
+    /// (kept as given if `base` already sets it, so its strength can be tuned).
+    pub fn kohonen_params(self, base: &KohonenParams) -> KohonenParams {
+        let mut p = base.clone();
+        match self {
+            PolicyKind::KohonenDither => {
+                p.dither.get_or_insert(DitherPenalty::DEFAULT);
+            }
+            PolicyKind::KohonenGate if !matches!(p.masking, Masking::Learned { .. }) => {
+                p.masking = Masking::Learned {
+                    rate: Masking::DEFAULT_GATE_RATE,
+                };
+            }
+            _ => {}
+        }
+        p
+    }
+
+    /// The kind a Kohonen learner with these parameters runs as: the variant whose switch is
+    /// on, or the base learner.
+    pub fn of_kohonen(p: &KohonenParams) -> PolicyKind {
+        if matches!(p.masking, Masking::Learned { .. }) {
+            PolicyKind::KohonenGate
+        } else if p.dither.is_some() {
+            PolicyKind::KohonenDither
+        } else {
+            PolicyKind::Kohonen
         }
     }
 }
@@ -87,13 +149,14 @@ pub enum AnyPolicy {
 impl AnyPolicy {
     pub fn new(kind: PolicyKind, params: &PolicyParams, seed: u64) -> Result<AnyPolicy> {
         Ok(match kind {
-            PolicyKind::Kohonen => {
-                AnyPolicy::Kohonen(Box::new(KohonenLearner::new(params.kohonen.clone(), seed)?))
-            }
             PolicyKind::Lion => {
                 AnyPolicy::Lion(Box::new(LionStandIn::new(params.lion.clone(), seed)?))
             }
             PolicyKind::Fixed => AnyPolicy::Fixed(Box::new(FixedBehaviour::new(seed))),
+            k => AnyPolicy::Kohonen(Box::new(KohonenLearner::new(
+                k.kohonen_params(&params.kohonen),
+                seed,
+            )?)),
         })
     }
 
@@ -108,7 +171,7 @@ impl AnyPolicy {
 
     pub fn kind(&self) -> PolicyKind {
         match self {
-            AnyPolicy::Kohonen(_) => PolicyKind::Kohonen,
+            AnyPolicy::Kohonen(k) => PolicyKind::of_kohonen(k.params()),
             AnyPolicy::Lion(_) => PolicyKind::Lion,
             AnyPolicy::Fixed(_) => PolicyKind::Fixed,
         }

@@ -79,19 +79,14 @@ pub fn paper_plausibility(
     targets: usize,
     seed: u64,
 ) -> Option<Plausibility> {
+    let paper = paper_segments(kind)?;
     if targets < 40 {
         return None;
     }
     let per_run: Vec<[Option<f64>; 5]> = runs.iter().map(|r| segment_means(r, targets)).collect();
     // "plausibl" in ASCII: the draws' stream, apart from every run's.
     let stream = seed ^ 0x706c_6175_7369_626c;
-    plausibility(
-        &per_run,
-        &paper_segments(kind),
-        PAPER_RUNS,
-        PLAUSIBILITY_DRAWS,
-        stream,
-    )
+    plausibility(&per_run, &paper, PAPER_RUNS, PLAUSIBILITY_DRAWS, stream)
 }
 
 #[derive(Debug, Clone, Serialize)]

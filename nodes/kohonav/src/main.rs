@@ -7,8 +7,8 @@ use kohonav::experiment::{DEFAULT_STEP_CAP, ExperimentConfig, run_experiment};
 use kohonav::{plot, report, sweep};
 use learners::PolicyKind;
 use learners::kohonen::{
-    ActivityRule, ConscienceTiming, DecayClock, KohonenParams, MeanValue, ReadingPreset, RhoShape,
-    ShiftTiming,
+    ActivityRule, ConscienceTiming, DecayClock, DitherPenalty, KohonenParams, Masking, MeanValue,
+    ReadingPreset, RhoShape, ShiftTiming,
 };
 use sim_world::rng::rng_from_seed;
 use sim_world::{RunSeeds, World};
@@ -56,7 +56,7 @@ enum Command {
     },
     /// One training run offline (run 0 of the seed), optionally saving the learned state.
     Run {
-        #[arg(long, value_enum, default_value = "kohonen")]
+        #[arg(long, default_value = "kohonen")]
         policy: PolicyChoice,
         #[arg(long, default_value_t = 1)]
         seed: u64,
@@ -102,7 +102,7 @@ enum BagCommand {
     /// moves with the recorded ones.
     Evaluate {
         bag: PathBuf,
-        #[arg(long, value_enum, default_value = "kohonen")]
+        #[arg(long, default_value = "kohonen")]
         policy: PolicyChoice,
         /// The seed the recorded controller ran with (its policy seed is run 0's).
         #[arg(long, default_value_t = 1)]
@@ -142,22 +142,33 @@ enum ColourChoice {
     Activity,
 }
 
-#[derive(Clone, Copy, ValueEnum)]
-enum PolicyChoice {
-    Kohonen,
-    Lion,
-    Fixed,
-    All,
+/// `all`, or policy names separated by commas (`kohonen,kohonen-dither`).
+#[derive(Clone)]
+struct PolicyChoice(Vec<PolicyKind>);
+
+impl std::str::FromStr for PolicyChoice {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        if s == "all" {
+            return Ok(PolicyChoice(PolicyKind::ALL.to_vec()));
+        }
+        let mut kinds = Vec::new();
+        for name in s.split(',') {
+            let kind: PolicyKind = name.trim().parse().map_err(|_| {
+                let names: Vec<&str> = PolicyKind::ALL.iter().map(|k| k.name()).collect();
+                format!("unknown policy {name:?}: one of all, {}", names.join(", "))
+            })?;
+            if !kinds.contains(&kind) {
+                kinds.push(kind);
+            }
+        }
+        Ok(PolicyChoice(kinds))
+    }
 }
 
 impl PolicyChoice {
-    fn kinds(self) -> Vec<PolicyKind> {
-        match self {
-            PolicyChoice::Kohonen => vec![PolicyKind::Kohonen],
-            PolicyChoice::Lion => vec![PolicyKind::Lion],
-            PolicyChoice::Fixed => vec![PolicyKind::Fixed],
-            PolicyChoice::All => PolicyKind::ALL.to_vec(),
-        }
+    fn kinds(&self) -> Vec<PolicyKind> {
+        self.0.clone()
     }
 }
 
@@ -216,6 +227,27 @@ struct ReadingArgs {
     /// Half-life of the Kohonen neighbourhood radius r, in ticks of the decay clock.
     #[arg(long, allow_negative_numbers = true)]
     radius_half_life: Option<f32>,
+    /// Dithering penalty strength (a collision's is 1); turns the penalty on for any Kohonen
+    /// policy (kohonen-dither: 0.25).
+    #[arg(long, allow_negative_numbers = true)]
+    dither_strength: Option<f32>,
+    /// Steps over which the dithering penalty ramps up from 0 (kohonen-dither: 1000).
+    #[arg(long, allow_negative_numbers = true)]
+    dither_warmup: Option<f32>,
+    /// Masking of walls beside a target: imposed (the paper's), unmasked or learned
+    /// (kohonen-gate).
+    #[arg(long, value_enum)]
+    masking: Option<MaskingChoice>,
+    /// Learning rate of the learned masking gates (kohonen-gate: 0.05).
+    #[arg(long, allow_negative_numbers = true)]
+    gate_rate: Option<f32>,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum MaskingChoice {
+    Imposed,
+    Unmasked,
+    Learned,
 }
 
 impl ReadingArgs {
@@ -235,6 +267,20 @@ impl ReadingArgs {
             alpha_half_life,
             radius_half_life
         );
+        if self.dither_strength.is_some() || self.dither_warmup.is_some() {
+            let d = p.dither.get_or_insert(DitherPenalty::DEFAULT);
+            d.strength = self.dither_strength.unwrap_or(d.strength);
+            d.warmup_steps = self.dither_warmup.unwrap_or(d.warmup_steps);
+        }
+        let rate = self.gate_rate.unwrap_or(Masking::DEFAULT_GATE_RATE);
+        match (self.masking, self.gate_rate) {
+            (Some(MaskingChoice::Imposed), _) => p.masking = Masking::Imposed,
+            (Some(MaskingChoice::Unmasked), _) => p.masking = Masking::Unmasked,
+            (Some(MaskingChoice::Learned), _) | (None, Some(_)) => {
+                p.masking = Masking::Learned { rate }
+            }
+            (None, None) => {}
+        }
         p
     }
 
@@ -249,7 +295,7 @@ impl ReadingArgs {
 /// What selects a set of paired training runs: policies, count, seed, cap, reading, world.
 #[derive(Args)]
 struct RunsArgs {
-    #[arg(long, value_enum, default_value = "all")]
+    #[arg(long, default_value = "all")]
     policy: PolicyChoice,
     /// Independent training runs per policy.
     #[arg(long, default_value_t = 10, allow_negative_numbers = true)]
@@ -560,7 +606,7 @@ fn sweep(what: SweepCommand) -> anyhow::Result<()> {
 fn single(choice: PolicyChoice) -> anyhow::Result<PolicyKind> {
     match choice.kinds().as_slice() {
         [one] => Ok(*one),
-        _ => anyhow::bail!("choose one policy (kohonen, lion or fixed), not all"),
+        _ => anyhow::bail!("choose one policy, not several"),
     }
 }
 

@@ -62,11 +62,15 @@ struct PaperSegment {
     fixed: f64,
 }
 
-/// The paper's mean steps per target for `kind` in each of [`SEGMENTS`].
-pub fn paper_segments(kind: PolicyKind) -> [f64; 5] {
+/// The paper's mean steps per target for `kind` in each of [`SEGMENTS`]; `None` for kohonav's
+/// own variants, which the paper did not run.
+pub fn paper_segments(kind: PolicyKind) -> Option<[f64; 5]> {
     let file: Figure5File = serde_json::from_str(include_str!("../paper/figure5.json"))
         .expect("the bundled figure5.json parses");
-    SEGMENTS.map(|seg| {
+    if !kind.in_paper() {
+        return None;
+    }
+    Some(SEGMENTS.map(|seg| {
         let s = &file.segments[seg.key];
         assert_eq!(
             (s.targets[0], s.targets[1]),
@@ -77,9 +81,9 @@ pub fn paper_segments(kind: PolicyKind) -> [f64; 5] {
         match kind {
             PolicyKind::Kohonen => s.kohonen,
             PolicyKind::Lion => s.lion,
-            PolicyKind::Fixed => s.fixed,
+            _ => s.fixed,
         }
-    })
+    }))
 }
 
 #[cfg(test)]
@@ -90,15 +94,16 @@ mod tests {
     fn bundled_numbers_are_the_papers() {
         assert_eq!(
             paper_segments(PolicyKind::Kohonen),
-            [23.0, 27.0, 160.0, 276.0, 43.0]
+            Some([23.0, 27.0, 160.0, 276.0, 43.0])
         );
         assert_eq!(
             paper_segments(PolicyKind::Lion),
-            [77.0, 20.0, 205.0, 554.0, 51.0]
+            Some([77.0, 20.0, 205.0, 554.0, 51.0])
         );
         assert_eq!(
             paper_segments(PolicyKind::Fixed),
-            [11.0, 17.0, 134.0, 426.0, 31.0]
+            Some([11.0, 17.0, 134.0, 426.0, 31.0])
         );
+        assert_eq!(paper_segments(PolicyKind::KohonenDither), None);
     }
 }

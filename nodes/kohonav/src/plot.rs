@@ -21,6 +21,8 @@ fn colour(kind: PolicyKind) -> &'static str {
         PolicyKind::Kohonen => "#1f77b4",
         PolicyKind::Lion => "#d62728",
         PolicyKind::Fixed => "#2ca02c",
+        PolicyKind::KohonenDither => "#9467bd",
+        PolicyKind::KohonenGate => "#ff7f0e",
     }
 }
 
@@ -44,7 +46,7 @@ pub fn figure5_svg(outcomes: &[PolicyOutcome], runs: u32, seed: u64) -> String {
             lo = lo.min(v);
             hi = hi.max(v);
         }
-        for v in paper_segments(o.kind) {
+        for v in paper_segments(o.kind).into_iter().flatten() {
             lo = lo.min(v);
             hi = hi.max(v);
         }
@@ -117,7 +119,10 @@ pub fn figure5_svg(outcomes: &[PolicyOutcome], runs: u32, seed: u64) -> String {
             o.kind.name(),
             pts.join(" ")
         );
-        for (seg, v) in SEGMENTS.iter().zip(paper_segments(o.kind)) {
+        for (seg, v) in SEGMENTS
+            .iter()
+            .zip(paper_segments(o.kind).into_iter().flatten())
+        {
             if seg.key == "all_40" {
                 continue;
             }

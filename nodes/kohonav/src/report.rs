@@ -33,12 +33,11 @@ pub fn table(config: &ExperimentConfig, outcomes: &[PolicyOutcome]) -> String {
     for (i, seg) in SEGMENTS.iter().enumerate() {
         let mut row = format!("{:<14}", seg.label);
         for o in outcomes {
-            let paper = paper_segments(o.kind)[i];
-            let _ = write!(
-                row,
-                " | {:>28}",
-                format!("{} / {paper}", cell(o.summary.segments[i]))
-            );
+            let text = match paper_segments(o.kind) {
+                Some(paper) => format!("{} / {}", cell(o.summary.segments[i]), paper[i]),
+                None => format!("{} / -", cell(o.summary.segments[i])),
+            };
+            let _ = write!(row, " | {text:>28}");
         }
         let _ = writeln!(out, "{row}");
     }
@@ -61,7 +60,7 @@ pub fn table(config: &ExperimentConfig, outcomes: &[PolicyOutcome]) -> String {
         }
         let _ = writeln!(out, "{row}");
     }
-    if config.policies.contains(&learners::PolicyKind::Kohonen) {
+    if config.policies.iter().any(|k| k.is_kohonen()) {
         let k = &config.params.kohonen;
         let _ = writeln!(
             out,
@@ -69,6 +68,12 @@ pub fn table(config: &ExperimentConfig, outcomes: &[PolicyOutcome]) -> String {
             k.preset_name().unwrap_or("custom"),
             k.readings()
         );
+    }
+    for &kind in config.policies.iter().filter(|k| k.is_kohonen()) {
+        let variants = kind.kohonen_params(&config.params.kohonen).variants();
+        if !variants.is_empty() {
+            let _ = writeln!(out, "{kind}: {variants}");
+        }
     }
     for o in outcomes {
         let _ = writeln!(
@@ -113,7 +118,10 @@ pub fn json(config: &ExperimentConfig, outcomes: &[PolicyOutcome]) -> Value {
                 e.filter(|e| e.ci95.is_finite())
                     .map_or(Value::Null, |e| json!(e.ci95)),
             );
-            paper.insert(seg.key.into(), json!(paper_segments(o.kind)[i]));
+            paper.insert(
+                seg.key.into(),
+                paper_segments(o.kind).map_or(Value::Null, |p| json!(p[i])),
+            );
         }
         let means: Vec<Value> = o
             .summary

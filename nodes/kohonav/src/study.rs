@@ -133,7 +133,10 @@ pub fn run_cell(
     Ok(Cell {
         params: params.clone(),
         seed,
-        fit: log_error(&segments, &paper_segments(PolicyKind::Kohonen)),
+        fit: log_error(
+            &segments,
+            &paper_segments(PolicyKind::Kohonen).expect("the paper ran its network"),
+        ),
         segments,
         ci95,
         capped_runs: outcome.summary.capped_runs,

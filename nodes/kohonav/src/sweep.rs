@@ -26,7 +26,7 @@ fn row(
     let outcome = run_experiment(config, &|| {})?.remove(0);
     let segments = outcome.summary.segment_means();
     Ok(SweepRow {
-        log_error: log_error(&segments, &paper_segments(kind)),
+        log_error: log_error(&segments, &paper_segments(kind).unwrap_or([f64::NAN; 5])),
         settings,
         segments,
         capped_runs: outcome.summary.capped_runs,

@@ -38,7 +38,17 @@ fn figure5_experiment_1000_runs() {
     let doc = json_of(&out);
     assert_eq!(doc["runs"], 1000);
     assert_eq!(doc["seed"], 1);
-    for name in ["kohonen", "lion", "fixed"] {
+    // `all` is the paper's three systems and every variant of kohonav's.
+    let names: Vec<&str> = doc["policies"]
+        .as_object()
+        .unwrap()
+        .keys()
+        .map(String::as_str)
+        .collect();
+    for name in ["kohonen", "lion", "fixed", "kohonen-dither", "kohonen-gate"] {
+        assert!(names.contains(&name), "{name} missing from {names:?}");
+    }
+    for &name in &names {
         let p = &doc["policies"][name];
         let means = p["mean_steps_per_target"]
             .as_array()
@@ -106,9 +116,19 @@ fn figure5_experiment_1000_runs() {
     let svg_text = std::fs::read_to_string(&svg).expect("--plot wrote the SVG");
     std::fs::remove_file(&svg).ok();
     assert!(svg_text.starts_with("<svg") && svg_text.trim_end().ends_with("</svg>"));
-    assert_eq!(svg_text.matches("<polyline class=\"policy").count(), 3);
-    // Four dashed paper segments per policy (first 5, middle 30, last 5, final).
-    assert_eq!(svg_text.matches("class=\"paper").count(), 12);
+    let policies = doc["policies"].as_object().unwrap();
+    assert_eq!(
+        svg_text.matches("<polyline class=\"policy").count(),
+        policies.len()
+    );
+    // Four dashed paper segments per policy of the paper (first 5, middle 30, last 5, final);
+    // kohonav's variants have none.
+    let in_paper = policies
+        .values()
+        .filter(|p| !p["paper_segments"]["all_40"].is_null())
+        .count();
+    assert_eq!(in_paper, 3);
+    assert_eq!(svg_text.matches("class=\"paper").count(), 4 * in_paper);
 }
 
 /// The Figure 5 segments: key and first and last target (1-based).
