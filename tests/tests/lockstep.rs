@@ -102,6 +102,7 @@ fn determinism(policy: &str, seed: u64, domain: u16) {
     );
     assert_eq!(c["outcomes_applied"].as_f64(), Some(total));
     assert_eq!(c["beacons"], serde_json::json!(["mission_complete"]));
+    assert_eq!(str_of(&c, "policy"), policy, "{c}");
     eprintln!(
         "{policy} seed {seed}: {total} steps, {:.0} steps/s over DDS",
         s["steps_per_s"].as_f64().unwrap()
@@ -118,6 +119,13 @@ fn lockstep_over_dds_moves_exactly_as_the_experiment_kohonen() {
 fn lockstep_over_dds_moves_exactly_as_the_experiment_fixed() {
     determinism("fixed", 1, 12);
     determinism("fixed", 7, 12);
+}
+
+/// The further-work variants run in the node stack unchanged otherwise (issue #10).
+#[test]
+fn lockstep_over_dds_moves_exactly_as_the_experiment_variants() {
+    determinism("kohonen-dither", 1, 19);
+    determinism("kohonen-gate", 1, 19);
 }
 
 /// Malformed moves from another process are dropped and counted; the simulator goes on.
