@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # One full training run of the kohonav node stack, recorded:
 #
-#   launch_scripts/train.sh [--seed S] [--policy kohonen|lion|fixed] [--reading corrected|spec]
+#   launch_scripts/train.sh [--seed S] [--policy kohonen|kohonen-2d|lion|fixed] [--reading corrected|spec]
 #                           [--lockstep | --rate HZ] [--bag-dir DIR] [--domain D]
 #                           [--targets N] [--max-steps N]
 #
@@ -55,7 +55,7 @@ while [[ $# -gt 0 ]]; do
     esac
 done
 [[ "$seed" =~ ^[0-9]+$ ]] || bad_args "--seed must be a non-negative integer, got '$seed'"
-case "$policy" in kohonen|lion|fixed) ;; *) bad_args "--policy must be kohonen, lion or fixed, got '$policy'" ;; esac
+case "$policy" in kohonen|kohonen-2d|lion|fixed) ;; *) bad_args "--policy must be kohonen, kohonen-2d, lion or fixed, got '$policy'" ;; esac
 case "$reading" in corrected|spec) ;; *) bad_args "--reading must be corrected or spec, got '$reading'" ;; esac
 if [[ "${clock[0]}" == --rate ]]; then
     [[ "${clock[1]}" =~ ^[0-9]*\.?[0-9]+$ ]] || bad_args "--rate must be a number of Hz, got '${clock[1]}'"

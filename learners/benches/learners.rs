@@ -1,10 +1,11 @@
 //! One Kohonen controller step (winner, weights, activities, values, move) on recorded inputs,
-//! beside the fixed behaviour and the Lion stand-in on the same inputs.
+//! on the paper's chain and on the 16×16 map, beside the fixed behaviour and the Lion stand-in
+//! on the same inputs.
 
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use learners::kohonen::ReadingPreset;
+use learners::kohonen::{KOHONEN_2D, ReadingPreset};
 use learners::{FixedBehaviour, KohonenLearner, KohonenParams, LionParams, LionStandIn, Policy};
 use sim_world::rng::rng_from_seed;
 use sim_world::{Outcome, Readings, RunSeeds, World, WorldConfig};
@@ -53,6 +54,12 @@ fn steps(c: &mut Criterion) {
         c,
         "kohonen_step",
         KohonenLearner::new(KohonenParams::default(), 1).unwrap(),
+        &inputs,
+    );
+    bench_step(
+        c,
+        "kohonen_2d_step",
+        KohonenLearner::new(KohonenParams::default().with_topology(KOHONEN_2D), 1).unwrap(),
         &inputs,
     );
     bench_step(

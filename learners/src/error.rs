@@ -8,7 +8,7 @@ pub enum Error {
         value: f64,
         why: &'static str,
     },
-    #[error("unknown policy {0:?}; expected kohonen, lion or fixed")]
+    #[error("unknown policy {0:?}; expected one of {choices}", choices = crate::PolicyKind::names())]
     UnknownPolicy(String),
     #[error(transparent)]
     World(#[from] sim_world::Error),

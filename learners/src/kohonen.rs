@@ -3,9 +3,9 @@
 //! points as named switches of [`KohonenParams`] ([`ReadingPreset::Corrected`] by default,
 //! [`ReadingPreset::Spec`] for the first restoration).
 //!
-//! A chain of N neurons, each with a weight vector in the scaled sensor cube, a state value and
-//! three move values, and matching activities. One step ([`Policy::act`]) runs, in this order
-//! (fixed here and never changed):
+//! A chain of N neurons (or a grid: [`Topology`]), each with a weight vector in the scaled
+//! sensor cube, a state value and three move values, and matching activities. One step
+//! ([`Policy::act`]) runs, in this order (fixed here and never changed):
 //!
 //! 1. **sense**: scale and mask the readings to `x = (L, A, R)`;
 //! 2. **winner**: the closest neuron `c` (Manhattan) and the winner `i` with DeSieno's
@@ -56,10 +56,16 @@ impl RhoShape {
 
     /// `ρ` at offset `d` from the winner for the integer radius `rr = ⌊r⌋ ≥ 1`; 0 from `rr` on.
     pub fn rho(self, d: usize, rr: usize) -> f32 {
-        if d >= rr {
+        self.rho_at(d as f32, rr)
+    }
+
+    /// `ρ` at a distance `d` on the map that need not be whole (the grid's Euclidean distance);
+    /// for a whole `d` exactly [`RhoShape::rho`].
+    pub fn rho_at(self, d: f32, rr: usize) -> f32 {
+        if d >= rr as f32 {
             return 0.0;
         }
-        let q = d as f32 / rr as f32;
+        let q = d / rr as f32;
         match self {
             RhoShape::OneMinusSquare => 1.0 - q * q,
             RhoShape::SquareOfOneMinus => (1.0 - q) * (1.0 - q),
@@ -230,6 +236,190 @@ from_name!(
     DecayClock
 );
 
+/// How the neurons are arranged: what "distance on the map" `d` means for both neighbourhoods
+/// (docs/algorithm.md, "The two-dimensional map"). Neither arrangement wraps.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Topology {
+    /// The paper's chain: `d = |i − j|`.
+    #[default]
+    Chain,
+    /// A `side × side` grid, neuron `i` at column `i mod side`, row `i div side`; `d` is the
+    /// Euclidean distance between grid points. The paper's radii `r` and `r_a` (chain units)
+    /// become grid radii by `radii`.
+    Grid {
+        side: usize,
+        init: GridInit,
+        radii: GridRadii,
+    },
+}
+
+/// Where the grid's weights start.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GridInit {
+    /// Across the sensor cube's diagonal plane `A = (L + R)/2`: column x sets L and row y sets
+    /// R, each from −1 to 1, so the grid's diagonal is the chain's diagonal.
+    Plane,
+    /// The paper's chain folded row by row (boustrophedon): every weight where the chain has
+    /// it, on the main diagonal; row neighbours are chain neighbours, and column neighbours at
+    /// most 31 apart on the chain, inside its starting neighbourhood (r = 32).
+    Snake,
+}
+
+/// What the chain's radii `r` and `r_a` mean on the grid.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GridRadii {
+    /// The grid radius whose disc holds the number of neurons nearest the chain's `2⌊r⌋ − 1`
+    /// (ties to the larger): r = 32, 6 and r_a = 12 become 5, 2 and 3 (69, 9 and 25 neurons,
+    /// for the chain's 63, 11 and 23).
+    SameNeurons,
+    /// The chain's `⌊r⌋` as the grid distance (r_a = 12 then raises nearly every neuron).
+    SameDistance,
+}
+
+/// The 16 × 16 map of policy `kohonen-2d`: the folded chain, chosen over the plane on seed 2
+/// (docs/algorithm.md, "The two-dimensional map").
+pub const KOHONEN_2D: Topology = Topology::Grid {
+    side: 16,
+    init: GridInit::Snake,
+    radii: GridRadii::SameNeurons,
+};
+
+/// Grid points `(dx, dy)` with `dx² + dy² < rr²`: the neurons of an uncut grid neighbourhood.
+pub fn grid_disc_size(rr: usize) -> usize {
+    let rr = rr.max(1);
+    (0..rr)
+        .map(|dy| {
+            let h = grid_half_width(rr, dy);
+            if dy == 0 { 2 * h + 1 } else { 2 * (2 * h + 1) }
+        })
+        .sum()
+}
+
+/// The largest `k` with `k² + dy² < rr²`, for `dy < rr`: the half-width of the disc's row `dy`
+/// (integers only, so every machine cuts the same disc).
+fn grid_half_width(rr: usize, dy: usize) -> usize {
+    let mut k = 0;
+    while (k + 1) * (k + 1) + dy * dy < rr * rr {
+        k += 1;
+    }
+    k
+}
+
+impl Topology {
+    pub fn is_chain(&self) -> bool {
+        *self == Topology::Chain
+    }
+
+    /// The distance on the map between neurons `i` and `j`.
+    pub fn distance(self, i: usize, j: usize) -> f32 {
+        match self {
+            Topology::Chain => i.abs_diff(j) as f32,
+            Topology::Grid { side, .. } => {
+                let (dx, dy) = ((i % side).abs_diff(j % side), (i / side).abs_diff(j / side));
+                ((dx * dx + dy * dy) as f32).sqrt()
+            }
+        }
+    }
+
+    /// The integer radius `R` the neighbourhood of chain radius `r` has on this map: on the
+    /// chain its own `⌊r⌋`, at least 1; on the grid by [`GridRadii`].
+    pub fn map_radius(self, r: f32) -> usize {
+        let rr = (r.floor() as usize).max(1);
+        match self {
+            Topology::Chain
+            | Topology::Grid {
+                radii: GridRadii::SameDistance,
+                ..
+            } => rr,
+            Topology::Grid {
+                radii: GridRadii::SameNeurons,
+                ..
+            } => {
+                let want = 2 * rr - 1;
+                let mut g = 1;
+                while grid_disc_size(g) < want {
+                    g += 1;
+                }
+                // grid_disc_size(g) ≥ want > grid_disc_size(g − 1): the nearer, ties to g.
+                if g > 1 && want - grid_disc_size(g - 1) < grid_disc_size(g) - want {
+                    g - 1
+                } else {
+                    g
+                }
+            }
+        }
+    }
+
+    /// `ρ` of `shape` over the neighbourhood of chain radius `r`, indexed as
+    /// [`Topology::for_each_span`] expects: on the chain for offsets `−(⌊r⌋−1)..=⌊r⌋−1`; on the
+    /// grid for the `(2R−1)²` offsets of the square around the disc of radius `R`, row by row.
+    fn rho_table(self, r: f32, shape: RhoShape) -> Vec<f32> {
+        match self {
+            Topology::Chain => rho_table(r, shape),
+            Topology::Grid { .. } => {
+                let rr = self.map_radius(r) as i64;
+                let mut t = Vec::with_capacity(((2 * rr - 1) * (2 * rr - 1)) as usize);
+                for dy in -(rr - 1)..rr {
+                    for dx in -(rr - 1)..rr {
+                        let d = ((dx * dx + dy * dy) as f32).sqrt();
+                        t.push(shape.rho_at(d, rr as usize));
+                    }
+                }
+                t
+            }
+        }
+    }
+
+    /// Calls `f(lo, hi, off)` for each contiguous run `lo..=hi` of neuron indices in the
+    /// neighbourhood of `i` of map radius `rr` ([`Topology::map_radius`], cut at the map's
+    /// edges), `off` being where `lo` falls in [`Topology::rho_table`]: one run on the chain,
+    /// one per grid row on the grid.
+    fn for_each_span(self, i: usize, rr: usize, n: usize, mut f: impl FnMut(usize, usize, usize)) {
+        match self {
+            Topology::Chain => {
+                let (lo, hi, off) = KohonenLearner::neighbourhood(i, rr as f32, n);
+                f(lo, hi, off);
+            }
+            Topology::Grid { side, .. } => {
+                let width = 2 * rr - 1;
+                let (x, y) = (i % side, i / side);
+                for row in y.saturating_sub(rr - 1)..=(y + rr - 1).min(side - 1) {
+                    let h = grid_half_width(rr, row.abs_diff(y));
+                    let (x_lo, x_hi) = (x.saturating_sub(h), (x + h).min(side - 1));
+                    let off = (row + rr - 1 - y) * width + (x_lo + rr - 1 - x);
+                    f(row * side + x_lo, row * side + x_hi, off);
+                }
+            }
+        }
+    }
+
+    /// The grid's starting weights, one array per sensor (`None` for the chain).
+    fn grid_weights(self) -> Option<[Vec<f32>; 3]> {
+        let Topology::Grid { side, init, .. } = self else {
+            return None;
+        };
+        let n = side * side;
+        let step = |k: usize, of: usize| -1.0 + 2.0 * k as f32 / (of - 1) as f32;
+        let weight = |i: usize| {
+            let (x, y) = (i % side, i / side);
+            match init {
+                GridInit::Plane => {
+                    let (u, v) = (step(x, side), step(y, side));
+                    [u, 0.5 * (u + v), v]
+                }
+                GridInit::Snake => {
+                    let along = if y % 2 == 0 { x } else { side - 1 - x };
+                    [step(y * side + along, n); 3]
+                }
+            }
+        };
+        Some([0, 1, 2].map(|k| (0..n).map(|i| weight(i)[k]).collect()))
+    }
+}
+
 /// Every constant of the learner, and the readings of what the paper leaves open.
 /// `Default` is [`ReadingPreset::Corrected`]; the constants the paper prints are the same in
 /// every preset.
@@ -284,6 +474,10 @@ pub struct KohonenParams {
     /// the `spec` preset, whose results were measured without it.
     #[serde(default)]
     pub flush_weights: bool,
+    /// Chain (the paper's) or grid. Not written for the chain, so a chain's state file is what
+    /// it was before the grid existed, and an older file loads as a chain.
+    #[serde(default, skip_serializing_if = "Topology::is_chain")]
+    pub topology: Topology,
 }
 
 fn spec_rho() -> RhoShape {
@@ -369,6 +563,7 @@ impl KohonenParams {
             conscience: spec_conscience(),
             decay_clock: spec_decay_clock(),
             flush_weights: false,
+            topology: Topology::Chain,
         };
         match preset {
             ReadingPreset::Spec => spec,
@@ -388,12 +583,25 @@ impl KohonenParams {
         }
     }
 
-    /// The preset whose readings and half-lives these are, if any.
+    /// The preset whose readings and half-lives these are, if any, on whichever topology.
     pub fn preset_name(&self) -> Option<&'static str> {
         ReadingPreset::ALL
             .into_iter()
-            .find(|&p| KohonenParams::preset(p) == *self)
+            .find(|&p| {
+                KohonenParams {
+                    topology: self.topology,
+                    ..KohonenParams::preset(p)
+                } == *self
+            })
             .map(ReadingPreset::name)
+    }
+
+    /// These parameters on another topology.
+    pub fn with_topology(&self, topology: Topology) -> KohonenParams {
+        KohonenParams {
+            topology,
+            ..self.clone()
+        }
     }
 
     /// The readings, one `name=value` each, for tables and logs.
@@ -448,7 +656,22 @@ impl KohonenParams {
             self.initial_ahead_value.into(),
             -1.0,
             1.0,
-        )
+        )?;
+        if let Topology::Grid { side, .. } = self.topology {
+            check("topology.side", side as f64, 2.0, 256.0)?;
+            if side * side != self.neurons {
+                return Err(crate::Error::InvalidParam {
+                    name: "topology.side",
+                    value: side as f64,
+                    why: "side × side must equal neurons",
+                });
+            }
+            // A disc wider than the grid holds nothing more; the bound keeps its ρ tables small.
+            let most = 2.0 * self.neurons as f64;
+            check("radius_start", self.radius_start.into(), 1.0, most)?;
+            check("activity_radius", self.activity_radius.into(), 1.0, most)?;
+        }
+        Ok(())
     }
 
     /// Per-step factor of an exponential decay with the given half-life.
@@ -530,13 +753,18 @@ pub struct KohonenLearner {
     /// the first step after loading (see [`KohonenLearner::winners`]).
     #[serde(skip)]
     scratch: Vec<f32>,
-    /// `ρ` for offsets `−(⌊r⌋−1)..=⌊r⌋−1` at the current weight radius, and at `r_a`.
+    /// `ρ` at the current weight radius, and at `r_a` ([`Topology::rho_table`]).
     #[serde(skip)]
     rho: Vec<f32>,
     #[serde(skip)]
     rho_radius: f32,
     #[serde(skip)]
     activity_rho: Vec<f32>,
+    /// The map radii of the two tables ([`Topology::map_radius`]), kept with them.
+    #[serde(skip)]
+    rho_map_radius: usize,
+    #[serde(skip)]
+    activity_map_radius: usize,
 }
 
 impl KohonenLearner {
@@ -563,7 +791,8 @@ impl KohonenLearner {
                 .is_none_or(|(v, m)| v.is_finite() && m.is_finite())
             && self.alpha.is_finite()
             && self.radius.is_finite()
-            && self.radius >= 1.0;
+            // r only shrinks from its start: a larger one is damage (and would size ρ tables).
+            && (1.0..=self.params.radius_start).contains(&self.radius);
         if ok {
             Ok(())
         } else {
@@ -586,14 +815,18 @@ impl KohonenLearner {
     pub fn new(params: KohonenParams, seed: u64) -> Result<KohonenLearner> {
         params.validate()?;
         let n = params.neurons;
-        let diagonal: Vec<f32> = (0..n)
-            .map(|i| -1.0 + 2.0 * i as f32 / (n - 1) as f32)
-            .collect();
+        let topology = params.topology;
+        let weights = topology.grid_weights().unwrap_or_else(|| {
+            let diagonal: Vec<f32> = (0..n)
+                .map(|i| -1.0 + 2.0 * i as f32 / (n - 1) as f32)
+                .collect();
+            [diagonal.clone(), diagonal.clone(), diagonal]
+        });
         let mut values = vec![0.0; 4 * n];
         values[2 * n..3 * n].fill(params.initial_ahead_value);
         Ok(KohonenLearner {
             rng: rng_from_seed(seed),
-            weights: [diagonal.clone(), diagonal.clone(), diagonal],
+            weights,
             frequency: vec![1.0 / n as f32; n],
             values,
             activity: vec![0.0; 4 * n],
@@ -606,9 +839,11 @@ impl KohonenLearner {
             pending_shift: None,
             work: StepWork::default(),
             scratch: vec![0.0; 2 * n],
-            rho: rho_table(params.radius_start, params.rho_weight),
+            rho: topology.rho_table(params.radius_start, params.rho_weight),
             rho_radius: params.radius_start.floor(),
-            activity_rho: rho_table(params.activity_radius, params.rho_activity),
+            activity_rho: topology.rho_table(params.activity_radius, params.rho_activity),
+            rho_map_radius: topology.map_radius(params.radius_start),
+            activity_map_radius: topology.map_radius(params.activity_radius),
             params,
         })
     }
@@ -685,7 +920,9 @@ impl KohonenLearner {
             // A learner just loaded from a state file: rebuild the caches serde left out
             // (the weight ρ table follows the radius in `update_weights`).
             self.scratch = vec![0.0; 2 * n];
-            self.activity_rho = rho_table(self.params.activity_radius, self.params.rho_activity);
+            let (topology, r_a) = (self.params.topology, self.params.activity_radius);
+            self.activity_rho = topology.rho_table(r_a, self.params.rho_activity);
+            self.activity_map_radius = topology.map_radius(r_a);
         }
         let [wl, wa, wr] = &self.weights;
         let (dist, biased) = self.scratch.split_at_mut(n);
@@ -819,21 +1056,26 @@ impl KohonenLearner {
     /// Step 4.
     fn update_weights(&mut self, winner: usize, x: [f32; 3]) {
         let n = self.params.neurons;
+        let topology = self.params.topology;
         if self.radius.floor() != self.rho_radius {
             self.rho_radius = self.radius.floor();
-            self.rho = rho_table(self.rho_radius, self.params.rho_weight);
+            self.rho = topology.rho_table(self.rho_radius, self.params.rho_weight);
+            self.rho_map_radius = topology.map_radius(self.rho_radius);
         }
-        let (lo, hi, off) = Self::neighbourhood(winner, self.radius, n);
-        let rho = &self.rho[off..];
         let flush = if self.params.flush_weights {
             kernels::FLUSH_BELOW
         } else {
             0.0
         };
-        for (w, xs) in self.weights.iter_mut().zip(x) {
-            kernels::pull(&mut w[lo..=hi], rho, self.alpha, xs, flush);
-        }
-        self.work.weight_updates += hi - lo + 1;
+        let (rho, weights, alpha) = (&self.rho, &mut self.weights, self.alpha);
+        let mut touched = 0;
+        topology.for_each_span(winner, self.rho_map_radius, n, |lo, hi, off| {
+            for (w, xs) in weights.iter_mut().zip(x) {
+                kernels::pull(&mut w[lo..=hi], &rho[off..], alpha, xs, flush);
+            }
+            touched += hi - lo + 1;
+        });
+        self.work.weight_updates += touched;
     }
 
     /// Step 5.
@@ -845,20 +1087,31 @@ impl KohonenLearner {
     /// Step 6 (the decay of all activities already ran, fused into step 3).
     fn raise_activities(&mut self, winner: usize, mv: Move) {
         let n = self.params.neurons;
-        let (lo, hi, off) = Self::neighbourhood(winner, self.params.activity_radius, n);
-        let rho = &self.activity_rho[off..];
         let block = (1 + mv.index()) * n;
-        match self.params.activity_rule {
-            ActivityRule::AddCapped => {
-                kernels::raise(&mut self.activity[lo..=hi], rho);
-                kernels::raise(&mut self.activity[block + lo..=block + hi], rho);
-            }
-            ActivityRule::Max => {
-                kernels::raise_max(&mut self.activity[lo..=hi], rho);
-                kernels::raise_max(&mut self.activity[block + lo..=block + hi], rho);
-            }
-        }
-        self.work.activity_updates += 2 * (hi - lo + 1);
+        let (rule, table, activity) = (
+            self.params.activity_rule,
+            &self.activity_rho,
+            &mut self.activity,
+        );
+        let mut touched = 0;
+        let rr = self.activity_map_radius;
+        self.params
+            .topology
+            .for_each_span(winner, rr, n, |lo, hi, off| {
+                let rho = &table[off..];
+                match rule {
+                    ActivityRule::AddCapped => {
+                        kernels::raise(&mut activity[lo..=hi], rho);
+                        kernels::raise(&mut activity[block + lo..=block + hi], rho);
+                    }
+                    ActivityRule::Max => {
+                        kernels::raise_max(&mut activity[lo..=hi], rho);
+                        kernels::raise_max(&mut activity[block + lo..=block + hi], rho);
+                    }
+                }
+                touched += 2 * (hi - lo + 1);
+            });
+        self.work.activity_updates += touched;
     }
 
     /// One step on an already scaled and masked input (steps 2–7).

@@ -4,6 +4,7 @@ use std::str::FromStr;
 use serde::{Deserialize, Serialize};
 use sim_world::{Move, Outcome, Readings};
 
+use crate::kohonen::{KOHONEN_2D, Topology};
 use crate::{
     Error, FixedBehaviour, KohonenLearner, KohonenParams, LionParams, LionStandIn, Result,
 };
@@ -22,16 +23,29 @@ pub enum PolicyKind {
     Kohonen,
     Lion,
     Fixed,
+    /// The Kohonen learner on a 16 × 16 map ([`KOHONEN_2D`]), the paper's further work (§9).
+    #[serde(rename = "kohonen-2d")]
+    Kohonen2d,
 }
 
 impl PolicyKind {
-    pub const ALL: [PolicyKind; 3] = [PolicyKind::Kohonen, PolicyKind::Lion, PolicyKind::Fixed];
+    /// Every named policy (what `--policy all` runs), the paper's three first.
+    pub const ALL: [PolicyKind; 4] = [
+        PolicyKind::Kohonen,
+        PolicyKind::Lion,
+        PolicyKind::Fixed,
+        PolicyKind::Kohonen2d,
+    ];
+
+    /// The three systems of the paper's Figure 5.
+    pub const PAPER: [PolicyKind; 3] = [PolicyKind::Kohonen, PolicyKind::Lion, PolicyKind::Fixed];
 
     pub fn name(self) -> &'static str {
         match self {
             PolicyKind::Kohonen => "kohonen",
             PolicyKind::Lion => "lion",
             PolicyKind::Fixed => "fixed",
+            PolicyKind::Kohonen2d => "kohonen-2d",
         }
     }
 
@@ -41,7 +55,13 @@ impl PolicyKind {
             PolicyKind::Kohonen => "Kohonen network",
             PolicyKind::Lion => "Lion stand-in (tabular Q)",
             PolicyKind::Fixed => "fixed behaviour",
+            PolicyKind::Kohonen2d => "Kohonen network, 16×16 map",
         }
+    }
+
+    /// The names of [`PolicyKind::ALL`], comma-separated (for messages).
+    pub fn names() -> String {
+        PolicyKind::ALL.map(PolicyKind::name).join(", ")
     }
 }
 
@@ -85,11 +105,16 @@ pub enum AnyPolicy {
 }
 
 impl AnyPolicy {
+    /// A fresh policy of `kind`. Both Kohonen kinds take `params.kohonen` (the reading) on their
+    /// own topology, whatever topology it names: the chain, or [`KOHONEN_2D`].
     pub fn new(kind: PolicyKind, params: &PolicyParams, seed: u64) -> Result<AnyPolicy> {
+        let kohonen = |topology| -> Result<AnyPolicy> {
+            let p = params.kohonen.with_topology(topology);
+            Ok(AnyPolicy::Kohonen(Box::new(KohonenLearner::new(p, seed)?)))
+        };
         Ok(match kind {
-            PolicyKind::Kohonen => {
-                AnyPolicy::Kohonen(Box::new(KohonenLearner::new(params.kohonen.clone(), seed)?))
-            }
+            PolicyKind::Kohonen => kohonen(Topology::Chain)?,
+            PolicyKind::Kohonen2d => kohonen(KOHONEN_2D)?,
             PolicyKind::Lion => {
                 AnyPolicy::Lion(Box::new(LionStandIn::new(params.lion.clone(), seed)?))
             }
@@ -106,9 +131,11 @@ impl AnyPolicy {
         }
     }
 
+    /// The policy's kind; a Kohonen learner's is its topology's (a state file stores no kind).
     pub fn kind(&self) -> PolicyKind {
         match self {
-            AnyPolicy::Kohonen(_) => PolicyKind::Kohonen,
+            AnyPolicy::Kohonen(k) if k.params().topology.is_chain() => PolicyKind::Kohonen,
+            AnyPolicy::Kohonen(_) => PolicyKind::Kohonen2d,
             AnyPolicy::Lion(_) => PolicyKind::Lion,
             AnyPolicy::Fixed(_) => PolicyKind::Fixed,
         }

@@ -26,7 +26,8 @@ fn golden(name: &str, actual: String) {
 #[test]
 fn training_runs_match_the_golden_file() {
     let mut out = String::new();
-    for kind in PolicyKind::ALL {
+    // The paper's three; the variants beyond the paper are not part of this file.
+    for kind in PolicyKind::PAPER {
         for seed in [1, 2] {
             let r = train_run(
                 &WorldConfig::default(),

@@ -111,6 +111,11 @@ fn lockstep_over_dds_moves_exactly_as_the_experiment_kohonen() {
 }
 
 #[test]
+fn lockstep_over_dds_moves_exactly_as_the_experiment_kohonen_2d() {
+    determinism("kohonen-2d", 1, 19);
+}
+
+#[test]
 fn lockstep_over_dds_moves_exactly_as_the_experiment_fixed() {
     determinism("fixed", 1, 12);
     determinism("fixed", 7, 12);

@@ -49,7 +49,7 @@ pub struct Cli {
     /// Seed: the policy is seeded as run 0 of `kohonav experiment --seed S`.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// kohonen, lion or fixed [default: kohonen, or the policy of the --resume state].
+    /// kohonen, kohonen-2d, lion or fixed [default: kohonen, or the policy of the --resume state].
     #[arg(long, value_parser = parse_policy)]
     pub policy: Option<PolicyKind>,
     /// The Kohonen learner's reading of the paper (docs/algorithm.md): corrected or spec.

@@ -147,6 +147,9 @@ enum PolicyChoice {
     Kohonen,
     Lion,
     Fixed,
+    /// The Kohonen learner on a 16×16 map.
+    #[value(name = "kohonen-2d")]
+    Kohonen2d,
     All,
 }
 
@@ -156,8 +159,20 @@ impl PolicyChoice {
             PolicyChoice::Kohonen => vec![PolicyKind::Kohonen],
             PolicyChoice::Lion => vec![PolicyKind::Lion],
             PolicyChoice::Fixed => vec![PolicyKind::Fixed],
+            PolicyChoice::Kohonen2d => vec![PolicyKind::Kohonen2d],
             PolicyChoice::All => PolicyKind::ALL.to_vec(),
         }
+    }
+
+    /// The policies of a `--policy A,B,...` list, in order, each once.
+    fn kinds_of(choices: &[PolicyChoice]) -> Vec<PolicyKind> {
+        let mut kinds = Vec::new();
+        for k in choices.iter().flat_map(|c| c.kinds()) {
+            if !kinds.contains(&k) {
+                kinds.push(k);
+            }
+        }
+        kinds
     }
 }
 
@@ -249,8 +264,9 @@ impl ReadingArgs {
 /// What selects a set of paired training runs: policies, count, seed, cap, reading, world.
 #[derive(Args)]
 struct RunsArgs {
-    #[arg(long, value_enum, default_value = "all")]
-    policy: PolicyChoice,
+    /// One policy, several (comma-separated, run on the same paired worlds), or all.
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "all")]
+    policy: Vec<PolicyChoice>,
     /// Independent training runs per policy.
     #[arg(long, default_value_t = 10, allow_negative_numbers = true)]
     runs: u32,
@@ -267,7 +283,8 @@ struct RunsArgs {
 
 impl RunsArgs {
     fn config(&self) -> anyhow::Result<ExperimentConfig> {
-        let mut config = ExperimentConfig::new(self.policy.kinds(), self.runs, self.seed);
+        let mut config =
+            ExperimentConfig::new(PolicyChoice::kinds_of(&self.policy), self.runs, self.seed);
         config.step_cap = self.step_cap;
         apply_world(&mut config.world, &self.world);
         config.params.kohonen = self.reading.params();
@@ -560,7 +577,7 @@ fn sweep(what: SweepCommand) -> anyhow::Result<()> {
 fn single(choice: PolicyChoice) -> anyhow::Result<PolicyKind> {
     match choice.kinds().as_slice() {
         [one] => Ok(*one),
-        _ => anyhow::bail!("choose one policy (kohonen, lion or fixed), not all"),
+        _ => anyhow::bail!("choose one policy ({}), not all", PolicyKind::names()),
     }
 }
 

@@ -75,7 +75,8 @@ pub fn paper_segments(kind: PolicyKind) -> [f64; 5] {
             seg.key
         );
         match kind {
-            PolicyKind::Kohonen => s.kohonen,
+            // The paper's map is the chain; a variant is held to the paper's Kohonen network.
+            PolicyKind::Kohonen | PolicyKind::Kohonen2d => s.kohonen,
             PolicyKind::Lion => s.lion,
             PolicyKind::Fixed => s.fixed,
         }

@@ -2,6 +2,7 @@
 
 use std::fmt::Write;
 
+use learners::PolicyKind;
 use serde_json::{Map, Value, json};
 
 use crate::experiment::{ExperimentConfig, PolicyOutcome};
@@ -61,7 +62,11 @@ pub fn table(config: &ExperimentConfig, outcomes: &[PolicyOutcome]) -> String {
         }
         let _ = writeln!(out, "{row}");
     }
-    if config.policies.contains(&learners::PolicyKind::Kohonen) {
+    if config
+        .policies
+        .iter()
+        .any(|&k| matches!(k, PolicyKind::Kohonen | PolicyKind::Kohonen2d))
+    {
         let k = &config.params.kohonen;
         let _ = writeln!(
             out,
@@ -86,10 +91,7 @@ pub fn table(config: &ExperimentConfig, outcomes: &[PolicyOutcome]) -> String {
             }
         );
     }
-    if outcomes
-        .iter()
-        .any(|o| o.kind == learners::PolicyKind::Lion)
-    {
+    if outcomes.iter().any(|o| o.kind == PolicyKind::Lion) {
         let _ = writeln!(
             out,
             "lion is a stand-in (rule-based tabular Q-learning): the paper does not describe its improved Lion algorithm"

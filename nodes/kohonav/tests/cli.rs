@@ -38,7 +38,7 @@ fn figure5_experiment_1000_runs() {
     let doc = json_of(&out);
     assert_eq!(doc["runs"], 1000);
     assert_eq!(doc["seed"], 1);
-    for name in ["kohonen", "lion", "fixed"] {
+    for name in ["kohonen", "lion", "fixed", "kohonen-2d"] {
         let p = &doc["policies"][name];
         let means = p["mean_steps_per_target"]
             .as_array()
@@ -77,7 +77,7 @@ fn figure5_experiment_1000_runs() {
     );
     assert!(seg("kohonen", "middle_30") <= 35.0);
     assert!(seg("lion", "middle_30") <= 26.0);
-    for name in ["kohonen", "lion", "fixed"] {
+    for name in ["kohonen", "lion", "fixed", "kohonen-2d"] {
         let p = &doc["policies"][name];
         let runs: Vec<Vec<u64>> = serde_json::from_value(p["per_run_steps"].clone()).unwrap();
         assert_eq!(runs.len(), 1000, "{name}");
@@ -106,9 +106,15 @@ fn figure5_experiment_1000_runs() {
     let svg_text = std::fs::read_to_string(&svg).expect("--plot wrote the SVG");
     std::fs::remove_file(&svg).ok();
     assert!(svg_text.starts_with("<svg") && svg_text.trim_end().ends_with("</svg>"));
-    assert_eq!(svg_text.matches("<polyline class=\"policy").count(), 3);
-    // Four dashed paper segments per policy (first 5, middle 30, last 5, final).
-    assert_eq!(svg_text.matches("class=\"paper").count(), 12);
+    // One line per policy of `all`, and four dashed paper segments per policy (first 5,
+    // middle 30, last 5, final).
+    let policies = doc["policies"].as_object().unwrap().len();
+    assert_eq!(policies, learners::PolicyKind::ALL.len());
+    assert_eq!(
+        svg_text.matches("<polyline class=\"policy").count(),
+        policies
+    );
+    assert_eq!(svg_text.matches("class=\"paper").count(), 4 * policies);
 }
 
 /// The Figure 5 segments: key and first and last target (1-based).
@@ -305,6 +311,67 @@ fn one_run_is_reproducible_and_matches_its_table() {
         text.contains("Figure 5") && text.contains("all 40") && text.contains("/ 31"),
         "{text}"
     );
+}
+
+#[test]
+fn kohonen_2d_runs_wherever_a_policy_is_named() {
+    // Several policies on the same paired worlds, each once, in the order given.
+    let doc = json_of(&kohonav(&[
+        "experiment",
+        "--policy",
+        "kohonen-2d,kohonen,kohonen-2d",
+        "--runs",
+        "2",
+        "--seed",
+        "7",
+        "--json",
+    ]));
+    let names: Vec<&String> = doc["policies"].as_object().unwrap().keys().collect();
+    assert_eq!(names.len(), 2, "{names:?}");
+    let grid = &doc["policies"]["kohonen-2d"];
+    assert_eq!(grid["label"], "Kohonen network, 16×16 map");
+    let grid_runs: Vec<Vec<u64>> = serde_json::from_value(grid["per_run_steps"].clone()).unwrap();
+    let chain_runs: Vec<Vec<u64>> =
+        serde_json::from_value(doc["policies"]["kohonen"]["per_run_steps"].clone()).unwrap();
+    assert_ne!(grid_runs, chain_runs, "the 2-D map ran the chain");
+
+    // `run` is run 0 of the experiment, and its state file holds a kohonen-2d learner.
+    let dir = std::env::temp_dir().join(format!("kohonav-2d-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let state = dir.join("k2d.state");
+    let out = kohonav(&[
+        "run",
+        "--policy",
+        "kohonen-2d",
+        "--seed",
+        "7",
+        "--state-out",
+        state.to_str().unwrap(),
+    ]);
+    let text = String::from_utf8_lossy(&out.stdout).to_string();
+    assert!(
+        out.status.success() && text.starts_with("kohonen-2d seed 7:"),
+        "{text}"
+    );
+    assert!(
+        text.contains(&format!("steps per target: {:?}", grid_runs[0])),
+        "{text} vs {:?}",
+        grid_runs[0]
+    );
+    refused(
+        &[
+            "bag",
+            "evaluate",
+            dir.to_str().unwrap(),
+            "--policy",
+            "kohonen",
+            "--state",
+            state.to_str().unwrap(),
+        ],
+        "holds a kohonen-2d learner, not kohonen",
+    );
+    refused(&["run", "--policy", "all"], "choose one policy");
+    std::fs::remove_dir_all(&dir).ok();
 }
 
 /// Runs `args`, expecting a clear error: non-zero exit, the `needle` in stderr, no panic.
@@ -505,7 +572,7 @@ fn bag_commands_refuse_what_is_not_a_bag() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
-/// Figure 5 as the README shows it: the whole table of the 1000-run, three-policy experiment
+/// Figure 5 as the README shows it: the whole table of the 1000-run experiment of every policy
 /// of seed 1 (every policy, segment, interval and plausibility) against the committed output in
 /// docs/calibration/figure5_1000runs.txt, so any change to any number is seen. After a
 /// deliberate change: `KOHONAV_BLESS=1 cargo test --release -p kohonav --test cli figure5`,
