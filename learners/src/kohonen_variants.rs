@@ -71,6 +71,10 @@ pub enum Masking {
 impl Masking {
     pub const DEFAULT_GATE_RATE: f32 = 0.05;
 
+    pub fn is_imposed(&self) -> bool {
+        *self == Masking::Imposed
+    }
+
     pub fn name(self) -> &'static str {
         match self {
             Masking::Imposed => "imposed",
@@ -156,6 +160,11 @@ impl Default for Gates {
 }
 
 impl VariantState {
+    /// Nothing remembered yet (what a learner without the variants always holds).
+    pub fn is_default(&self) -> bool {
+        *self == VariantState::default()
+    }
+
     pub fn is_consistent(&self) -> bool {
         self.headings.is_consistent()
             && self

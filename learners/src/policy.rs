@@ -4,7 +4,7 @@ use std::str::FromStr;
 use serde::{Deserialize, Serialize};
 use sim_world::{Move, Outcome, Readings};
 
-use crate::kohonen::{DitherPenalty, Masking};
+use crate::kohonen::{DitherPenalty, KOHONEN_2D, Masking, Topology};
 use crate::{
     Error, FixedBehaviour, KohonenLearner, KohonenParams, LionParams, LionStandIn, Result,
 };
@@ -27,17 +27,25 @@ pub enum PolicyKind {
     KohonenDither,
     /// The Kohonen learner with learned masking gates instead of the paper's masking.
     KohonenGate,
+    /// The Kohonen learner on a 16 × 16 map ([`KOHONEN_2D`]), the paper's further work (§9).
+    #[serde(rename = "kohonen-2d")]
+    Kohonen2d,
 }
 
 impl PolicyKind {
-    /// The paper's three systems, then the variants.
-    pub const ALL: [PolicyKind; 5] = [
+    /// Every named policy (what `--policy all` runs): the paper's three, then kohonav's
+    /// variants of the Kohonen learner.
+    pub const ALL: [PolicyKind; 6] = [
         PolicyKind::Kohonen,
         PolicyKind::Lion,
         PolicyKind::Fixed,
         PolicyKind::KohonenDither,
         PolicyKind::KohonenGate,
+        PolicyKind::Kohonen2d,
     ];
+
+    /// The three systems of the paper's Figure 5.
+    pub const PAPER: [PolicyKind; 3] = [PolicyKind::Kohonen, PolicyKind::Lion, PolicyKind::Fixed];
 
     pub fn name(self) -> &'static str {
         match self {
@@ -46,6 +54,7 @@ impl PolicyKind {
             PolicyKind::Fixed => "fixed",
             PolicyKind::KohonenDither => "kohonen-dither",
             PolicyKind::KohonenGate => "kohonen-gate",
+            PolicyKind::Kohonen2d => "kohonen-2d",
         }
     }
 
@@ -57,6 +66,7 @@ impl PolicyKind {
             PolicyKind::Fixed => "fixed behaviour",
             PolicyKind::KohonenDither => "Kohonen + dithering penalty",
             PolicyKind::KohonenGate => "Kohonen + learned masking",
+            PolicyKind::Kohonen2d => "Kohonen network, 16×16 map",
         }
     }
 
@@ -72,14 +82,23 @@ impl PolicyKind {
     pub fn is_kohonen(self) -> bool {
         matches!(
             self,
-            PolicyKind::Kohonen | PolicyKind::KohonenDither | PolicyKind::KohonenGate
+            PolicyKind::Kohonen
+                | PolicyKind::KohonenDither
+                | PolicyKind::KohonenGate
+                | PolicyKind::Kohonen2d
         )
     }
 
-    /// The Kohonen parameters of this policy: `base` with the variant's switch turned on
-    /// (kept as given if `base` already sets it, so its strength can be tuned).
+    /// The Kohonen parameters of this policy: `base` (the reading) on the policy's own topology,
+    /// whatever topology `base` names (the chain, or [`KOHONEN_2D`]), with the variant's switch
+    /// turned on (kept as given if `base` already sets it, so its strength can be tuned).
     pub fn kohonen_params(self, base: &KohonenParams) -> KohonenParams {
-        let mut p = base.clone();
+        let topology = if self == PolicyKind::Kohonen2d {
+            KOHONEN_2D
+        } else {
+            Topology::Chain
+        };
+        let mut p = base.with_topology(topology);
         match self {
             PolicyKind::KohonenDither => {
                 p.dither.get_or_insert(DitherPenalty::DEFAULT);
@@ -97,13 +116,20 @@ impl PolicyKind {
     /// The kind a Kohonen learner with these parameters runs as: the variant whose switch is
     /// on, or the base learner.
     pub fn of_kohonen(p: &KohonenParams) -> PolicyKind {
-        if matches!(p.masking, Masking::Learned { .. }) {
+        if !p.topology.is_chain() {
+            PolicyKind::Kohonen2d
+        } else if matches!(p.masking, Masking::Learned { .. }) {
             PolicyKind::KohonenGate
         } else if p.dither.is_some() {
             PolicyKind::KohonenDither
         } else {
             PolicyKind::Kohonen
         }
+    }
+
+    /// The names of [`PolicyKind::ALL`], comma-separated (for messages).
+    pub fn names() -> String {
+        PolicyKind::ALL.map(PolicyKind::name).join(", ")
     }
 }
 
@@ -147,6 +173,7 @@ pub enum AnyPolicy {
 }
 
 impl AnyPolicy {
+    /// A fresh policy of `kind`; a Kohonen kind takes [`PolicyKind::kohonen_params`].
     pub fn new(kind: PolicyKind, params: &PolicyParams, seed: u64) -> Result<AnyPolicy> {
         Ok(match kind {
             PolicyKind::Lion => {
@@ -169,6 +196,8 @@ impl AnyPolicy {
         }
     }
 
+    /// The policy's kind; a Kohonen learner's follows from its parameters (a state file stores
+    /// no kind).
     pub fn kind(&self) -> PolicyKind {
         match self {
             AnyPolicy::Kohonen(k) => PolicyKind::of_kohonen(k.params()),

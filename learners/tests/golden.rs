@@ -26,6 +26,7 @@ fn golden(name: &str, actual: String) {
 #[test]
 fn training_runs_match_the_golden_file() {
     let mut out = String::new();
+    // The paper's three; the variants beyond the paper are not part of this file.
     for kind in PolicyKind::ALL {
         for seed in [1, 2] {
             let r = train_run(

@@ -124,8 +124,10 @@ fn lockstep_over_dds_moves_exactly_as_the_experiment_fixed() {
 /// The further-work variants run in the node stack unchanged otherwise (issue #10).
 #[test]
 fn lockstep_over_dds_moves_exactly_as_the_experiment_variants() {
+    // One domain, one after the other: tests of a binary run in parallel.
     determinism("kohonen-dither", 1, 19);
     determinism("kohonen-gate", 1, 19);
+    determinism("kohonen-2d", 1, 19);
 }
 
 /// Malformed moves from another process are dropped and counted; the simulator goes on.

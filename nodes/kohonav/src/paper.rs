@@ -62,12 +62,13 @@ struct PaperSegment {
     fixed: f64,
 }
 
-/// The paper's mean steps per target for `kind` in each of [`SEGMENTS`]; `None` for kohonav's
-/// own variants, which the paper did not run.
+/// The paper's mean steps per target for `kind` in each of [`SEGMENTS`]. kohonav's variants of
+/// the Kohonen learner are held to the paper's Kohonen network; `None` for a policy the paper
+/// has no counterpart of.
 pub fn paper_segments(kind: PolicyKind) -> Option<[f64; 5]> {
     let file: Figure5File = serde_json::from_str(include_str!("../paper/figure5.json"))
         .expect("the bundled figure5.json parses");
-    if !kind.in_paper() {
+    if !(kind.in_paper() || kind.is_kohonen()) {
         return None;
     }
     Some(SEGMENTS.map(|seg| {
@@ -79,9 +80,9 @@ pub fn paper_segments(kind: PolicyKind) -> Option<[f64; 5]> {
             seg.key
         );
         match kind {
-            PolicyKind::Kohonen => s.kohonen,
             PolicyKind::Lion => s.lion,
-            _ => s.fixed,
+            PolicyKind::Fixed => s.fixed,
+            _ => s.kohonen,
         }
     }))
 }
@@ -104,6 +105,9 @@ mod tests {
             paper_segments(PolicyKind::Fixed),
             Some([11.0, 17.0, 134.0, 426.0, 31.0])
         );
-        assert_eq!(paper_segments(PolicyKind::KohonenDither), None);
+        assert_eq!(
+            paper_segments(PolicyKind::KohonenDither),
+            paper_segments(PolicyKind::Kohonen)
+        );
     }
 }

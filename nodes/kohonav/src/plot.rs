@@ -23,6 +23,7 @@ fn colour(kind: PolicyKind) -> &'static str {
         PolicyKind::Fixed => "#2ca02c",
         PolicyKind::KohonenDither => "#9467bd",
         PolicyKind::KohonenGate => "#ff7f0e",
+        PolicyKind::Kohonen2d => "#8c564b",
     }
 }
 
@@ -122,6 +123,8 @@ pub fn figure5_svg(outcomes: &[PolicyOutcome], runs: u32, seed: u64) -> String {
         for (seg, v) in SEGMENTS
             .iter()
             .zip(paper_segments(o.kind).into_iter().flatten())
+            // Each of the paper's curves once: a variant's is its base learner's.
+            .filter(|_| o.kind.in_paper())
         {
             if seg.key == "all_40" {
                 continue;

@@ -2,6 +2,7 @@
 
 use std::fmt::Write;
 
+use learners::PolicyKind;
 use serde_json::{Map, Value, json};
 
 use crate::experiment::{ExperimentConfig, PolicyOutcome};
@@ -91,10 +92,7 @@ pub fn table(config: &ExperimentConfig, outcomes: &[PolicyOutcome]) -> String {
             }
         );
     }
-    if outcomes
-        .iter()
-        .any(|o| o.kind == learners::PolicyKind::Lion)
-    {
+    if outcomes.iter().any(|o| o.kind == PolicyKind::Lion) {
         let _ = writeln!(
             out,
             "lion is a stand-in (rule-based tabular Q-learning): the paper does not describe its improved Lion algorithm"
