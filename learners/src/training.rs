@@ -71,7 +71,7 @@ pub fn run_observed<P: Policy>(
             result.capped = true;
             break;
         }
-        let readings = world.sense();
+        let readings = world.observe();
         let mv = policy.act(&readings);
         let outcome = world.apply(mv);
         policy.outcome(outcome);

@@ -15,6 +15,8 @@ pub enum Error {
         reachable: usize,
         targets: usize,
     },
+    #[error("invalid sensor noise: {0}")]
+    InvalidSensorNoise(String),
     #[error("cannot parse world text, line {line}: {message}")]
     Parse { line: usize, message: String },
 }

@@ -7,6 +7,7 @@
 mod config;
 mod error;
 mod geometry;
+pub mod noise;
 mod render;
 pub mod rng;
 mod sensors;
@@ -15,6 +16,7 @@ mod world;
 pub use config::{Orientations, WallConfig, WorldConfig};
 pub use error::{Error, Result};
 pub use geometry::{Heading, Pose};
+pub use noise::{NoisySensors, SensorNoise, noise_stream_seed};
 pub use rng::{KohonavRng, RunSeeds};
 pub use sensors::{Kind, Reading, Readings, SENSOR_NAMES, scale_and_mask, scale_reading};
 pub use world::{Cell, Move, Outcome, World};

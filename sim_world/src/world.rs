@@ -2,6 +2,7 @@ use std::collections::VecDeque;
 
 use serde::{Deserialize, Serialize};
 
+use crate::noise::{NoisySensors, SensorNoise};
 use crate::rng::{KohonavRng, below};
 use crate::{Error, Heading, Pose, Reading, Readings, Result, WorldConfig};
 
@@ -57,6 +58,9 @@ impl Outcome {
 /// A grid world with its robot. Moving ahead onto a target captures it and the robot enters
 /// the vacated cell (the paper leaves this open; kohonav always enters: docs/algorithm.md). Moving ahead into a wall is
 /// a collision and the robot stays where it is.
+///
+/// A world may carry a sensor-noise model ([`World::set_sensor_noise`]): [`World::observe`]
+/// is then what the robot is told, while [`World::sense`] and every move stay the truth.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct World {
     width: u32,
@@ -65,6 +69,8 @@ pub struct World {
     cells: Vec<Cell>,
     robot: Pose,
     targets_remaining: u32,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    noise: Option<NoisySensors>,
 }
 
 impl World {
@@ -95,6 +101,7 @@ impl World {
                     heading,
                 },
                 targets_remaining: 0,
+                noise: None,
             };
             let mut reachable = world.reachable_from(start);
             reachable.retain(|&i| i != start);
@@ -188,6 +195,7 @@ impl World {
             cells,
             robot,
             targets_remaining,
+            noise: None,
         })
     }
 
@@ -262,10 +270,40 @@ impl World {
         Reading::EMPTY
     }
 
-    /// Left, ahead and right readings.
+    /// Left, ahead and right readings: the truth, whatever noise the world's sensors have.
     pub fn sense(&self) -> Readings {
         let h = self.robot.heading;
         [self.look(h.left()), self.look(h), self.look(h.right())]
+    }
+
+    /// What the robot's sensors report this step: [`World::sense`] through the noise model when
+    /// the world has one (each call draws the next readings' noise), the truth otherwise.
+    pub fn observe(&mut self) -> Readings {
+        let truth = self.sense();
+        match &mut self.noise {
+            Some(model) => model.corrupt_all(truth),
+            None => truth,
+        }
+    }
+
+    /// Gives the sensors `noise`, drawn from the noise stream of the world's seed
+    /// (`world_seed`, the seed the world was generated from: [`crate::noise_stream_seed`]).
+    /// No noise removes the model, so the world reads exactly as one that never had any.
+    pub fn set_sensor_noise(&mut self, noise: SensorNoise, world_seed: u64) -> Result<()> {
+        noise.validate()?;
+        self.noise = if noise.is_off() {
+            None
+        } else {
+            Some(NoisySensors::new(noise, world_seed, self.sensor_range)?)
+        };
+        Ok(())
+    }
+
+    /// The noise the sensors have ([`SensorNoise::NONE`] when none).
+    pub fn sensor_noise(&self) -> SensorNoise {
+        self.noise
+            .as_ref()
+            .map_or(SensorNoise::NONE, NoisySensors::noise)
     }
 
     /// Applies one move and reports what it led to.
