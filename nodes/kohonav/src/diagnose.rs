@@ -53,7 +53,6 @@ use std::fmt::Write;
 use learners::training::{Step, run_observed};
 use learners::{AnyPolicy, PolicyKind};
 use serde::Serialize;
-use sim_world::rng::rng_from_seed;
 use sim_world::{Kind, Move, Outcome, World, scale_and_mask};
 
 use crate::experiment::ExperimentConfig;
@@ -478,7 +477,7 @@ pub fn run_diagnosis(
     tick: &(dyn Fn() + Sync),
 ) -> anyhow::Result<Vec<PolicyDiagnosis>> {
     let per_policy = crate::experiment::paired_runs(config, tick, |kind, seeds| {
-        let world = World::generate(&config.world, &mut rng_from_seed(seeds.world))?;
+        let world = crate::experiment::world_of(config, seeds)?;
         let policy = AnyPolicy::new(kind, &config.params, seeds.policy)?;
         Ok(diagnose_run(world, policy, config.step_cap))
     })?;
@@ -652,6 +651,7 @@ pub fn json(config: &ExperimentConfig, diagnoses: &[PolicyDiagnosis]) -> serde_j
         "runs": config.runs,
         "seed": config.seed,
         "step_cap": config.step_cap,
+        "sensor_noise": config.sensor_noise,
         "segments": SEGMENTS.iter().map(|s| json!({
             "key": s.key, "label": s.label, "targets": [s.targets.0, s.targets.1],
         })).collect::<Vec<_>>(),
@@ -783,6 +783,12 @@ pub fn table(config: &ExperimentConfig, diagnoses: &[PolicyDiagnosis]) -> String
          captured every target of the segment; statistics defined in `kohonav diagnose --help`",
         config.runs, config.seed, config.step_cap
     );
+    if let Some(note) = crate::experiment::noise_note(config) {
+        let _ = writeln!(
+            out,
+            "{note}; statistics over the readings the robot was told"
+        );
+    }
     let rows = rows();
     for d in diagnoses {
         let _ = writeln!(

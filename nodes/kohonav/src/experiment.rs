@@ -1,10 +1,11 @@
 //! N independent training runs per policy, in parallel, summarised as the paper's Figure 5.
 
-use learners::training::{RunResult, train_run};
-use learners::{PolicyKind, PolicyParams};
+use learners::training::{RunResult, run_in};
+use learners::{AnyPolicy, PolicyKind, PolicyParams};
 use rayon::prelude::*;
 use serde::Serialize;
-use sim_world::{RunSeeds, WorldConfig};
+use sim_world::rng::rng_from_seed;
+use sim_world::{RunSeeds, SensorNoise, World, WorldConfig};
 
 use crate::paper::{SEGMENTS, paper_segments};
 use crate::stats::{Estimate, Plausibility, plausibility};
@@ -24,6 +25,8 @@ pub struct ExperimentConfig {
     pub seed: u64,
     pub step_cap: u64,
     pub world: WorldConfig,
+    /// Noise on what the robot's sensors report (none by default).
+    pub sensor_noise: SensorNoise,
     pub params: PolicyParams,
 }
 
@@ -35,6 +38,7 @@ impl ExperimentConfig {
             seed,
             step_cap: DEFAULT_STEP_CAP,
             world: WorldConfig::default(),
+            sensor_noise: SensorNoise::NONE,
             params: PolicyParams::default(),
         }
     }
@@ -45,6 +49,7 @@ impl ExperimentConfig {
         anyhow::ensure!(!self.policies.is_empty(), "no policy chosen");
         anyhow::ensure!(self.step_cap > 0, "--step-cap must be at least 1");
         self.world.validate()?;
+        self.sensor_noise.validate()?;
         self.params.validate()?;
         Ok(())
     }
@@ -151,6 +156,37 @@ impl Summary {
     }
 }
 
+/// The line that says a table was measured with noisy sensors; `None` without noise.
+pub fn noise_note(config: &ExperimentConfig) -> Option<String> {
+    (!config.sensor_noise.is_off()).then(|| {
+        format!(
+            "Sensor noise: {} (distance σ in cells, missed detections, wall/target swapped; on what the robot is told, never on the world)",
+            config.sensor_noise
+        )
+    })
+}
+
+/// The world of `seeds` as `config` sets it up: drawn from the world seed, its sensors given
+/// `config.sensor_noise` from that seed's noise stream (so the simulator node with the same
+/// seed and noise reports the same readings).
+pub fn world_of(config: &ExperimentConfig, seeds: RunSeeds) -> anyhow::Result<World> {
+    let mut world = World::generate(&config.world, &mut rng_from_seed(seeds.world))?;
+    world.set_sensor_noise(config.sensor_noise, seeds.world)?;
+    Ok(world)
+}
+
+/// One training run of `kind` in the world of `seeds`: `learners::training::train_run` with
+/// the sensors' noise of `config`, and exactly it when there is none.
+pub fn training_run(
+    config: &ExperimentConfig,
+    kind: PolicyKind,
+    seeds: RunSeeds,
+) -> anyhow::Result<RunResult> {
+    let mut world = world_of(config, seeds)?;
+    let mut policy = AnyPolicy::new(kind, &config.params, seeds.policy)?;
+    Ok(run_in(&mut world, &mut policy, config.step_cap))
+}
+
 /// Runs `run` for every (policy, run) pair of `config` on all cores, after validating it. Run
 /// `r` of every policy gets `RunSeeds::new(seed, r)`, so the policies are compared on paired
 /// worlds. `tick` is called once per finished run (for a progress bar). The results come back
@@ -189,13 +225,7 @@ pub fn run_experiment(
     tick: &(dyn Fn() + Sync),
 ) -> anyhow::Result<Vec<PolicyOutcome>> {
     let per_policy = paired_runs(config, tick, |kind, seeds| {
-        Ok(train_run(
-            &config.world,
-            kind,
-            &config.params,
-            seeds,
-            config.step_cap,
-        )?)
+        training_run(config, kind, seeds)
     })?;
     let targets = config.world.targets as usize;
     Ok(per_policy

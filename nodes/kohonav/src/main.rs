@@ -11,7 +11,7 @@ use learners::kohonen::{
     ShiftTiming,
 };
 use sim_world::rng::rng_from_seed;
-use sim_world::{RunSeeds, World};
+use sim_world::{RunSeeds, SensorNoise, World};
 
 #[derive(Parser)]
 #[command(
@@ -67,6 +67,10 @@ enum Command {
         state_out: Option<PathBuf>,
         #[command(flatten)]
         reading: ReadingArgs,
+        /// Unreliable sensors: `sigma=CELLS,miss=P,swap=Q` (any subset) or `off`; the run's
+        /// readings are then those `kohonav_simulator --sensor-noise` publishes.
+        #[arg(long, value_name = "SPEC", default_value = "off")]
+        sensor_noise: SensorNoise,
     },
     /// Read recorded bags: what is in them, a learner over their sensor stream, a picture.
     Bag {
@@ -263,6 +267,10 @@ struct RunsArgs {
     reading: ReadingArgs,
     #[command(flatten)]
     world: WorldArgs,
+    /// Unreliable sensors: `sigma=CELLS,miss=P,swap=Q` (any subset, any order; distance
+    /// noise's s.d. in cells, P(object not detected), P(wall/target swapped)) or `off`.
+    #[arg(long, value_name = "SPEC", default_value = "off")]
+    sensor_noise: SensorNoise,
 }
 
 impl RunsArgs {
@@ -270,6 +278,7 @@ impl RunsArgs {
         let mut config = ExperimentConfig::new(self.policy.kinds(), self.runs, self.seed);
         config.step_cap = self.step_cap;
         apply_world(&mut config.world, &self.world);
+        config.sensor_noise = self.sensor_noise;
         config.params.kohonen = self.reading.params();
         config.validate()?;
         Ok(config)
@@ -574,6 +583,7 @@ fn run_once(
     step_cap: u64,
     state_out: Option<PathBuf>,
     reading: &ReadingArgs,
+    sensor_noise: SensorNoise,
 ) -> anyhow::Result<()> {
     let kind = single(policy)?;
     anyhow::ensure!(step_cap > 0, "--step-cap must be at least 1");
@@ -582,14 +592,20 @@ fn run_once(
         &sim_world::WorldConfig::default(),
         &mut rng_from_seed(seeds.world),
     )?;
+    world.set_sensor_noise(sensor_noise, seeds.world)?;
     let mut learner = learners::AnyPolicy::new(kind, &reading.policy_params(), seeds.policy)?;
     let result = learners::training::run_in(&mut world, &mut learner, step_cap);
     println!(
-        "{kind} seed {seed}: {} steps, {} targets, {} collisions{}",
+        "{kind} seed {seed}: {} steps, {} targets, {} collisions{}{}",
         result.total_steps,
         result.steps_per_target.len(),
         result.collisions,
-        if result.capped { " (capped)" } else { "" }
+        if result.capped { " (capped)" } else { "" },
+        if sensor_noise.is_off() {
+            String::new()
+        } else {
+            format!(", sensor noise {sensor_noise}")
+        }
     );
     println!("steps per target: {:?}", result.steps_per_target);
     if let Some(path) = state_out {
@@ -706,7 +722,8 @@ fn main() -> anyhow::Result<()> {
             step_cap,
             state_out,
             reading,
-        } => run_once(policy, seed, step_cap, state_out, &reading),
+            sensor_noise,
+        } => run_once(policy, seed, step_cap, state_out, &reading, sensor_noise),
         Command::Bag { what } => bag(what),
         Command::Network { what } => network(what),
         Command::Experiment(args) => experiment(args),

@@ -24,6 +24,9 @@ pub fn table(config: &ExperimentConfig, outcomes: &[PolicyOutcome]) -> String {
         "Figure 5: mean steps per target, {} runs per policy, seed {} (kohonav: mean ± 95% interval; paper: 10 runs)",
         config.runs, config.seed
     );
+    if let Some(note) = crate::experiment::noise_note(config) {
+        let _ = writeln!(out, "{note}");
+    }
     let mut header = format!("{:<14}", "segment");
     for o in outcomes {
         let _ = write!(header, " | {:>28}", format!("{} (kohonav / paper)", o.kind));
@@ -151,6 +154,7 @@ pub fn json(config: &ExperimentConfig, outcomes: &[PolicyOutcome]) -> Value {
         "runs": config.runs,
         "seed": config.seed,
         "step_cap": config.step_cap,
+        "sensor_noise": config.sensor_noise,
         "kohonen_params": config.params.kohonen,
         "kohonen_reading": config.params.kohonen.preset_name(),
         "lion_params": config.params.lion,
