@@ -3,8 +3,11 @@
 #
 #   launch_scripts/train.sh [--seed S] [--policy kohonen|lion|fixed] [--reading corrected|spec]
 #                           [--lockstep | --rate HZ] [--bag-dir DIR] [--domain D]
-#                           [--targets N] [--max-steps N]
+#                           [--targets N] [--max-steps N] [--sensor-noise SPEC]
 #
+# --sensor-noise sigma=CELLS,miss=P,swap=Q (any subset, or off) gives the simulator unreliable
+# sensors (kohonav_simulator --help); `kohonav experiment --sensor-noise` with the same seed and
+# SPEC takes the same steps.
 # Builds the three nodes if needed, then re-runs itself inside launch_scripts/netns.sh (a
 # network namespace with only loopback: nothing leaves the machine) and starts, as separate
 # processes, the recorder, the controller and the simulator on a fresh ROS domain. Shows the
@@ -26,7 +29,7 @@ ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 SELF="$ROOT/launch_scripts/$(basename "${BASH_SOURCE[0]}")"
 BIN="${CARGO_TARGET_DIR:-$ROOT/target}/release"
 
-usage() { sed -n '2,6p' "$SELF" | sed 's/^# \{0,1\}//' >&2; }
+usage() { sed -n '2,10p' "$SELF" | sed 's/^# \{0,1\}//' >&2; }
 die() { echo "train.sh: error: $*" >&2; exit 1; }
 bad_args() { echo "train.sh: $*" >&2; usage; exit 2; }
 
@@ -36,6 +39,7 @@ reading=corrected
 clock=(--lockstep)
 bag_dir="$ROOT/bags"
 domain=""
+sensor_noise=off
 world=()
 orig_args=("$@")
 while [[ $# -gt 0 ]]; do
@@ -47,6 +51,7 @@ while [[ $# -gt 0 ]]; do
         --rate) [[ $# -ge 2 ]] || bad_args "--rate needs a value"; clock=(--rate "$2"); shift 2 ;;
         --bag-dir) [[ $# -ge 2 ]] || bad_args "--bag-dir needs a value"; bag_dir="$2"; shift 2 ;;
         --domain) [[ $# -ge 2 ]] || bad_args "--domain needs a value"; domain="$2"; shift 2 ;;
+        --sensor-noise) [[ $# -ge 2 ]] || bad_args "--sensor-noise needs a value"; sensor_noise="$2"; shift 2 ;;
         --targets|--max-steps)
             [[ $# -ge 2 && "$2" =~ ^[0-9]+$ ]] || bad_args "$1 needs a whole number"
             world+=("$1" "$2"); shift 2 ;;
@@ -76,6 +81,10 @@ if [[ "${_KOHONAV_TRAIN_INNER:-}" != 1 ]]; then
     for b in kohonav_simulator kohonav_controller kohonav_recorder; do
         [[ -x "$BIN/$b" ]] || die "$BIN/$b is missing (cargo build --release -p $b)"
     done
+    # The simulator's own parser checks the noise (it parses values in order and stops at
+    # --version): a bad SPEC is refused here, with its message, before any DDS.
+    noise_check="$("$BIN/kohonav_simulator" --sensor-noise "$sensor_noise" --version 2>&1)" \
+        || bad_args "$(grep -m1 '^error' <<< "$noise_check")"
     # The recorder is another engineer's node; until it has its real CLI, fail clearly.
     recorder_help="$("$BIN/kohonav_recorder" --help 2>&1 || true)"
     [[ "$recorder_help" == *--out* ]] \
@@ -110,7 +119,7 @@ run_dir="$bag_dir/train-$policy-seed$seed-$stamp"
 mkdir -p "$run_dir/logs" || die "cannot create $run_dir"
 run_dir="$(cd "$run_dir" && pwd)"
 logs="$run_dir/logs"
-echo "train.sh: policy $policy, seed $seed, ${clock[*]}, ROS domain $domain (loopback only)" >&2
+echo "train.sh: policy $policy, seed $seed, ${clock[*]}, sensor noise $sensor_noise, ROS domain $domain (loopback only)" >&2
 echo "train.sh: run directory $run_dir" >&2
 
 declare -A pid=() rc=()
@@ -162,7 +171,7 @@ alive recorder || die "the recorder exited at once (status ${rc[recorder]:-?}); 
 start controller "$BIN/kohonav_controller" --domain "$domain" --policy "$policy" --reading "$reading" --seed "$seed" \
     --state "$run_dir/learner.state" --summary "$run_dir/controller.json"
 start simulator "$BIN/kohonav_simulator" --domain "$domain" --seed "$seed" "${clock[@]}" ${world[@]+"${world[@]}"} \
-    --summary "$run_dir/simulator.json"
+    --sensor-noise "$sensor_noise" --summary "$run_dir/simulator.json"
 
 # Progress: the simulator's progress lines, as they come.
 tail -n +1 -s 0.2 -F --pid="${pid[simulator]}" "$logs/simulator.log" 2> /dev/null \

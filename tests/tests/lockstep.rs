@@ -1,6 +1,6 @@
 //! The node stack over DDS, as separate processes: kohonav_simulator + kohonav_controller in
-//! lockstep move exactly as `kohonav experiment --runs 1`; bad moves are dropped and counted;
-//! the beacons (OPERATOR_HALT, SENSOR_TIMEOUT, STUCK) do what docs/protocol.md says; a
+//! lockstep move exactly as `kohonav experiment --runs 1`, with and without sensor noise; bad
+//! moves are dropped and counted; the beacons (OPERATOR_HALT, SENSOR_TIMEOUT, STUCK) do what docs/protocol.md says; a
 //! resumed controller continues at the driver's step.
 //!
 //! Run inside the loopback-only namespace: `launch_scripts/netns.sh cargo test -p kohonav_tests
@@ -27,12 +27,13 @@ fn str_of<'a>(v: &'a Value, key: &str) -> &'a str {
         .unwrap_or_else(|| panic!("no string {key} in {v}"))
 }
 
-/// `kohonav experiment --policy P --runs 1 --seed S --json`: with one run, the mean steps of
-/// target k is that run's count.
-fn experiment_counts(policy: &str, seed: u64) -> Vec<f64> {
+/// `kohonav experiment --policy P --runs 1 --seed S --json [--sensor-noise N]`: with one run,
+/// the mean steps of target k is that run's count.
+fn experiment_counts(policy: &str, seed: u64, noise: Option<&str>) -> Vec<f64> {
     let out = Command::new(bin("kohonav"))
         .args(["experiment", "--policy", policy, "--runs", "1", "--json"])
         .args(["--seed", &seed.to_string()])
+        .args(noise.map(|n| ["--sensor-noise", n]).into_iter().flatten())
         .stderr(Stdio::null())
         .output()
         .expect("running kohonav experiment");
@@ -49,9 +50,38 @@ fn experiment_counts(policy: &str, seed: u64) -> Vec<f64> {
 }
 
 fn determinism(policy: &str, seed: u64, domain: u16) {
-    let expected = experiment_counts(policy, seed);
+    determinism_with(policy, seed, domain, None, &[]);
+}
+
+/// The DDS stack (simulator with `noise` and `sim_args`) against `kohonav experiment` with the
+/// same noise: the same steps for every target. Returns the simulator's summary.
+fn determinism_with(
+    policy: &str,
+    seed: u64,
+    domain: u16,
+    noise: Option<&str>,
+    sim_args: &[&str],
+) -> Value {
+    let expected = experiment_counts(policy, seed, noise);
     assert_eq!(expected.len(), 40);
-    let mut run = Run::new(&format!("lockstep_{policy}_{seed}"), domain);
+    let name = match noise {
+        Some(_) => format!("lockstep_noisy_{policy}_{seed}"),
+        None => format!("lockstep_{policy}_{seed}"),
+    };
+    let mut run = Run::new(&name, domain);
+    let seed_arg = seed.to_string();
+    let summary = run.path("simulator.json");
+    let mut sim_flags = vec![
+        "--lockstep",
+        "--seed",
+        &seed_arg,
+        "--summary",
+        summary.to_str().unwrap(),
+    ];
+    if let Some(n) = noise {
+        sim_flags.extend(["--sensor-noise", n]);
+    }
+    sim_flags.extend(sim_args);
     let ctl = run.spawn(
         "controller",
         "kohonav_controller",
@@ -64,17 +94,7 @@ fn determinism(policy: &str, seed: u64, domain: u16) {
             run.path("controller.json").to_str().unwrap(),
         ],
     );
-    let sim = run.spawn(
-        "simulator",
-        "kohonav_simulator",
-        &[
-            "--lockstep",
-            "--seed",
-            &seed.to_string(),
-            "--summary",
-            run.path("simulator.json").to_str().unwrap(),
-        ],
-    );
+    let sim = run.spawn("simulator", "kohonav_simulator", &sim_flags);
     run.expect_exit_ok(sim, Duration::from_secs(45));
     run.expect_exit_ok(ctl, Duration::from_secs(10));
     let s = run.json("simulator.json");
@@ -99,9 +119,11 @@ fn determinism(policy: &str, seed: u64, domain: u16) {
     assert_eq!(c["outcomes_applied"].as_f64(), Some(total));
     assert_eq!(c["beacons"], serde_json::json!(["mission_complete"]));
     eprintln!(
-        "{policy} seed {seed}: {total} steps, {:.0} steps/s over DDS",
-        s["steps_per_s"].as_f64().unwrap()
+        "{policy} seed {seed}: {total} steps, {:.0} steps/s over DDS, {} re-sends",
+        s["steps_per_s"].as_f64().unwrap(),
+        s["resends"]
     );
+    s
 }
 
 #[test]
@@ -114,6 +136,28 @@ fn lockstep_over_dds_moves_exactly_as_the_experiment_kohonen() {
 fn lockstep_over_dds_moves_exactly_as_the_experiment_fixed() {
     determinism("fixed", 1, 12);
     determinism("fixed", 7, 12);
+}
+
+/// With unreliable sensors the stack still moves exactly as `kohonav experiment` with the same
+/// noise: the simulator draws each step's readings once from the world seed's noise stream.
+/// Re-sends (`--resend-after 0.0001`: each of the simulator's 50 ms housekeeping ticks
+/// re-publishes the current step) must publish the same readings and not move the stream.
+#[test]
+fn lockstep_over_dds_with_sensor_noise_moves_exactly_as_the_experiment() {
+    let noise = "sigma=1,miss=0.1,swap=0.02";
+    for (policy, seed) in [("kohonen", 1), ("fixed", 2)] {
+        let s = determinism_with(policy, seed, 19, Some(noise), &["--resend-after", "0.0001"]);
+        assert_eq!(s["sensor_noise"], noise, "{s}");
+        assert!(
+            s["resends"].as_u64().unwrap() > 0,
+            "the re-send path was taken: {s}"
+        );
+    }
+    // Without noise the same seed takes other steps, so the noise did reach the robot.
+    assert_ne!(
+        experiment_counts("kohonen", 1, Some(noise)),
+        experiment_counts("kohonen", 1, None)
+    );
 }
 
 /// Malformed moves from another process are dropped and counted; the simulator goes on.

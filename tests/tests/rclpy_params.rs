@@ -46,6 +46,8 @@ fn rclpy_parameter_client_reads_the_flags_the_nodes_were_started_with() {
                 "12",
                 "--walls",
                 "5",
+                "--sensor-noise",
+                "miss=0.1,sigma=1.5",
             ],
         ),
     );
@@ -100,7 +102,8 @@ fn rclpy_parameter_client_reads_the_flags_the_nodes_were_started_with() {
         );
     }
 
-    // The simulator: --seed 17 --rate 4 --max-steps 100000 --size 30 --targets 12 --walls 5.
+    // The simulator: --seed 17 --rate 4 --max-steps 100000 --size 30 --targets 12 --walls 5
+    // --sensor-noise miss=0.1,sigma=1.5.
     assert_eq!(param(sim, "seed"), &json!(17));
     assert_eq!(sim["types"]["seed"], json!(INTEGER));
     assert_eq!(param(sim, "max_steps"), &json!(100000));
@@ -121,6 +124,12 @@ fn rclpy_parameter_client_reads_the_flags_the_nodes_were_started_with() {
     assert_eq!(param(sim, "height"), &json!(30));
     assert_eq!(param(sim, "targets"), &json!(12));
     assert_eq!(param(sim, "walls"), &json!(5));
+    // The noise in its written form, every key, as the summary JSON has it.
+    assert_eq!(
+        param(sim, "sensor_noise"),
+        &json!("sigma=1.5,miss=0.1,swap=0")
+    );
+    assert_eq!(sim["types"]["sensor_noise"], json!(STRING));
     // The same through a plain rcl_interfaces/srv/GetParameters call.
     assert_eq!(sim["raw"]["seed"], json!(17));
 

@@ -16,7 +16,11 @@
 //!   counted as `early_move`; more than 1000 ahead is `far_future_move`;
 //! * once every target is captured the simulator executes no more moves and waits up to
 //!   [`Config::finish_timeout`] for the MISSION_COMPLETE beacon, then stops anyway;
-//! * `--max-steps N`: after move N-1 it publishes that move's outcome and stops.
+//! * `--max-steps N`: after move N-1 it publishes that move's outcome and stops;
+//! * `--sensor-noise`: the readings of each step are drawn once, when the step begins
+//!   ([`World::observe`], the noise stream of the world's seed, as `kohonav experiment` draws
+//!   them), and a re-send publishes the same readings again, so re-sends never move the noise
+//!   stream; pose, map and targets are the truth.
 
 use std::path::PathBuf;
 use std::pin::pin;
@@ -38,7 +42,7 @@ use kohonav_node::{
 use ros2_client::{NodeOptions, ParameterValue};
 use serde::Serialize;
 use sim_world::rng::rng_from_seed;
-use sim_world::{Move, Outcome, RunSeeds, World, WorldConfig};
+use sim_world::{Move, Outcome, Readings, RunSeeds, SensorNoise, World, WorldConfig};
 
 const NODE: &str = "simulator";
 
@@ -106,6 +110,11 @@ pub struct Cli {
     pub max_steps: Option<u64>,
     #[command(flatten)]
     pub world: WorldArgs,
+    /// Unreliable sensors, as `kohonav experiment --sensor-noise` takes them:
+    /// `sigma=CELLS,miss=P,swap=Q` (any subset; distance noise, missed detections, wall/target
+    /// swapped), or `off`. Applies to the readings published, never to the world.
+    #[arg(long, value_name = "SPEC", default_value = "off")]
+    pub sensor_noise: SensorNoise,
     /// Also write the summary as JSON to this file.
     #[arg(long, value_name = "FILE")]
     pub summary: Option<PathBuf>,
@@ -135,6 +144,7 @@ impl Cli {
             dds: self.dds.resolve()?,
             seed: self.seed,
             world,
+            sensor_noise: self.sensor_noise,
             clock: match self.rate {
                 Some(rate_hz) => Clock::RealTime { rate_hz },
                 None => Clock::Lockstep,
@@ -164,6 +174,8 @@ pub struct Config {
     pub dds: DdsConfig,
     pub seed: u64,
     pub world: WorldConfig,
+    /// Noise on the published readings (none by default).
+    pub sensor_noise: SensorNoise,
     pub clock: Clock,
     pub max_steps: Option<u64>,
     pub summary: Option<PathBuf>,
@@ -182,6 +194,7 @@ impl Config {
             dds,
             seed,
             world: WorldConfig::default(),
+            sensor_noise: SensorNoise::NONE,
             clock: Clock::Lockstep,
             max_steps: None,
             summary: None,
@@ -216,11 +229,12 @@ impl Config {
         if let Some(p) = &self.summary {
             fsutil::check_writable_location(p).context("--summary")?;
         }
-        let world = World::generate(
-            &self.world,
-            &mut rng_from_seed(RunSeeds::new(self.seed, 0).world),
-        )
-        .context("drawing the world")?;
+        let world_seed = RunSeeds::new(self.seed, 0).world;
+        let mut world = World::generate(&self.world, &mut rng_from_seed(world_seed))
+            .context("drawing the world")?;
+        world
+            .set_sensor_noise(self.sensor_noise, world_seed)
+            .context("--sensor-noise")?;
         Ok(world)
     }
 
@@ -248,6 +262,10 @@ impl Config {
                 ("walls", int(w.walls.count.into())),
                 ("wall_min", int(w.walls.min_len.into())),
                 ("wall_max", int(w.walls.max_len.into())),
+                (
+                    "sensor_noise",
+                    ParameterValue::String(self.sensor_noise.to_string()),
+                ),
             ],
         )
     }
@@ -305,6 +323,8 @@ pub struct Summary {
     pub clock: &'static str,
     pub rate_hz: Option<f64>,
     pub world: WorldConfig,
+    /// The readings' noise, as `--sensor-noise` writes it (`sigma=0,miss=0,swap=0`: none).
+    pub sensor_noise: SensorNoise,
     /// Steps executed (moves, and in real time the steps stood still).
     pub steps: u64,
     pub targets_total: u32,
@@ -343,6 +363,9 @@ impl Summary {
             self.targets_total,
             self.collisions
         );
+        if !self.sensor_noise.is_off() {
+            s += &format!(", sensor noise {}", self.sensor_noise);
+        }
         if self.clock == "realtime" {
             s += &format!(", {} steps stood still", self.stand_stills);
         }
@@ -374,6 +397,8 @@ impl Summary {
 /// The simulated robot between steps.
 struct Sim {
     world: World,
+    /// What the sensors report for `step`, drawn once when the step began.
+    readings: Readings,
     max_range: f32,
     /// The step whose readings are out and whose move is awaited.
     step: u64,
@@ -406,6 +431,7 @@ impl Sim {
             }
         };
         self.step += 1;
+        self.readings = self.world.observe();
         self.since_capture += 1;
         match outcome {
             Outcome::Capture => {
@@ -507,9 +533,8 @@ impl Pubs {
             let msg = outcome_msg(o, k - 1, sim.targets_remaining(), stamp);
             self.outcome.publish(node, msg, &mut sim.warnings);
         }
-        let readings = sim.world.sense();
         for (i, publisher) in self.sensors.iter_mut().enumerate() {
-            let msg = reading_msg(readings[i], i, k, sim.max_range, stamp);
+            let msg = reading_msg(sim.readings[i], i, k, sim.max_range, stamp);
             publisher.publish(node, msg, &mut sim.warnings);
         }
         if with_pose {
@@ -552,7 +577,7 @@ pub async fn run_async(config: Config) -> anyhow::Result<Summary> {
     run_world(config, world).await
 }
 
-async fn run_world(config: Config, world: World) -> anyhow::Result<Summary> {
+async fn run_world(config: Config, mut world: World) -> anyhow::Result<Summary> {
     let mut shutdown = Shutdown::install()?;
     let mut node = RosNode::new(&config.dds, NODE, config.parameters())
         .context("creating the simulator node")?;
@@ -565,6 +590,7 @@ async fn run_world(config: Config, world: World) -> anyhow::Result<Summary> {
     let max_range = world.sensor_range() as f32;
     let targets_total = world.targets_remaining();
     let mut sim = Sim {
+        readings: world.observe(),
         world,
         max_range,
         step: 0,
@@ -582,7 +608,7 @@ async fn run_world(config: Config, world: World) -> anyhow::Result<Summary> {
     };
     let lockstep = config.clock == Clock::Lockstep;
     log::info!(
-        "{}: seed {}, {}x{} world, {} targets, {} walls, {}",
+        "{}: seed {}, {}x{} world, {} targets, {} walls, {}, sensor noise {}",
         node.name(),
         config.seed,
         config.world.width,
@@ -592,6 +618,11 @@ async fn run_world(config: Config, world: World) -> anyhow::Result<Summary> {
         match config.clock {
             Clock::Lockstep => "lockstep".to_string(),
             Clock::RealTime { rate_hz } => format!("real time at {rate_hz} Hz"),
+        },
+        if config.sensor_noise.is_off() {
+            "off".to_string()
+        } else {
+            config.sensor_noise.to_string()
         }
     );
 
@@ -723,6 +754,7 @@ async fn run_world(config: Config, world: World) -> anyhow::Result<Summary> {
             Clock::Lockstep => None,
         },
         world: config.world,
+        sensor_noise: config.sensor_noise,
         steps: sim.step,
         targets_total,
         targets_captured: targets_total - sim.world.targets_remaining(),
@@ -772,8 +804,9 @@ mod tests {
     use kohonav_msgs::std_msgs::Header;
 
     fn sim(config: &Config) -> Sim {
-        let world = config.validate().unwrap();
+        let mut world = config.validate().unwrap();
         Sim {
+            readings: world.observe(),
             max_range: world.sensor_range() as f32,
             world,
             step: 0,
@@ -875,5 +908,55 @@ mod tests {
         }
         assert_eq!(s.steps_per_target, expected.steps_per_target);
         assert_eq!(s.collisions, expected.collisions);
+    }
+
+    /// With noise, the readings the simulator publishes (drawn once per step) are those
+    /// `run_in` gives the policy in the same noisy world, step for step.
+    #[test]
+    fn noisy_readings_are_those_of_run_in() {
+        use learners::training::run_observed;
+        use learners::{AnyPolicy, Policy, PolicyKind, PolicyParams};
+        let mut config = Config::new(DdsConfig::local(0), 5);
+        config.sensor_noise = "sigma=1,miss=0.1,swap=0.02".parse().unwrap();
+        let mut s = sim(&config);
+        let seeds = RunSeeds::new(5, 0);
+        let mut p =
+            AnyPolicy::new(PolicyKind::Kohonen, &PolicyParams::default(), seeds.policy).unwrap();
+        let mut q = p.clone();
+        let mut seen = Vec::new();
+        let expected = run_observed(&mut config.validate().unwrap(), &mut q, 100_000, |st, _| {
+            seen.push(format!("{:?}", st.readings))
+        });
+        let mut truth_differs = 0;
+        while s.world.targets_remaining() > 0 {
+            assert_eq!(
+                format!("{:?}", s.readings),
+                seen[s.step as usize],
+                "step {}",
+                s.step
+            );
+            truth_differs += usize::from(format!("{:?}", s.world.sense()) != seen[s.step as usize]);
+            let m = p.act(&s.readings);
+            let o = s.execute(Some(m));
+            p.outcome(o);
+        }
+        assert_eq!(s.steps_per_target, expected.steps_per_target);
+        assert!(truth_differs > 100, "the noise is on: {truth_differs}");
+    }
+
+    #[test]
+    fn bad_sensor_noise_is_refused_before_dds() {
+        let mut c = Config::new(DdsConfig::local(0), 1);
+        c.sensor_noise.miss = 1.5;
+        let e = format!("{:#}", c.validate().unwrap_err());
+        assert!(
+            e.contains("--sensor-noise") && e.contains("miss must be a probability"),
+            "{e}"
+        );
+        let e = Cli::try_parse_from(["kohonav_simulator", "--sensor-noise", "sigma=1,fog=2"])
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(e.contains("unknown key \"fog\""), "{e}");
     }
 }
