@@ -9,6 +9,7 @@ pub mod network_plot;
 pub mod paper;
 pub mod plot;
 pub mod report;
+pub mod robustness;
 pub mod stats;
 pub mod study;
 mod svg;

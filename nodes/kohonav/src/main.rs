@@ -28,6 +28,12 @@ struct Cli {
 enum Command {
     /// Figure 5: N training runs per policy, mean steps per target beside the paper's numbers.
     Experiment(ExperimentArgs),
+    /// The experiment's paired runs under unreliable sensors: all-40 and last-target steps per
+    /// target for each policy in each cell of a σ × miss × swap grid.
+    ///
+    /// Run `r` of every policy in every cell sees the world of `RunSeeds::new(seed, r)` and
+    /// draws its noise from that world seed's noise stream (the same numbers in every cell).
+    Robustness(RobustnessArgs),
     /// The experiment's paired runs, instrumented: why a policy needs the steps it needs.
     ///
     /// Per policy and per segment (a step belongs to the target hunted when it was taken; a run
@@ -298,6 +304,55 @@ struct ExperimentArgs {
 }
 
 #[derive(Args)]
+struct RobustnessArgs {
+    /// Policies, comma-separated (kohonen, lion, fixed, all).
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "all")]
+    policy: Vec<PolicyChoice>,
+    /// Independent training runs per policy per cell.
+    #[arg(long, default_value_t = 1000)]
+    runs: u32,
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Steps after which a run stops and is counted as capped.
+    #[arg(long, default_value_t = DEFAULT_STEP_CAP)]
+    step_cap: u64,
+    /// Distance noise's standard deviations, in cells.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "0,1,3",
+        allow_negative_numbers = true
+    )]
+    sigma: Vec<f32>,
+    /// Probabilities of a missed detection.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "0,0.1,0.3",
+        allow_negative_numbers = true
+    )]
+    miss: Vec<f32>,
+    /// Probabilities of a wall/target swap.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "0",
+        allow_negative_numbers = true
+    )]
+    swap: Vec<f32>,
+    #[command(flatten)]
+    reading: ReadingArgs,
+    #[command(flatten)]
+    world: WorldArgs,
+    /// Print the result as JSON instead of the tables.
+    #[arg(long)]
+    json: bool,
+    /// Also draw the two panels (all 40, target 40) to this SVG file.
+    #[arg(long)]
+    plot: Option<PathBuf>,
+}
+
+#[derive(Args)]
 struct DiagnoseArgs {
     #[command(flatten)]
     runs: RunsArgs,
@@ -491,6 +546,52 @@ fn experiment(args: ExperimentArgs) -> anyhow::Result<()> {
         )
         .with_context(|| format!("writing the plot to {}", path.display()))?;
         eprintln!("Figure 5 drawn to {}", path.display());
+    }
+    Ok(())
+}
+
+fn robustness(args: RobustnessArgs) -> anyhow::Result<()> {
+    use kohonav::robustness::{self, Grid};
+    let mut kinds: Vec<PolicyKind> = Vec::new();
+    for k in args.policy.iter().flat_map(|c| c.kinds()) {
+        if !kinds.contains(&k) {
+            kinds.push(k);
+        }
+    }
+    let mut base = ExperimentConfig::new(kinds, args.runs, args.seed);
+    base.step_cap = args.step_cap;
+    apply_world(&mut base.world, &args.world);
+    base.params.kohonen = args.reading.params();
+    base.validate()?;
+    let grid = Grid {
+        sigma: args.sigma,
+        miss: args.miss,
+        swap: args.swap,
+    };
+    grid.validate()?;
+    let total = u64::from(base.runs) * base.policies.len() as u64 * grid.cells().len() as u64;
+    let bar = progress_bar(total, "runs");
+    let started = std::time::Instant::now();
+    let cells = robustness::run_robustness(&base, &grid, &|| bar.inc(1))?;
+    bar.finish_and_clear();
+    eprintln!(
+        "{} cells x {} policies x {} runs in {:.1} s",
+        cells.len(),
+        base.policies.len(),
+        base.runs,
+        started.elapsed().as_secs_f64()
+    );
+    if args.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&robustness::json(&base, &grid, &cells))?
+        );
+    } else {
+        print!("{}", robustness::table(&base, &cells));
+    }
+    if let Some(path) = args.plot {
+        write_file(&path, &robustness::svg(&base, &grid, &cells))?;
+        eprintln!("robustness drawn to {}", path.display());
     }
     Ok(())
 }
@@ -728,6 +829,7 @@ fn main() -> anyhow::Result<()> {
         Command::Network { what } => network(what),
         Command::Experiment(args) => experiment(args),
         Command::Diagnose(args) => diagnose(args),
+        Command::Robustness(args) => robustness(args),
         Command::Sweep { what } => sweep(what),
         Command::Study { what } => study(what),
         Command::World { seed, svg, world } => {

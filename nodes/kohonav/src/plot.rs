@@ -16,7 +16,7 @@ const RIGHT: f64 = 180.0;
 const TOP: f64 = 40.0;
 const BOTTOM: f64 = 50.0;
 
-fn colour(kind: PolicyKind) -> &'static str {
+pub(crate) fn colour(kind: PolicyKind) -> &'static str {
     match kind {
         PolicyKind::Kohonen => "#1f77b4",
         PolicyKind::Lion => "#d62728",

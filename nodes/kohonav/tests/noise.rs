@@ -1,5 +1,5 @@
-//! `--sensor-noise` as a user runs it: the noise reaches the robot the same way in `run`,
-//! `experiment` and `diagnose`; no noise is no change at all.
+//! `--sensor-noise` and `kohonav robustness` as a user runs them: the noise reaches the robot
+//! the same way in `run`, `experiment` and every robustness cell; no noise is no change at all.
 
 use std::process::{Command, Output};
 
@@ -91,6 +91,107 @@ fn no_noise_is_no_change() {
     assert!(diag.contains(&format!("Sensor noise: {NOISE} ")), "{diag}");
 }
 
+fn cell<'a>(doc: &'a Value, noise: &str) -> &'a Value {
+    doc["cells"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|c| c["sensor_noise"] == noise)
+        .unwrap_or_else(|| panic!("no cell {noise}"))
+}
+
+#[test]
+fn robustness_cells_are_paired_experiments() {
+    let dir = std::env::temp_dir().join(format!("kohonav-robustness-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let svg = dir.join("robustness.svg");
+    let doc = json(&[
+        "robustness",
+        "--policy",
+        "kohonen,fixed",
+        "--runs",
+        "12",
+        "--seed",
+        "4",
+        "--sigma",
+        "0,2",
+        "--miss",
+        "0,0.2",
+        "--swap",
+        "0,0.05",
+        "--json",
+        "--plot",
+        svg.to_str().unwrap(),
+    ]);
+    assert_eq!(doc["cells"].as_array().unwrap().len(), 8);
+    assert_eq!(doc["grid"]["miss"], serde_json::json!([0.0, 0.2]));
+    // Each cell is `kohonav experiment` with that noise, run for run.
+    for noise in ["sigma=0,miss=0,swap=0", "sigma=2,miss=0.2,swap=0.05"] {
+        let exp = json(&[
+            "experiment",
+            "--policy",
+            "all",
+            "--runs",
+            "12",
+            "--seed",
+            "4",
+            "--sensor-noise",
+            noise,
+            "--json",
+        ]);
+        let c = cell(&doc, noise);
+        for policy in ["kohonen", "fixed"] {
+            let p = &c["policies"][policy];
+            let e = &exp["policies"][policy];
+            assert_eq!(
+                p["all_40"]["mean"], e["segments"]["all_40"],
+                "{noise} {policy}"
+            );
+            assert_eq!(
+                p["final"]["mean"], e["segments"]["final"],
+                "{noise} {policy}"
+            );
+            assert_eq!(p["all_40"]["ci95"], e["segments_ci95"]["all_40"]);
+            assert_eq!(p["total_steps"], e["total_steps"]);
+        }
+        assert!(
+            c["policies"]["lion"].is_null(),
+            "only the policies asked for"
+        );
+    }
+    // Every reading takes the same draws whatever the settings, so σ changes only distances:
+    // the fixed behaviour, which looks only at classes, runs the same at σ = 0 and σ = 2.
+    for (a, b) in [
+        ("sigma=0,miss=0.2,swap=0.05", "sigma=2,miss=0.2,swap=0.05"),
+        ("sigma=0,miss=0,swap=0", "sigma=2,miss=0,swap=0"),
+    ] {
+        let (pa, pb) = (&cell(&doc, a)["policies"], &cell(&doc, b)["policies"]);
+        assert_eq!(pa["fixed"], pb["fixed"], "{a} vs {b}");
+        assert_ne!(pa["kohonen"], pb["kohonen"], "{a} vs {b}");
+    }
+    let text = std::fs::read_to_string(&svg).unwrap();
+    assert!(text.starts_with("<svg") && text.trim_end().ends_with("</svg>"));
+    assert_eq!(text.matches(r#"<circle class="mean fixed""#).count(), 16);
+    assert!(text.contains("σ = 2") && text.contains("aim 150"));
+    std::fs::remove_dir_all(&dir).unwrap();
+
+    let table = ok(&[
+        "robustness",
+        "--policy",
+        "fixed",
+        "--runs",
+        "3",
+        "--sigma",
+        "0",
+        "--miss",
+        "0.1",
+    ]);
+    assert!(
+        table.contains("all 40 targets") && table.contains("target 40 (the last)"),
+        "{table}"
+    );
+}
+
 /// Runs `args`, expecting a clear error: non-zero exit, `needle` in stderr, no panic.
 fn refused(args: &[&str], needle: &str) {
     let out = kohonav(args);
@@ -117,4 +218,21 @@ fn bad_noise_settings_get_clear_messages() {
         &["diagnose", "--sensor-noise", "sigma=-1"],
         "sigma must be a finite number of cells >= 0",
     );
+    refused(
+        &["robustness", "--miss", "0.1,0.1", "--runs", "1"],
+        "--miss: 0.1 is given twice",
+    );
+    refused(
+        &["robustness", "--swap", "1.5", "--runs", "1"],
+        "swap must be a probability",
+    );
+    refused(
+        &["robustness", "--sigma", "-3", "--runs", "1"],
+        "sigma must be a finite number",
+    );
+    refused(
+        &["robustness", "--policy", "kohonen,tiger"],
+        "invalid value 'tiger'",
+    );
+    refused(&["robustness", "--runs", "0"], "--runs must be at least 1");
 }
