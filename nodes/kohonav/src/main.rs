@@ -11,7 +11,7 @@ use learners::kohonen::{
     ReadingPreset, RhoShape, ShiftTiming,
 };
 use sim_world::rng::rng_from_seed;
-use sim_world::{RunSeeds, World};
+use sim_world::{RunSeeds, SensorNoise, World};
 
 #[derive(Parser)]
 #[command(
@@ -28,6 +28,12 @@ struct Cli {
 enum Command {
     /// Figure 5: N training runs per policy, mean steps per target beside the paper's numbers.
     Experiment(ExperimentArgs),
+    /// The experiment's paired runs under unreliable sensors: all-40 and last-target steps per
+    /// target for each policy in each cell of a σ × miss × swap grid.
+    ///
+    /// Run `r` of every policy in every cell sees the world of `RunSeeds::new(seed, r)` and
+    /// draws its noise from that world seed's noise stream (the same numbers in every cell).
+    Robustness(RobustnessArgs),
     /// The experiment's paired runs, instrumented: why a policy needs the steps it needs.
     ///
     /// Per policy and per segment (a step belongs to the target hunted when it was taken; a run
@@ -67,6 +73,10 @@ enum Command {
         state_out: Option<PathBuf>,
         #[command(flatten)]
         reading: ReadingArgs,
+        /// Unreliable sensors: `sigma=CELLS,miss=P,swap=Q` (any subset) or `off`; the run's
+        /// readings are then those `kohonav_simulator --sensor-noise` publishes.
+        #[arg(long, value_name = "SPEC", default_value = "off")]
+        sensor_noise: SensorNoise,
     },
     /// Read recorded bags: what is in them, a learner over their sensor stream, a picture.
     Bag {
@@ -309,6 +319,10 @@ struct RunsArgs {
     reading: ReadingArgs,
     #[command(flatten)]
     world: WorldArgs,
+    /// Unreliable sensors: `sigma=CELLS,miss=P,swap=Q` (any subset, any order; distance
+    /// noise's s.d. in cells, P(object not detected), P(wall/target swapped)) or `off`.
+    #[arg(long, value_name = "SPEC", default_value = "off")]
+    sensor_noise: SensorNoise,
 }
 
 impl RunsArgs {
@@ -316,6 +330,7 @@ impl RunsArgs {
         let mut config = ExperimentConfig::new(self.policy.kinds(), self.runs, self.seed);
         config.step_cap = self.step_cap;
         apply_world(&mut config.world, &self.world);
+        config.sensor_noise = self.sensor_noise;
         config.params.kohonen = self.reading.params();
         config.validate()?;
         Ok(config)
@@ -330,6 +345,55 @@ struct ExperimentArgs {
     #[arg(long)]
     json: bool,
     /// Also draw Figure 5 to this SVG file.
+    #[arg(long)]
+    plot: Option<PathBuf>,
+}
+
+#[derive(Args)]
+struct RobustnessArgs {
+    /// Policies, comma-separated (kohonen, lion, fixed, all).
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "all")]
+    policy: Vec<PolicyChoice>,
+    /// Independent training runs per policy per cell.
+    #[arg(long, default_value_t = 1000)]
+    runs: u32,
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Steps after which a run stops and is counted as capped.
+    #[arg(long, default_value_t = DEFAULT_STEP_CAP)]
+    step_cap: u64,
+    /// Distance noise's standard deviations, in cells.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "0,1,3",
+        allow_negative_numbers = true
+    )]
+    sigma: Vec<f32>,
+    /// Probabilities of a missed detection.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "0,0.1,0.3",
+        allow_negative_numbers = true
+    )]
+    miss: Vec<f32>,
+    /// Probabilities of a wall/target swap.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "0",
+        allow_negative_numbers = true
+    )]
+    swap: Vec<f32>,
+    #[command(flatten)]
+    reading: ReadingArgs,
+    #[command(flatten)]
+    world: WorldArgs,
+    /// Print the result as JSON instead of the tables.
+    #[arg(long)]
+    json: bool,
+    /// Also draw the two panels (all 40, target 40) to this SVG file.
     #[arg(long)]
     plot: Option<PathBuf>,
 }
@@ -532,6 +596,52 @@ fn experiment(args: ExperimentArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+fn robustness(args: RobustnessArgs) -> anyhow::Result<()> {
+    use kohonav::robustness::{self, Grid};
+    let mut kinds: Vec<PolicyKind> = Vec::new();
+    for k in args.policy.iter().flat_map(|c| c.kinds()) {
+        if !kinds.contains(&k) {
+            kinds.push(k);
+        }
+    }
+    let mut base = ExperimentConfig::new(kinds, args.runs, args.seed);
+    base.step_cap = args.step_cap;
+    apply_world(&mut base.world, &args.world);
+    base.params.kohonen = args.reading.params();
+    base.validate()?;
+    let grid = Grid {
+        sigma: args.sigma,
+        miss: args.miss,
+        swap: args.swap,
+    };
+    grid.validate()?;
+    let total = u64::from(base.runs) * base.policies.len() as u64 * grid.cells().len() as u64;
+    let bar = progress_bar(total, "runs");
+    let started = std::time::Instant::now();
+    let cells = robustness::run_robustness(&base, &grid, &|| bar.inc(1))?;
+    bar.finish_and_clear();
+    eprintln!(
+        "{} cells x {} policies x {} runs in {:.1} s",
+        cells.len(),
+        base.policies.len(),
+        base.runs,
+        started.elapsed().as_secs_f64()
+    );
+    if args.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&robustness::json(&base, &grid, &cells))?
+        );
+    } else {
+        print!("{}", robustness::table(&base, &cells));
+    }
+    if let Some(path) = args.plot {
+        write_file(&path, &robustness::svg(&base, &grid, &cells))?;
+        eprintln!("robustness drawn to {}", path.display());
+    }
+    Ok(())
+}
+
 fn diagnose(args: DiagnoseArgs) -> anyhow::Result<()> {
     use kohonav::diagnose;
     let config = args.runs.config()?;
@@ -620,6 +730,7 @@ fn run_once(
     step_cap: u64,
     state_out: Option<PathBuf>,
     reading: &ReadingArgs,
+    sensor_noise: SensorNoise,
 ) -> anyhow::Result<()> {
     let kind = single(policy)?;
     anyhow::ensure!(step_cap > 0, "--step-cap must be at least 1");
@@ -628,14 +739,20 @@ fn run_once(
         &sim_world::WorldConfig::default(),
         &mut rng_from_seed(seeds.world),
     )?;
+    world.set_sensor_noise(sensor_noise, seeds.world)?;
     let mut learner = learners::AnyPolicy::new(kind, &reading.policy_params(), seeds.policy)?;
     let result = learners::training::run_in(&mut world, &mut learner, step_cap);
     println!(
-        "{kind} seed {seed}: {} steps, {} targets, {} collisions{}",
+        "{kind} seed {seed}: {} steps, {} targets, {} collisions{}{}",
         result.total_steps,
         result.steps_per_target.len(),
         result.collisions,
-        if result.capped { " (capped)" } else { "" }
+        if result.capped { " (capped)" } else { "" },
+        if sensor_noise.is_off() {
+            String::new()
+        } else {
+            format!(", sensor noise {sensor_noise}")
+        }
     );
     println!("steps per target: {:?}", result.steps_per_target);
     if let Some(path) = state_out {
@@ -752,11 +869,13 @@ fn main() -> anyhow::Result<()> {
             step_cap,
             state_out,
             reading,
-        } => run_once(policy, seed, step_cap, state_out, &reading),
+            sensor_noise,
+        } => run_once(policy, seed, step_cap, state_out, &reading, sensor_noise),
         Command::Bag { what } => bag(what),
         Command::Network { what } => network(what),
         Command::Experiment(args) => experiment(args),
         Command::Diagnose(args) => diagnose(args),
+        Command::Robustness(args) => robustness(args),
         Command::Sweep { what } => sweep(what),
         Command::Study { what } => study(what),
         Command::World { seed, svg, world } => {
