@@ -1,12 +1,14 @@
 //! One Kohonen controller step (winner, weights, activities, values, move) on recorded inputs,
-//! on the paper's chain and on the 16×16 map, beside the fixed behaviour and the Lion stand-in
-//! on the same inputs.
+//! on the paper's chain, with the dithering penalty, with learned masking and on the 16×16 map,
+//! beside the fixed behaviour and the Lion stand-in on the same inputs.
 
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use learners::kohonen::{KOHONEN_2D, ReadingPreset};
-use learners::{FixedBehaviour, KohonenLearner, KohonenParams, LionParams, LionStandIn, Policy};
+use learners::{
+    FixedBehaviour, KohonenLearner, KohonenParams, LionParams, LionStandIn, Policy, PolicyKind,
+};
 use sim_world::rng::rng_from_seed;
 use sim_world::{Outcome, Readings, RunSeeds, World, WorldConfig};
 
@@ -56,6 +58,13 @@ fn steps(c: &mut Criterion) {
         KohonenLearner::new(KohonenParams::default(), 1).unwrap(),
         &inputs,
     );
+    for (name, kind) in [
+        ("kohonen_dither_step", PolicyKind::KohonenDither),
+        ("kohonen_gate_step", PolicyKind::KohonenGate),
+    ] {
+        let params = kind.kohonen_params(&KohonenParams::default());
+        bench_step(c, name, KohonenLearner::new(params, 1).unwrap(), &inputs);
+    }
     bench_step(
         c,
         "kohonen_2d_step",
