@@ -5,8 +5,10 @@
 Subscribes (reliable, transient local, keep last 1) and waits until a beacon with reason
 --expect arrives; a late joiner must still get the last beacon raised before it started. With
 --halt it then publishes Beacon{OPERATOR_HALT} (latched too) and keeps spinning for a second.
-Prints one RESULT line: every beacon received (reason, step, detail, frame_id, seconds after
-the subscription was made) and whether the expected one came.
+Prints one RESULT line: every beacon received (reason, step, detail, frame_id, header stamp,
+seconds after the subscription was made), the wall-clock time just before the subscription was
+made (`subscribed_at_ns`, the clock the nodes stamp with: a latched beacon stamped earlier was
+raised before this probe joined) and whether the expected one came.
 """
 
 import argparse
@@ -33,12 +35,13 @@ def main():
     ex = SingleThreadedExecutor()
     ex.add_node(node)
     got = []
-    t0 = time.monotonic()
     topic = rt.topic("/robot/beacon", args.namespace)
+    subscribed_at_ns = time.time_ns()
+    t0 = time.monotonic()
 
     def on_beacon(m):
         got.append({"reason": m.reason, "step": m.step, "detail": m.detail,
-                    "frame_id": m.header.frame_id, "stamp_sec": m.header.stamp.sec,
+                    "frame_id": m.header.frame_id, "stamp_sec": m.header.stamp.sec, "stamp_nanosec": m.header.stamp.nanosec,
                     "after_s": round(time.monotonic() - t0, 3)})
 
     node.create_subscription(Beacon, topic, on_beacon, rt.latched_qos())
@@ -54,7 +57,8 @@ def main():
         end = time.monotonic() + 1.0
         while time.monotonic() < end:
             ex.spin_once(timeout_sec=0.05)
-    rt.emit({"expected_seen": bool(ok), "beacons": got, "halt_sent": halted})
+    rt.emit({"expected_seen": bool(ok), "beacons": got, "halt_sent": halted,
+             "subscribed_at_ns": subscribed_at_ns})
     node.destroy_node()
     rclpy.shutdown()
 
