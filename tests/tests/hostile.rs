@@ -6,20 +6,24 @@
 //! kohonav_hostile sends only messages no node may accept: undecodable bytes, contract
 //! violations (NaN / infinite / negative distances, unknown codes, wrong frame_ids, ...), and
 //! valid messages of steps at least 10 before the controller's newest move or a million or
-//! more after it (those only once the controller is synced). It checks every payload as the
-//! nodes would decode it and discards, unsent, any that could pass for a current step, so the
-//! run must not change.
+//! more after it (those only once the controller is synced). It discards, unsent, any random,
+//! wrong-type or truncated payload that could pass for a current step, so the run must not
+//! change; the contract violations it always sends (a node's check that let one through would
+//! change the run), and none of them may pass the nodes' own checks. With `--burst` it counts
+//! exactly: every contract violation sent to a lone controller or simulator must show up in its
+//! bad-message counts.
 //!
 //! Run inside the loopback-only namespace: `launch_scripts/netns.sh cargo test --release -p
 //! kohonav_tests --test hostile`. Domains 61..=69. The tests take a lock so that they run one
 //! at a time (each floods the loopback; two at once on two cores would slow each other).
 
+use std::collections::BTreeMap;
 use std::process::{Command, Stdio};
 use std::sync::Mutex;
 use std::time::Duration;
 
 use kohonav_tests::{Run, bin, require_loopback_only, scratch_dir};
-use serde_json::Value;
+use serde_json::{Value, json};
 
 static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
 
@@ -58,6 +62,82 @@ fn experiment_counts(policy: &str, seed: u64, extra: &[&str]) -> Vec<u64> {
 /// Lines a node logged at warn level.
 fn warn_lines(log: &str) -> usize {
     log.lines().filter(|l| l.contains(" warn: ")).count()
+}
+
+/// The rate limit, line by line: a node's warning lines (`<bin> <secs> warn: <node>: <kind>:
+/// ...`, seconds since its start) per kind. Every kind's lines must be at least a second
+/// apart, except the one "N more suppressed; M in all" line the exit flush may add as that
+/// kind's last. Returns the rate-limited (not flush) lines per kind.
+fn check_rate_limited(log: &str, node: &str) -> BTreeMap<String, usize> {
+    let mut times: BTreeMap<String, Vec<(f64, bool)>> = BTreeMap::new();
+    for l in log.lines().filter(|l| l.contains(" warn: ")) {
+        let (head, rest) = l.split_once(" warn: ").unwrap();
+        let t: f64 = head
+            .split_whitespace()
+            .last()
+            .and_then(|x| x.parse().ok())
+            .unwrap_or_else(|| panic!("{node}: no time in warning line {l:?}"));
+        let rest = rest.strip_prefix(&format!("{node}: ")).unwrap_or(rest);
+        let (kind, detail) = rest
+            .split_once(": ")
+            .unwrap_or_else(|| panic!("{node}: no kind in warning line {l:?}"));
+        // The exit flush's line: only the counts, no detail.
+        let flush = detail.ends_with(" in all")
+            && detail
+                .split_once(" more suppressed; ")
+                .is_some_and(|(a, b)| {
+                    a.parse::<u64>().is_ok()
+                        && b.strip_suffix(" in all")
+                            .is_some_and(|n| n.parse::<u64>().is_ok())
+                });
+        times.entry(kind.to_string()).or_default().push((t, flush));
+    }
+    for (kind, v) in &times {
+        let flushes = v.iter().filter(|x| x.1).count();
+        assert!(
+            flushes <= 1 && (flushes == 0 || v.last().unwrap().1),
+            "{node} {kind}: {flushes} exit-flush lines, or one before other lines: {v:?}"
+        );
+        let limited: Vec<f64> = v.iter().filter(|x| !x.1).map(|x| x.0).collect();
+        for w in limited.windows(2) {
+            // The log's times are rounded to the millisecond.
+            assert!(
+                w[1] - w[0] >= 0.999,
+                "{node} {kind}: warning lines at {:.3} s and {:.3} s, less than a second apart\n{log}",
+                w[0],
+                w[1]
+            );
+        }
+    }
+    times
+        .into_iter()
+        .map(|(k, v)| (k, v.iter().filter(|x| !x.1).count()))
+        .collect()
+}
+
+/// The contract-violation categories of kohonav_hostile: always sent, never discarded.
+const CONTRACT: [&str; 9] = [
+    "nan_distance",
+    "inf_distance",
+    "negative_distance",
+    "unknown_kind",
+    "wrong_frame_id",
+    "bad_max_range",
+    "unknown_result",
+    "bad_targets_remaining",
+    "unknown_move",
+];
+
+/// The hostile's contract violations: none discarded, none that the nodes' checks accept.
+fn check_contract_categories(h: &Value) {
+    assert_eq!(
+        h["passed_validate"],
+        json!({}),
+        "contract violations that the nodes' validate() accepts: {h}"
+    );
+    for c in CONTRACT {
+        assert_eq!(count(&h["discarded"], c), 0, "{c} discarded: {h}");
+    }
 }
 
 /// What the hostile sent to `topic`, summed over categories (`only`: these categories).
@@ -149,6 +229,22 @@ fn attacked_run(policy: &str, domain: u16, world: &[&str]) {
     assert_eq!(h["publish_errors"], 0, "{h}");
     let sent = count(&h, "total_sent");
     assert!(sent > 2000, "a flood: {h}");
+    // Every contract violation went out, whatever the nodes' checks would say of it.
+    check_contract_categories(&h);
+    for (topic, cats) in [
+        (SENSORS[0], &CONTRACT[..6]),
+        (SENSORS[1], &CONTRACT[..6]),
+        (SENSORS[2], &CONTRACT[..6]),
+        ("/robot/outcome", &CONTRACT[6..8]),
+        ("/robot/cmd_move", &CONTRACT[8..]),
+    ] {
+        for c in cats {
+            assert!(
+                count(&h["sent"][topic], c) > 0,
+                "no {c} sent to {topic}: {h}"
+            );
+        }
+    }
 
     // Bad input counted by kind.
     let cm = &c["messages"];
@@ -217,12 +313,8 @@ fn attacked_run(policy: &str, domain: u16, world: &[&str]) {
         warn_lines(&run.log("controller")),
         warn_lines(&run.log("simulator")),
     );
-    let ctl_kinds = cm.as_object().unwrap().len() as f64;
-    let ctl_secs = c["elapsed_s"].as_f64().unwrap();
-    assert!(
-        (cw as f64) <= ctl_kinds * (ctl_secs + 2.0),
-        "{cw} warning lines from the controller in {ctl_secs:.1} s"
-    );
+    check_rate_limited(&run.log("controller"), "controller");
+    check_rate_limited(&run.log("simulator"), "simulator");
     assert!(
         cw * 10 < ctl_bad as usize,
         "{cw} warning lines for {ctl_bad} bad messages"
@@ -249,6 +341,158 @@ fn hostile_input_does_not_change_a_kohonen_run() {
 fn hostile_input_does_not_change_a_fixed_run() {
     let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     attacked_run("fixed", 62, &[]);
+}
+
+/// Every contract violation is refused and counted, exactly: `kohonav_hostile --burst` sends
+/// only contract violations (at the tempting steps) to a lone controller and to a lone
+/// simulator, between valid handshakes whose answers prove that each node has taken all of
+/// them; the nodes' bad-message counts must equal what was sent, and nothing else may happen.
+#[test]
+fn every_contract_violation_is_refused_and_counted() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    // 2.5 s of violations at 400 rounds/s (well within what a node drains: its readers keep
+    // 100 samples), long enough for three rate-limited warning lines per kind.
+    const ROUNDS: u64 = 1000;
+    let rounds: &'static str = ROUNDS.to_string().leak();
+    let burst = |aim: &'static str| {
+        [
+            "--burst",
+            rounds,
+            "--handshake",
+            aim,
+            "--rate-multiplier",
+            "4",
+            "--seed",
+            "3",
+        ]
+    };
+    let mut crun = Run::new("hostile_burst_controller", 65);
+    let mut srun = Run::new("hostile_burst_simulator", 66);
+    let ctl = crun.spawn(
+        "controller",
+        "kohonav_controller",
+        &[
+            "--policy",
+            "fixed",
+            // The burst refreshes no reading: no SENSOR_TIMEOUT (and re-sync) in the middle.
+            "--sensor-timeout",
+            "60",
+            "--summary",
+            crun.path("controller.json").to_str().unwrap(),
+        ],
+    );
+    let sim = srun.spawn(
+        "simulator",
+        "kohonav_simulator",
+        &[
+            "--lockstep",
+            "--summary",
+            srun.path("simulator.json").to_str().unwrap(),
+        ],
+    );
+    let ch = crun.spawn("hostile", "kohonav_hostile", &burst("controller"));
+    let sh = srun.spawn("hostile", "kohonav_hostile", &burst("simulator"));
+    crun.expect_exit_ok(ch, Duration::from_secs(40));
+    srun.expect_exit_ok(sh, Duration::from_secs(40));
+    // The last handshake was answered: each node has taken every violation. Stop them.
+    crun.interrupt_ok(ctl);
+    srun.interrupt_ok(sim);
+    let parse = |r: &Run| -> Value {
+        serde_json::from_str(&r.out("hostile"))
+            .unwrap_or_else(|e| panic!("hostile report: {e}\n{}", r.out("hostile")))
+    };
+    let (hc, hs) = (parse(&crun), parse(&srun));
+    for h in [&hc, &hs] {
+        assert_eq!(h["publish_errors"], 0, "{h}");
+        assert_eq!(count(h, "rounds"), ROUNDS, "{h}");
+    }
+
+    // The controller: every reading and outcome of the burst refused as bad, nothing else
+    // dropped; the handshakes' three steps acted on.
+    let c = crun.json("controller.json");
+    let to_sensors: u64 = SENSORS.iter().map(|t| sent_to(&hc, t, None)).sum();
+    let to_outcome = sent_to(&hc, "/robot/outcome", None);
+    for t in SENSORS {
+        for cat in &CONTRACT[..6] {
+            assert!(count(&hc["sent"][t], cat) > 0, "no {cat} to {t}: {hc}");
+        }
+    }
+    for cat in &CONTRACT[6..8] {
+        assert!(
+            count(&hc["sent"]["/robot/outcome"], cat) > 0,
+            "no {cat}: {hc}"
+        );
+    }
+    assert_eq!(count(&hc, "total_sent"), to_sensors + to_outcome, "{hc}");
+    let cm = &c["messages"];
+    assert_eq!(
+        (count(cm, "bad_reading"), count(cm, "bad_outcome")),
+        (to_sensors, to_outcome),
+        "controller (bad readings, bad outcomes) vs the violations sent\ncontroller: {c}\nhostile: {hc}"
+    );
+    // Besides them only what the handshakes' re-sends may cause.
+    let benign = [
+        "duplicate_reading",
+        "reading_of_answered_step",
+        "move_resent",
+        "duplicate_outcome",
+    ];
+    for (k, _) in cm.as_object().unwrap() {
+        assert!(
+            k == "bad_reading" || k == "bad_outcome" || benign.contains(&k.as_str()),
+            "controller counted {k}: {c}"
+        );
+    }
+    assert_eq!(count(&c, "first_step"), 1000, "{c}");
+    assert_eq!(count(&c, "syncs"), 1, "{c}");
+    assert_eq!(count(&c, "acts"), 3, "moves 1000, 1001, 1002 only: {c}");
+    assert_eq!(count(&c, "outcomes_applied"), 2, "{c}");
+
+    // The simulator: every move of the burst refused as bad; only the handshakes' two moves
+    // executed.
+    let s = srun.json("simulator.json");
+    let to_moves = sent_to(&hs, "/robot/cmd_move", None);
+    assert!(
+        count(&hs["sent"]["/robot/cmd_move"], "unknown_move") == to_moves && to_moves == ROUNDS,
+        "{hs}"
+    );
+    let sm = &s["messages"];
+    assert_eq!(
+        count(sm, "bad_move"),
+        to_moves,
+        "simulator bad moves vs the violations sent\nsimulator: {s}\nhostile: {hs}"
+    );
+    for (k, _) in sm.as_object().unwrap() {
+        assert!(
+            k == "bad_move" || k == "stale_move",
+            "simulator counted {k}: {s}"
+        );
+    }
+    assert_eq!(count(&s, "steps"), 2, "{s}");
+
+    // Last, as a second line of defence: the hostile's own reading of the nodes' checks (the
+    // counts above are what the nodes did).
+    check_contract_categories(&hc);
+    check_contract_categories(&hs);
+    // The rate limit, exercised: each kind logged again and again while the burst lasted.
+    let cl = check_rate_limited(&crun.log("controller"), "controller");
+    let sl = check_rate_limited(&srun.log("simulator"), "simulator");
+    for (lines, kind) in [
+        (&cl, "bad_reading"),
+        (&cl, "bad_outcome"),
+        (&sl, "bad_move"),
+    ] {
+        assert!(
+            lines.get(kind).is_some_and(|&n| n >= 2),
+            "{kind}: {lines:?} rate-limited lines in a {} s burst",
+            hc["duration_s"]
+        );
+    }
+    eprintln!(
+        "burst: controller refused {to_sensors} readings and {to_outcome} outcomes, simulator \
+         {to_moves} moves, all counted ({} and {} handshake messages)",
+        hc["handshake_sent"], hs["handshake_sent"]
+    );
 }
 
 /// (b) The recorder under the same attack keeps recording; its bag is readable.
@@ -310,6 +554,7 @@ fn recorder_under_attack_writes_a_readable_bag() {
         "the recorder dropped messages:\n{rec_log}"
     );
     let h: Value = serde_json::from_str(&run.out("hostile")).expect("hostile report");
+    check_contract_categories(&h);
 
     let out = Command::new(bin("kohonav"))
         .args(["bag", "info", "--json"])
