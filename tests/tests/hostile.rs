@@ -17,12 +17,12 @@
 //! kohonav_tests --test hostile`. Domains 61..=69. The tests take a lock so that they run one
 //! at a time (each floods the loopback; two at once on two cores would slow each other).
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::process::{Command, Stdio};
 use std::sync::Mutex;
-use std::time::Duration;
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
-use kohonav_tests::{Run, bin, require_loopback_only, scratch_dir};
+use kohonav_tests::{Run, bin, repo_root, require_loopback_only, scratch_dir, venv_python};
 use serde_json::{Value, json};
 
 static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
@@ -140,6 +140,14 @@ fn check_contract_categories(h: &Value) {
     }
 }
 
+/// Nanoseconds since the epoch (the clock the nodes stamp their messages with).
+fn wall_ns() -> i64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .unwrap()
+        .as_nanos() as i64
+}
+
 /// What the hostile sent to `topic`, summed over categories (`only`: these categories).
 fn sent_to(report: &Value, topic: &str, only: Option<&[&str]>) -> u64 {
     report["sent"][topic]
@@ -158,6 +166,39 @@ const SENSORS: [&str; 3] = [
     "/robot/sensors/ahead",
     "/robot/sensors/right",
 ];
+
+const STEP_TOPICS: [&str; 5] = [
+    SENSORS[0],
+    SENSORS[1],
+    SENSORS[2],
+    "/robot/outcome",
+    "/robot/cmd_move",
+];
+
+/// tests/py/bag_steps.py: per step topic, the distinct steps of the stack's own messages
+/// (valid, stamped within [from_ns, to_ns]) as the Python mcap readers decode them.
+fn bag_steps(bag: &std::path::Path, from_ns: i64, to_ns: i64) -> Value {
+    let out = Command::new(venv_python())
+        .arg(repo_root().join("tests/py/bag_steps.py"))
+        .arg(bag)
+        .args(["--from-ns", &from_ns.to_string()])
+        .args(["--to-ns", &to_ns.to_string()])
+        .env("PYTHONDONTWRITEBYTECODE", "1")
+        .output()
+        .expect("running bag_steps.py");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "bag_steps.py failed: {stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let line = stdout
+        .lines()
+        .rev()
+        .find_map(|l| l.strip_prefix("RESULT "))
+        .unwrap_or_else(|| panic!("bag_steps.py printed no RESULT: {stdout}"));
+    serde_json::from_str(line).expect("bag_steps.py JSON")
+}
 
 /// One attacked lockstep run of `policy`, seed 1, on `domain`; checks everything of (a).
 fn attacked_run(policy: &str, domain: u16, world: &[&str]) {
@@ -515,6 +556,8 @@ fn recorder_under_attack_writes_a_readable_bag() {
     );
     run.wait_for_log("recorder", "loopback only", Duration::from_secs(10));
     std::thread::sleep(Duration::from_millis(1000));
+    // The run's messages are stamped within [from_ns, to_ns].
+    let from_ns = wall_ns();
     let ctl = run.spawn(
         "controller",
         "kohonav_controller",
@@ -536,6 +579,7 @@ fn recorder_under_attack_writes_a_readable_bag() {
     );
     run.expect_exit_ok(sim, Duration::from_secs(40));
     run.expect_exit_ok(ctl, Duration::from_secs(10));
+    let to_ns = wall_ns();
     // The recorder stops by itself after MISSION_COMPLETE, under the flood.
     run.expect_exit_ok(rec, Duration::from_secs(20));
     run.interrupt_ok(hostile);
@@ -548,13 +592,52 @@ fn recorder_under_attack_writes_a_readable_bag() {
         .map(|x| x.as_u64().unwrap())
         .collect();
     assert_eq!(got, expected, "the recorded run is the experiment's");
-    let rec_log = run.log("recorder");
-    assert!(
-        !rec_log.contains("NOT recorded"),
-        "the recorder dropped messages:\n{rec_log}"
-    );
     let h: Value = serde_json::from_str(&run.out("hostile")).expect("hostile report");
     check_contract_categories(&h);
+
+    // Every step of the run on every step topic, read back with the Python mcap readers: the
+    // stack's own messages (valid, stamped during the run) hold exactly steps 0..total-1 of
+    // the moves and outcomes, and 0..=total of the readings (the last with the last outcome).
+    let b = bag_steps(&bag, from_ns, to_ns);
+    for t in STEP_TOPICS {
+        let r = &b[t];
+        let total = if SENSORS.contains(&t) {
+            total + 1
+        } else {
+            total
+        };
+        let steps: BTreeSet<u64> = r["steps"]
+            .as_array()
+            .unwrap_or_else(|| panic!("{t}: no steps in {r}"))
+            .iter()
+            .map(|x| x.as_u64().unwrap())
+            .collect();
+        let missing: Vec<u64> = (0..total).filter(|k| !steps.contains(k)).collect();
+        let extra: Vec<u64> = steps.range(total..).copied().collect();
+        assert!(
+            missing.is_empty() && extra.is_empty(),
+            "{t}: of steps 0..{total} the bag lacks {} ({:?}...) and has {} more ({:?}...)",
+            missing.len(),
+            &missing[..missing.len().min(10)],
+            extra.len(),
+            &extra[..extra.len().min(10)]
+        );
+        assert_eq!(
+            count(r, "conflicts"),
+            0,
+            "{t}: a step recorded twice differently"
+        );
+        // The attack is in the bag too.
+        assert!(
+            count(r, "foreign") + count(r, "undecodable") > 0,
+            "{t}: nothing of the attack recorded: {r}"
+        );
+    }
+    assert_eq!(
+        count(&b["/robot/outcome"], "captures"),
+        expected.len() as u64,
+        "one CAPTURE outcome per target"
+    );
 
     let out = Command::new(bin("kohonav"))
         .args(["bag", "info", "--json"])
@@ -575,25 +658,16 @@ fn recorder_under_attack_writes_a_readable_bag() {
     assert!(text.status.success());
     // The bag holds the run and the attack: undecodable messages among them.
     assert!(count(&info, "undecodable") > 0, "{info}");
-    let topics = info["topics"].as_array().expect("topics");
-    let on = |t: &str| {
-        topics
-            .iter()
-            .find(|x| x["topic"] == t)
-            .map_or(0, |x| count(x, "count"))
-    };
-    for t in SENSORS {
-        assert!(on(t) > total, "{t}: {} messages for {total} steps", on(t));
-    }
-    assert!(on("/robot/cmd_move") > total);
-    assert!(on("/robot/outcome") > total);
     assert_eq!(
         info["beacons"][0]["reason"], "MISSION_COMPLETE",
         "{}",
         info["beacons"]
     );
+    let own: u64 = STEP_TOPICS.iter().map(|t| count(&b[t], "own")).sum();
+    let foreign: u64 = STEP_TOPICS.iter().map(|t| count(&b[t], "foreign")).sum();
     eprintln!(
-        "recorder under attack: {} messages in the bag, {} undecodable; hostile sent {}",
+        "recorder under attack: {} messages in the bag, {} undecodable; every step of {total} on \
+         each of the 5 step topics ({own} own messages, {foreign} decodable foreign); hostile sent {}",
         info["messages"], info["undecodable"], h["total_sent"]
     );
 }
