@@ -672,9 +672,36 @@ fn recorder_under_attack_writes_a_readable_bag() {
     );
 }
 
-/// A short soak: `kohonav_bench soak --seconds 20` (simulator + controller + recorder) holds
-/// its RSS bound (second half: at most 20% + 8 MiB), step-rate bound (last third at most 40%
-/// slower than the first here; 30% is the command's default) and loses nothing.
+/// Least-squares slope of `(t, y)`.
+fn slope(points: &[(f64, f64)]) -> f64 {
+    let n = points.len() as f64;
+    let (mx, my) = (
+        points.iter().map(|p| p.0).sum::<f64>() / n,
+        points.iter().map(|p| p.1).sum::<f64>() / n,
+    );
+    let sxy: f64 = points.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
+    let sxx: f64 = points.iter().map(|p| (p.0 - mx).powi(2)).sum();
+    sxy / sxx
+}
+
+/// Samples before this many seconds after the soak's first one are warm-up: rustdds frees
+/// acknowledged samples every 6 s, so the first cleaning cycle fills the writers' histories.
+const SOAK_WARMUP_S: f64 = 6.0;
+/// RSS slope bound after the warm-up, MiB/s. Measured on this machine (2 cores, load 10 from
+/// other jobs, 2026-12-16): the capped nodes' least-squares slope over any 11 s window from
+/// 10 s on reached 0.8 MiB/s (a rate burst raises the high-water mark of rustdds' 5-38 MB heap
+/// sawtooth), and was as high with the arena cap on as off, so within 20 s no slope bound
+/// separates the arena creep of minutes (~0.1 MiB/s) from that; the heap count below does.
+/// This bound catches a leak of about 0.75 KiB per step at 2000 steps/s.
+const SOAK_MAX_SLOPE_MIB_S: f64 = 1.5;
+
+/// A short soak: `kohonav_bench soak --seconds 20` (simulator + controller + recorder). Judged
+/// here from its raw samples: every node's RSS slope (least squares over the samples after the
+/// warm-up) at most SOAK_MAX_SLOPE_MIB_S, and at most two glibc heaps mapped per node in any
+/// sample (the nodes cap glibc at two arenas, `kohonav_node::limit_malloc_arenas`; without the
+/// cap each node maps four or five, and that is what made RSS creep for minutes); also its own
+/// verdict, the step-rate bound (last third at most 40% slower than the first here; 30% is the
+/// command's default) and no loss.
 #[test]
 fn short_soak_holds_its_bounds() {
     let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
@@ -687,7 +714,7 @@ fn short_soak_holds_its_bounds() {
             "--seconds",
             "20",
             "--sample-every",
-            "2",
+            "1",
             "--domain",
             "64",
             // The machine's two cores are shared: another process can slow a few windows.
@@ -703,8 +730,57 @@ fn short_soak_holds_its_bounds() {
         .expect("kohonav_bench soak");
     let stdout = String::from_utf8_lossy(&out.stdout);
     let stderr = String::from_utf8_lossy(&out.stderr);
+    // The report is written whatever the tool's verdict: the raw samples first, judged here.
+    let v: Value = serde_json::from_str(
+        &std::fs::read_to_string(&report)
+            .unwrap_or_else(|e| panic!("soak report: {e}\n{stdout}\n{stderr}")),
+    )
+    .expect("soak report JSON");
+    let samples = v["samples"].as_array().expect("samples");
+    let t0 = samples[0]["t_s"].as_f64().unwrap();
+    let mut judged = Vec::new();
+    for node in ["simulator", "controller", "recorder"] {
+        let heaps: Vec<u64> = samples
+            .iter()
+            .map(|s| {
+                s["heaps"][node]
+                    .as_u64()
+                    .unwrap_or_else(|| panic!("{node}: no heap count in {s}"))
+            })
+            .collect();
+        let most = *heaps.iter().max().unwrap();
+        assert!(
+            most <= 2,
+            "{node} mapped {most} glibc heaps (more arenas than the cap of two): {heaps:?}"
+        );
+        let points: Vec<(f64, f64)> = samples
+            .iter()
+            .filter(|s| s["t_s"].as_f64().unwrap() >= t0 + SOAK_WARMUP_S)
+            .map(|s| {
+                let kib = s[node]
+                    .as_f64()
+                    .unwrap_or_else(|| panic!("{node}: no RSS in {s}"));
+                (s["t_s"].as_f64().unwrap(), kib / 1024.0)
+            })
+            .collect();
+        assert!(
+            points.len() >= 8,
+            "{node}: {} samples after warm-up",
+            points.len()
+        );
+        let mib_s = slope(&points);
+        assert!(
+            mib_s <= SOAK_MAX_SLOPE_MIB_S,
+            "{node}: RSS grew {mib_s:.2} MiB/s after the warm-up (bound {SOAK_MAX_SLOPE_MIB_S}): {points:?}"
+        );
+        judged.push(format!(
+            "{node} {mib_s:+.3} MiB/s ({:.1} MiB/min) over {} samples, {most} heaps",
+            mib_s * 60.0,
+            points.len()
+        ));
+    }
+    eprintln!("soak, judged from the samples: {}", judged.join("; "));
     assert!(out.status.success(), "soak failed:\n{stdout}\n{stderr}");
-    let v: Value = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
     assert_eq!(v["ok"], true, "{v}");
     assert_eq!(v["recorder"]["lost"], 0, "{v}");
     assert!(count(&v["recorder"], "published") > 0);

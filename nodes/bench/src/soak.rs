@@ -7,7 +7,10 @@
 //! mission lasts longer than the soak; the controller runs with `--stuck-steps 0` (no STUCK halt);
 //! the soak ends the run with SIGINT (simulator, then controller, then recorder). Every
 //! `--sample-every` seconds it reads each node's resident memory (`VmRSS` in
-//! `/proc/PID/status`) and the simulator's step count (its progress lines, one a second).
+//! `/proc/PID/status`), how many glibc malloc heaps it has mapped (`heaps`, from
+//! `/proc/PID/maps`: the nodes cap glibc at two arenas, the main one and one mapped heap) and
+//! the simulator's step count (its progress lines, one a second); the JSON report keeps every
+//! sample (`samples`), so that a test can judge them itself.
 //!
 //! It prints the RSS of every node at the first sample after the warm-up (`--warmup`),
 //! mid-way and at the end, the step rate of the first and last thirds of the run, and the recorder's loss (distinct
@@ -109,6 +112,43 @@ impl Node {
             }
             std::thread::sleep(Duration::from_millis(20));
         }
+    }
+
+    /// The glibc heaps of the process's non-main malloc arenas: each is a 64 MiB-aligned
+    /// anonymous mapping, read-write up to the arena's top and inaccessible to its 64 MiB end
+    /// (glibc's `new_heap`), so thread stacks (guard page below) and big blocks do not count.
+    fn heaps(&self) -> Option<u64> {
+        const HEAP: u64 = 64 << 20;
+        let maps = std::fs::read_to_string(format!("/proc/{}/maps", self.child.id())).ok()?;
+        let rows: Vec<(u64, u64, &str, bool)> = maps
+            .lines()
+            .filter_map(|l| {
+                let mut f = l.split_whitespace();
+                let (a, b) = f.next()?.split_once('-')?;
+                let perms = f.next()?;
+                let anonymous = f.nth(3).is_none_or(|p| p.is_empty());
+                Some((
+                    u64::from_str_radix(a, 16).ok()?,
+                    u64::from_str_radix(b, 16).ok()?,
+                    perms,
+                    anonymous,
+                ))
+            })
+            .collect();
+        let heaps = rows
+            .iter()
+            .enumerate()
+            .filter(|&(i, &(a, b, perms, anonymous))| {
+                anonymous
+                    && perms == "rw-p"
+                    && a % HEAP == 0
+                    && (b - a == HEAP
+                        || rows.get(i + 1).is_some_and(|&(c, d, p, anon)| {
+                            anon && p == "---p" && c == b && d == a + HEAP
+                        }))
+            })
+            .count();
+        Some(heaps as u64)
     }
 
     fn rss_kib(&self) -> Option<u64> {
@@ -315,11 +355,14 @@ pub fn run(args: SoakArgs) -> Result<()> {
     let mut failure: Option<String> = None;
     loop {
         let t = t_start.elapsed().as_secs_f64();
-        let mut row = json!({"t_s": t});
+        let mut row = json!({"t_s": t, "heaps": {}});
         for n in [&recorder, &controller, &simulator] {
             if let Some(kib) = n.rss_kib() {
                 rss.entry(n.name).or_default().push(kib);
                 row[n.name] = json!(kib);
+            }
+            if let Some(h) = n.heaps() {
+                row["heaps"][n.name] = json!(h);
             }
         }
         if let Some(p) = last_progress(&simulator.log)
