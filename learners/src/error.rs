@@ -26,6 +26,12 @@ pub enum Error {
     },
     #[error("learner state is corrupt: {0}")]
     CorruptState(String),
+    #[error("rules file, line {line}: {message}")]
+    RulesFile { line: usize, message: String },
+    #[error("invalid rules: {0}")]
+    InvalidRules(String),
+    #[error("the rules policy needs its rules file: --policy rules:FILE")]
+    RulesNeedFile,
 }
 
 pub type Result<T> = std::result::Result<T, Error>;

@@ -6,6 +6,7 @@ mod fixed;
 pub mod kohonen;
 mod lion;
 mod policy;
+pub mod rules;
 pub mod state;
 pub mod training;
 
@@ -13,4 +14,5 @@ pub use error::{Error, Result};
 pub use fixed::FixedBehaviour;
 pub use kohonen::{KohonenLearner, KohonenParams};
 pub use lion::{LionParams, LionStandIn};
-pub use policy::{AnyPolicy, Policy, PolicyKind, PolicyParams};
+pub use policy::{AnyPolicy, Policy, PolicyKind, PolicyParams, PolicySpec};
+pub use rules::{RuleSet, RulesPolicy};

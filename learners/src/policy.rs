@@ -1,9 +1,11 @@
 use std::fmt;
+use std::path::PathBuf;
 use std::str::FromStr;
 
 use serde::{Deserialize, Serialize};
 use sim_world::{Move, Outcome, Readings};
 
+use crate::rules::{RuleSet, RulesPolicy};
 use crate::{
     Error, FixedBehaviour, KohonenLearner, KohonenParams, LionParams, LionStandIn, Result,
 };
@@ -22,6 +24,9 @@ pub enum PolicyKind {
     Kohonen,
     Lion,
     Fixed,
+    /// Rules read from a trained network ([`crate::rules`]). Not in [`PolicyKind::ALL`] and
+    /// not parsed by name: it needs its rules ([`PolicySpec::Rules`], [`PolicyParams::rules`]).
+    Rules,
 }
 
 impl PolicyKind {
@@ -32,6 +37,7 @@ impl PolicyKind {
             PolicyKind::Kohonen => "kohonen",
             PolicyKind::Lion => "lion",
             PolicyKind::Fixed => "fixed",
+            PolicyKind::Rules => "rules",
         }
     }
 
@@ -41,6 +47,7 @@ impl PolicyKind {
             PolicyKind::Kohonen => "Kohonen network",
             PolicyKind::Lion => "Lion stand-in (tabular Q)",
             PolicyKind::Fixed => "fixed behaviour",
+            PolicyKind::Rules => "rules from a network",
         }
     }
 }
@@ -61,17 +68,60 @@ impl FromStr for PolicyKind {
     }
 }
 
+/// A policy as a command line names it: a kind by name, or `rules:FILE`. Parsing reads no
+/// file; the caller loads the rules into [`PolicyParams::rules`].
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
+pub enum PolicySpec {
+    Kind(PolicyKind),
+    Rules(PathBuf),
+}
+
+impl PolicySpec {
+    pub fn kind(&self) -> PolicyKind {
+        match self {
+            PolicySpec::Kind(k) => *k,
+            PolicySpec::Rules(_) => PolicyKind::Rules,
+        }
+    }
+}
+
+impl fmt::Display for PolicySpec {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            PolicySpec::Kind(k) => f.write_str(k.name()),
+            PolicySpec::Rules(path) => write!(f, "rules:{}", path.display()),
+        }
+    }
+}
+
+impl FromStr for PolicySpec {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        match s.strip_prefix("rules:") {
+            Some("") => Err(Error::RulesNeedFile),
+            Some(path) => Ok(PolicySpec::Rules(PathBuf::from(path))),
+            None if s == PolicyKind::Rules.name() => Err(Error::RulesNeedFile),
+            None => s.parse().map(PolicySpec::Kind),
+        }
+    }
+}
+
 /// Parameters of every policy, so one value configures whichever is chosen.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct PolicyParams {
     pub kohonen: KohonenParams,
     pub lion: LionParams,
+    /// The rules of [`PolicyKind::Rules`] (loaded by the caller; not serialised: a state
+    /// file holds its rules policy's rules).
+    #[serde(skip)]
+    pub rules: Option<RuleSet>,
 }
 
 impl PolicyParams {
     pub fn validate(&self) -> Result<()> {
         self.kohonen.validate()?;
-        self.lion.validate()
+        self.lion.validate()?;
+        self.rules.as_ref().map_or(Ok(()), RuleSet::validate)
     }
 }
 
@@ -82,6 +132,7 @@ pub enum AnyPolicy {
     Kohonen(Box<KohonenLearner>),
     Lion(Box<LionStandIn>),
     Fixed(Box<FixedBehaviour>),
+    Rules(Box<RulesPolicy>),
 }
 
 impl AnyPolicy {
@@ -94,6 +145,10 @@ impl AnyPolicy {
                 AnyPolicy::Lion(Box::new(LionStandIn::new(params.lion.clone(), seed)?))
             }
             PolicyKind::Fixed => AnyPolicy::Fixed(Box::new(FixedBehaviour::new(seed))),
+            PolicyKind::Rules => {
+                let rules = params.rules.clone().ok_or(Error::RulesNeedFile)?;
+                AnyPolicy::Rules(Box::new(RulesPolicy::new(rules, seed)?))
+            }
         })
     }
 
@@ -103,6 +158,7 @@ impl AnyPolicy {
             AnyPolicy::Kohonen(k) => k.check_consistent(),
             AnyPolicy::Lion(l) => l.check_consistent(),
             AnyPolicy::Fixed(_) => Ok(()),
+            AnyPolicy::Rules(r) => r.check_consistent(),
         }
     }
 
@@ -111,6 +167,7 @@ impl AnyPolicy {
             AnyPolicy::Kohonen(_) => PolicyKind::Kohonen,
             AnyPolicy::Lion(_) => PolicyKind::Lion,
             AnyPolicy::Fixed(_) => PolicyKind::Fixed,
+            AnyPolicy::Rules(_) => PolicyKind::Rules,
         }
     }
 }
@@ -121,6 +178,7 @@ impl Policy for AnyPolicy {
             AnyPolicy::Kohonen(p) => p.act(readings),
             AnyPolicy::Lion(p) => p.act(readings),
             AnyPolicy::Fixed(p) => p.act(readings),
+            AnyPolicy::Rules(p) => p.act(readings),
         }
     }
 
@@ -129,6 +187,7 @@ impl Policy for AnyPolicy {
             AnyPolicy::Kohonen(p) => p.outcome(outcome),
             AnyPolicy::Lion(p) => p.outcome(outcome),
             AnyPolicy::Fixed(p) => p.outcome(outcome),
+            AnyPolicy::Rules(p) => p.outcome(outcome),
         }
     }
 }

@@ -62,7 +62,8 @@ struct PaperSegment {
     fixed: f64,
 }
 
-/// The paper's mean steps per target for `kind` in each of [`SEGMENTS`].
+/// The paper's mean steps per target for `kind` in each of [`SEGMENTS`]. The rules read from a
+/// network are held to the paper's Kohonen network, the column they came from.
 pub fn paper_segments(kind: PolicyKind) -> [f64; 5] {
     let file: Figure5File = serde_json::from_str(include_str!("../paper/figure5.json"))
         .expect("the bundled figure5.json parses");
@@ -75,7 +76,7 @@ pub fn paper_segments(kind: PolicyKind) -> [f64; 5] {
             seg.key
         );
         match kind {
-            PolicyKind::Kohonen => s.kohonen,
+            PolicyKind::Kohonen | PolicyKind::Rules => s.kohonen,
             PolicyKind::Lion => s.lion,
             PolicyKind::Fixed => s.fixed,
         }

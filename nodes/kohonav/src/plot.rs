@@ -21,6 +21,7 @@ fn colour(kind: PolicyKind) -> &'static str {
         PolicyKind::Kohonen => "#1f77b4",
         PolicyKind::Lion => "#d62728",
         PolicyKind::Fixed => "#2ca02c",
+        PolicyKind::Rules => "#9467bd",
     }
 }
 
