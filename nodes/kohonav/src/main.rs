@@ -5,11 +5,11 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 use kohonav::experiment::{DEFAULT_STEP_CAP, ExperimentConfig, run_experiment};
 use kohonav::{plot, report, sweep};
-use learners::PolicyKind;
 use learners::kohonen::{
     ActivityRule, ConscienceTiming, DecayClock, KohonenParams, MeanValue, ReadingPreset, RhoShape,
     ShiftTiming,
 };
+use learners::{PolicyKind, PolicySpec, RuleSet};
 use sim_world::rng::rng_from_seed;
 use sim_world::{RunSeeds, World};
 
@@ -56,8 +56,9 @@ enum Command {
     },
     /// One training run offline (run 0 of the seed), optionally saving the learned state.
     Run {
-        #[arg(long, value_enum, default_value = "kohonen")]
-        policy: PolicyChoice,
+        /// kohonen, lion, fixed or rules:FILE.
+        #[arg(long, value_parser = parse_policies, default_value = "kohonen")]
+        policy: PolicyList,
         #[arg(long, default_value_t = 1)]
         seed: u64,
         #[arg(long, default_value_t = DEFAULT_STEP_CAP)]
@@ -102,8 +103,9 @@ enum BagCommand {
     /// moves with the recorded ones.
     Evaluate {
         bag: PathBuf,
-        #[arg(long, value_enum, default_value = "kohonen")]
-        policy: PolicyChoice,
+        /// kohonen, lion, fixed or rules:FILE.
+        #[arg(long, value_parser = parse_policies, default_value = "kohonen")]
+        policy: PolicyList,
         /// The seed the recorded controller ran with (its policy seed is run 0's).
         #[arg(long, default_value_t = 1)]
         seed: u64,
@@ -134,6 +136,28 @@ enum NetworkCommand {
         #[arg(long, value_enum, default_value = "value")]
         colour: ColourChoice,
     },
+    /// Readable fuzzy rules from a saved network (docs/rules/README.md): per sensor empty, or
+    /// wall / target near, mid or far; each rule with the move it prefers, that move's
+    /// probability and the rule's support (neurons, share of wins). The file runs as a policy:
+    /// --policy rules:FILE.
+    Rules {
+        /// A learner state file (controller --state, or kohonav run --state-out).
+        state: PathBuf,
+        /// Write the rules file here instead of printing it.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Print the rules as JSON.
+        #[arg(long)]
+        json: bool,
+        /// A group of neurons (same term per sensor) with less than this percentage of the
+        /// network's wins and of its neurons goes to the otherwise rule.
+        #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+        min_support: f64,
+        /// Groups merge into a rule that omits a sensor only if each one's move probabilities
+        /// are within this of the merged ones (1: whenever they prefer the same move).
+        #[arg(long, default_value_t = 0.15, allow_negative_numbers = true)]
+        merge_tolerance: f64,
+    },
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -142,23 +166,99 @@ enum ColourChoice {
     Activity,
 }
 
-#[derive(Clone, Copy, ValueEnum)]
-enum PolicyChoice {
-    Kohonen,
-    Lion,
-    Fixed,
-    All,
+/// The rules `--policy all` includes: made by docs/rules/make_rules.sh from a network trained
+/// on seed 3 (not one of the experiment's seed-1 worlds), built into the binary.
+const COMMITTED_RULES_PATH: &str = "docs/rules/seed3.rules";
+const COMMITTED_RULES: &str = include_str!("../../../docs/rules/seed3.rules");
+
+/// One entry of `--policy`.
+#[derive(Clone, Debug, PartialEq)]
+enum PolicyItem {
+    Spec(PolicySpec),
+    /// The committed rules of `all`.
+    Committed,
 }
 
-impl PolicyChoice {
-    fn kinds(self) -> Vec<PolicyKind> {
-        match self {
-            PolicyChoice::Kohonen => vec![PolicyKind::Kohonen],
-            PolicyChoice::Lion => vec![PolicyKind::Lion],
-            PolicyChoice::Fixed => vec![PolicyKind::Fixed],
-            PolicyChoice::All => PolicyKind::ALL.to_vec(),
+/// `--policy`: a comma-separated list of kohonen, lion, fixed, rules:FILE, or all.
+#[derive(Clone, Debug)]
+struct PolicyList(Vec<PolicyItem>);
+
+fn parse_policies(s: &str) -> Result<PolicyList, String> {
+    let mut items = Vec::new();
+    for part in s.split(',').map(str::trim) {
+        if part == "all" {
+            items.extend(PolicyKind::ALL.map(|k| PolicyItem::Spec(PolicySpec::Kind(k))));
+            items.push(PolicyItem::Committed);
+        } else {
+            let spec = part.parse::<PolicySpec>().map_err(|e| match e {
+                learners::Error::UnknownPolicy(_) => format!(
+                    "unknown policy {part:?}; expected a comma-separated list of kohonen, lion, fixed, rules:FILE or all"
+                ),
+                e => e.to_string(),
+            })?;
+            items.push(PolicyItem::Spec(spec));
         }
     }
+    Ok(PolicyList(items))
+}
+
+impl PolicyList {
+    /// The kinds in order, and the rules of the rules policy if one is listed (at most one:
+    /// the results are keyed by kind; runs are paired by seed across invocations anyway).
+    fn load(&self) -> anyhow::Result<(Vec<PolicyKind>, Option<RuleSet>)> {
+        let mut kinds: Vec<PolicyKind> = Vec::new();
+        let mut rules: Option<(String, RuleSet)> = None;
+        for item in &self.0 {
+            let (kind, loaded) = match item {
+                PolicyItem::Spec(PolicySpec::Kind(k)) => (*k, None),
+                PolicyItem::Spec(spec @ PolicySpec::Rules(path)) => (
+                    PolicyKind::Rules,
+                    Some((spec.to_string(), load_rules(path)?)),
+                ),
+                PolicyItem::Committed => {
+                    let set = RuleSet::parse(COMMITTED_RULES)
+                        .with_context(|| format!("the built-in {COMMITTED_RULES_PATH}"))?;
+                    (
+                        PolicyKind::Rules,
+                        Some((format!("rules:{COMMITTED_RULES_PATH}"), set)),
+                    )
+                }
+            };
+            anyhow::ensure!(
+                !kinds.contains(&kind),
+                "--policy lists {kind} twice{}",
+                if kind == PolicyKind::Rules {
+                    " (one rules file per invocation: `all` includes the built-in rules:docs/rules/seed3.rules; runs are paired by seed, so run other rules in a separate invocation)"
+                } else {
+                    ""
+                }
+            );
+            kinds.push(kind);
+            if let Some(r) = loaded {
+                rules = Some(r);
+            }
+        }
+        Ok((kinds, rules.map(|(_, set)| set)))
+    }
+
+    /// The one policy of a command that runs one.
+    fn single(&self) -> anyhow::Result<(PolicyKind, Option<RuleSet>)> {
+        let (kinds, rules) = self.load()?;
+        match kinds.as_slice() {
+            [one] => Ok((*one, rules)),
+            _ => anyhow::bail!(
+                "choose one policy (kohonen, lion, fixed or rules:FILE), not {}",
+                kinds.len()
+            ),
+        }
+    }
+}
+
+/// Reads and parses a rules file.
+fn load_rules(path: &std::path::Path) -> anyhow::Result<RuleSet> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("reading the rules file {}", path.display()))?;
+    RuleSet::parse(&text).with_context(|| format!("in {}", path.display()))
 }
 
 /// World overrides; defaults are the calibrated world.
@@ -238,9 +338,10 @@ impl ReadingArgs {
         p
     }
 
-    fn policy_params(&self) -> learners::PolicyParams {
+    fn policy_params(&self, rules: Option<RuleSet>) -> learners::PolicyParams {
         learners::PolicyParams {
             kohonen: self.params(),
+            rules,
             ..learners::PolicyParams::default()
         }
     }
@@ -249,8 +350,10 @@ impl ReadingArgs {
 /// What selects a set of paired training runs: policies, count, seed, cap, reading, world.
 #[derive(Args)]
 struct RunsArgs {
-    #[arg(long, value_enum, default_value = "all")]
-    policy: PolicyChoice,
+    /// Comma-separated kohonen, lion, fixed, rules:FILE; all: every kind and the built-in
+    /// rules (docs/rules/seed3.rules).
+    #[arg(long, value_parser = parse_policies, default_value = "all")]
+    policy: PolicyList,
     /// Independent training runs per policy.
     #[arg(long, default_value_t = 10, allow_negative_numbers = true)]
     runs: u32,
@@ -267,10 +370,12 @@ struct RunsArgs {
 
 impl RunsArgs {
     fn config(&self) -> anyhow::Result<ExperimentConfig> {
-        let mut config = ExperimentConfig::new(self.policy.kinds(), self.runs, self.seed);
+        let (kinds, rules) = self.policy.load()?;
+        let mut config = ExperimentConfig::new(kinds, self.runs, self.seed);
         config.step_cap = self.step_cap;
         apply_world(&mut config.world, &self.world);
         config.params.kohonen = self.reading.params();
+        config.params.rules = rules;
         config.validate()?;
         Ok(config)
     }
@@ -557,32 +662,25 @@ fn sweep(what: SweepCommand) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn single(choice: PolicyChoice) -> anyhow::Result<PolicyKind> {
-    match choice.kinds().as_slice() {
-        [one] => Ok(*one),
-        _ => anyhow::bail!("choose one policy (kohonen, lion or fixed), not all"),
-    }
-}
-
 fn write_file(path: &std::path::Path, text: &str) -> anyhow::Result<()> {
     std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))
 }
 
 fn run_once(
-    policy: PolicyChoice,
+    policy: PolicyList,
     seed: u64,
     step_cap: u64,
     state_out: Option<PathBuf>,
     reading: &ReadingArgs,
 ) -> anyhow::Result<()> {
-    let kind = single(policy)?;
+    let (kind, rules) = policy.single()?;
     anyhow::ensure!(step_cap > 0, "--step-cap must be at least 1");
     let seeds = RunSeeds::new(seed, 0);
     let mut world = World::generate(
         &sim_world::WorldConfig::default(),
         &mut rng_from_seed(seeds.world),
     )?;
-    let mut learner = learners::AnyPolicy::new(kind, &reading.policy_params(), seeds.policy)?;
+    let mut learner = learners::AnyPolicy::new(kind, &reading.policy_params(rules), seeds.policy)?;
     let result = learners::training::run_in(&mut world, &mut learner, step_cap);
     println!(
         "{kind} seed {seed}: {} steps, {} targets, {} collisions{}",
@@ -619,7 +717,7 @@ fn bag(what: BagCommand) -> anyhow::Result<()> {
             json,
             reading,
         } => {
-            let kind = single(policy)?;
+            let (kind, rules) = policy.single()?;
             let learner = match state {
                 Some(file) => {
                     let bytes = std::fs::read(&file)
@@ -636,7 +734,7 @@ fn bag(what: BagCommand) -> anyhow::Result<()> {
                 }
                 None => learners::AnyPolicy::new(
                     kind,
-                    &reading.policy_params(),
+                    &reading.policy_params(rules),
                     RunSeeds::new(seed, 0).policy,
                 )?,
             };
@@ -673,18 +771,107 @@ fn bag(what: BagCommand) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn network(what: NetworkCommand) -> anyhow::Result<()> {
-    let NetworkCommand::Plot { state, out, colour } = what;
-    let bytes = std::fs::read(&state).with_context(|| format!("reading {}", state.display()))?;
+/// The Kohonen network in a state file.
+fn load_network(state: &std::path::Path, what: &str) -> anyhow::Result<learners::KohonenLearner> {
+    let bytes = std::fs::read(state).with_context(|| format!("reading {}", state.display()))?;
     let policy = learners::state::from_bytes(&bytes)
         .with_context(|| format!("loading {}", state.display()))?;
-    let learners::AnyPolicy::Kohonen(net) = &policy else {
-        anyhow::bail!(
-            "{} holds a {} learner; only a Kohonen network can be drawn",
+    match policy {
+        learners::AnyPolicy::Kohonen(net) => Ok(*net),
+        other => anyhow::bail!(
+            "{} holds a {} learner; only a Kohonen network {what}",
             state.display(),
-            policy.kind()
+            other.kind()
+        ),
+    }
+}
+
+fn network_rules(
+    state: &std::path::Path,
+    out: Option<PathBuf>,
+    json: bool,
+    options: learners::rules::ExtractOptions,
+) -> anyhow::Result<()> {
+    let net = load_network(state, "has rules to read")?;
+    let network = format!(
+        "Kohonen network of {} neurons after {} steps, reading {}",
+        net.neurons(),
+        net.steps(),
+        net.params().preset_name().unwrap_or("custom")
+    );
+    let rules = learners::rules::extract(&net, &options, &network)
+        .context("--min-support and --merge-tolerance")?;
+    let text = rules.to_text();
+    if json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&rules_json(&rules, &options))?
         );
+    } else if out.is_none() {
+        print!("{text}");
+    }
+    if let Some(path) = out {
+        write_file(&path, &text)?;
+        eprintln!(
+            "{} rules and otherwise written to {}",
+            rules.rules.len(),
+            path.display()
+        );
+    }
+    Ok(())
+}
+
+fn rules_json(rules: &RuleSet, options: &learners::rules::ExtractOptions) -> serde_json::Value {
+    use serde_json::json;
+    let rule = |r: &learners::rules::Rule| {
+        let when: serde_json::Map<String, serde_json::Value> = sim_world::SENSOR_NAMES
+            .iter()
+            .zip(r.when)
+            .map(|(s, t)| {
+                let term = t.words().map(|(class, distance)| match distance {
+                    Some(d) => format!("{class} {d}"),
+                    None => class.to_string(),
+                });
+                (s.to_string(), json!(term))
+            })
+            .collect();
+        let p = r.probabilities();
+        json!({
+            "text": r.text(),
+            "when": when,
+            "prefers": format!("{:?}", r.prefers).to_uppercase(),
+            "probabilities": {"left": p[0], "ahead": p[1], "right": p[2]},
+            "neurons": r.neurons,
+            "wins_share": f64::from(r.wins_permille) / 1000.0,
+        })
     };
+    json!({
+        "source": rules.source,
+        "min_support_percent": options.min_support_percent,
+        "merge_tolerance": options.merge_tolerance,
+        "rules": rules.rules.iter().map(rule).collect::<Vec<_>>(),
+        "otherwise": rule(&rules.otherwise),
+    })
+}
+
+fn network(what: NetworkCommand) -> anyhow::Result<()> {
+    let (state, out, colour) = match what {
+        NetworkCommand::Plot { state, out, colour } => (state, out, colour),
+        NetworkCommand::Rules {
+            state,
+            out,
+            json,
+            min_support,
+            merge_tolerance,
+        } => {
+            let options = learners::rules::ExtractOptions {
+                min_support_percent: min_support,
+                merge_tolerance,
+            };
+            return network_rules(&state, out, json, options);
+        }
+    };
+    let net = &load_network(&state, "can be drawn")?;
     let colouring = match colour {
         ColourChoice::Value => kohonav::network_plot::Colouring::Value,
         ColourChoice::Activity => kohonav::network_plot::Colouring::Activity,

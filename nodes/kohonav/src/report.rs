@@ -70,6 +70,19 @@ pub fn table(config: &ExperimentConfig, outcomes: &[PolicyOutcome]) -> String {
             k.readings()
         );
     }
+    if let Some(rules) = config
+        .params
+        .rules
+        .as_ref()
+        .filter(|_| config.policies.contains(&learners::PolicyKind::Rules))
+    {
+        let _ = writeln!(
+            out,
+            "rules: {} rules and otherwise, from {}",
+            rules.rules.len(),
+            rules.source
+        );
+    }
     for o in outcomes {
         let _ = writeln!(
             out,
@@ -154,6 +167,11 @@ pub fn json(config: &ExperimentConfig, outcomes: &[PolicyOutcome]) -> Value {
         "kohonen_params": config.params.kohonen,
         "kohonen_reading": config.params.kohonen.preset_name(),
         "lion_params": config.params.lion,
+        "rules": config.params.rules.as_ref().filter(|_| config.policies.contains(&learners::PolicyKind::Rules)).map(|r| json!({
+            "source": r.source,
+            "rules": r.rules.len(),
+            "text": r.to_text(),
+        })),
         "policies": policies,
     })
 }

@@ -38,7 +38,14 @@ fn figure5_experiment_1000_runs() {
     let doc = json_of(&out);
     assert_eq!(doc["runs"], 1000);
     assert_eq!(doc["seed"], 1);
-    for name in ["kohonen", "lion", "fixed"] {
+    // `all`: every kind and the committed rules (docs/rules/seed3.rules).
+    assert_eq!(
+        doc["policies"].as_object().unwrap().len(),
+        4,
+        "{}",
+        doc["policies"]
+    );
+    for name in ["kohonen", "lion", "fixed", "rules"] {
         let p = &doc["policies"][name];
         let means = p["mean_steps_per_target"]
             .as_array()
@@ -106,9 +113,10 @@ fn figure5_experiment_1000_runs() {
     let svg_text = std::fs::read_to_string(&svg).expect("--plot wrote the SVG");
     std::fs::remove_file(&svg).ok();
     assert!(svg_text.starts_with("<svg") && svg_text.trim_end().ends_with("</svg>"));
-    assert_eq!(svg_text.matches("<polyline class=\"policy").count(), 3);
-    // Four dashed paper segments per policy (first 5, middle 30, last 5, final).
-    assert_eq!(svg_text.matches("class=\"paper").count(), 12);
+    assert_eq!(svg_text.matches("<polyline class=\"policy").count(), 4);
+    // Four dashed paper segments per policy (first 5, middle 30, last 5, final); the rules are
+    // held to the paper's Kohonen column.
+    assert_eq!(svg_text.matches("class=\"paper").count(), 16);
 }
 
 /// The Figure 5 segments: key and first and last target (1-based).
@@ -537,4 +545,169 @@ fn figure5_table_matches_the_committed_output() {
         "Figure 5 changed; see {} and the test's docs",
         path.display()
     );
+}
+
+/// The committed rules (`--policy all`) are what docs/rules/make_rules.sh makes: the network of
+/// `kohonav run --seed 3` and `kohonav network rules` on it. Reading rules twice gives the same
+/// bytes, the file runs as a policy everywhere a policy is named, and bad rules are refused.
+#[test]
+fn rules_from_a_network_are_reproducible_and_run_as_a_policy() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let dir = std::env::temp_dir().join(format!("kohonav-rules-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let state = dir.join("seed3.state");
+    let s = state.to_str().unwrap();
+    assert!(
+        kohonav(&["run", "--seed", "3", "--state-out", s])
+            .status
+            .success()
+    );
+    assert_eq!(
+        std::fs::read(&state).unwrap(),
+        std::fs::read(root.join("docs/rules/seed3.state")).unwrap(),
+        "docs/rules/seed3.state is not kohonav run --seed 3's network: rerun docs/rules/make_rules.sh"
+    );
+    let committed = std::fs::read_to_string(root.join("docs/rules/seed3.rules")).unwrap();
+    let printed = |extra: &[&str]| {
+        let mut args = vec!["network", "rules", s];
+        args.extend_from_slice(extra);
+        let out = kohonav(&args);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        String::from_utf8(out.stdout).unwrap()
+    };
+    let text = printed(&[]);
+    assert_eq!(
+        text, committed,
+        "docs/rules/seed3.rules is stale: rerun docs/rules/make_rules.sh"
+    );
+    assert_eq!(printed(&[]), text, "twice, the same bytes");
+    let file = dir.join("seed3.rules");
+    let f = file.to_str().unwrap();
+    assert_eq!(printed(&["--out", f]), "");
+    assert_eq!(std::fs::read_to_string(&file).unwrap(), text);
+    let doc: Value = serde_json::from_str(&printed(&["--json"])).unwrap();
+    let rules = doc["rules"].as_array().unwrap();
+    let rule_lines: Vec<&str> = text
+        .lines()
+        .filter(|l| l.contains(" -> ") && !l.starts_with('#') && !l.starts_with("otherwise"))
+        .collect();
+    assert_eq!(rules.len(), rule_lines.len());
+    for (r, line) in rules.iter().zip(rule_lines) {
+        assert_eq!(r["text"], line);
+        let p = &r["probabilities"];
+        let sum: f64 = ["left", "ahead", "right"]
+            .iter()
+            .map(|k| p[k].as_f64().unwrap())
+            .sum();
+        assert!((sum - 1.0).abs() < 1e-6, "{r}");
+    }
+    let neurons: u64 = rules
+        .iter()
+        .chain([&doc["otherwise"]])
+        .map(|r| r["neurons"].as_u64().unwrap())
+        .sum();
+    assert_eq!(neurons, 256);
+    // Other options, other rules: fewer with a higher support threshold.
+    let fewer = printed(&["--min-support", "3"]);
+    assert!(fewer.lines().count() < text.lines().count(), "{fewer}");
+
+    // As a policy: one run, alone and beside the network; the same run twice.
+    let rules_policy = format!("rules:{f}");
+    let one = |policy: &str| {
+        json_of(&kohonav(&[
+            "experiment",
+            "--policy",
+            policy,
+            "--runs",
+            "3",
+            "--seed",
+            "5",
+            "--json",
+        ]))
+    };
+    let a = one(&rules_policy);
+    let b = one(&format!("kohonen,{rules_policy}"));
+    assert_eq!(a["policies"]["rules"], b["policies"]["rules"]);
+    assert!(b["policies"]["kohonen"]["per_run_steps"].is_array());
+    assert_eq!(a["policies"]["rules"]["paper_segments"]["all_40"], 43.0);
+    let out = kohonav(&["run", "--policy", &rules_policy, "--seed", "5"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let run0: Vec<u64> =
+        serde_json::from_value(a["policies"]["rules"]["per_run_steps"][0].clone()).unwrap();
+    assert!(
+        String::from_utf8_lossy(&out.stdout).contains(&format!("{run0:?}")),
+        "kohonav run is run 0 of the experiment"
+    );
+
+    // Refused: a rules policy without its file, a missing file, a malformed one, two rules
+    // policies in one invocation, a rules state where a network is needed, bad options.
+    refused(&["experiment", "--policy", "rules"], "needs its rules file");
+    refused(
+        &["experiment", "--policy", "kohonen,rules:"],
+        "needs its rules file",
+    );
+    refused(
+        &["experiment", "--policy", "rules:/no/such.rules"],
+        "reading the rules file /no/such.rules",
+    );
+    let bad = dir.join("bad.rules");
+    std::fs::write(&bad, "kohonav-rules 1\n# ok\nwall left near -> AHEAD (0.5, 1 neuron, 1.0% of wins; LEFT 0.2, RIGHT 0.2)\n").unwrap();
+    refused(
+        &[
+            "experiment",
+            "--policy",
+            &format!("rules:{}", bad.display()),
+        ],
+        "line 3: the move probabilities sum to 0.900, not 1",
+    );
+    refused(
+        &["run", "--policy", &format!("rules:{}", bad.display())],
+        "line 3",
+    );
+    refused(
+        &["experiment", "--policy", &format!("all,{rules_policy}")],
+        "lists rules twice",
+    );
+    refused(
+        &["experiment", "--policy", "kohonen,kohonen"],
+        "lists kohonen twice",
+    );
+    refused(&["run", "--policy", "kohonen,fixed"], "choose one policy");
+    refused(
+        &["experiment", "--policy", "tiger"],
+        "unknown policy \"tiger\"",
+    );
+    let rstate = dir.join("rules.state");
+    assert!(
+        kohonav(&[
+            "run",
+            "--policy",
+            &rules_policy,
+            "--state-out",
+            rstate.to_str().unwrap()
+        ])
+        .status
+        .success()
+    );
+    refused(
+        &["network", "rules", rstate.to_str().unwrap()],
+        "holds a rules learner; only a Kohonen network",
+    );
+    refused(
+        &["network", "rules", s, "--min-support", "-1"],
+        "min_support_percent",
+    );
+    refused(
+        &["network", "rules", s, "--merge-tolerance", "2"],
+        "merge_tolerance",
+    );
+    std::fs::remove_dir_all(&dir).ok();
 }
