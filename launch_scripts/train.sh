@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # One full training run of the kohonav node stack, recorded:
 #
-#   launch_scripts/train.sh [--seed S] [--policy kohonen|lion|fixed] [--reading corrected|spec]
+#   launch_scripts/train.sh [--seed S] [--policy kohonen|lion|fixed|rules:FILE] [--reading corrected|spec]
 #                           [--lockstep | --rate HZ] [--bag-dir DIR] [--domain D]
 #                           [--targets N] [--max-steps N]
 #
@@ -11,7 +11,9 @@
 # simulator's progress lines; the run ends when the simulator stops (after MISSION_COMPLETE,
 # STUCK, ...) or on Ctrl-C, and every node is then stopped cleanly.
 #
-# Everything of the run goes to DIR/train-<policy>-seed<S>-<timestamp>/ (DIR: bags/):
+# rules:FILE runs rules read from a network (kohonav network rules; docs/rules/README.md).
+# Everything of the run goes to DIR/train-<policy>-seed<S>-<timestamp>/ (DIR: bags/; for
+# rules:FILE the policy part is rules-<FILE's name without .rules>):
 #   bag/              the recording (rosbag2-style: metadata.yaml + MCAP)
 #   simulator.json    the simulator's summary (steps per target, collisions, stop reason)
 #   controller.json   the controller's summary
@@ -55,7 +57,19 @@ while [[ $# -gt 0 ]]; do
     esac
 done
 [[ "$seed" =~ ^[0-9]+$ ]] || bad_args "--seed must be a non-negative integer, got '$seed'"
-case "$policy" in kohonen|lion|fixed) ;; *) bad_args "--policy must be kohonen, lion or fixed, got '$policy'" ;; esac
+policy_name="$policy"
+case "$policy" in
+    kohonen|lion|fixed) ;;
+    rules:?*)
+        rules_file="${policy#rules:}"
+        [[ -f "$rules_file" && -r "$rules_file" ]] || bad_args "--policy $policy: no readable rules file '$rules_file'"
+        # Absolute, so the nodes find it whatever their working directory.
+        rules_file="$(cd "$(dirname "$rules_file")" && pwd)/$(basename "$rules_file")"
+        policy="rules:$rules_file"
+        policy_name="rules-$(basename "$rules_file" .rules | tr -c 'A-Za-z0-9_.\n-' '_')"
+        ;;
+    *) bad_args "--policy must be kohonen, lion, fixed or rules:FILE, got '$policy'" ;;
+esac
 case "$reading" in corrected|spec) ;; *) bad_args "--reading must be corrected or spec, got '$reading'" ;; esac
 if [[ "${clock[0]}" == --rate ]]; then
     [[ "${clock[1]}" =~ ^[0-9]*\.?[0-9]+$ ]] || bad_args "--rate must be a number of Hz, got '${clock[1]}'"
@@ -105,7 +119,7 @@ elif domain_in_use "$domain"; then
 fi
 
 stamp="$(date +%Y%m%d-%H%M%S)"
-run_dir="$bag_dir/train-$policy-seed$seed-$stamp"
+run_dir="$bag_dir/train-$policy_name-seed$seed-$stamp"
 [[ -e "$run_dir" ]] && run_dir="$run_dir-$$"
 mkdir -p "$run_dir/logs" || die "cannot create $run_dir"
 run_dir="$(cd "$run_dir" && pwd)"

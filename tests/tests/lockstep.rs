@@ -30,6 +30,12 @@ fn str_of<'a>(v: &'a Value, key: &str) -> &'a str {
 /// `kohonav experiment --policy P --runs 1 --seed S --json`: with one run, the mean steps of
 /// target k is that run's count.
 fn experiment_counts(policy: &str, seed: u64) -> Vec<f64> {
+    // A rules policy is named rules:FILE and reported as rules.
+    let key = if policy.starts_with("rules:") {
+        "rules"
+    } else {
+        policy
+    };
     let out = Command::new(bin("kohonav"))
         .args(["experiment", "--policy", policy, "--runs", "1", "--json"])
         .args(["--seed", &seed.to_string()])
@@ -38,7 +44,7 @@ fn experiment_counts(policy: &str, seed: u64) -> Vec<f64> {
         .expect("running kohonav experiment");
     assert!(out.status.success(), "kohonav experiment failed");
     let v: Value = serde_json::from_slice(&out.stdout).expect("experiment JSON");
-    let p = &v["policies"][policy];
+    let p = &v["policies"][key];
     assert_eq!(p["capped_runs"], 0, "seed {seed} must be a complete run");
     p["mean_steps_per_target"]
         .as_array()
@@ -51,7 +57,12 @@ fn experiment_counts(policy: &str, seed: u64) -> Vec<f64> {
 fn determinism(policy: &str, seed: u64, domain: u16) {
     let expected = experiment_counts(policy, seed);
     assert_eq!(expected.len(), 40);
-    let mut run = Run::new(&format!("lockstep_{policy}_{seed}"), domain);
+    let name = if policy.starts_with("rules:") {
+        "rules"
+    } else {
+        policy
+    };
+    let mut run = Run::new(&format!("lockstep_{name}_{seed}"), domain);
     let ctl = run.spawn(
         "controller",
         "kohonav_controller",
@@ -114,6 +125,15 @@ fn lockstep_over_dds_moves_exactly_as_the_experiment_kohonen() {
 fn lockstep_over_dds_moves_exactly_as_the_experiment_fixed() {
     determinism("fixed", 1, 12);
     determinism("fixed", 7, 12);
+}
+
+/// The committed rules read from a network (docs/rules/seed3.rules) in the controller.
+#[test]
+fn lockstep_over_dds_moves_exactly_as_the_experiment_rules() {
+    let rules = Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/rules/seed3.rules");
+    let policy = format!("rules:{}", rules.display());
+    determinism(&policy, 1, 19);
+    determinism(&policy, 4, 19);
 }
 
 /// Malformed moves from another process are dropped and counted; the simulator goes on.

@@ -20,7 +20,7 @@ use kohonav_node::{
     topics,
 };
 use learners::kohonen::ReadingPreset;
-use learners::{AnyPolicy, KohonenParams, PolicyKind, PolicyParams};
+use learners::{AnyPolicy, KohonenParams, PolicyKind, PolicyParams, PolicySpec, RuleSet};
 use ros2_client::{NodeOptions, ParameterValue, Publisher};
 use serde::Serialize;
 use sim_world::{Move, RunSeeds};
@@ -29,8 +29,13 @@ use crate::core::{Core, Halt, ReadingEffect};
 
 const NODE: &str = "controller";
 
-fn parse_policy(s: &str) -> Result<PolicyKind, String> {
-    s.parse::<PolicyKind>().map_err(|e| e.to_string())
+fn parse_policy(s: &str) -> Result<PolicySpec, String> {
+    s.parse::<PolicySpec>().map_err(|e| match e {
+        learners::Error::UnknownPolicy(_) => {
+            format!("unknown policy {s:?}; expected kohonen, lion, fixed or rules:FILE")
+        }
+        e => e.to_string(),
+    })
 }
 
 fn parse_reading(s: &str) -> Result<ReadingPreset, String> {
@@ -49,9 +54,10 @@ pub struct Cli {
     /// Seed: the policy is seeded as run 0 of `kohonav experiment --seed S`.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// kohonen, lion or fixed [default: kohonen, or the policy of the --resume state].
+    /// kohonen, lion, fixed or rules:FILE (rules read from a network by `kohonav network
+    /// rules`) [default: kohonen, or the policy of the --resume state].
     #[arg(long, value_parser = parse_policy)]
-    pub policy: Option<PolicyKind>,
+    pub policy: Option<PolicySpec>,
     /// The Kohonen learner's reading of the paper (docs/algorithm.md): corrected or spec.
     /// A --resume state keeps the reading it was saved with.
     #[arg(long, value_parser = parse_reading, default_value = "corrected")]
@@ -87,12 +93,25 @@ fn secs(name: &str, v: f64) -> anyhow::Result<Duration> {
 impl Cli {
     pub fn into_config(self) -> anyhow::Result<Config> {
         let sensor_timeout = secs("sensor-timeout", self.sensor_timeout)?;
+        let rules = match &self.policy {
+            Some(PolicySpec::Rules(path)) => {
+                let text = std::fs::read_to_string(path).with_context(|| {
+                    format!("--policy rules: reading the rules file {}", path.display())
+                })?;
+                Some(
+                    RuleSet::parse(&text)
+                        .with_context(|| format!("--policy rules: in {}", path.display()))?,
+                )
+            }
+            _ => None,
+        };
         Ok(Config {
             dds: self.dds.resolve()?,
             seed: self.seed,
-            policy: self.policy,
+            policy: self.policy.as_ref().map(PolicySpec::kind),
             params: PolicyParams {
                 kohonen: KohonenParams::preset(self.reading),
+                rules,
                 ..PolicyParams::default()
             },
             stuck_steps: self.stuck_steps,
