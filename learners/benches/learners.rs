@@ -1,5 +1,6 @@
 //! One Kohonen controller step (winner, weights, activities, values, move) on recorded inputs,
-//! beside the fixed behaviour and the Lion stand-in on the same inputs.
+//! beside the fixed behaviour, the Lion stand-in and the rules read from a network
+//! (docs/rules/seed3.rules) on the same inputs.
 
 use std::hint::black_box;
 
@@ -68,6 +69,14 @@ fn steps(c: &mut Criterion) {
         &inputs,
     );
     bench_step(c, "fixed_step", FixedBehaviour::new(1), &inputs);
+    let rules = learners::RuleSet::parse(include_str!("../../docs/rules/seed3.rules"))
+        .expect("the committed rules parse");
+    bench_step(
+        c,
+        "rules_step",
+        learners::RulesPolicy::new(rules, 1).unwrap(),
+        &inputs,
+    );
 }
 
 criterion_group!(benches, steps);
