@@ -1,10 +1,12 @@
 use std::fmt;
+use std::path::PathBuf;
 use std::str::FromStr;
 
 use serde::{Deserialize, Serialize};
 use sim_world::{Move, Outcome, Readings};
 
 use crate::kohonen::{DitherPenalty, KOHONEN_2D, Masking, Topology};
+use crate::rules::{RuleSet, RulesPolicy};
 use crate::{
     Error, FixedBehaviour, KohonenLearner, KohonenParams, LionParams, LionStandIn, Result,
 };
@@ -30,6 +32,9 @@ pub enum PolicyKind {
     /// The Kohonen learner on a 16 × 16 map ([`KOHONEN_2D`]), the paper's further work (§9).
     #[serde(rename = "kohonen-2d")]
     Kohonen2d,
+    /// Rules read from a trained network ([`crate::rules`]). Not in [`PolicyKind::ALL`] and
+    /// not parsed by name: it needs its rules ([`PolicySpec::Rules`], [`PolicyParams::rules`]).
+    Rules,
 }
 
 impl PolicyKind {
@@ -55,6 +60,7 @@ impl PolicyKind {
             PolicyKind::KohonenDither => "kohonen-dither",
             PolicyKind::KohonenGate => "kohonen-gate",
             PolicyKind::Kohonen2d => "kohonen-2d",
+            PolicyKind::Rules => "rules",
         }
     }
 
@@ -67,6 +73,7 @@ impl PolicyKind {
             PolicyKind::KohonenDither => "Kohonen + dithering penalty",
             PolicyKind::KohonenGate => "Kohonen + learned masking",
             PolicyKind::Kohonen2d => "Kohonen network, 16×16 map",
+            PolicyKind::Rules => "rules from a network",
         }
     }
 
@@ -149,17 +156,60 @@ impl FromStr for PolicyKind {
     }
 }
 
+/// A policy as a command line names it: a kind by name, or `rules:FILE`. Parsing reads no
+/// file; the caller loads the rules into [`PolicyParams::rules`].
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
+pub enum PolicySpec {
+    Kind(PolicyKind),
+    Rules(PathBuf),
+}
+
+impl PolicySpec {
+    pub fn kind(&self) -> PolicyKind {
+        match self {
+            PolicySpec::Kind(k) => *k,
+            PolicySpec::Rules(_) => PolicyKind::Rules,
+        }
+    }
+}
+
+impl fmt::Display for PolicySpec {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            PolicySpec::Kind(k) => f.write_str(k.name()),
+            PolicySpec::Rules(path) => write!(f, "rules:{}", path.display()),
+        }
+    }
+}
+
+impl FromStr for PolicySpec {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        match s.strip_prefix("rules:") {
+            Some("") => Err(Error::RulesNeedFile),
+            Some(path) => Ok(PolicySpec::Rules(PathBuf::from(path))),
+            None if s == PolicyKind::Rules.name() => Err(Error::RulesNeedFile),
+            None => s.parse().map(PolicySpec::Kind),
+        }
+    }
+}
+
 /// Parameters of every policy, so one value configures whichever is chosen.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct PolicyParams {
     pub kohonen: KohonenParams,
     pub lion: LionParams,
+    /// The rules of [`PolicyKind::Rules`] (loaded by the caller; not serialised: a state
+    /// file holds its rules policy's rules).
+    #[serde(skip)]
+    pub rules: Option<RuleSet>,
 }
 
 impl PolicyParams {
     pub fn validate(&self) -> Result<()> {
         self.kohonen.validate()?;
-        self.lion.validate()
+        self.lion.validate()?;
+        self.rules.as_ref().map_or(Ok(()), RuleSet::validate)
     }
 }
 
@@ -170,6 +220,7 @@ pub enum AnyPolicy {
     Kohonen(Box<KohonenLearner>),
     Lion(Box<LionStandIn>),
     Fixed(Box<FixedBehaviour>),
+    Rules(Box<RulesPolicy>),
 }
 
 impl AnyPolicy {
@@ -180,6 +231,10 @@ impl AnyPolicy {
                 AnyPolicy::Lion(Box::new(LionStandIn::new(params.lion.clone(), seed)?))
             }
             PolicyKind::Fixed => AnyPolicy::Fixed(Box::new(FixedBehaviour::new(seed))),
+            PolicyKind::Rules => {
+                let rules = params.rules.clone().ok_or(Error::RulesNeedFile)?;
+                AnyPolicy::Rules(Box::new(RulesPolicy::new(rules, seed)?))
+            }
             k => AnyPolicy::Kohonen(Box::new(KohonenLearner::new(
                 k.kohonen_params(&params.kohonen),
                 seed,
@@ -193,6 +248,7 @@ impl AnyPolicy {
             AnyPolicy::Kohonen(k) => k.check_consistent(),
             AnyPolicy::Lion(l) => l.check_consistent(),
             AnyPolicy::Fixed(_) => Ok(()),
+            AnyPolicy::Rules(r) => r.check_consistent(),
         }
     }
 
@@ -203,6 +259,7 @@ impl AnyPolicy {
             AnyPolicy::Kohonen(k) => PolicyKind::of_kohonen(k.params()),
             AnyPolicy::Lion(_) => PolicyKind::Lion,
             AnyPolicy::Fixed(_) => PolicyKind::Fixed,
+            AnyPolicy::Rules(_) => PolicyKind::Rules,
         }
     }
 }
@@ -213,6 +270,7 @@ impl Policy for AnyPolicy {
             AnyPolicy::Kohonen(p) => p.act(readings),
             AnyPolicy::Lion(p) => p.act(readings),
             AnyPolicy::Fixed(p) => p.act(readings),
+            AnyPolicy::Rules(p) => p.act(readings),
         }
     }
 
@@ -221,6 +279,7 @@ impl Policy for AnyPolicy {
             AnyPolicy::Kohonen(p) => p.outcome(outcome),
             AnyPolicy::Lion(p) => p.outcome(outcome),
             AnyPolicy::Fixed(p) => p.outcome(outcome),
+            AnyPolicy::Rules(p) => p.outcome(outcome),
         }
     }
 }

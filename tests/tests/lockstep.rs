@@ -34,6 +34,12 @@ fn str_of<'a>(v: &'a Value, key: &str) -> &'a str {
 /// `kohonav experiment --policy P --runs 1 --seed S --json [--sensor-noise N]`: with one run,
 /// the mean steps of target k is that run's count.
 fn experiment_counts(policy: &str, seed: u64, noise: Option<&str>) -> Vec<f64> {
+    // A rules policy is named rules:FILE and reported as rules.
+    let key = if policy.starts_with("rules:") {
+        "rules"
+    } else {
+        policy
+    };
     let out = Command::new(bin("kohonav"))
         .args(["experiment", "--policy", policy, "--runs", "1", "--json"])
         .args(["--seed", &seed.to_string()])
@@ -43,7 +49,7 @@ fn experiment_counts(policy: &str, seed: u64, noise: Option<&str>) -> Vec<f64> {
         .expect("running kohonav experiment");
     assert!(out.status.success(), "kohonav experiment failed");
     let v: Value = serde_json::from_slice(&out.stdout).expect("experiment JSON");
-    let p = &v["policies"][policy];
+    let p = &v["policies"][key];
     assert_eq!(p["capped_runs"], 0, "seed {seed} must be a complete run");
     p["mean_steps_per_target"]
         .as_array()
@@ -68,9 +74,14 @@ fn determinism_with(
 ) -> Value {
     let expected = experiment_counts(policy, seed, noise);
     assert_eq!(expected.len(), 40);
+    let key = if policy.starts_with("rules:") {
+        "rules"
+    } else {
+        policy
+    };
     let name = match noise {
-        Some(_) => format!("lockstep_noisy_{policy}_{seed}"),
-        None => format!("lockstep_{policy}_{seed}"),
+        Some(_) => format!("lockstep_noisy_{key}_{seed}"),
+        None => format!("lockstep_{key}_{seed}"),
     };
     let mut run = Run::new(&name, domain);
     let seed_arg = seed.to_string();
@@ -122,7 +133,7 @@ fn determinism_with(
     );
     assert_eq!(c["outcomes_applied"].as_f64(), Some(total));
     assert_eq!(c["beacons"], serde_json::json!(["mission_complete"]));
-    assert_eq!(str_of(&c, "policy"), policy, "{c}");
+    assert_eq!(str_of(&c, "policy"), key, "{c}");
     eprintln!(
         "{policy} seed {seed}: {total} steps, {:.0} steps/s over DDS, {} re-sends",
         s["steps_per_s"].as_f64().unwrap(),
@@ -150,6 +161,11 @@ fn lockstep_over_dds_moves_exactly_as_the_experiment_variants() {
     determinism("kohonen-dither", 1, 19);
     determinism("kohonen-gate", 1, 19);
     determinism("kohonen-2d", 1, 19);
+    // The committed rules read from a network (docs/rules/seed3.rules) in the controller.
+    let rules = Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/rules/seed3.rules");
+    let policy = format!("rules:{}", rules.display());
+    determinism(&policy, 1, 19);
+    determinism(&policy, 4, 19);
 }
 
 /// With unreliable sensors the stack still moves exactly as `kohonav experiment` with the same

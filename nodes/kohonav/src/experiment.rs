@@ -84,7 +84,7 @@ pub fn paper_plausibility(
     targets: usize,
     seed: u64,
 ) -> Option<Plausibility> {
-    let paper = paper_segments(kind)?;
+    let paper = paper_segments(kind);
     if targets < 40 {
         return None;
     }

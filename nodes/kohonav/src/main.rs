@@ -5,11 +5,11 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 use kohonav::experiment::{DEFAULT_STEP_CAP, ExperimentConfig, run_experiment};
 use kohonav::{plot, report, sweep};
-use learners::PolicyKind;
 use learners::kohonen::{
     ActivityRule, ConscienceTiming, DecayClock, DitherPenalty, KohonenParams, Masking, MeanValue,
     ReadingPreset, RhoShape, ShiftTiming,
 };
+use learners::{PolicyKind, PolicySpec, RuleSet};
 use sim_world::rng::rng_from_seed;
 use sim_world::{RunSeeds, SensorNoise, World};
 
@@ -62,8 +62,10 @@ enum Command {
     },
     /// One training run offline (run 0 of the seed), optionally saving the learned state.
     Run {
-        #[arg(long, default_value = "kohonen")]
-        policy: PolicyChoice,
+        /// A policy name (kohonen, kohonen-dither, kohonen-gate, kohonen-2d, lion, fixed) or
+        /// rules:FILE.
+        #[arg(long, value_parser = parse_policies, default_value = "kohonen")]
+        policy: PolicyList,
         #[arg(long, default_value_t = 1)]
         seed: u64,
         #[arg(long, default_value_t = DEFAULT_STEP_CAP)]
@@ -112,8 +114,10 @@ enum BagCommand {
     /// moves with the recorded ones.
     Evaluate {
         bag: PathBuf,
-        #[arg(long, default_value = "kohonen")]
-        policy: PolicyChoice,
+        /// A policy name (kohonen, kohonen-dither, kohonen-gate, kohonen-2d, lion, fixed) or
+        /// rules:FILE.
+        #[arg(long, value_parser = parse_policies, default_value = "kohonen")]
+        policy: PolicyList,
         /// The seed the recorded controller ran with (its policy seed is run 0's).
         #[arg(long, default_value_t = 1)]
         seed: u64,
@@ -144,6 +148,28 @@ enum NetworkCommand {
         #[arg(long, value_enum, default_value = "value")]
         colour: ColourChoice,
     },
+    /// Readable fuzzy rules from a saved network (docs/rules/README.md): per sensor empty, or
+    /// wall / target near, mid or far; each rule with the move it prefers, that move's
+    /// probability and the rule's support (neurons, share of wins). The file runs as a policy:
+    /// --policy rules:FILE.
+    Rules {
+        /// A learner state file (controller --state, or kohonav run --state-out).
+        state: PathBuf,
+        /// Write the rules file here instead of printing it.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Print the rules as JSON.
+        #[arg(long)]
+        json: bool,
+        /// A group of neurons (same term per sensor) with less than this percentage of the
+        /// network's wins and of its neurons goes to the otherwise rule.
+        #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+        min_support: f64,
+        /// Groups merge into a rule that omits a sensor only if each one's move probabilities
+        /// are within this of the merged ones (1: whenever they prefer the same move).
+        #[arg(long, default_value_t = 0.15, allow_negative_numbers = true)]
+        merge_tolerance: f64,
+    },
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -152,34 +178,100 @@ enum ColourChoice {
     Activity,
 }
 
-/// `all`, or policy names separated by commas (`kohonen,kohonen-dither`).
-#[derive(Clone)]
-struct PolicyChoice(Vec<PolicyKind>);
+/// The rules `--policy all` includes: made by docs/rules/make_rules.sh from a network trained
+/// on seed 3 (not one of the experiment's seed-1 worlds), built into the binary.
+const COMMITTED_RULES_PATH: &str = "docs/rules/seed3.rules";
+const COMMITTED_RULES: &str = include_str!("../../../docs/rules/seed3.rules");
 
-impl std::str::FromStr for PolicyChoice {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        if s == "all" {
-            return Ok(PolicyChoice(PolicyKind::ALL.to_vec()));
-        }
-        let mut kinds = Vec::new();
-        for name in s.split(',') {
-            let kind: PolicyKind = name.trim().parse().map_err(|_| {
-                let names: Vec<&str> = PolicyKind::ALL.iter().map(|k| k.name()).collect();
-                format!("unknown policy {name:?}: one of all, {}", names.join(", "))
+/// One entry of `--policy`.
+#[derive(Clone, Debug, PartialEq)]
+enum PolicyItem {
+    Spec(PolicySpec),
+    /// The committed rules of `all`.
+    Committed,
+}
+
+/// `--policy`: a comma-separated list of policy names, rules:FILE, or all.
+#[derive(Clone, Debug)]
+struct PolicyList(Vec<PolicyItem>);
+
+fn parse_policies(s: &str) -> Result<PolicyList, String> {
+    let mut items = Vec::new();
+    for part in s.split(',').map(str::trim) {
+        if part == "all" {
+            items.extend(PolicyKind::ALL.map(|k| PolicyItem::Spec(PolicySpec::Kind(k))));
+            items.push(PolicyItem::Committed);
+        } else {
+            let spec = part.parse::<PolicySpec>().map_err(|e| match e {
+                learners::Error::UnknownPolicy(_) => format!(
+                    "unknown policy {part:?}; expected a comma-separated list of {}, rules:FILE or all",
+                    PolicyKind::names()
+                ),
+                e => e.to_string(),
             })?;
-            if !kinds.contains(&kind) {
-                kinds.push(kind);
+            items.push(PolicyItem::Spec(spec));
+        }
+    }
+    Ok(PolicyList(items))
+}
+
+impl PolicyList {
+    /// The kinds in order, and the rules of the rules policy if one is listed (at most one:
+    /// the results are keyed by kind; runs are paired by seed across invocations anyway).
+    fn load(&self) -> anyhow::Result<(Vec<PolicyKind>, Option<RuleSet>)> {
+        let mut kinds: Vec<PolicyKind> = Vec::new();
+        let mut rules: Option<(String, RuleSet)> = None;
+        for item in &self.0 {
+            let (kind, loaded) = match item {
+                PolicyItem::Spec(PolicySpec::Kind(k)) => (*k, None),
+                PolicyItem::Spec(spec @ PolicySpec::Rules(path)) => (
+                    PolicyKind::Rules,
+                    Some((spec.to_string(), load_rules(path)?)),
+                ),
+                PolicyItem::Committed => {
+                    let set = RuleSet::parse(COMMITTED_RULES)
+                        .with_context(|| format!("the built-in {COMMITTED_RULES_PATH}"))?;
+                    (
+                        PolicyKind::Rules,
+                        Some((format!("rules:{COMMITTED_RULES_PATH}"), set)),
+                    )
+                }
+            };
+            // A kind listed twice runs once; two rules files cannot share the `rules` key.
+            anyhow::ensure!(
+                !(kinds.contains(&kind) && kind == PolicyKind::Rules),
+                "--policy lists rules twice (one rules file per invocation: `all` includes the built-in rules:docs/rules/seed3.rules; runs are paired by seed, so run other rules in a separate invocation)"
+            );
+            if kinds.contains(&kind) {
+                continue;
+            }
+            kinds.push(kind);
+            if let Some(r) = loaded {
+                rules = Some(r);
             }
         }
-        Ok(PolicyChoice(kinds))
+        Ok((kinds, rules.map(|(_, set)| set)))
+    }
+
+    /// The one policy of a command that runs one.
+    fn single(&self) -> anyhow::Result<(PolicyKind, Option<RuleSet>)> {
+        let (kinds, rules) = self.load()?;
+        match kinds.as_slice() {
+            [one] => Ok((*one, rules)),
+            _ => anyhow::bail!(
+                "choose one policy ({}, or rules:FILE), not {}",
+                PolicyKind::names(),
+                kinds.len()
+            ),
+        }
     }
 }
 
-impl PolicyChoice {
-    fn kinds(&self) -> Vec<PolicyKind> {
-        self.0.clone()
-    }
+/// Reads and parses a rules file.
+fn load_rules(path: &std::path::Path) -> anyhow::Result<RuleSet> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("reading the rules file {}", path.display()))?;
+    RuleSet::parse(&text).with_context(|| format!("in {}", path.display()))
 }
 
 /// World overrides; defaults are the calibrated world.
@@ -294,9 +386,10 @@ impl ReadingArgs {
         p
     }
 
-    fn policy_params(&self) -> learners::PolicyParams {
+    fn policy_params(&self, rules: Option<RuleSet>) -> learners::PolicyParams {
         learners::PolicyParams {
             kohonen: self.params(),
+            rules,
             ..learners::PolicyParams::default()
         }
     }
@@ -305,8 +398,11 @@ impl ReadingArgs {
 /// What selects a set of paired training runs: policies, count, seed, cap, reading, world.
 #[derive(Args)]
 struct RunsArgs {
-    #[arg(long, default_value = "all")]
-    policy: PolicyChoice,
+    /// Comma-separated policy names (kohonen, kohonen-dither, kohonen-gate, kohonen-2d, lion,
+    /// fixed) and rules:FILE; all: every named policy and the built-in rules
+    /// (docs/rules/seed3.rules).
+    #[arg(long, value_parser = parse_policies, default_value = "all")]
+    policy: PolicyList,
     /// Independent training runs per policy.
     #[arg(long, default_value_t = 10, allow_negative_numbers = true)]
     runs: u32,
@@ -327,11 +423,13 @@ struct RunsArgs {
 
 impl RunsArgs {
     fn config(&self) -> anyhow::Result<ExperimentConfig> {
-        let mut config = ExperimentConfig::new(self.policy.kinds(), self.runs, self.seed);
+        let (kinds, rules) = self.policy.load()?;
+        let mut config = ExperimentConfig::new(kinds, self.runs, self.seed);
         config.step_cap = self.step_cap;
         apply_world(&mut config.world, &self.world);
         config.sensor_noise = self.sensor_noise;
         config.params.kohonen = self.reading.params();
+        config.params.rules = rules;
         config.validate()?;
         Ok(config)
     }
@@ -351,9 +449,9 @@ struct ExperimentArgs {
 
 #[derive(Args)]
 struct RobustnessArgs {
-    /// Policies, comma-separated (kohonen, lion, fixed, all).
-    #[arg(long, value_enum, value_delimiter = ',', default_value = "all")]
-    policy: Vec<PolicyChoice>,
+    /// Policies, comma-separated, as for `experiment` (default all).
+    #[arg(long, value_parser = parse_policies, default_value = "all")]
+    policy: PolicyList,
     /// Independent training runs per policy per cell.
     #[arg(long, default_value_t = 1000)]
     runs: u32,
@@ -598,16 +696,12 @@ fn experiment(args: ExperimentArgs) -> anyhow::Result<()> {
 
 fn robustness(args: RobustnessArgs) -> anyhow::Result<()> {
     use kohonav::robustness::{self, Grid};
-    let mut kinds: Vec<PolicyKind> = Vec::new();
-    for k in args.policy.iter().flat_map(|c| c.kinds()) {
-        if !kinds.contains(&k) {
-            kinds.push(k);
-        }
-    }
+    let (kinds, rules) = args.policy.load()?;
     let mut base = ExperimentConfig::new(kinds, args.runs, args.seed);
     base.step_cap = args.step_cap;
     apply_world(&mut base.world, &args.world);
     base.params.kohonen = args.reading.params();
+    base.params.rules = rules;
     base.validate()?;
     let grid = Grid {
         sigma: args.sigma,
@@ -713,26 +807,19 @@ fn sweep(what: SweepCommand) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn single(choice: PolicyChoice) -> anyhow::Result<PolicyKind> {
-    match choice.kinds().as_slice() {
-        [one] => Ok(*one),
-        _ => anyhow::bail!("choose one policy, not several"),
-    }
-}
-
 fn write_file(path: &std::path::Path, text: &str) -> anyhow::Result<()> {
     std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))
 }
 
 fn run_once(
-    policy: PolicyChoice,
+    policy: PolicyList,
     seed: u64,
     step_cap: u64,
     state_out: Option<PathBuf>,
     reading: &ReadingArgs,
     sensor_noise: SensorNoise,
 ) -> anyhow::Result<()> {
-    let kind = single(policy)?;
+    let (kind, rules) = policy.single()?;
     anyhow::ensure!(step_cap > 0, "--step-cap must be at least 1");
     let seeds = RunSeeds::new(seed, 0);
     let mut world = World::generate(
@@ -740,7 +827,7 @@ fn run_once(
         &mut rng_from_seed(seeds.world),
     )?;
     world.set_sensor_noise(sensor_noise, seeds.world)?;
-    let mut learner = learners::AnyPolicy::new(kind, &reading.policy_params(), seeds.policy)?;
+    let mut learner = learners::AnyPolicy::new(kind, &reading.policy_params(rules), seeds.policy)?;
     let result = learners::training::run_in(&mut world, &mut learner, step_cap);
     println!(
         "{kind} seed {seed}: {} steps, {} targets, {} collisions{}{}",
@@ -782,7 +869,7 @@ fn bag(what: BagCommand) -> anyhow::Result<()> {
             json,
             reading,
         } => {
-            let kind = single(policy)?;
+            let (kind, rules) = policy.single()?;
             let learner = match state {
                 Some(file) => {
                     let bytes = std::fs::read(&file)
@@ -799,7 +886,7 @@ fn bag(what: BagCommand) -> anyhow::Result<()> {
                 }
                 None => learners::AnyPolicy::new(
                     kind,
-                    &reading.policy_params(),
+                    &reading.policy_params(rules),
                     RunSeeds::new(seed, 0).policy,
                 )?,
             };
@@ -836,18 +923,107 @@ fn bag(what: BagCommand) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn network(what: NetworkCommand) -> anyhow::Result<()> {
-    let NetworkCommand::Plot { state, out, colour } = what;
-    let bytes = std::fs::read(&state).with_context(|| format!("reading {}", state.display()))?;
+/// The Kohonen network in a state file.
+fn load_network(state: &std::path::Path, what: &str) -> anyhow::Result<learners::KohonenLearner> {
+    let bytes = std::fs::read(state).with_context(|| format!("reading {}", state.display()))?;
     let policy = learners::state::from_bytes(&bytes)
         .with_context(|| format!("loading {}", state.display()))?;
-    let learners::AnyPolicy::Kohonen(net) = &policy else {
-        anyhow::bail!(
-            "{} holds a {} learner; only a Kohonen network can be drawn",
+    match policy {
+        learners::AnyPolicy::Kohonen(net) => Ok(*net),
+        other => anyhow::bail!(
+            "{} holds a {} learner; only a Kohonen network {what}",
             state.display(),
-            policy.kind()
+            other.kind()
+        ),
+    }
+}
+
+fn network_rules(
+    state: &std::path::Path,
+    out: Option<PathBuf>,
+    json: bool,
+    options: learners::rules::ExtractOptions,
+) -> anyhow::Result<()> {
+    let net = load_network(state, "has rules to read")?;
+    let network = format!(
+        "Kohonen network of {} neurons after {} steps, reading {}",
+        net.neurons(),
+        net.steps(),
+        net.params().preset_name().unwrap_or("custom")
+    );
+    let rules = learners::rules::extract(&net, &options, &network)
+        .context("--min-support and --merge-tolerance")?;
+    let text = rules.to_text();
+    if json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&rules_json(&rules, &options))?
         );
+    } else if out.is_none() {
+        print!("{text}");
+    }
+    if let Some(path) = out {
+        write_file(&path, &text)?;
+        eprintln!(
+            "{} rules and otherwise written to {}",
+            rules.rules.len(),
+            path.display()
+        );
+    }
+    Ok(())
+}
+
+fn rules_json(rules: &RuleSet, options: &learners::rules::ExtractOptions) -> serde_json::Value {
+    use serde_json::json;
+    let rule = |r: &learners::rules::Rule| {
+        let when: serde_json::Map<String, serde_json::Value> = sim_world::SENSOR_NAMES
+            .iter()
+            .zip(r.when)
+            .map(|(s, t)| {
+                let term = t.words().map(|(class, distance)| match distance {
+                    Some(d) => format!("{class} {d}"),
+                    None => class.to_string(),
+                });
+                (s.to_string(), json!(term))
+            })
+            .collect();
+        let p = r.probabilities();
+        json!({
+            "text": r.text(),
+            "when": when,
+            "prefers": format!("{:?}", r.prefers).to_uppercase(),
+            "probabilities": {"left": p[0], "ahead": p[1], "right": p[2]},
+            "neurons": r.neurons,
+            "wins_share": f64::from(r.wins_permille) / 1000.0,
+        })
     };
+    json!({
+        "source": rules.source,
+        "min_support_percent": options.min_support_percent,
+        "merge_tolerance": options.merge_tolerance,
+        "rules": rules.rules.iter().map(rule).collect::<Vec<_>>(),
+        "otherwise": rule(&rules.otherwise),
+    })
+}
+
+fn network(what: NetworkCommand) -> anyhow::Result<()> {
+    let (state, out, colour) = match what {
+        NetworkCommand::Plot { state, out, colour } => (state, out, colour),
+        NetworkCommand::Rules {
+            state,
+            out,
+            json,
+            min_support,
+            merge_tolerance,
+        } => {
+            let options = learners::rules::ExtractOptions {
+                min_support_percent: min_support,
+                merge_tolerance,
+            };
+            return network_rules(&state, out, json, options);
+        }
+    };
+    let net = &load_network(&state, "can be drawn")?;
     let colouring = match colour {
         ColourChoice::Value => kohonav::network_plot::Colouring::Value,
         ColourChoice::Activity => kohonav::network_plot::Colouring::Activity,

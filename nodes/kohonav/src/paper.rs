@@ -63,15 +63,12 @@ struct PaperSegment {
 }
 
 /// The paper's mean steps per target for `kind` in each of [`SEGMENTS`]. kohonav's variants of
-/// the Kohonen learner are held to the paper's Kohonen network; `None` for a policy the paper
-/// has no counterpart of.
-pub fn paper_segments(kind: PolicyKind) -> Option<[f64; 5]> {
+/// the Kohonen learner, and the rules read from a network, are held to the paper's Kohonen
+/// network.
+pub fn paper_segments(kind: PolicyKind) -> [f64; 5] {
     let file: Figure5File = serde_json::from_str(include_str!("../paper/figure5.json"))
         .expect("the bundled figure5.json parses");
-    if !(kind.in_paper() || kind.is_kohonen()) {
-        return None;
-    }
-    Some(SEGMENTS.map(|seg| {
+    SEGMENTS.map(|seg| {
         let s = &file.segments[seg.key];
         assert_eq!(
             (s.targets[0], s.targets[1]),
@@ -84,7 +81,7 @@ pub fn paper_segments(kind: PolicyKind) -> Option<[f64; 5]> {
             PolicyKind::Fixed => s.fixed,
             _ => s.kohonen,
         }
-    }))
+    })
 }
 
 #[cfg(test)]
@@ -95,15 +92,15 @@ mod tests {
     fn bundled_numbers_are_the_papers() {
         assert_eq!(
             paper_segments(PolicyKind::Kohonen),
-            Some([23.0, 27.0, 160.0, 276.0, 43.0])
+            [23.0, 27.0, 160.0, 276.0, 43.0]
         );
         assert_eq!(
             paper_segments(PolicyKind::Lion),
-            Some([77.0, 20.0, 205.0, 554.0, 51.0])
+            [77.0, 20.0, 205.0, 554.0, 51.0]
         );
         assert_eq!(
             paper_segments(PolicyKind::Fixed),
-            Some([11.0, 17.0, 134.0, 426.0, 31.0])
+            [11.0, 17.0, 134.0, 426.0, 31.0]
         );
         assert_eq!(
             paper_segments(PolicyKind::KohonenDither),

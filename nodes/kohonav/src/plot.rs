@@ -24,6 +24,7 @@ pub(crate) fn colour(kind: PolicyKind) -> &'static str {
         PolicyKind::KohonenDither => "#9467bd",
         PolicyKind::KohonenGate => "#ff7f0e",
         PolicyKind::Kohonen2d => "#8c564b",
+        PolicyKind::Rules => "#e377c2",
     }
 }
 
@@ -47,7 +48,7 @@ pub fn figure5_svg(outcomes: &[PolicyOutcome], runs: u32, seed: u64) -> String {
             lo = lo.min(v);
             hi = hi.max(v);
         }
-        for v in paper_segments(o.kind).into_iter().flatten() {
+        for v in paper_segments(o.kind) {
             lo = lo.min(v);
             hi = hi.max(v);
         }
@@ -122,7 +123,7 @@ pub fn figure5_svg(outcomes: &[PolicyOutcome], runs: u32, seed: u64) -> String {
         );
         for (seg, v) in SEGMENTS
             .iter()
-            .zip(paper_segments(o.kind).into_iter().flatten())
+            .zip(paper_segments(o.kind))
             // Each of the paper's curves once: a variant's is its base learner's.
             .filter(|_| o.kind.in_paper())
         {

@@ -37,11 +37,12 @@ pub fn table(config: &ExperimentConfig, outcomes: &[PolicyOutcome]) -> String {
     for (i, seg) in SEGMENTS.iter().enumerate() {
         let mut row = format!("{:<14}", seg.label);
         for o in outcomes {
-            let text = match paper_segments(o.kind) {
-                Some(paper) => format!("{} / {}", cell(o.summary.segments[i]), paper[i]),
-                None => format!("{} / -", cell(o.summary.segments[i])),
-            };
-            let _ = write!(row, " | {text:>28}");
+            let paper = paper_segments(o.kind)[i];
+            let _ = write!(
+                row,
+                " | {:>28}",
+                format!("{} / {paper}", cell(o.summary.segments[i]))
+            );
         }
         let _ = writeln!(out, "{row}");
     }
@@ -78,6 +79,19 @@ pub fn table(config: &ExperimentConfig, outcomes: &[PolicyOutcome]) -> String {
         if !variants.is_empty() {
             let _ = writeln!(out, "{kind}: {variants}");
         }
+    }
+    if let Some(rules) = config
+        .params
+        .rules
+        .as_ref()
+        .filter(|_| config.policies.contains(&learners::PolicyKind::Rules))
+    {
+        let _ = writeln!(
+            out,
+            "rules: {} rules and otherwise, from {}",
+            rules.rules.len(),
+            rules.source
+        );
     }
     for o in outcomes {
         let _ = writeln!(
@@ -119,10 +133,7 @@ pub fn json(config: &ExperimentConfig, outcomes: &[PolicyOutcome]) -> Value {
                 e.filter(|e| e.ci95.is_finite())
                     .map_or(Value::Null, |e| json!(e.ci95)),
             );
-            paper.insert(
-                seg.key.into(),
-                paper_segments(o.kind).map_or(Value::Null, |p| json!(p[i])),
-            );
+            paper.insert(seg.key.into(), json!(paper_segments(o.kind)[i]));
         }
         let means: Vec<Value> = o
             .summary
@@ -164,6 +175,11 @@ pub fn json(config: &ExperimentConfig, outcomes: &[PolicyOutcome]) -> Value {
         "kohonen_params": config.params.kohonen,
         "kohonen_reading": config.params.kohonen.preset_name(),
         "lion_params": config.params.lion,
+        "rules": config.params.rules.as_ref().filter(|_| config.policies.contains(&learners::PolicyKind::Rules)).map(|r| json!({
+            "source": r.source,
+            "rules": r.rules.len(),
+            "text": r.to_text(),
+        })),
         "policies": policies,
     })
 }

@@ -133,10 +133,7 @@ pub fn run_cell(
     Ok(Cell {
         params: params.clone(),
         seed,
-        fit: log_error(
-            &segments,
-            &paper_segments(PolicyKind::Kohonen).expect("the paper ran its network"),
-        ),
+        fit: log_error(&segments, &paper_segments(PolicyKind::Kohonen)),
         segments,
         ci95,
         capped_runs: outcome.summary.capped_runs,

@@ -232,7 +232,7 @@ fn bad_noise_settings_get_clear_messages() {
     );
     refused(
         &["robustness", "--policy", "kohonen,tiger"],
-        "invalid value 'tiger'",
+        "unknown policy \"tiger\"",
     );
     refused(&["robustness", "--runs", "0"], "--runs must be at least 1");
 }
