@@ -1,22 +1,28 @@
 """Reads a node's declared parameters with rclpy's parameter client, as `ros2 param dump` would.
 
     param_probe.py --node /simulator [--node /controller ...] [--timeout 15]
-                   [--raw-get NAME ...]
+                   [--raw-get NAME ...] [--set NAME=JSON ...]
 
 For each node: `AsyncParameterClient.wait_for_services`, `list_parameters`, then
 `get_parameters` and `describe_parameters` for every listed name. With --raw-get it also calls
 the node's `get_parameters` service directly (rcl_interfaces/srv/GetParameters), without the
-client class. Prints one RESULT line:
+client class. With --set it then asks the node to set NAME to the JSON value (typed as rclpy
+infers it, e.g. 99 an integer) with `set_parameters`, reports each result, and reads the names
+again. Prints one RESULT line:
     {"/simulator": {"names": [...], "values": {name: value}, "types": {name: type code},
-                    "raw": {name: value}, "error": null}, ...}
+                    "raw": {name: value},
+                    "set": {name: {"successful": bool, "reason": str}},
+                    "after_set": {name: value}, "error": null}, ...}
 """
 
 import argparse
+import json
 import time
 
 import rclpy
 from rcl_interfaces.msg import ParameterType
 from rcl_interfaces.srv import GetParameters
+from rclpy.parameter import Parameter
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter_client import AsyncParameterClient
 
@@ -54,8 +60,9 @@ def wait(ex, future, deadline):
     return future.result()
 
 
-def probe(node, ex, fq, deadline, raw_names):
-    out = {"names": [], "values": {}, "types": {}, "raw": {}, "error": None}
+def probe(node, ex, fq, deadline, raw_names, sets):
+    out = {"names": [], "values": {}, "types": {}, "raw": {}, "set": {}, "after_set": {},
+           "error": None}
     client = AsyncParameterClient(node, fq)
     try:
         if not client.wait_for_services(timeout_sec=max(0.1, deadline - time.monotonic())):
@@ -72,6 +79,16 @@ def probe(node, ex, fq, deadline, raw_names):
                 raise TimeoutError(f"{fq}/get_parameters not available")
             res = wait(ex, cli.call_async(GetParameters.Request(names=raw_names)), deadline)
             out["raw"] = {n: value_of(v) for n, v in zip(raw_names, res.values)}
+        if sets:
+            params = [Parameter(n, value=v) for n, v in sets]
+            res = wait(ex, client.set_parameters(params), deadline).results
+            out["set"] = {
+                p.name: {"successful": r.successful, "reason": r.reason}
+                for p, r in zip(params, res)
+            }
+            names = [n for n, _ in sets]
+            got = wait(ex, client.get_parameters(names), deadline).values
+            out["after_set"] = {n: value_of(v) for n, v in zip(names, got)}
     except Exception as e:
         out["error"] = repr(e)
     return out
@@ -82,14 +99,19 @@ def main():
     ap.add_argument("--node", action="append", required=True)
     ap.add_argument("--timeout", type=float, default=15.0)
     ap.add_argument("--raw-get", action="append", default=[])
+    ap.add_argument("--set", action="append", default=[], metavar="NAME=JSON")
     args = ap.parse_args()
+    sets = []
+    for s in args.set:
+        name, _, value = s.partition("=")
+        sets.append((name, json.loads(value)))
 
     rt.init()
     node = rclpy.create_node("param_probe")
     ex = SingleThreadedExecutor()
     ex.add_node(node)
     deadline = time.monotonic() + args.timeout
-    rt.emit({fq: probe(node, ex, fq, deadline, args.raw_get) for fq in args.node})
+    rt.emit({fq: probe(node, ex, fq, deadline, args.raw_get, sets) for fq in args.node})
     node.destroy_node()
     rclpy.shutdown()
 

@@ -1,5 +1,7 @@
 //! rclpy's parameter client reads the Rust nodes' declared parameters, and their values are the
-//! flags the nodes were started with (`ros2 param dump /simulator` would show the same).
+//! flags the nodes were started with (`ros2 param dump /simulator` would show the same). The
+//! parameters are read-only: rclpy's `set_parameters` is refused with the reason, and the value
+//! stays.
 
 #[path = "rclpy_support/mod.rs"]
 mod support;
@@ -75,6 +77,10 @@ fn rclpy_parameter_client_reads_the_flags_the_nodes_were_started_with() {
             "/controller",
             "--raw-get",
             "seed",
+            "--set",
+            "seed=99",
+            "--set",
+            "no_such_parameter=1",
             "--timeout",
             "20",
         ],
@@ -132,4 +138,35 @@ fn rclpy_parameter_client_reads_the_flags_the_nodes_were_started_with() {
     assert_eq!(ctl["types"]["sensor_timeout"], json!(DOUBLE));
     assert_eq!(param(ctl, "stuck_steps"), &json!(777));
     assert_eq!(ctl["raw"]["seed"], json!(23));
+
+    // A set request is refused with its reason, and the value stays.
+    for (n, v, node, seed) in [
+        ("/simulator", sim, "simulator", 17),
+        ("/controller", ctl, "controller", 23),
+    ] {
+        assert_eq!(
+            v["set"]["seed"],
+            json!({
+                "successful": false,
+                "reason": format!("seed is fixed for the run; restart the {node} to change it")
+            }),
+            "{n}: {}",
+            v["set"]
+        );
+        assert_eq!(
+            v["after_set"]["seed"],
+            json!(seed),
+            "{n}: {}",
+            v["after_set"]
+        );
+        let undeclared = &v["set"]["no_such_parameter"];
+        assert_eq!(undeclared["successful"], json!(false), "{n}: {undeclared}");
+        assert!(
+            undeclared["reason"]
+                .as_str()
+                .is_some_and(|r| r.contains("no_such_parameter") && r.contains("undeclared")),
+            "{n}: {undeclared}"
+        );
+        assert_eq!(v["after_set"]["no_such_parameter"], Value::Null, "{n}");
+    }
 }
