@@ -51,7 +51,8 @@ pub struct Config {
     /// Topics to record, named without namespace (`/robot/pose`); `None`: all of them.
     pub topics: Option<Vec<String>>,
     /// Stop after a halting beacon (MISSION_COMPLETE, STUCK, OPERATOR_HALT, FAULT) has been
-    /// received, and `halt_drain` more.
+    /// received, once no message has arrived on any topic for `halt_drain` (and at most
+    /// [`HALT_DRAIN_LIMIT`] after the beacon).
     pub stop_on_halt: bool,
     pub halt_drain: Duration,
     /// Bound of the receive → writer channel, in messages...
@@ -91,8 +92,14 @@ struct TopicStats {
     receive_errors: AtomicU64,
 }
 
+/// The longest the recorder keeps draining after a halting beacon.
+pub const HALT_DRAIN_LIMIT: Duration = Duration::from_secs(10);
+
 struct Stats {
     topics: Vec<TopicStats>,
+    /// When the last sample on any topic was taken from DDS (ns since the epoch): the halt
+    /// drain waits for the topics to fall quiet.
+    last_sample_ns: std::sync::atomic::AtomicU64,
     queued_bytes: AtomicUsize,
     queued_messages: AtomicUsize,
     peak_queued_messages: AtomicUsize,
@@ -252,6 +259,7 @@ pub fn run(config: Config) -> anyhow::Result<Report> {
 
     let stats = Arc::new(Stats {
         topics: specs.iter().map(|_| TopicStats::default()).collect(),
+        last_sample_ns: std::sync::atomic::AtomicU64::new(now_ns()),
         queued_bytes: AtomicUsize::new(0),
         queued_messages: AtomicUsize::new(0),
         peak_queued_messages: AtomicUsize::new(0),
@@ -535,10 +543,30 @@ impl Dds<'_> {
                 ev = ev_rx.recv() => match ev {
                     Some(Event::Halt(r)) => {
                         let name = topics::beacon_reason_name(r);
-                        log::info!("halting beacon {name} received; stopping in {:?}", config.halt_drain);
-                        tokio::select! {
-                            _ = tokio::time::sleep(config.halt_drain) => {}
-                            _ = shutdown.recv() => {}
+                        log::info!(
+                            "halting beacon {name} received; stopping once the topics have been quiet for {:?}",
+                            config.halt_drain
+                        );
+                        // The robot's last steps can still be on their way (or in the readers'
+                        // caches, behind a busy machine) when the beacon arrives: wait for the
+                        // topics to fall quiet, not a fixed time.
+                        let started = tokio::time::Instant::now();
+                        let quiet_ns = config.halt_drain.as_nanos() as u64;
+                        loop {
+                            let last = self.stats.last_sample_ns.load(Relaxed);
+                            if now_ns().saturating_sub(last) >= quiet_ns {
+                                break;
+                            }
+                            if started.elapsed() >= HALT_DRAIN_LIMIT {
+                                log::warn!(
+                                    "topics still busy {HALT_DRAIN_LIMIT:?} after the halting beacon: stopping"
+                                );
+                                break;
+                            }
+                            tokio::select! {
+                                _ = tokio::time::sleep(Duration::from_millis(20)) => {}
+                                _ = shutdown.recv() => break,
+                            }
                         }
                         break format!("halting beacon {name}");
                     }
@@ -617,6 +645,7 @@ async fn receive(r: Receiver) {
                 continue;
             }
         };
+        r.stats.last_sample_ns.store(now_ns(), Relaxed);
         let recv_ns = info
             .received_timestamp()
             .map(|t| t.to_nanos())

@@ -30,7 +30,8 @@ struct Args {
     /// Stop after a halting beacon (MISSION_COMPLETE, STUCK, OPERATOR_HALT, FAULT).
     #[arg(long, default_value_t = true, action = ArgAction::Set, value_name = "BOOL")]
     stop_on_halt: bool,
-    /// Seconds to keep recording after a halting beacon.
+    /// After a halting beacon, stop once no message has arrived for this many seconds (at
+    /// most 10 s after the beacon).
     #[arg(long, default_value_t = 0.5, value_name = "SECONDS")]
     halt_drain: f64,
     /// Target uncompressed size of an MCAP chunk (a crash loses at most the open chunk).
