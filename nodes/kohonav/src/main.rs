@@ -1037,7 +1037,19 @@ fn network(what: NetworkCommand) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Rust starts with SIGPIPE ignored, so a write to a closed pipe (`kohonav … | head`) returns an
+/// error and `println!` panics. A command-line tool should end quietly there, as the Unix tools
+/// do: restore the default action, which ends the process on the signal.
+fn restore_sigpipe() {
+    #[cfg(unix)]
+    // SAFETY: called first thing in `main`, before any thread exists; SIG_DFL is a valid action.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
 fn main() -> anyhow::Result<()> {
+    restore_sigpipe();
     match Cli::parse().command {
         Command::Run {
             policy,

@@ -781,3 +781,32 @@ fn rules_from_a_network_are_reproducible_and_run_as_a_policy() {
     );
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// `kohonav … | head`: a reader that goes away ends kohonav by SIGPIPE, quietly, not with a
+/// panic. The JSON of 1000 runs (about 150 KB) overfills the 64 KB pipe, so the write after the
+/// reader closes is certain.
+#[cfg(unix)]
+#[test]
+fn a_closed_stdout_ends_quietly() {
+    use std::os::unix::process::ExitStatusExt;
+    use std::process::Stdio;
+    let mut child = Command::new(env!("CARGO_BIN_EXE_kohonav"))
+        .args([
+            "experiment",
+            "--policy",
+            "fixed",
+            "--runs",
+            "1000",
+            "--json",
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("panicked"), "{err}");
+    // 13: SIGPIPE on Linux.
+    assert_eq!(out.status.signal(), Some(13), "{:?}: {err}", out.status);
+}
