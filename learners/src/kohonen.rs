@@ -635,8 +635,10 @@ impl KohonenParams {
         }
         match self.masking {
             Masking::Imposed => {}
-            Masking::Unmasked => out.push("masking=unmasked".into()),
-            Masking::Learned { rate } => out.push(format!("masking=learned gate_rate={rate}")),
+            Masking::Unmasked => out.push(format!("masking={}", self.masking.name())),
+            Masking::Learned { rate } => {
+                out.push(format!("masking={} gate_rate={rate}", self.masking.name()))
+            }
         }
         out.join(" ")
     }

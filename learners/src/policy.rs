@@ -79,10 +79,7 @@ impl PolicyKind {
 
     /// The paper's system this one is, if it is one (the variants are kohonav's).
     pub fn in_paper(self) -> bool {
-        matches!(
-            self,
-            PolicyKind::Kohonen | PolicyKind::Lion | PolicyKind::Fixed
-        )
+        PolicyKind::PAPER.contains(&self)
     }
 
     /// Whether the policy is a Kohonen learner (the base or a variant).
