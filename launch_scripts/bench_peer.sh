@@ -6,7 +6,7 @@ set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 launch_scripts/setup_ros.sh >/dev/null
 .venv-ros/bin/pip install -q minisom==2.3.6
-peer=$(.venv-ros/bin/python nodes/kohonav/benches/minisom_peer.py | awk '/^minisom_step_ns/ {print $2}')
+peer=$(.venv-ros/bin/python cli/benches/minisom_peer.py | awk '/^minisom_step_ns/ {print $2}')
 ours=$(cargo bench -q -p learners --bench learners -- kohonen_step --output-format bencher 2>/dev/null \
   | awk '$2 == "kohonen_step" {gsub(",", "", $5); print $5}')
 printf 'kohonav Kohonen step (criterion median): %s ns\n' "$ours"

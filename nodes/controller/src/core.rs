@@ -46,8 +46,10 @@ pub enum Halt {
     Stuck { step: u64, steps: u64 },
 }
 
+/// The step numbers taken from the driver and the readings of one step being joined (absent
+/// while unsynced).
 #[derive(Debug, Clone)]
-struct Sync {
+struct StepJoin {
     /// The step whose readings are being joined.
     join_step: u64,
     slots: [Option<Reading>; 3],
@@ -58,9 +60,9 @@ struct Sync {
     stretch_start: u64,
 }
 
-impl Sync {
-    fn at(step: u64) -> Sync {
-        Sync {
+impl StepJoin {
+    fn at(step: u64) -> StepJoin {
+        StepJoin {
             join_step: step,
             slots: [None; 3],
             last_acted: None,
@@ -85,7 +87,7 @@ pub struct Stats {
 pub struct Core {
     policy: AnyPolicy,
     stuck_steps: u64,
-    sync: Option<Sync>,
+    sync: Option<StepJoin>,
     /// The last step acted on, kept across re-syncs (a beacon's `step`).
     last_step: Option<u64>,
     pub stats: Stats,
@@ -149,7 +151,7 @@ impl Core {
                 self.stats.syncs += 1;
                 self.stats.first_step.get_or_insert(step);
                 log::info!("controller: following the driver from step {step}");
-                self.sync.insert(Sync::at(step))
+                self.sync.insert(StepJoin::at(step))
             }
         };
         if let Some((la, mv)) = sync.last_acted

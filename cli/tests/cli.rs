@@ -595,7 +595,7 @@ fn bag_commands_refuse_what_is_not_a_bag() {
 #[test]
 fn figure5_table_matches_the_committed_output() {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../docs/calibration/figure5_1000runs.txt");
+        .join("../docs/calibration/figure5_1000runs.txt");
     let command = "$ cargo run --release -p kohonav -- experiment --policy all --runs 1000 --seed 1 --plot docs/figure5.svg";
     let out = kohonav(&[
         "experiment",
@@ -626,7 +626,7 @@ fn figure5_table_matches_the_committed_output() {
 /// bytes, the file runs as a policy everywhere a policy is named, and bad rules are refused.
 #[test]
 fn rules_from_a_network_are_reproducible_and_run_as_a_policy() {
-    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     let dir = std::env::temp_dir().join(format!("kohonav-rules-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let state = dir.join("seed3.state");

@@ -181,7 +181,7 @@ enum ColourChoice {
 /// The rules `--policy all` includes: made by docs/rules/make_rules.sh from a network trained
 /// on seed 3 (not one of the experiment's seed-1 worlds), built into the binary.
 const COMMITTED_RULES_PATH: &str = "docs/rules/seed3.rules";
-const COMMITTED_RULES: &str = include_str!("../../../docs/rules/seed3.rules");
+const COMMITTED_RULES: &str = include_str!("../../docs/rules/seed3.rules");
 
 /// One entry of `--policy`.
 #[derive(Clone, Debug, PartialEq)]
