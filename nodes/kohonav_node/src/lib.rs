@@ -6,6 +6,8 @@
 //! * [`topics`]: every topic name of the protocol and its type and QoS.
 //! * [`qos`]: the two QoS profiles (step topics, latched topics).
 //! * [`steps`]: the step window (stale / far-future) every node applies to incoming messages.
+//! * [`driver`]: the driver side of lockstep (which step is out, which move answers it, when
+//!   to re-send), shared by the simulator and the replay.
 //! * [`RenewingPublisher`]: a reliable publisher that renews its writer when a killed peer
 //!   stops acknowledging, instead of stalling until the peer's lease ends.
 //! * [`Warnings`]: counted, rate-limited warnings for dropped or bad messages.
@@ -18,6 +20,7 @@
 
 pub mod convert;
 pub mod dds;
+pub mod driver;
 mod error;
 pub mod fsutil;
 pub mod logging;
