@@ -7,20 +7,10 @@
 //! every capture. Clocks: lockstep (wait for `Move{k}`) or real time (`--rate HZ`: a step every
 //! 1/HZ s; no move by then = stand still, outcome NOTHING; a later move is stale).
 //!
-//! Decisions the protocol leaves open (see the crate's README section in the report):
-//! * lockstep re-send: when `Move{k}` has not come [`Config::resend_after`] (0.2 s) after step
-//!   `k` was published, the outcome and readings of step `k` are published again (same step
-//!   numbers), so that samples lost before the controller matched, or a controller that
-//!   restarted, do not stall the run;
-//! * a move for a step the driver has not published yet (ahead by <= 1000) is dropped and
-//!   counted as `early_move`; more than 1000 ahead is `far_future_move`;
-//! * once every target is captured the simulator executes no more moves and waits up to
-//!   [`Config::finish_timeout`] for the MISSION_COMPLETE beacon, then stops anyway;
-//! * `--max-steps N`: after move N-1 it publishes that move's outcome and stops;
-//! * `--sensor-noise`: the readings of each step are drawn once, when the step begins
-//!   ([`World::observe`], the noise stream of the world's seed, as `kohonav experiment` draws
-//!   them), and a re-send publishes the same readings again, so re-sends never move the noise
-//!   stream; pose, map and targets are the truth.
+//! Every step-protocol decision (re-send, stale and early moves, the real-time pending move,
+//! the finish timeout, `--max-steps`, halting beacons) is made by [`core::Core`], whose rules
+//! are written at its top and tested without DDS; this file is the shell that moves messages
+//! between DDS and the core and publishes what it decides.
 
 use std::path::PathBuf;
 use std::pin::pin;
@@ -30,19 +20,20 @@ use anyhow::{Context, bail};
 use clap::{Args, Parser};
 use futures::StreamExt;
 use kohonav_msgs::{Beacon, Move as MoveMsg, SensorReading};
-use kohonav_node::convert::{
-    map_msg, move_from_msg, outcome_msg, pose_msg, reading_msg, targets_msg,
-};
+use kohonav_node::convert::{map_msg, outcome_msg, pose_msg, reading_msg, targets_msg};
 use kohonav_node::shutdown::Shutdown;
-use kohonav_node::steps::{StepClass, classify};
 use kohonav_node::{
-    DdsArgs, DdsConfig, RenewingPublisher, RosNode, WarnTotals, Warnings, fsutil, qos,
-    read_only_parameters, topics,
+    DdsArgs, DdsConfig, RenewingPublisher, RosNode, WarnTotals, fsutil, qos, read_only_parameters,
+    topics,
 };
 use ros2_client::{NodeOptions, ParameterValue};
 use serde::Serialize;
 use sim_world::rng::rng_from_seed;
-use sim_world::{Move, Outcome, Readings, RunSeeds, SensorNoise, World, WorldConfig};
+use sim_world::{RunSeeds, SensorNoise, World, WorldConfig};
+
+pub mod core;
+
+use crate::core::{Core, Decision, Rules};
 
 const NODE: &str = "simulator";
 
@@ -238,6 +229,16 @@ impl Config {
         Ok(world)
     }
 
+    /// The step protocol's clock and limits, for the [`Core`].
+    pub fn rules(&self) -> Rules {
+        Rules {
+            clock: self.clock,
+            max_steps: self.max_steps,
+            resend_after: self.resend_after,
+            finish_timeout: self.finish_timeout,
+        }
+    }
+
     fn parameters(&self) -> NodeOptions {
         let int = |v: u64| ParameterValue::Integer(i64::try_from(v).unwrap_or(i64::MAX));
         let w = &self.world;
@@ -394,113 +395,6 @@ impl Summary {
     }
 }
 
-/// The simulated robot between steps.
-struct Sim {
-    world: World,
-    /// What the sensors report for `step`, drawn once when the step began.
-    readings: Readings,
-    max_range: f32,
-    /// The step whose readings are out and whose move is awaited.
-    step: u64,
-    since_capture: u64,
-    steps_per_target: Vec<u64>,
-    collisions: u64,
-    stand_stills: u64,
-    resends: u64,
-    /// Outcome of move `step - 1`.
-    last_outcome: Option<Outcome>,
-    /// Real time: the move received for `step`.
-    pending: Option<Move>,
-    /// When the current step was (last) published.
-    published_at: Instant,
-    /// Every target captured: no more moves.
-    finished_at: Option<Instant>,
-    first_move_at: Option<Instant>,
-    warnings: Warnings,
-}
-
-impl Sim {
-    /// Applies the move of the current step (None: stand still) and advances.
-    fn execute(&mut self, mv: Option<Move>) -> Outcome {
-        self.first_move_at.get_or_insert_with(Instant::now);
-        let outcome = match mv {
-            Some(m) => self.world.apply(m),
-            None => {
-                self.stand_stills += 1;
-                Outcome::Nothing
-            }
-        };
-        self.step += 1;
-        self.readings = self.world.observe();
-        self.since_capture += 1;
-        match outcome {
-            Outcome::Capture => {
-                self.steps_per_target.push(self.since_capture);
-                self.since_capture = 0;
-            }
-            Outcome::Collision => self.collisions += 1,
-            Outcome::Nothing => {}
-        }
-        self.last_outcome = Some(outcome);
-        outcome
-    }
-
-    /// Checks an incoming move; the move if it is the one for the current step.
-    fn check_move(&mut self, r: ros2_client::ReadResult<MoveMsg>) -> Option<Move> {
-        let msg = match r {
-            Ok(m) => m,
-            Err(e) => {
-                self.warnings.warn("undecodable_move", e);
-                return None;
-            }
-        };
-        let mv = match move_from_msg(&msg) {
-            Ok(mv) => mv,
-            Err(e) => {
-                self.warnings
-                    .warn("bad_move", format_args!("step {}: {e}", msg.step));
-                return None;
-            }
-        };
-        let step = self.step;
-        match classify(msg.step, step) {
-            StepClass::Current if self.finished_at.is_some() => {
-                self.warnings.count("move_after_last_target");
-                None
-            }
-            StepClass::Current => Some(mv),
-            StepClass::Stale => {
-                self.warnings.warn(
-                    "stale_move",
-                    format_args!("move for step {} arrived at step {step}", msg.step),
-                );
-                None
-            }
-            StepClass::Ahead => {
-                self.warnings.warn(
-                    "early_move",
-                    format_args!(
-                        "move for step {} arrived at step {step}, before its readings",
-                        msg.step
-                    ),
-                );
-                None
-            }
-            StepClass::FarFuture => {
-                self.warnings.warn(
-                    "far_future_move",
-                    format_args!("move for step {} at step {step}", msg.step),
-                );
-                None
-            }
-        }
-    }
-
-    fn targets_remaining(&self) -> i32 {
-        i32::try_from(self.world.targets_remaining()).unwrap_or(i32::MAX)
-    }
-}
-
 /// The simulator's writers. Renewing: a killed controller or recorder would otherwise stall
 /// them 8192 messages later until its lease ends (see [`RenewingPublisher`]).
 struct Pubs {
@@ -525,41 +419,70 @@ impl Pubs {
         })
     }
 
-    /// `Outcome{k-1}` (if any), the readings of step k, and (unless a re-send) the pose.
-    fn step(&mut self, node: &mut RosNode, sim: &mut Sim, with_pose: bool) {
+    /// `Outcome{k-1}` (if any), the readings of the step out, and (unless a re-send) the pose.
+    fn step(&mut self, node: &mut RosNode, core: &mut Core, with_pose: bool) {
         let stamp = kohonav_node::now();
-        let k = sim.step;
-        if let Some(o) = sim.last_outcome {
-            let msg = outcome_msg(o, k - 1, sim.targets_remaining(), stamp);
-            self.outcome.publish(node, msg, &mut sim.warnings);
-        }
+        self.last_outcome(node, core);
+        let (k, max_range) = (core.step(), core.world().sensor_range() as f32);
         for (i, publisher) in self.sensors.iter_mut().enumerate() {
-            let msg = reading_msg(sim.readings[i], i, k, sim.max_range, stamp);
-            publisher.publish(node, msg, &mut sim.warnings);
+            let msg = reading_msg(core.readings()[i], i, k, max_range, stamp);
+            publisher.publish(node, msg, &mut core.warnings);
         }
         if with_pose {
-            let msg = pose_msg(&sim.world, stamp);
-            self.pose.publish(node, msg, &mut sim.warnings);
-        }
-        sim.published_at = Instant::now();
-    }
-
-    /// The final outcome only (max steps reached).
-    fn last_outcome(&mut self, node: &mut RosNode, sim: &mut Sim) {
-        if let Some(o) = sim.last_outcome {
-            let msg = outcome_msg(
-                o,
-                sim.step - 1,
-                sim.targets_remaining(),
-                kohonav_node::now(),
-            );
-            self.outcome.publish(node, msg, &mut sim.warnings);
+            let msg = pose_msg(core.world(), stamp);
+            self.pose.publish(node, msg, &mut core.warnings);
         }
     }
 
-    fn targets(&mut self, node: &mut RosNode, sim: &mut Sim) {
-        let msg = targets_msg(&sim.world, kohonav_node::now());
-        self.targets.publish(node, msg, &mut sim.warnings);
+    /// The outcome of the step before the one out, if any.
+    fn last_outcome(&mut self, node: &mut RosNode, core: &mut Core) {
+        if let Some(o) = core.last_outcome() {
+            let remaining = i32::try_from(core.world().targets_remaining()).unwrap_or(i32::MAX);
+            let msg = outcome_msg(o, core.step() - 1, remaining, kohonav_node::now());
+            self.outcome.publish(node, msg, &mut core.warnings);
+        }
+    }
+
+    fn targets(&mut self, node: &mut RosNode, core: &mut Core) {
+        let msg = targets_msg(core.world(), kohonav_node::now());
+        self.targets.publish(node, msg, &mut core.warnings);
+    }
+}
+
+/// The simulator on DDS: its node, writers and readers.
+struct Dds {
+    node: RosNode,
+    pubs: Pubs,
+    map: ros2_client::Publisher<kohonav_msgs::nav_msgs::OccupancyGrid>,
+    moves: ros2_client::Subscription<MoveMsg>,
+    beacons: ros2_client::Subscription<Beacon>,
+}
+
+impl Dds {
+    fn new(config: &Config) -> anyhow::Result<Dds> {
+        let mut node = RosNode::new(&config.dds, NODE, config.parameters())
+            .context("creating the simulator node")?;
+        Ok(Dds {
+            pubs: Pubs::new(&mut node)?,
+            map: node.publisher(topics::MAP, qos::latched())?,
+            moves: node.subscription(topics::CMD_MOVE, qos::step())?,
+            beacons: node.subscription(topics::BEACON, qos::latched())?,
+            node,
+        })
+    }
+
+    async fn shutdown(self) {
+        let Dds {
+            node,
+            pubs,
+            map,
+            moves,
+            beacons,
+        } = self;
+        drop(pubs);
+        drop(map);
+        drop((moves, beacons));
+        node.shutdown(Duration::from_secs(2)).await;
     }
 }
 
@@ -577,39 +500,35 @@ pub async fn run_async(config: Config) -> anyhow::Result<Summary> {
     run_world(config, world).await
 }
 
-async fn run_world(config: Config, mut world: World) -> anyhow::Result<Summary> {
+async fn run_world(config: Config, world: World) -> anyhow::Result<Summary> {
     let mut shutdown = Shutdown::install()?;
-    let mut node = RosNode::new(&config.dds, NODE, config.parameters())
-        .context("creating the simulator node")?;
-    let mut pubs = Pubs::new(&mut node)?;
-    let map_pub =
-        node.publisher::<kohonav_msgs::nav_msgs::OccupancyGrid>(topics::MAP, qos::latched())?;
-    let move_sub = node.subscription::<MoveMsg>(topics::CMD_MOVE, qos::step())?;
-    let beacon_sub = node.subscription::<Beacon>(topics::BEACON, qos::latched())?;
-
-    let max_range = world.sensor_range() as f32;
+    let mut dds = Dds::new(&config)?;
     let targets_total = world.targets_remaining();
-    let mut sim = Sim {
-        readings: world.observe(),
-        world,
-        max_range,
-        step: 0,
-        since_capture: 0,
-        steps_per_target: Vec::with_capacity(targets_total as usize),
-        collisions: 0,
-        stand_stills: 0,
-        resends: 0,
-        last_outcome: None,
-        pending: None,
-        published_at: Instant::now(),
-        finished_at: None,
-        first_move_at: None,
-        warnings: Warnings::new(NODE),
-    };
-    let lockstep = config.clock == Clock::Lockstep;
+    let mut core = Core::new(world, config.rules());
+    log_start(&config, targets_total);
+
+    let start = Instant::now();
+    let stop = serve(&mut dds, &mut core, &config, &mut shutdown).await;
+    let elapsed = start.elapsed().as_secs_f64();
+    let moving = core
+        .stats
+        .first_move_at
+        .map_or(0.0, |t| t.elapsed().as_secs_f64());
+    dds.shutdown().await;
+    core.warnings.flush();
+
+    let summary = summary(&config, core, targets_total, stop, elapsed, moving);
+    eprintln!("{}", summary.text());
+    if let Some(path) = &config.summary {
+        let json = serde_json::to_vec_pretty(&summary).context("serialising the summary")?;
+        fsutil::atomic_write(path, &json).context("writing the summary")?;
+    }
+    Ok(summary)
+}
+
+fn log_start(config: &Config, targets_total: u32) {
     log::info!(
-        "{}: seed {}, {}x{} world, {} targets, {} walls, {}, sensor noise {}",
-        node.name(),
+        "{NODE}: seed {}, {}x{} world, {} targets, {} walls, {}, sensor noise {}",
         config.seed,
         config.world.width,
         config.world.height,
@@ -625,211 +544,211 @@ async fn run_world(config: Config, mut world: World) -> anyhow::Result<Summary> 
             config.sensor_noise.to_string()
         }
     );
+}
 
-    let start = Instant::now();
-    let stop = {
-        let mut moves = pin!(move_sub.async_stream());
-        let mut beacons = pin!(beacon_sub.async_stream());
-        let period = match config.clock {
-            Clock::RealTime { rate_hz } => Duration::from_secs_f64(1.0 / rate_hz),
-            Clock::Lockstep => Duration::from_secs(3600),
-        };
-        let mut step_tick = tokio::time::interval_at(tokio::time::Instant::now() + period, period);
-        step_tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
-        let mut house = tokio::time::interval(Duration::from_millis(50));
-        house.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
-        let mut last_progress = (Instant::now(), 0u64);
-
-        if let Err(e) = map_pub
-            .async_publish(map_msg(&sim.world, kohonav_node::now()))
-            .await
-        {
-            sim.warnings.warn("publish_failed", e);
-        }
-        pubs.targets(&mut node, &mut sim);
-        pubs.step(&mut node, &mut sim, true);
-
-        loop {
-            // What happened this round: a move to execute (lockstep) or a tick (real time).
-            let mut execute: Option<Option<Move>> = None;
-            tokio::select! {
-                biased;
-                sig = shutdown.recv() => {
-                    log::info!("{}: {sig}, stopping", node.name());
-                    break if sig == "SIGINT" { StopReason::Sigint } else { StopReason::Sigterm };
-                }
-                Some(r) = beacons.next() => match r {
-                    Ok((b, _)) => {
-                        if let Err(e) = b.validate() {
-                            sim.warnings.warn("bad_beacon", e);
-                        } else if let Some(reason) = StopReason::from_beacon(b.reason) {
-                            log::info!(
-                                "{}: beacon {} (step {}, {:?}), stopping",
-                                node.name(), reason.as_str(), b.step, b.detail
-                            );
-                            break reason;
-                        } else {
-                            log::info!("{}: beacon SENSOR_TIMEOUT from the controller ({:?})", node.name(), b.detail);
-                        }
-                    }
-                    Err(e) => { sim.warnings.warn("undecodable_beacon", e); }
-                },
-                Some(r) = moves.next() => {
-                    if let Some(mv) = sim.check_move(r.map(|(m, _)| m)) {
-                        if lockstep {
-                            execute = Some(Some(mv));
-                        } else if sim.pending.is_none() {
-                            sim.pending = Some(mv);
-                        } else {
-                            sim.warnings.count("duplicate_move");
-                        }
-                    }
-                }
-                _ = step_tick.tick(), if !lockstep && sim.finished_at.is_none() => {
-                    execute = Some(sim.pending.take());
-                }
-                _ = house.tick() => {
-                    if let Some(t) = sim.finished_at {
-                        if t.elapsed() >= config.finish_timeout {
-                            log::warn!(
-                                "{}: every target captured but no MISSION_COMPLETE beacon within {:?}; stopping",
-                                node.name(), config.finish_timeout
-                            );
-                            break StopReason::WorldEmpty;
-                        }
-                    } else if lockstep
-                        && !config.resend_after.is_zero()
-                        && sim.published_at.elapsed() >= config.resend_after
-                    {
-                        sim.resends += 1;
-                        log::debug!("{}: no move for step {} yet, publishing it again", node.name(), sim.step);
-                        pubs.step(&mut node, &mut sim, false);
-                    }
-                    if !config.progress_interval.is_zero()
-                        && last_progress.0.elapsed() >= config.progress_interval
-                    {
-                        progress(&sim, targets_total, &mut last_progress);
-                    }
-                }
-            }
-            if let Some(mv) = execute {
-                let outcome = sim.execute(mv);
-                if outcome == Outcome::Capture {
-                    pubs.targets(&mut node, &mut sim);
-                }
-                if config.progress_every > 0 && sim.step.is_multiple_of(config.progress_every) {
-                    progress(&sim, targets_total, &mut last_progress);
-                }
-                if config.max_steps.is_some_and(|m| sim.step >= m) {
-                    pubs.last_outcome(&mut node, &mut sim);
-                    log::info!("{}: --max-steps {} reached", node.name(), sim.step);
-                    break StopReason::MaxSteps;
-                }
-                if sim.world.targets_remaining() == 0 && sim.finished_at.is_none() {
-                    sim.finished_at = Some(Instant::now());
-                    log::info!(
-                        "{}: every target captured at step {}; waiting for MISSION_COMPLETE",
-                        node.name(),
-                        sim.step
-                    );
-                }
-                pubs.step(&mut node, &mut sim, true);
-            }
-        }
+/// Moves messages between DDS and the core until it (or a signal) stops the run.
+async fn serve(
+    dds: &mut Dds,
+    core: &mut Core,
+    config: &Config,
+    shutdown: &mut Shutdown,
+) -> StopReason {
+    let mut moves = pin!(dds.moves.async_stream());
+    let mut beacons = pin!(dds.beacons.async_stream());
+    let period = match config.clock {
+        Clock::RealTime { rate_hz } => Duration::from_secs_f64(1.0 / rate_hz),
+        Clock::Lockstep => Duration::from_secs(3600),
     };
-    let elapsed = start.elapsed().as_secs_f64();
-    let moving = sim.first_move_at.map_or(0.0, |t| t.elapsed().as_secs_f64());
-    drop(pubs);
-    drop(map_pub);
-    drop((move_sub, beacon_sub));
-    node.shutdown(Duration::from_secs(2)).await;
-    sim.warnings.flush();
-    let messages = sim.warnings.totals();
+    let mut step_tick = tokio::time::interval_at(tokio::time::Instant::now() + period, period);
+    step_tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+    let mut house = tokio::time::interval(Duration::from_millis(50));
+    house.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+    let mut progress = Progress::new(config, core);
 
-    let summary = Summary {
+    if let Err(e) = dds
+        .map
+        .async_publish(map_msg(core.world(), kohonav_node::now()))
+        .await
+    {
+        core.warnings.warn("publish_failed", e);
+    }
+    let mut decision = core.start(Instant::now());
+    loop {
+        if let Some(stop) = carry_out(decision, &mut dds.node, &mut dds.pubs, core, &mut progress) {
+            return stop;
+        }
+        decision = tokio::select! {
+            biased;
+            sig = shutdown.recv() => {
+                log::info!("{NODE}: {sig}, stopping");
+                Decision::Stop(if sig == "SIGINT" { StopReason::Sigint } else { StopReason::Sigterm })
+            }
+            Some(r) = beacons.next() => match r {
+                Ok((b, _)) => core.on_beacon(&b),
+                Err(e) => {
+                    core.warnings.warn("undecodable_beacon", e);
+                    Decision::Wait
+                }
+            },
+            Some(r) = moves.next() => core.on_move(r.map(|(m, _)| m), Instant::now()),
+            _ = step_tick.tick(), if core.ticking() => core.on_tick(Instant::now()),
+            _ = house.tick() => {
+                let d = core.poll(Instant::now());
+                progress.timed(core);
+                d
+            }
+        };
+    }
+}
+
+/// Publishes what the core decided; the reason to stop, if it is one.
+fn carry_out(
+    decision: Decision,
+    node: &mut RosNode,
+    pubs: &mut Pubs,
+    core: &mut Core,
+    progress: &mut Progress,
+) -> Option<StopReason> {
+    match decision {
+        Decision::Wait => {}
+        Decision::Resend => {
+            log::debug!(
+                "{NODE}: no move for step {} yet, publishing it again",
+                core.step()
+            );
+            pubs.step(node, core, false);
+        }
+        Decision::Step { targets } => {
+            if targets {
+                pubs.targets(node, core);
+            }
+            progress.every(core);
+            pubs.step(node, core, true);
+        }
+        Decision::LastOutcome { targets } => {
+            if targets {
+                pubs.targets(node, core);
+            }
+            progress.every(core);
+            pubs.last_outcome(node, core);
+            log::info!("{NODE}: --max-steps {} reached", core.step());
+            return Some(StopReason::MaxSteps);
+        }
+        Decision::Stop(reason) => return Some(reason),
+    }
+    None
+}
+
+fn summary(
+    config: &Config,
+    core: Core,
+    targets_total: u32,
+    stop: StopReason,
+    elapsed: f64,
+    moving: f64,
+) -> Summary {
+    let messages = core.warnings.totals();
+    let steps = core.step();
+    Summary {
         seed: config.seed,
-        clock: if lockstep { "lockstep" } else { "realtime" },
+        clock: match config.clock {
+            Clock::Lockstep => "lockstep",
+            Clock::RealTime { .. } => "realtime",
+        },
         rate_hz: match config.clock {
             Clock::RealTime { rate_hz } => Some(rate_hz),
             Clock::Lockstep => None,
         },
         world: config.world,
         sensor_noise: config.sensor_noise,
-        steps: sim.step,
+        steps,
         targets_total,
-        targets_captured: targets_total - sim.world.targets_remaining(),
-        steps_per_target: sim.steps_per_target,
-        collisions: sim.collisions,
-        stand_stills: sim.stand_stills,
-        resends: sim.resends,
+        targets_captured: targets_total - core.world().targets_remaining(),
+        resends: core.resends(),
+        steps_per_target: core.stats.steps_per_target,
+        collisions: core.stats.collisions,
+        stand_stills: core.stats.stand_stills,
         // RenewingPublisher counts each renewal as a `publisher_renewed` warning.
         writer_renewals: messages.get("publisher_renewed").copied().unwrap_or(0),
         messages,
         stop_reason: stop,
         elapsed_s: elapsed,
         steps_per_s: if moving > 0.0 {
-            sim.step as f64 / moving
+            steps as f64 / moving
         } else {
             0.0
         },
-    };
-    eprintln!("{}", summary.text());
-    if let Some(path) = &config.summary {
-        let json = serde_json::to_vec_pretty(&summary).context("serialising the summary")?;
-        fsutil::atomic_write(path, &json).context("writing the summary")?;
     }
-    Ok(summary)
 }
 
-fn progress(sim: &Sim, targets_total: u32, last: &mut (Instant, u64)) {
-    let dt = last.0.elapsed().as_secs_f64();
-    let rate = if dt > 0.0 {
-        (sim.step - last.1) as f64 / dt
-    } else {
-        0.0
-    };
-    log::info!(
-        "progress: step {}, targets {}/{}, {:.0} steps/s",
-        sim.step,
-        targets_total - sim.world.targets_remaining(),
-        targets_total,
-        rate
-    );
-    *last = (Instant::now(), sim.step);
+/// Progress lines: every `--progress-every` steps and every `--progress-interval`.
+struct Progress {
+    every: u64,
+    interval: Duration,
+    targets_total: u32,
+    /// When the last line went out, and at which step.
+    last: (Instant, u64),
+}
+
+impl Progress {
+    fn new(config: &Config, core: &Core) -> Progress {
+        Progress {
+            every: config.progress_every,
+            interval: config.progress_interval,
+            targets_total: core.world().targets_remaining(),
+            last: (Instant::now(), 0),
+        }
+    }
+
+    /// After a step was played.
+    fn every(&mut self, core: &Core) {
+        if self.every > 0 && core.step().is_multiple_of(self.every) {
+            self.line(core);
+        }
+    }
+
+    /// At a housekeeping tick.
+    fn timed(&mut self, core: &Core) {
+        if !self.interval.is_zero() && self.last.0.elapsed() >= self.interval {
+            self.line(core);
+        }
+    }
+
+    fn line(&mut self, core: &Core) {
+        let dt = self.last.0.elapsed().as_secs_f64();
+        let rate = if dt > 0.0 {
+            (core.step() - self.last.1) as f64 / dt
+        } else {
+            0.0
+        };
+        log::info!(
+            "progress: step {}, targets {}/{}, {:.0} steps/s",
+            core.step(),
+            self.targets_total - core.world().targets_remaining(),
+            self.targets_total,
+            rate
+        );
+        self.last = (Instant::now(), core.step());
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use kohonav_msgs::std_msgs::Header;
+    use sim_world::{Move, Outcome};
 
-    fn sim(config: &Config) -> Sim {
-        let mut world = config.validate().unwrap();
-        Sim {
-            readings: world.observe(),
-            max_range: world.sensor_range() as f32,
-            world,
-            step: 0,
-            since_capture: 0,
-            steps_per_target: Vec::new(),
-            collisions: 0,
-            stand_stills: 0,
-            resends: 0,
-            last_outcome: None,
-            pending: None,
-            published_at: Instant::now(),
-            finished_at: None,
-            first_move_at: None,
-            warnings: Warnings::new("test"),
-        }
+    /// A lockstep core on `config`'s world, and a way to play a move in it.
+    fn core(config: &Config) -> Core {
+        let mut c = Core::new(config.validate().unwrap(), config.rules());
+        c.start(Instant::now());
+        c
     }
 
-    fn mv(step: u64, code: u8) -> ros2_client::ReadResult<MoveMsg> {
-        Ok(MoveMsg {
-            header: Header::default(),
-            step,
-            r#move: code,
-        })
+    fn play(c: &mut Core, m: Move) -> Outcome {
+        let msg = kohonav_node::convert::move_msg(m, c.step(), Default::default());
+        let d = c.on_move(Ok::<_, &str>(msg), Instant::now());
+        assert!(matches!(d, core::Decision::Step { .. }), "{d:?}");
+        c.last_outcome().unwrap()
     }
 
     #[test]
@@ -863,51 +782,23 @@ mod tests {
     }
 
     #[test]
-    fn moves_are_checked_and_counted() {
-        let mut s = sim(&Config::new(DdsConfig::local(0), 1));
-        assert_eq!(s.check_move(mv(0, 7)), None);
-        assert_eq!(s.check_move(mv(5000, 1)), None);
-        assert_eq!(s.check_move(mv(3, 1)), None);
-        assert_eq!(
-            s.check_move(Err(ros2_client::ReadError::Deserialization {
-                reason: "short".into()
-            })),
-            None
-        );
-        assert_eq!(s.check_move(mv(0, 1)), Some(Move::Ahead));
-        s.execute(Some(Move::Ahead));
-        assert_eq!(s.check_move(mv(0, 1)), None);
-        s.execute(None);
-        assert_eq!((s.step, s.stand_stills), (2, 1));
-        for (kind, n) in [
-            ("bad_move", 1),
-            ("far_future_move", 1),
-            ("early_move", 1),
-            ("undecodable_move", 1),
-            ("stale_move", 1),
-        ] {
-            assert_eq!(s.warnings.total(kind), n, "{kind}");
-        }
-    }
-
-    #[test]
     fn counts_steps_per_target_as_run_in() {
         use learners::training::run_in;
         use learners::{AnyPolicy, Policy, PolicyKind, PolicyParams};
         let config = Config::new(DdsConfig::local(0), 5);
-        let mut s = sim(&config);
+        let mut s = core(&config);
         let seeds = RunSeeds::new(5, 0);
         let mut p =
             AnyPolicy::new(PolicyKind::Fixed, &PolicyParams::default(), seeds.policy).unwrap();
         let mut q = p.clone();
         let expected = run_in(&mut config.validate().unwrap(), &mut q, 100_000);
-        while s.world.targets_remaining() > 0 {
-            let m = p.act(&s.world.sense());
-            let o = s.execute(Some(m));
+        while s.world().targets_remaining() > 0 {
+            let m = p.act(&s.world().sense());
+            let o = play(&mut s, m);
             p.outcome(o);
         }
-        assert_eq!(s.steps_per_target, expected.steps_per_target);
-        assert_eq!(s.collisions, expected.collisions);
+        assert_eq!(s.stats.steps_per_target, expected.steps_per_target);
+        assert_eq!(s.stats.collisions, expected.collisions);
     }
 
     /// With noise, the readings the simulator publishes (drawn once per step) are those
@@ -918,7 +809,7 @@ mod tests {
         use learners::{AnyPolicy, Policy, PolicyKind, PolicyParams};
         let mut config = Config::new(DdsConfig::local(0), 5);
         config.sensor_noise = "sigma=1,miss=0.1,swap=0.02".parse().unwrap();
-        let mut s = sim(&config);
+        let mut s = core(&config);
         let seeds = RunSeeds::new(5, 0);
         let mut p =
             AnyPolicy::new(PolicyKind::Kohonen, &PolicyParams::default(), seeds.policy).unwrap();
@@ -928,19 +819,15 @@ mod tests {
             seen.push(format!("{:?}", st.readings))
         });
         let mut truth_differs = 0;
-        while s.world.targets_remaining() > 0 {
-            assert_eq!(
-                format!("{:?}", s.readings),
-                seen[s.step as usize],
-                "step {}",
-                s.step
-            );
-            truth_differs += usize::from(format!("{:?}", s.world.sense()) != seen[s.step as usize]);
-            let m = p.act(&s.readings);
-            let o = s.execute(Some(m));
+        while s.world().targets_remaining() > 0 {
+            let k = s.step() as usize;
+            assert_eq!(format!("{:?}", s.readings()), seen[k], "step {k}");
+            truth_differs += usize::from(format!("{:?}", s.world().sense()) != seen[k]);
+            let m = p.act(s.readings());
+            let o = play(&mut s, m);
             p.outcome(o);
         }
-        assert_eq!(s.steps_per_target, expected.steps_per_target);
+        assert_eq!(s.stats.steps_per_target, expected.steps_per_target);
         assert!(truth_differs > 100, "the noise is on: {truth_differs}");
     }
 
