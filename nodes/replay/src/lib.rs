@@ -20,10 +20,11 @@ use kohonav::bag::{Bag, Record};
 use kohonav_msgs::geometry_msgs::{PoseArray, PoseStamped};
 use kohonav_msgs::nav_msgs::OccupancyGrid;
 use kohonav_msgs::{Beacon, Move, Outcome, RosMessage, SensorReading, decode};
+use kohonav_node::driver::{StepDriver, StepDue};
 use kohonav_node::topics::{self, TopicSpec};
 use kohonav_node::{DdsArgs, DdsConfig, RosNode, Warnings, shutdown::Shutdown};
 use ros2_client::qos::{Durability, History, WhenFull};
-use ros2_client::{Publisher, QosProfile};
+use ros2_client::{MessageInfo, Publisher, QosProfile, Subscription};
 use serde::Serialize;
 
 #[derive(Debug, clap::Parser)]
@@ -304,7 +305,7 @@ fn wanted(config: &Config, spec: &TopicSpec) -> bool {
 }
 
 async fn replay(config: &Config, bag: &Bag) -> anyhow::Result<Summary> {
-    let mut shutdown = Shutdown::install()?;
+    let shutdown = Shutdown::install()?;
     let mut node = RosNode::new(
         &config.dds,
         topics::NODE_REPLAY,
@@ -323,8 +324,7 @@ async fn replay(config: &Config, bag: &Bag) -> anyhow::Result<Summary> {
     } else {
         None
     };
-    let mut warnings = Warnings::new("replay");
-    let mut summary = Summary {
+    let summary = Summary {
         bag: bag.mcap_path.display().to_string(),
         mode: match (config.compare, config.lockstep) {
             (true, true) => "compare, lockstep".into(),
@@ -333,7 +333,34 @@ async fn replay(config: &Config, bag: &Bag) -> anyhow::Result<Summary> {
         },
         ..Summary::default()
     };
-    // Recorded messages to publish, in log-time order, from the start offset on.
+    let records = records_to_play(config, bag, &publishers)?;
+    wait_for_readers(&node, &publishers).await;
+
+    let mut r = Replay {
+        config,
+        bag,
+        publishers,
+        shutdown,
+        warnings: Warnings::new("replay"),
+        summary,
+    };
+    match &moves_sub {
+        Some(moves) if config.lockstep => r.lockstep(moves).await,
+        moves => r.paced(&records, moves.as_ref()).await,
+    }
+    r.summary.warnings = r.warnings.totals();
+    drop(r.publishers);
+    drop(moves_sub);
+    node.shutdown(Duration::from_secs(2)).await;
+    Ok(r.summary)
+}
+
+/// Recorded messages to publish, in log-time order, from the start offset on.
+fn records_to_play<'a>(
+    config: &Config,
+    bag: &'a Bag,
+    publishers: &BTreeMap<&'static str, AnyPublisher>,
+) -> anyhow::Result<Vec<(&'a Record, &'static str)>> {
     let first = bag.records.iter().map(|r| r.log_time).min().unwrap_or(0);
     let from = first + config.start_offset.as_nanos() as u64;
     let mut records: Vec<(&Record, &'static str)> = bag
@@ -353,9 +380,13 @@ async fn replay(config: &Config, bag: &Bag) -> anyhow::Result<Summary> {
             bag.mcap_path.display()
         );
     }
-    // Let discovery match the readers first: a sample written before a volatile reader has
-    // matched never reaches it. Wait until every topic has a reader, or until 0.3 s after the
-    // first one matched, or 1.5 s.
+    Ok(records)
+}
+
+/// Lets discovery match the readers first: a sample written before a volatile reader has
+/// matched never reaches it. Waits until every topic has a reader, or until 0.3 s after the
+/// first one matched, or 1.5 s.
+async fn wait_for_readers(node: &RosNode, publishers: &BTreeMap<&'static str, AnyPublisher>) {
     let begun = Instant::now();
     let mut first_match: Option<Instant> = None;
     loop {
@@ -373,63 +404,50 @@ async fn replay(config: &Config, bag: &Bag) -> anyhow::Result<Summary> {
         }
         tokio::time::sleep(Duration::from_millis(20)).await;
     }
+}
 
-    if config.lockstep {
-        let sub = moves_sub
-            .as_ref()
-            .expect("compare mode subscribes to moves");
-        let (agreement, stopped) = lockstep(
-            config,
-            bag,
-            &publishers,
-            sub,
-            &mut shutdown,
-            &mut warnings,
-            &mut summary,
-        )
-        .await?;
-        summary.compare = Some(agreement);
-        summary.passes = 1;
-        summary.stopped_by = stopped;
-    } else {
+/// A replay under way: what it publishes with and what it counts into.
+struct Replay<'a> {
+    config: &'a Config,
+    bag: &'a Bag,
+    publishers: BTreeMap<&'static str, AnyPublisher>,
+    shutdown: Shutdown,
+    warnings: Warnings,
+    summary: Summary,
+}
+
+/// The moves a live controller publishes.
+trait MoveStream: futures::Stream<Item = ros2_client::ReadResult<(Move, MessageInfo)>> + Unpin {}
+impl<S: futures::Stream<Item = ros2_client::ReadResult<(Move, MessageInfo)>> + Unpin> MoveStream
+    for S
+{
+}
+
+impl Replay<'_> {
+    /// At the recorded pace (or as fast as possible), `--loop` times; with `--compare`, the
+    /// controller's moves are collected meanwhile and compared at the end.
+    async fn paced(
+        &mut self,
+        records: &[(&Record, &'static str)],
+        moves: Option<&Subscription<Move>>,
+    ) {
         let mut controller_moves: BTreeMap<u64, u8> = BTreeMap::new();
         let mut errors_ms: Vec<f64> = Vec::new();
-        let stopped = 'outer: loop {
-            let start = Instant::now();
-            let base = records[0].0.log_time;
-            let mut last: Option<(u64, Instant)> = None;
-            let mut moves = moves_sub.as_ref().map(|s| Box::pin(s.async_stream()));
-            for &(record, path) in &records {
-                if let Some(rate) = config.rate {
-                    let due = start
-                        + Duration::from_secs_f64((record.log_time - base) as f64 / 1e9 / rate);
-                    // While waiting, collect the controller's moves and watch for a signal.
-                    loop {
-                        tokio::select! {
-                            _ = tokio::time::sleep_until(due.into()) => break,
-                            signal = shutdown.recv() => break 'outer signal.to_string(),
-                            Some(m) = async { match moves.as_mut() { Some(s) => s.next().await, None => std::future::pending().await } } => {
-                                if let Ok((m, _)) = m { controller_moves.entry(m.step).or_insert(m.r#move); }
-                            }
-                        }
-                    }
-                } else if let Some(signal) = futures::FutureExt::now_or_never(shutdown.recv()) {
-                    break 'outer signal.to_string();
-                }
-                let now = Instant::now();
-                if let Err(e) = publishers[path].publish(&record.data).await {
-                    warnings.warn("not_published", format_args!("{path}: {e}"));
-                    continue;
-                }
-                *summary.published.entry(path.to_string()).or_default() += 1;
-                if let (Some(rate), Some((t, at))) = (config.rate, last) {
-                    let want = (record.log_time - t) as f64 / 1e9 / rate;
-                    errors_ms.push(((now - at).as_secs_f64() - want).abs() * 1e3);
-                }
-                last = Some((record.log_time, now));
+        let stopped = loop {
+            let mut stream = moves.map(|s| Box::pin(s.async_stream()));
+            if let Some(signal) = self
+                .pass(
+                    records,
+                    stream.as_mut(),
+                    &mut controller_moves,
+                    &mut errors_ms,
+                )
+                .await
+            {
+                break signal.to_string();
             }
-            summary.passes += 1;
-            if let Some(mut s) = moves.take() {
+            self.summary.passes += 1;
+            if let Some(mut s) = stream.take() {
                 // Moves still in flight for the last steps.
                 let grace = tokio::time::sleep(Duration::from_secs(1));
                 let mut grace = pin!(grace);
@@ -440,28 +458,72 @@ async fn replay(config: &Config, bag: &Bag) -> anyhow::Result<Summary> {
                     }
                 }
             }
-            if !config.repeat {
+            if !self.config.repeat {
                 break "end of bag".to_string();
             }
         };
-        summary.stopped_by = stopped;
+        self.summary.stopped_by = stopped;
         if !errors_ms.is_empty() {
             errors_ms.sort_by(f64::total_cmp);
-            summary.pacing = Some(Pacing {
+            self.summary.pacing = Some(Pacing {
                 gaps: errors_ms.len(),
                 median_abs_error_ms: errors_ms[errors_ms.len() / 2],
                 p95_abs_error_ms: errors_ms[(errors_ms.len() * 95 / 100).min(errors_ms.len() - 1)],
             });
         }
-        if config.compare {
-            summary.compare = Some(agreement_of(&recorded_moves(bag), &controller_moves));
+        if self.config.compare {
+            self.summary.compare = Some(agreement_of(&recorded_moves(self.bag), &controller_moves));
         }
     }
-    summary.warnings = warnings.totals();
-    drop(publishers);
-    drop(moves_sub);
-    node.shutdown(Duration::from_secs(2)).await;
-    Ok(summary)
+
+    /// One pass over the records; the signal that interrupted it, if one did.
+    async fn pass(
+        &mut self,
+        records: &[(&Record, &'static str)],
+        mut moves: Option<&mut impl MoveStream>,
+        controller_moves: &mut BTreeMap<u64, u8>,
+        errors_ms: &mut Vec<f64>,
+    ) -> Option<&'static str> {
+        let start = Instant::now();
+        let base = records[0].0.log_time;
+        let mut last: Option<(u64, Instant)> = None;
+        for &(record, path) in records {
+            if let Some(rate) = self.config.rate {
+                let due =
+                    start + Duration::from_secs_f64((record.log_time - base) as f64 / 1e9 / rate);
+                // While waiting, collect the controller's moves and watch for a signal.
+                loop {
+                    tokio::select! {
+                        _ = tokio::time::sleep_until(due.into()) => break,
+                        signal = self.shutdown.recv() => return Some(signal),
+                        Some(m) = async { match moves.as_mut() { Some(s) => s.next().await, None => std::future::pending().await } } => {
+                            if let Ok((m, _)) = m { controller_moves.entry(m.step).or_insert(m.r#move); }
+                        }
+                    }
+                }
+            } else if let Some(signal) = futures::FutureExt::now_or_never(self.shutdown.recv()) {
+                return Some(signal);
+            }
+            let now = Instant::now();
+            if let Err(e) = self.publishers[path].publish(&record.data).await {
+                self.warnings
+                    .warn("not_published", format_args!("{path}: {e}"));
+                continue;
+            }
+            self.count(path);
+            if let (Some(rate), Some((t, at))) = (self.config.rate, last) {
+                let want = (record.log_time - t) as f64 / 1e9 / rate;
+                errors_ms.push(((now - at).as_secs_f64() - want).abs() * 1e3);
+            }
+            last = Some((record.log_time, now));
+        }
+        None
+    }
+
+    /// One more message published on `path`.
+    fn count(&mut self, path: &str) {
+        *self.summary.published.entry(path.to_string()).or_default() += 1;
+    }
 }
 
 fn recorded_moves(bag: &Bag) -> BTreeMap<u64, u8> {
@@ -505,142 +567,220 @@ struct StepMessages<'a> {
     outcome: Option<&'a [u8]>,
 }
 
-async fn lockstep(
-    config: &Config,
-    bag: &Bag,
-    publishers: &BTreeMap<&'static str, AnyPublisher>,
-    moves: &ros2_client::Subscription<Move>,
-    shutdown: &mut Shutdown,
-    warnings: &mut Warnings,
-    summary: &mut Summary,
-) -> anyhow::Result<(Agreement, String)> {
-    // The latched world first, as a simulator would have it up before step 0.
-    for path in [topics::MAP, topics::TARGETS] {
-        if let (Some(p), Some(r)) = (publishers.get(path), bag.on(path).next())
-            && p.publish(&r.data).await.is_ok()
-        {
-            *summary.published.entry(path.to_string()).or_default() += 1;
-        }
-    }
-    let mut steps: BTreeMap<u64, StepMessages<'_>> = BTreeMap::new();
-    for (k, path) in topics::SENSORS.iter().enumerate() {
-        for r in bag.on(path) {
-            match decode::<SensorReading>(&r.data) {
-                Ok(m) => {
-                    steps.entry(m.step).or_default().readings[k].get_or_insert(&r.data);
+/// One step of the recorded driver, as lockstep publishes it again.
+#[derive(Clone, Copy)]
+struct ScriptStep<'a> {
+    step: u64,
+    /// The outcome of the step before (none before the first move).
+    outcome_before: Option<&'a [u8]>,
+    readings: [&'a [u8]; 3],
+}
+
+/// The recorded run as lockstep plays it: the steps the recorded controller answered, then the
+/// end: the last outcome (nothing answers it), after it the readings of the step no recorded
+/// move answered, if the bag has them.
+struct Script<'a> {
+    recorded: BTreeMap<u64, u8>,
+    steps: Vec<ScriptStep<'a>>,
+    last_outcome: Option<&'a [u8]>,
+    unanswered: Option<[&'a [u8]; 3]>,
+}
+
+impl<'a> Script<'a> {
+    fn of(bag: &'a Bag, warnings: &mut Warnings) -> Script<'a> {
+        let mut by_step: BTreeMap<u64, StepMessages<'a>> = BTreeMap::new();
+        for (k, path) in topics::SENSORS.iter().enumerate() {
+            for r in bag.on(path) {
+                match decode::<SensorReading>(&r.data) {
+                    Ok(m) => {
+                        by_step.entry(m.step).or_default().readings[k].get_or_insert(&r.data);
+                    }
+                    Err(_) => warnings.count("undecodable_reading"),
                 }
-                Err(_) => warnings.count("undecodable_reading"),
             }
         }
-    }
-    for r in bag.on(topics::OUTCOME) {
-        if let Ok(o) = decode::<Outcome>(&r.data) {
-            steps
-                .entry(o.step)
-                .or_default()
-                .outcome
-                .get_or_insert(&r.data);
+        for r in bag.on(topics::OUTCOME) {
+            if let Ok(o) = decode::<Outcome>(&r.data) {
+                by_step
+                    .entry(o.step)
+                    .or_default()
+                    .outcome
+                    .get_or_insert(&r.data);
+            }
         }
-    }
-    let recorded = recorded_moves(bag);
-    let mut live: BTreeMap<u64, u8> = BTreeMap::new();
-    let mut stream = pin!(moves.async_stream());
-    let mut previous_outcome: Option<&[u8]> = None;
-    let mut stopped = "end of bag".to_string();
-    // The mission's last outcome, once sent: nothing answers it, so it is re-sent below.
-    let mut last_outcome: Option<&[u8]> = None;
-    'steps: for (&step, msgs) in &steps {
-        let [Some(l), Some(a), Some(r)] = msgs.readings else {
-            warnings.count("incomplete_step");
-            continue;
+        let mut script = Script {
+            recorded: recorded_moves(bag),
+            steps: Vec::new(),
+            last_outcome: None,
+            unanswered: None,
         };
-        let deadline = Instant::now() + config.move_timeout;
-        // A step the recorded controller never answered (the readings after the last move):
-        // publish it with the last outcome and stop.
-        if !recorded.contains_key(&step) {
-            if let Some(o) = previous_outcome.take() {
-                publishers[topics::OUTCOME].publish(o).await.ok();
-                *summary
-                    .published
-                    .entry(topics::OUTCOME.to_string())
-                    .or_default() += 1;
-                last_outcome = Some(o);
+        for (&step, msgs) in &by_step {
+            let [Some(l), Some(a), Some(r)] = msgs.readings else {
+                warnings.count("incomplete_step");
+                continue;
+            };
+            if !script.recorded.contains_key(&step) {
+                script.unanswered = Some([l, a, r]);
+                break;
             }
-            for (path, data) in topics::SENSORS.iter().zip([l, a, r]) {
-                publishers[path].publish(data).await.ok();
-                *summary.published.entry(path.to_string()).or_default() += 1;
-            }
-            break;
+            script.steps.push(ScriptStep {
+                step,
+                outcome_before: script.last_outcome,
+                readings: [l, a, r],
+            });
+            script.last_outcome = msgs.outcome;
         }
-        // Publish the step, again every 0.2 s until its move comes (as the simulator does).
+        script
+    }
+}
+
+/// How a step in lockstep ended.
+enum StepEnd {
+    /// Its move came, or the move timeout passed without it.
+    Done,
+    Signal(&'static str),
+    /// The moves' stream ended.
+    NoMoves,
+}
+
+/// Re-send a lockstep step without its move after this long, as the simulator does.
+const RESEND_AFTER: Duration = Duration::from_millis(200);
+/// How often the mission's last outcome goes out again (every [`RESEND_AFTER`]): a single
+/// sample can still be in flight when the replay shuts its writer down, and a controller that
+/// never sees the mission's end waits for it forever.
+const LAST_OUTCOME_RESENDS: u64 = 5;
+
+impl Replay<'_> {
+    /// The recorded driver's steps one at a time, each published until the live controller's
+    /// move for it comes (re-sent and given up on by a [`StepDriver`]), then the mission's end.
+    async fn lockstep(&mut self, moves: &Subscription<Move>) {
+        // The latched world first, as a simulator would have it up before step 0.
+        for path in [topics::MAP, topics::TARGETS] {
+            if let (Some(p), Some(r)) = (self.publishers.get(path), self.bag.on(path).next())
+                && p.publish(&r.data).await.is_ok()
+            {
+                self.count(path);
+            }
+        }
+        let script = Script::of(self.bag, &mut self.warnings);
+        let mut stream = pin!(moves.async_stream());
+        let mut live: BTreeMap<u64, u8> = BTreeMap::new();
+        let mut driver = StepDriver::new(0, RESEND_AFTER, Instant::now())
+            .give_up_after(self.config.move_timeout);
+        // An interrupted run ends with the outcome it had reached and re-sends nothing.
+        let mut end = (script.last_outcome, script.unanswered, "end of bag");
+        for s in &script.steps {
+            match self.play_step(s, &mut driver, &mut stream, &mut live).await {
+                StepEnd::Done => {}
+                StepEnd::Signal(signal) => {
+                    end = (s.outcome_before, None, signal);
+                    break;
+                }
+                StepEnd::NoMoves => {
+                    end = (s.outcome_before, None, "end of bag");
+                    break;
+                }
+            }
+        }
+        let (last_outcome, unanswered, stopped) = end;
+        let stopped = self.end(last_outcome, unanswered, stopped).await;
+        self.summary.compare = Some(agreement_of(&script.recorded, &live));
+        self.summary.passes = 1;
+        self.summary.stopped_by = stopped.to_string();
+    }
+
+    /// Publishes step `s` until its move comes or the move timeout passes; each move seen is
+    /// kept in `live` (the first for each step).
+    async fn play_step(
+        &mut self,
+        s: &ScriptStep<'_>,
+        driver: &mut StepDriver,
+        moves: &mut impl MoveStream,
+        live: &mut BTreeMap<u64, u8>,
+    ) -> StepEnd {
+        driver.begin(s.step, Instant::now());
+        self.publish_step(s).await;
         loop {
-            if let Some(o) = previous_outcome {
-                publishers[topics::OUTCOME].publish(o).await.ok();
-            }
-            for (path, data) in topics::SENSORS.iter().zip([l, a, r]) {
-                publishers[path].publish(data).await.ok();
-            }
-            let resend = tokio::time::sleep(Duration::from_millis(200));
-            let mut resend = pin!(resend);
-            loop {
-                tokio::select! {
-                    _ = &mut resend => break,
-                    signal = shutdown.recv() => { stopped = signal.to_string(); break 'steps; }
-                    item = stream.next() => match item {
-                        Some(Ok((m, _))) => {
-                            live.entry(m.step).or_insert(m.r#move);
-                            if m.step == step { break; }
+            let resend_at = driver.resend_at().unwrap_or_else(Instant::now);
+            tokio::select! {
+                _ = tokio::time::sleep_until(resend_at.into()) => match driver.due(Instant::now()) {
+                    StepDue::Wait => {}
+                    StepDue::Resend => self.publish_step(s).await,
+                    StepDue::GiveUp => {
+                        self.warnings.warn(
+                            "missing_move",
+                            format_args!("no move for step {} within {:?}", s.step, self.config.move_timeout),
+                        );
+                        break;
+                    }
+                },
+                signal = self.shutdown.recv() => return StepEnd::Signal(signal),
+                item = moves.next() => match item {
+                    Some(Ok((m, _))) => {
+                        live.entry(m.step).or_insert(m.r#move);
+                        if driver.answers(m.step, &mut self.warnings) {
+                            break;
                         }
-                        Some(Err(e)) => { warnings.warn("bad_move", format_args!("{e:?}")); }
-                        None => break 'steps,
+                    }
+                    Some(Err(e)) => { self.warnings.warn("bad_move", format_args!("{e:?}")); }
+                    None => return StepEnd::NoMoves,
+                }
+            }
+        }
+        // Counted once per step, however often it went out.
+        for path in topics::SENSORS {
+            self.count(path);
+        }
+        if s.outcome_before.is_some() {
+            self.count(topics::OUTCOME);
+        }
+        StepEnd::Done
+    }
+
+    /// The outcome of step k−1 (if any) and the readings of step k.
+    async fn publish_step(&self, s: &ScriptStep<'_>) {
+        if let Some(o) = s.outcome_before {
+            self.publishers[topics::OUTCOME].publish(o).await.ok();
+        }
+        for (path, data) in topics::SENSORS.iter().zip(s.readings) {
+            self.publishers[path].publish(data).await.ok();
+        }
+    }
+
+    /// The mission's end: its last outcome and the unanswered readings once, then (unless
+    /// stopped by a signal) the outcome again; returns what stopped the replay.
+    async fn end(
+        &mut self,
+        last_outcome: Option<&[u8]>,
+        unanswered: Option<[&[u8]; 3]>,
+        stopped: &'static str,
+    ) -> &'static str {
+        if let Some(o) = last_outcome {
+            self.publishers[topics::OUTCOME].publish(o).await.ok();
+            self.count(topics::OUTCOME);
+        }
+        for (path, data) in topics::SENSORS.iter().zip(unanswered.into_iter().flatten()) {
+            self.publishers[path].publish(data).await.ok();
+            self.count(path);
+        }
+        let Some(o) = last_outcome.filter(|_| stopped == "end of bag") else {
+            return stopped;
+        };
+        // Nothing answers it: a driver without a give-up re-sends it every RESEND_AFTER.
+        let mut driver = StepDriver::new(0, RESEND_AFTER, Instant::now());
+        while driver.resends() < LAST_OUTCOME_RESENDS {
+            let resend_at = driver.resend_at().unwrap_or_else(Instant::now);
+            tokio::select! {
+                _ = tokio::time::sleep_until(resend_at.into()) => {
+                    if driver.due(Instant::now()) == StepDue::Resend {
+                        self.publishers[topics::OUTCOME].publish(o).await.ok();
                     }
                 }
-            }
-            if live.contains_key(&step) {
-                break;
-            }
-            if Instant::now() >= deadline {
-                warnings.warn(
-                    "missing_move",
-                    format_args!("no move for step {step} within {:?}", config.move_timeout),
-                );
-                break;
+                signal = self.shutdown.recv() => return signal,
             }
         }
-        for path in topics::SENSORS {
-            *summary.published.entry(path.to_string()).or_default() += 1;
-        }
-        if previous_outcome.is_some() {
-            *summary
-                .published
-                .entry(topics::OUTCOME.to_string())
-                .or_default() += 1;
-        }
-        previous_outcome = msgs.outcome;
+        stopped
     }
-    // The last outcome (the mission's end, if the run finished). Nothing answers it, so like
-    // every step it is re-sent every 0.2 s, for 1 s: a single sample can still be in flight
-    // when the replay shuts its writer down, and a controller that never sees the mission's
-    // end waits for it forever.
-    if let Some(o) = previous_outcome {
-        publishers[topics::OUTCOME].publish(o).await.ok();
-        *summary
-            .published
-            .entry(topics::OUTCOME.to_string())
-            .or_default() += 1;
-        last_outcome = Some(o);
-    }
-    if let Some(o) = last_outcome {
-        let resends = if stopped == "end of bag" { 5 } else { 0 };
-        for _ in 0..resends {
-            tokio::select! {
-                _ = tokio::time::sleep(Duration::from_millis(200)) => {}
-                signal = shutdown.recv() => { stopped = signal.to_string(); break; }
-            }
-            publishers[topics::OUTCOME].publish(o).await.ok();
-        }
-    }
-    Ok((agreement_of(&recorded, &live), stopped))
 }
 
 #[cfg(test)]
