@@ -199,10 +199,11 @@ impl Core {
             }
             return Decision::Wait;
         }
-        match (self.rules.clock, self.driver.due(now)) {
-            (Clock::Lockstep, StepDue::Resend) => Decision::Resend,
-            _ => Decision::Wait,
+        // Real time re-sends nothing: the next tick brings the next step.
+        if self.rules.clock == Clock::Lockstep && self.driver.due(now) == StepDue::Resend {
+            return Decision::Resend;
         }
+        Decision::Wait
     }
 
     /// A valid beacon stops the run if it halts the stack.
@@ -421,8 +422,9 @@ mod tests {
         // The move for step 0 comes too late: stale, and not executed.
         assert_eq!(c.on_move(mv(0, AHEAD), t0 + 120 * MS), Decision::Wait);
         assert_eq!(c.warnings.total("stale_move"), 1);
-        // Never re-sent in real time.
+        // Never re-sent in real time, however long a step waits for its tick.
         assert_eq!(c.poll(t0 + 190 * MS), Decision::Wait);
+        assert_eq!(c.poll(t0 + 5000 * MS), Decision::Wait);
         assert_eq!(c.resends(), 0);
         // In time: executed at the tick, not before.
         assert_eq!(c.on_move(mv(1, AHEAD), t0 + 150 * MS), Decision::Wait);

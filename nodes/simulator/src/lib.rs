@@ -19,6 +19,7 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, bail};
 use clap::{Args, Parser};
 use futures::StreamExt;
+use kohonav_msgs::builtin_interfaces::Time;
 use kohonav_msgs::{Beacon, Move as MoveMsg, SensorReading};
 use kohonav_node::convert::{map_msg, outcome_msg, pose_msg, reading_msg, targets_msg};
 use kohonav_node::shutdown::Shutdown;
@@ -422,7 +423,7 @@ impl Pubs {
     /// `Outcome{k-1}` (if any), the readings of the step out, and (unless a re-send) the pose.
     fn step(&mut self, node: &mut RosNode, core: &mut Core, with_pose: bool) {
         let stamp = kohonav_node::now();
-        self.last_outcome(node, core);
+        self.publish_outcome(node, core, stamp);
         let (k, max_range) = (core.step(), core.world().sensor_range() as f32);
         for (i, publisher) in self.sensors.iter_mut().enumerate() {
             let msg = reading_msg(core.readings()[i], i, k, max_range, stamp);
@@ -434,11 +435,16 @@ impl Pubs {
         }
     }
 
-    /// The outcome of the step before the one out, if any.
+    /// `--max-steps` reached: the outcome of the last step only.
     fn last_outcome(&mut self, node: &mut RosNode, core: &mut Core) {
+        self.publish_outcome(node, core, kohonav_node::now());
+    }
+
+    /// The outcome of the step before the one out, if any.
+    fn publish_outcome(&mut self, node: &mut RosNode, core: &mut Core, stamp: Time) {
         if let Some(o) = core.last_outcome() {
             let remaining = i32::try_from(core.world().targets_remaining()).unwrap_or(i32::MAX);
-            let msg = outcome_msg(o, core.step() - 1, remaining, kohonav_node::now());
+            let msg = outcome_msg(o, core.step() - 1, remaining, stamp);
             self.outcome.publish(node, msg, &mut core.warnings);
         }
     }
