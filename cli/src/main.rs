@@ -871,19 +871,7 @@ fn bag(what: BagCommand) -> anyhow::Result<()> {
         } => {
             let (kind, rules) = policy.single()?;
             let learner = match state {
-                Some(file) => {
-                    let bytes = std::fs::read(&file)
-                        .with_context(|| format!("reading {}", file.display()))?;
-                    let p = learners::state::from_bytes(&bytes)
-                        .with_context(|| format!("loading {}", file.display()))?;
-                    anyhow::ensure!(
-                        p.kind() == kind,
-                        "{} holds a {} learner, not {kind}",
-                        file.display(),
-                        p.kind()
-                    );
-                    p
-                }
+                Some(file) => learners::state::load(&file, Some(kind))?,
                 None => learners::AnyPolicy::new(
                     kind,
                     &reading.policy_params(rules),
@@ -925,10 +913,7 @@ fn bag(what: BagCommand) -> anyhow::Result<()> {
 
 /// The Kohonen network in a state file.
 fn load_network(state: &std::path::Path, what: &str) -> anyhow::Result<learners::KohonenLearner> {
-    let bytes = std::fs::read(state).with_context(|| format!("reading {}", state.display()))?;
-    let policy = learners::state::from_bytes(&bytes)
-        .with_context(|| format!("loading {}", state.display()))?;
-    match policy {
+    match learners::state::load(state, None)? {
         learners::AnyPolicy::Kohonen(net) => Ok(*net),
         other => anyhow::bail!(
             "{} holds a {} learner; only a Kohonen network {what}",

@@ -24,6 +24,22 @@ pub enum Error {
         value: String,
         choices: String,
     },
+    #[error("cannot read the state file {}: {reason}", path.display())]
+    StateRead {
+        path: std::path::PathBuf,
+        reason: String,
+    },
+    #[error("{} is not a usable learner state: {reason}", path.display())]
+    StateUnusable {
+        path: std::path::PathBuf,
+        reason: Box<Error>,
+    },
+    #[error("{} holds a {found} learner, not {expected}", path.display())]
+    StateKind {
+        path: std::path::PathBuf,
+        found: crate::PolicyKind,
+        expected: crate::PolicyKind,
+    },
     #[error("learner state is corrupt: {0}")]
     CorruptState(String),
     #[error("rules file, line {line}: {message}")]

@@ -5,7 +5,9 @@
 //! the payload in hex, then the payload (JSON of [`AnyPolicy`]). A file with another header,
 //! another version, a wrong checksum or inconsistent arrays is refused whole.
 
-use crate::{AnyPolicy, Error, Result};
+use std::path::Path;
+
+use crate::{AnyPolicy, Error, PolicyKind, Result};
 
 pub const MAGIC: &str = "KOHONAV-LEARNER-STATE";
 pub const VERSION: u32 = 1;
@@ -58,7 +60,75 @@ pub fn from_bytes(bytes: &[u8]) -> Result<AnyPolicy> {
     Ok(policy)
 }
 
+/// The policy in the state file at `path`; with `kind`, it must be a policy of that kind.
+/// Every error names the file.
+pub fn load(path: &Path, kind: Option<PolicyKind>) -> Result<AnyPolicy> {
+    let bytes = std::fs::read(path).map_err(|e| Error::StateRead {
+        path: path.to_path_buf(),
+        reason: e.to_string(),
+    })?;
+    let policy = from_bytes(&bytes).map_err(|e| Error::StateUnusable {
+        path: path.to_path_buf(),
+        reason: Box::new(e),
+    })?;
+    match kind {
+        Some(expected) if expected != policy.kind() => Err(Error::StateKind {
+            path: path.to_path_buf(),
+            found: policy.kind(),
+            expected,
+        }),
+        _ => Ok(policy),
+    }
+}
+
 fn split_line(bytes: &[u8]) -> Option<(&[u8], &[u8])> {
     let i = bytes.iter().position(|&b| b == b'\n')?;
     Some((&bytes[..i], &bytes[i + 1..]))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::PolicyParams;
+
+    #[test]
+    fn load_names_the_file_and_checks_the_kind() {
+        let dir = std::env::temp_dir().join(format!("learners_state_load_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("lion.state");
+        let lion = AnyPolicy::new(PolicyKind::Lion, &PolicyParams::default(), 3).unwrap();
+        std::fs::write(&path, to_bytes(&lion)).unwrap();
+        assert_eq!(load(&path, None).unwrap().kind(), PolicyKind::Lion);
+        assert_eq!(
+            load(&path, Some(PolicyKind::Lion)).unwrap().kind(),
+            PolicyKind::Lion
+        );
+        let e = load(&path, Some(PolicyKind::Kohonen))
+            .unwrap_err()
+            .to_string();
+        assert_eq!(
+            e,
+            format!("{} holds a lion learner, not kohonen", path.display())
+        );
+        let missing = dir.join("nope.state");
+        let e = load(&missing, None).unwrap_err().to_string();
+        assert!(
+            e.starts_with(&format!(
+                "cannot read the state file {}: ",
+                missing.display()
+            )),
+            "{e}"
+        );
+        let corrupt = dir.join("corrupt.state");
+        std::fs::write(&corrupt, b"KOHONAV-LEARNER-STATE 1\n0000000000000000\n{}").unwrap();
+        let e = load(&corrupt, None).unwrap_err().to_string();
+        assert!(
+            e.starts_with(&format!(
+                "{} is not a usable learner state: ",
+                corrupt.display()
+            )) && e.contains("checksum"),
+            "{e}"
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }
