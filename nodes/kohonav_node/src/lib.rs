@@ -15,6 +15,8 @@
 //! * [`logging`]: a tiny stderr logger for the `log` records of the nodes, ros2-client and
 //!   rustdds.
 //! * [`fsutil::atomic_write`]: write-fsync-rename-fsync for state and summary files.
+//! * [`shell`]: what every node does around its own loop (start-up, signals, exit status,
+//!   stop reasons, the summary, read-only parameters, the shared option checks).
 
 pub mod convert;
 pub mod dds;
@@ -23,6 +25,7 @@ pub mod fsutil;
 pub mod logging;
 pub mod qos;
 mod renewing;
+pub mod shell;
 pub mod shutdown;
 pub mod steps;
 pub mod topics;

@@ -1,0 +1,288 @@
+//! What every kohonav node does around its own loop, written once: the process's start and
+//! end ([`main`]: logging, the tokio runtime, the SIGINT / SIGTERM handlers, the exit status),
+//! why a run stopped ([`StopReason`]), the summary at the end ([`report`]), the read-only ROS
+//! parameters ([`Parameters`]) and the checks of the options every node shares ([`secs`],
+//! [`check_seed`]).
+//!
+//! A node's `main.rs` parses its clap `Args` (whose `default_value`s are the only place the
+//! defaults are written), builds its `Config` from them and hands both to [`main`]:
+//!
+//! ```ignore
+//! fn main() -> std::process::ExitCode {
+//!     let config = Config::from_args(Args::parse());
+//!     kohonav_node::shell::main("kohonav_controller", config, kohonav_controller::run)
+//! }
+//! ```
+
+use std::future::Future;
+use std::path::Path;
+use std::process::ExitCode;
+use std::time::Duration;
+
+use anyhow::Context as _;
+use kohonav_msgs::Beacon;
+use ros2_client::{NodeOptions, ParameterValue};
+use serde::Serialize;
+
+use crate::shutdown::Shutdown;
+use crate::{fsutil, logging, read_only_parameters};
+
+/// Runs a node: installs the logger (every line starts with `name`), starts the tokio runtime,
+/// installs the SIGINT / SIGTERM handlers (before `run` starts, so a signal during start-up is
+/// not lost) and runs `run(config, shutdown)` to its end.
+///
+/// Exit status: 0 when `run` returns `Ok`; 1 when `config` or `run` is an error, printed as
+/// `name: error: ...` with its causes.
+pub fn main<C, T, F>(
+    name: &'static str,
+    config: anyhow::Result<C>,
+    run: impl FnOnce(C, Shutdown) -> F,
+) -> ExitCode
+where
+    F: Future<Output = anyhow::Result<T>>,
+{
+    logging::init(name);
+    match start(config, run) {
+        Ok(_) => ExitCode::SUCCESS,
+        Err(e) => failed(name, &e),
+    }
+}
+
+fn start<C, T, F>(
+    config: anyhow::Result<C>,
+    run: impl FnOnce(C, Shutdown) -> F,
+) -> anyhow::Result<T>
+where
+    F: Future<Output = anyhow::Result<T>>,
+{
+    let config = config?;
+    let rt = crate::runtime().context("starting the tokio runtime")?;
+    rt.block_on(async move {
+        let shutdown = Shutdown::install()?;
+        run(config, shutdown).await
+    })
+}
+
+/// Prints `name: error: ...` (with the causes) and gives exit status 1.
+pub fn failed(name: &str, e: &anyhow::Error) -> ExitCode {
+    eprintln!("{name}: error: {e:#}");
+    ExitCode::FAILURE
+}
+
+/// Prints `name: error: ...` and gives exit status 2, clap's status for a bad option (the
+/// recorder's status for options it checks itself).
+pub fn bad_arguments(name: &str, e: &anyhow::Error) -> ExitCode {
+    eprintln!("{name}: error: {e:#}");
+    ExitCode::from(2)
+}
+
+/// Why a node's run ended, as its summary names it (`stop_reason`, snake case).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StopReason {
+    /// MISSION_COMPLETE: raised by the controller, obeyed by the driver.
+    MissionComplete,
+    /// STUCK: raised by the controller, obeyed by the driver.
+    Stuck,
+    /// OPERATOR_HALT, from whoever published it.
+    OperatorHalt,
+    /// FAULT (the driver stops on it).
+    Fault,
+    Sigint,
+    Sigterm,
+    /// The simulator's `--max-steps` was reached.
+    MaxSteps,
+    /// Every target captured, but no MISSION_COMPLETE within the simulator's finish timeout.
+    WorldEmpty,
+}
+
+impl StopReason {
+    /// The name in summaries and on stderr (`mission_complete`, `sigint`, ...).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            StopReason::MissionComplete => "mission_complete",
+            StopReason::Stuck => "stuck",
+            StopReason::OperatorHalt => "operator_halt",
+            StopReason::Fault => "fault",
+            StopReason::Sigint => "sigint",
+            StopReason::Sigterm => "sigterm",
+            StopReason::MaxSteps => "max_steps",
+            StopReason::WorldEmpty => "world_empty",
+        }
+    }
+
+    /// The stop a beacon asks of the driver: every reason but SENSOR_TIMEOUT (and unknown
+    /// codes) halts it.
+    pub fn from_beacon(reason: u8) -> Option<StopReason> {
+        match reason {
+            Beacon::MISSION_COMPLETE => Some(StopReason::MissionComplete),
+            Beacon::STUCK => Some(StopReason::Stuck),
+            Beacon::OPERATOR_HALT => Some(StopReason::OperatorHalt),
+            Beacon::FAULT => Some(StopReason::Fault),
+            _ => None,
+        }
+    }
+
+    /// The stop a signal from [`Shutdown::recv`] (`"SIGINT"` or `"SIGTERM"`) causes.
+    pub fn from_signal(signal: &str) -> StopReason {
+        if signal == "SIGINT" {
+            StopReason::Sigint
+        } else {
+            StopReason::Sigterm
+        }
+    }
+}
+
+/// A node's summary of its run: printed to stderr, and written as JSON by `--summary FILE`.
+pub trait Summary: Serialize {
+    /// What the node prints to stderr when it stops (no final newline).
+    fn text(&self) -> String;
+}
+
+/// The end of a run: the summary's text on stderr and, with `json` (`--summary FILE`), the
+/// summary as pretty JSON written atomically there.
+pub fn report(summary: &impl Summary, json: Option<&Path>) -> anyhow::Result<()> {
+    eprintln!("{}", summary.text());
+    if let Some(path) = json {
+        let bytes = serde_json::to_vec_pretty(summary).context("serialising the summary")?;
+        fsutil::atomic_write(path, &bytes).context("writing the summary")?;
+    }
+    Ok(())
+}
+
+/// A node's configuration as ROS parameters, fixed for the run (see
+/// [`read_only_parameters`]): rclpy's parameter client lists and reads them.
+pub struct Parameters {
+    node: &'static str,
+    values: Vec<(&'static str, ParameterValue)>,
+}
+
+impl Parameters {
+    /// `node` names the node in the refusal of a set request.
+    pub fn new(node: &'static str) -> Parameters {
+        Parameters {
+            node,
+            values: Vec::new(),
+        }
+    }
+
+    /// An integer parameter. Values above `i64::MAX` are refused before DDS (see
+    /// [`check_seed`]); should one get here it is declared as `i64::MAX`.
+    pub fn int(mut self, name: &'static str, value: u64) -> Parameters {
+        let v = i64::try_from(value).unwrap_or(i64::MAX);
+        self.values.push((name, ParameterValue::Integer(v)));
+        self
+    }
+
+    pub fn double(mut self, name: &'static str, value: f64) -> Parameters {
+        self.values.push((name, ParameterValue::Double(value)));
+        self
+    }
+
+    pub fn string(mut self, name: &'static str, value: impl Into<String>) -> Parameters {
+        self.values
+            .push((name, ParameterValue::String(value.into())));
+        self
+    }
+
+    pub fn boolean(mut self, name: &'static str, value: bool) -> Parameters {
+        self.values.push((name, ParameterValue::Boolean(value)));
+        self
+    }
+
+    /// The node options declaring them.
+    pub fn options(self) -> NodeOptions {
+        read_only_parameters(self.node, self.values)
+    }
+}
+
+/// A `--NAME SECS` option as a duration: finite and in `0..=1e6` (see
+/// [`crate::seconds_arg`]).
+pub fn secs(name: &str, v: f64) -> anyhow::Result<Duration> {
+    crate::seconds_arg(name, v).map_err(anyhow::Error::msg)
+}
+
+/// `--seed` is declared as a ROS integer parameter, so it must fit an `i64`.
+pub fn check_seed(seed: u64) -> anyhow::Result<()> {
+    if i64::try_from(seed).is_err() {
+        anyhow::bail!(
+            "--seed {seed} is too large: it must fit a ROS integer parameter (at most {})",
+            i64::MAX
+        );
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn stop_reasons_are_named_as_serde_names_them() {
+        for r in [
+            StopReason::MissionComplete,
+            StopReason::Stuck,
+            StopReason::OperatorHalt,
+            StopReason::Fault,
+            StopReason::Sigint,
+            StopReason::Sigterm,
+            StopReason::MaxSteps,
+            StopReason::WorldEmpty,
+        ] {
+            assert_eq!(
+                serde_json::to_value(r).unwrap(),
+                serde_json::json!(r.as_str())
+            );
+        }
+        assert_eq!(
+            StopReason::from_beacon(Beacon::MISSION_COMPLETE),
+            Some(StopReason::MissionComplete)
+        );
+        assert_eq!(
+            StopReason::from_beacon(Beacon::FAULT),
+            Some(StopReason::Fault)
+        );
+        assert_eq!(StopReason::from_beacon(Beacon::SENSOR_TIMEOUT), None);
+        assert_eq!(StopReason::from_beacon(200), None);
+        assert_eq!(StopReason::from_signal("SIGINT"), StopReason::Sigint);
+        assert_eq!(StopReason::from_signal("SIGTERM"), StopReason::Sigterm);
+    }
+
+    #[test]
+    fn option_checks() {
+        assert_eq!(secs("linger", 1.5).unwrap(), Duration::from_millis(1500));
+        let e = secs("linger", -1.0).unwrap_err().to_string();
+        assert!(e.starts_with("--linger must be a number of seconds"), "{e}");
+        assert!(secs("linger", f64::NAN).is_err());
+        assert!(check_seed(i64::MAX as u64).is_ok());
+        let e = check_seed(u64::MAX).unwrap_err().to_string();
+        assert!(
+            e.contains("--seed 18446744073709551615 is too large"),
+            "{e}"
+        );
+    }
+
+    #[derive(Serialize)]
+    struct Done {
+        steps: u64,
+    }
+
+    impl Summary for Done {
+        fn text(&self) -> String {
+            format!("done after {} steps", self.steps)
+        }
+    }
+
+    #[test]
+    fn report_writes_the_json() {
+        let dir = std::env::temp_dir().join(format!("kohonav_node_shell_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("summary.json");
+        report(&Done { steps: 7 }, Some(&path)).unwrap();
+        let json: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(&path).unwrap()).unwrap();
+        assert_eq!(json, serde_json::json!({"steps": 7}));
+        assert!(report(&Done { steps: 7 }, Some(&dir.join("no/such/dir/x.json"))).is_err());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
