@@ -14,20 +14,23 @@ use clap::Parser;
 use futures::StreamExt;
 use kohonav_msgs::{Beacon, Move as MoveMsg, Outcome as OutcomeMsg, SensorReading};
 use kohonav_node::convert::move_msg;
+use kohonav_node::shell::{self, Parameters, StopReason, secs};
 use kohonav_node::shutdown::Shutdown;
 use kohonav_node::{
-    DdsArgs, DdsConfig, RenewingPublisher, RosNode, WarnTotals, fsutil, qos, read_only_parameters,
-    topics,
+    DdsArgs, DdsConfig, RenewingPublisher, RosNode, WarnTotals, fsutil, qos, topics,
 };
 use learners::kohonen::ReadingPreset;
 use learners::{AnyPolicy, KohonenParams, PolicyKind, PolicyParams, PolicySpec, RuleSet};
-use ros2_client::{NodeOptions, ParameterValue, Publisher};
+use ros2_client::{MessageInfo, NodeOptions, Publisher, ReadResult, Subscription};
 use serde::Serialize;
 use sim_world::{Move, RunSeeds};
 
 use crate::core::{Core, Halt, ReadingEffect};
 
 const NODE: &str = "controller";
+
+/// The binary's name: the start of its log and error lines.
+pub const BINARY: &str = "kohonav_controller";
 
 fn parse_policy(s: &str) -> Result<PolicySpec, String> {
     s.parse::<PolicySpec>().map_err(|e| match e {
@@ -51,7 +54,7 @@ fn parse_reading(s: &str) -> Result<ReadingPreset, String> {
     version,
     about = "The learning controller of the kohonav node stack (docs/protocol.md)"
 )]
-pub struct Cli {
+pub struct Args {
     #[command(flatten)]
     pub dds: DdsArgs,
     /// Seed: the policy is seeded as run 0 of `kohonav experiment --seed S`.
@@ -94,49 +97,6 @@ pub struct Cli {
     pub test_pause_before_rename: Option<f64>,
 }
 
-fn secs(name: &str, v: f64) -> anyhow::Result<Duration> {
-    kohonav_node::seconds_arg(name, v).map_err(anyhow::Error::msg)
-}
-
-impl Cli {
-    pub fn into_config(self) -> anyhow::Result<Config> {
-        let sensor_timeout = secs("sensor-timeout", self.sensor_timeout)?;
-        let rules = match &self.policy {
-            Some(PolicySpec::Rules(path)) => {
-                let text = std::fs::read_to_string(path).with_context(|| {
-                    format!("--policy rules: reading the rules file {}", path.display())
-                })?;
-                Some(
-                    RuleSet::parse(&text)
-                        .with_context(|| format!("--policy rules: in {}", path.display()))?,
-                )
-            }
-            _ => None,
-        };
-        Ok(Config {
-            dds: self.dds.resolve()?,
-            seed: self.seed,
-            policy: self.policy.as_ref().map(PolicySpec::kind),
-            params: PolicyParams {
-                kohonen: KohonenParams::preset(self.reading),
-                rules,
-                ..PolicyParams::default()
-            },
-            stuck_steps: self.stuck_steps,
-            sensor_timeout,
-            save_every: self.save_every,
-            state: self.state,
-            resume: self.resume,
-            summary: self.summary,
-            linger: secs("linger", self.linger)?,
-            test_pause_before_rename: self
-                .test_pause_before_rename
-                .map(|v| secs("test-pause-before-rename", v))
-                .transpose()?,
-        })
-    }
-}
-
 /// Everything a controller run needs.
 #[derive(Debug, Clone)]
 pub struct Config {
@@ -157,34 +117,49 @@ pub struct Config {
 }
 
 impl Config {
-    /// The command line's defaults.
-    pub fn new(dds: DdsConfig, seed: u64) -> Config {
-        Config {
-            dds,
-            seed,
-            policy: None,
-            params: PolicyParams::default(),
-            stuck_steps: 20_000,
-            sensor_timeout: Duration::from_secs(2),
-            save_every: 1000,
-            state: None,
-            resume: false,
-            summary: None,
-            linger: Duration::from_secs(1),
-            test_pause_before_rename: None,
-        }
+    /// The configuration the command line gives (its defaults are clap's). Reads the rules
+    /// file of `--policy rules:FILE`.
+    pub fn from_args(args: Args) -> anyhow::Result<Config> {
+        let sensor_timeout = secs("sensor-timeout", args.sensor_timeout)?;
+        let rules = match &args.policy {
+            Some(PolicySpec::Rules(path)) => {
+                let text = std::fs::read_to_string(path).with_context(|| {
+                    format!("--policy rules: reading the rules file {}", path.display())
+                })?;
+                Some(
+                    RuleSet::parse(&text)
+                        .with_context(|| format!("--policy rules: in {}", path.display()))?,
+                )
+            }
+            _ => None,
+        };
+        Ok(Config {
+            dds: args.dds.resolve()?,
+            seed: args.seed,
+            policy: args.policy.as_ref().map(PolicySpec::kind),
+            params: PolicyParams {
+                kohonen: KohonenParams::preset(args.reading),
+                rules,
+                ..PolicyParams::default()
+            },
+            stuck_steps: args.stuck_steps,
+            sensor_timeout,
+            save_every: args.save_every,
+            state: args.state,
+            resume: args.resume,
+            summary: args.summary,
+            linger: secs("linger", args.linger)?,
+            test_pause_before_rename: args
+                .test_pause_before_rename
+                .map(|v| secs("test-pause-before-rename", v))
+                .transpose()?,
+        })
     }
 
     /// Checks everything and builds (or loads) the policy, before any DDS traffic.
     pub fn validate(&self) -> anyhow::Result<AnyPolicy> {
         self.dds.validate()?;
-        if i64::try_from(self.seed).is_err() {
-            bail!(
-                "--seed {} is too large: it must fit a ROS integer parameter (at most {})",
-                self.seed,
-                i64::MAX
-            );
-        }
+        shell::check_seed(self.seed)?;
         if self.sensor_timeout.is_zero() {
             bail!("--sensor-timeout must be more than 0 s");
         }
@@ -204,22 +179,7 @@ impl Config {
             let Some(path) = &self.state else {
                 bail!("--resume needs --state FILE");
             };
-            let bytes = std::fs::read(path).with_context(|| {
-                format!("--resume: cannot read the state file {}", path.display())
-            })?;
-            let policy = learners::state::from_bytes(&bytes).with_context(|| {
-                format!("--resume: {} is not a usable learner state", path.display())
-            })?;
-            if let Some(kind) = self.policy
-                && kind != policy.kind()
-            {
-                bail!(
-                    "--resume: {} holds a {} policy, but --policy {kind} was given",
-                    path.display(),
-                    policy.kind()
-                );
-            }
-            return Ok(policy);
+            return learners::state::load(path, self.policy).context("--resume");
         }
         if let Some(p) = &self.state {
             fsutil::check_writable_location(p).context("--state")?;
@@ -233,54 +193,21 @@ impl Config {
     }
 
     fn parameters(&self, kind: PolicyKind, reading: &str) -> NodeOptions {
-        let int = |v: u64| ParameterValue::Integer(i64::try_from(v).unwrap_or(i64::MAX));
         let state = self
             .state
             .as_ref()
             .map(|p| p.display().to_string())
             .unwrap_or_default();
-        read_only_parameters(
-            NODE,
-            vec![
-                ("seed", int(self.seed)),
-                ("policy", ParameterValue::String(kind.name().into())),
-                ("reading", ParameterValue::String(reading.into())),
-                ("stuck_steps", int(self.stuck_steps)),
-                (
-                    "sensor_timeout",
-                    ParameterValue::Double(self.sensor_timeout.as_secs_f64()),
-                ),
-                ("save_every", int(self.save_every)),
-                ("state", ParameterValue::String(state)),
-                ("resume", ParameterValue::Boolean(self.resume)),
-            ],
-        )
-    }
-}
-
-/// Why the controller stopped.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum StopReason {
-    /// It relayed MISSION_COMPLETE.
-    MissionComplete,
-    /// It raised STUCK.
-    Stuck,
-    /// Someone published OPERATOR_HALT.
-    OperatorHalt,
-    Sigint,
-    Sigterm,
-}
-
-impl StopReason {
-    pub fn as_str(self) -> &'static str {
-        match self {
-            StopReason::MissionComplete => "mission_complete",
-            StopReason::Stuck => "stuck",
-            StopReason::OperatorHalt => "operator_halt",
-            StopReason::Sigint => "sigint",
-            StopReason::Sigterm => "sigterm",
-        }
+        Parameters::new(NODE)
+            .int("seed", self.seed)
+            .string("policy", kind.name())
+            .string("reading", reading)
+            .int("stuck_steps", self.stuck_steps)
+            .double("sensor_timeout", self.sensor_timeout.as_secs_f64())
+            .int("save_every", self.save_every)
+            .string("state", state)
+            .boolean("resume", self.resume)
+            .options()
     }
 }
 
@@ -309,6 +236,21 @@ pub struct Summary {
     pub messages: WarnTotals,
     pub stop_reason: StopReason,
     pub elapsed_s: f64,
+}
+
+impl shell::Summary for Summary {
+    fn text(&self) -> String {
+        format!(
+            "controller stopped ({}) after {} moves (steps {}..={}), {} captures, beacons [{}], {} state saves",
+            self.stop_reason.as_str(),
+            self.acts,
+            self.first_step.unwrap_or(0),
+            self.last_step,
+            self.captures,
+            self.beacons.join(", "),
+            self.state_saves
+        )
+    }
 }
 
 fn reason_name(r: u8) -> &'static str {
@@ -447,41 +389,16 @@ fn reading_of(policy: &AnyPolicy) -> &'static str {
     }
 }
 
-/// Validates `config`, then runs the controller until it halts; prints and writes the summary.
-/// Builds its own tokio runtime.
-pub fn run(config: Config) -> anyhow::Result<Summary> {
+/// Validates `config` (before any DDS traffic), then runs the controller until it halts;
+/// prints the summary and writes it to `config.summary`. [`shell::main`] runs it.
+pub async fn run(config: Config, mut shutdown: Shutdown) -> anyhow::Result<Summary> {
     let policy = config.validate()?;
-    let rt = kohonav_node::runtime().context("starting the tokio runtime")?;
-    rt.block_on(run_policy(config, policy))
-}
-
-/// [`run`] inside a running tokio runtime.
-pub async fn run_async(config: Config) -> anyhow::Result<Summary> {
-    let policy = config.validate()?;
-    run_policy(config, policy).await
-}
-
-async fn run_policy(config: Config, policy: AnyPolicy) -> anyhow::Result<Summary> {
     let kind = policy.kind();
     let reading = reading_of(&policy);
-    let mut shutdown = Shutdown::install()?;
-    let mut node = RosNode::new(&config.dds, NODE, config.parameters(kind, reading))
-        .context("creating the controller node")?;
-    let step_qos = qos::step();
-    // Renewing: a killed simulator or recorder would stall it 8192 moves later until its lease ends.
-    let mut move_pub =
-        RenewingPublisher::<MoveMsg>::new(&mut node, topics::CMD_MOVE, step_qos.clone())?;
-    let beacon_pub = node.publisher::<Beacon>(topics::BEACON, qos::latched())?;
-    let sensor_subs = [
-        node.subscription::<SensorReading>(topics::SENSOR_LEFT, step_qos.clone())?,
-        node.subscription::<SensorReading>(topics::SENSOR_AHEAD, step_qos.clone())?,
-        node.subscription::<SensorReading>(topics::SENSOR_RIGHT, step_qos.clone())?,
-    ];
-    let outcome_sub = node.subscription::<OutcomeMsg>(topics::OUTCOME, step_qos)?;
-    let beacon_sub = node.subscription::<Beacon>(topics::BEACON, qos::latched())?;
+    let (pubs, subs) = open(&config, kind, reading)?;
     log::info!(
         "{}: policy {kind}{}, stuck after {} steps, sensor timeout {:?}",
-        node.name(),
+        pubs.node.name(),
         if config.resume {
             format!(
                 " resumed from {}",
@@ -493,211 +410,348 @@ async fn run_policy(config: Config, policy: AnyPolicy) -> anyhow::Result<Summary
         config.stuck_steps,
         config.sensor_timeout
     );
-
-    let mut core = Core::new(policy, config.stuck_steps);
-    let mut saver = Saver::new(
-        config.state.clone(),
-        config.save_every,
-        config.test_pause_before_rename,
-    );
-    let mut beacons: Vec<&'static str> = Vec::new();
-    let mut sensor_timeouts = 0u64;
+    let mut steps = Steps {
+        core: Core::new(policy, config.stuck_steps),
+        saver: Saver::new(
+            config.state.clone(),
+            config.save_every,
+            config.test_pause_before_rename,
+        ),
+        pubs,
+        beacons: Vec::new(),
+        sensor_timeouts: 0,
+        last_fresh: None,
+        timed_out: false,
+        last_resend: None,
+    };
     let start = Instant::now();
-
-    let stop = {
-        let [s0, s1, s2] = &sensor_subs;
-        let mut left = pin!(s0.async_stream());
-        let mut ahead = pin!(s1.async_stream());
-        let mut right = pin!(s2.async_stream());
-        let mut outcomes = pin!(outcome_sub.async_stream());
-        let mut beacon_in = pin!(beacon_sub.async_stream());
-        let tick = (config.sensor_timeout / 10)
-            .clamp(Duration::from_millis(10), Duration::from_millis(100));
-        let mut house = tokio::time::interval(tick);
-        house.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
-        // Armed by the first reading: no timeout before a driver has ever been seen.
-        let mut last_fresh: Option<Instant> = None;
-        let mut timed_out = false;
-        let mut last_resend: Option<Instant> = None;
-
-        loop {
-            let mut reading: Option<(
-                usize,
-                ros2_client::ReadResult<(SensorReading, ros2_client::MessageInfo)>,
-            )> = None;
-            let mut halt: Option<Halt> = None;
-            tokio::select! {
-                biased;
-                sig = shutdown.recv() => {
-                    log::info!("{}: {sig}, stopping", node.name());
-                    break if sig == "SIGINT" { StopReason::Sigint } else { StopReason::Sigterm };
-                }
-                Some(r) = beacon_in.next() => match r {
-                    Ok((b, _)) if b.reason == Beacon::OPERATOR_HALT => {
-                        log::info!("{}: OPERATOR_HALT ({:?}); no more moves", node.name(), b.detail);
-                        break StopReason::OperatorHalt;
-                    }
-                    Ok(_) => {}
-                    Err(e) => { core.warnings.warn("undecodable_beacon", e); }
-                },
-                Some(r) = outcomes.next() => match r {
-                    Ok((o, _)) => halt = core.on_outcome(&o),
-                    Err(e) => { core.warnings.warn("undecodable_outcome", e); }
-                },
-                Some(r) = left.next() => reading = Some((0, r)),
-                Some(r) = ahead.next() => reading = Some((1, r)),
-                Some(r) = right.next() => reading = Some((2, r)),
-                _ = house.tick() => {
-                    if let Some(t) = last_fresh
-                        && !timed_out
-                        && t.elapsed() >= config.sensor_timeout
-                    {
-                        timed_out = true;
-                        sensor_timeouts += 1;
-                        core.unsync();
-                        let detail = format!(
-                            "no sensor reading for {:.1} s",
-                            t.elapsed().as_secs_f64()
-                        );
-                        publish_beacon(&beacon_pub, &mut beacons, Beacon::SENSOR_TIMEOUT, core.last_step(), detail).await;
-                    }
-                }
-            }
-            if let Some((sensor, r)) = reading {
-                match r {
-                    Err(e) => {
-                        core.warnings.warn("undecodable_reading", e);
-                    }
-                    Ok((msg, _)) => {
-                        let effect = core.on_reading(sensor, &msg);
-                        if effect != ReadingEffect::Dropped {
-                            last_fresh = Some(Instant::now());
-                            if timed_out {
-                                timed_out = false;
-                                log::info!(
-                                    "{}: readings are back (step {}); carrying on",
-                                    node.name(),
-                                    msg.step
-                                );
-                            }
-                        }
-                        if let ReadingEffect::Resend { step, mv } = effect
-                            && last_resend.is_none_or(|t| t.elapsed() >= Duration::from_millis(50))
-                        {
-                            last_resend = Some(Instant::now());
-                            core.warnings.count("move_resent");
-                            publish_move(&mut move_pub, &mut node, &mut core, step, mv);
-                        }
-                    }
-                }
-            }
-            if let Some(Halt::MissionComplete { step }) = halt {
-                publish_beacon(
-                    &beacon_pub,
-                    &mut beacons,
-                    Beacon::MISSION_COMPLETE,
-                    step,
-                    format!("every target captured (outcome of step {step})"),
-                )
-                .await;
-                break StopReason::MissionComplete;
-            }
-            if core.ready() {
-                let (policy, warnings) = core.policy_and_warnings();
-                saver.maybe_save(policy, warnings).await;
-                match core.act() {
-                    Some(Ok((step, mv))) => {
-                        saver.acts_since += 1;
-                        publish_move(&mut move_pub, &mut node, &mut core, step, mv);
-                    }
-                    Some(Err(Halt::Stuck { step, steps })) => {
-                        publish_beacon(
-                            &beacon_pub,
-                            &mut beacons,
-                            Beacon::STUCK,
-                            core.last_step(),
-                            format!("no capture for {steps} steps (at step {step})"),
-                        )
-                        .await;
-                        break StopReason::Stuck;
-                    }
-                    Some(Err(Halt::MissionComplete { .. })) | None => {}
-                }
-            }
-        }
-    };
-
-    // A halting beacon must reach the others before this participant goes away.
-    if matches!(stop, StopReason::MissionComplete | StopReason::Stuck) && !config.linger.is_zero() {
-        tokio::select! {
-            _ = tokio::time::sleep(config.linger) => {}
-            _ = shutdown.recv() => {}
-        }
-    }
-    let save = saver.finish(core.policy()).await;
-    if let Err(e) = &save {
-        let detail = format!("{e:#}");
-        publish_beacon(
-            &beacon_pub,
-            &mut beacons,
-            Beacon::FAULT,
-            core.last_step(),
-            detail,
-        )
+    let stop = steps
+        .follow(&subs, &mut shutdown, config.sensor_timeout)
         .await;
-        tokio::time::sleep(config.linger.min(Duration::from_secs(1))).await;
-    }
-    let elapsed = start.elapsed().as_secs_f64();
-    drop((move_pub, beacon_pub));
-    drop(sensor_subs);
-    drop((outcome_sub, beacon_sub));
-    node.shutdown(Duration::from_secs(2)).await;
-    core.warnings.flush();
-    save?;
-
-    let summary = Summary {
-        policy: kind,
-        reading,
-        seed: config.seed,
-        resumed: config.resume,
-        acts: core.stats.acts,
-        outcomes_applied: core.stats.outcomes_applied,
-        captures: core.stats.captures,
-        collisions: core.stats.collisions,
-        first_step: core.stats.first_step,
-        last_step: core.last_step(),
-        syncs: core.stats.syncs,
-        sensor_timeouts,
-        beacons,
-        state_saves: saver.saves,
-        messages: core.warnings.totals(),
-        stop_reason: stop,
-        elapsed_s: elapsed,
-    };
-    eprintln!(
-        "controller stopped ({}) after {} moves (steps {}..={}), {} captures, beacons [{}], {} state saves",
-        stop.as_str(),
-        summary.acts,
-        summary.first_step.unwrap_or(0),
-        summary.last_step,
-        summary.captures,
-        summary.beacons.join(", "),
-        summary.state_saves
-    );
-    if let Some(path) = &config.summary {
-        let json = serde_json::to_vec_pretty(&summary).context("serialising the summary")?;
-        fsutil::atomic_write(path, &json).context("writing the summary")?;
-    }
+    let summary = steps
+        .finish(subs, stop, &mut shutdown, &config, start)
+        .await?;
+    shell::report(&summary, config.summary.as_deref())?;
     Ok(summary)
 }
 
-fn publish_move(
-    publisher: &mut RenewingPublisher<MoveMsg>,
-    node: &mut RosNode,
-    core: &mut Core,
-    step: u64,
-    mv: Move,
-) {
-    let msg = move_msg(mv, step, kohonav_node::now());
-    publisher.publish(node, msg, &mut core.warnings);
+/// The controller's writers, on its node.
+struct Pubs {
+    node: RosNode,
+    // Renewing: a killed simulator or recorder would stall it 8192 moves later until its lease ends.
+    moves: RenewingPublisher<MoveMsg>,
+    beacon: Publisher<Beacon>,
+}
+
+/// The controller's readers.
+struct Subs {
+    sensors: [Subscription<SensorReading>; 3],
+    outcome: Subscription<OutcomeMsg>,
+    beacon: Subscription<Beacon>,
+}
+
+fn open(config: &Config, kind: PolicyKind, reading: &str) -> anyhow::Result<(Pubs, Subs)> {
+    let mut node = RosNode::new(&config.dds, NODE, config.parameters(kind, reading))
+        .context("creating the controller node")?;
+    let step_qos = qos::step();
+    let moves = RenewingPublisher::<MoveMsg>::new(&mut node, topics::CMD_MOVE, step_qos.clone())?;
+    let beacon = node.publisher::<Beacon>(topics::BEACON, qos::latched())?;
+    let subs = Subs {
+        sensors: [
+            node.subscription::<SensorReading>(topics::SENSOR_LEFT, step_qos.clone())?,
+            node.subscription::<SensorReading>(topics::SENSOR_AHEAD, step_qos.clone())?,
+            node.subscription::<SensorReading>(topics::SENSOR_RIGHT, step_qos.clone())?,
+        ],
+        outcome: node.subscription::<OutcomeMsg>(topics::OUTCOME, step_qos)?,
+        beacon: node.subscription::<Beacon>(topics::BEACON, qos::latched())?,
+    };
+    Ok((
+        Pubs {
+            node,
+            moves,
+            beacon,
+        },
+        subs,
+    ))
+}
+
+/// One message (or tick) the step loop takes in.
+enum Event {
+    Beacon(ReadResult<(Beacon, MessageInfo)>),
+    Outcome(ReadResult<(OutcomeMsg, MessageInfo)>),
+    Reading(usize, ReadResult<(SensorReading, MessageInfo)>),
+    /// Time to check for a sensor timeout.
+    Tick,
+}
+
+/// The controller while it follows the driver: the step logic ([`Core`]), the saves, the
+/// writers and what the summary counts besides the core.
+struct Steps {
+    core: Core,
+    saver: Saver,
+    pubs: Pubs,
+    /// Beacons raised, in order (reason names).
+    beacons: Vec<&'static str>,
+    sensor_timeouts: u64,
+    /// Armed by the first reading: no timeout before a driver has ever been seen.
+    last_fresh: Option<Instant>,
+    timed_out: bool,
+    last_resend: Option<Instant>,
+}
+
+impl Steps {
+    /// Follows the driver's steps until a stop: the messages in, the moves and beacons out.
+    async fn follow(
+        &mut self,
+        subs: &Subs,
+        shutdown: &mut Shutdown,
+        sensor_timeout: Duration,
+    ) -> StopReason {
+        let [s0, s1, s2] = &subs.sensors;
+        let mut left = pin!(s0.async_stream());
+        let mut ahead = pin!(s1.async_stream());
+        let mut right = pin!(s2.async_stream());
+        let mut outcomes = pin!(subs.outcome.async_stream());
+        let mut beacon_in = pin!(subs.beacon.async_stream());
+        let tick =
+            (sensor_timeout / 10).clamp(Duration::from_millis(10), Duration::from_millis(100));
+        let mut house = tokio::time::interval(tick);
+        house.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+        loop {
+            let event = tokio::select! {
+                biased;
+                sig = shutdown.recv() => {
+                    log::info!("{}: {sig}, stopping", self.pubs.node.name());
+                    return StopReason::from_signal(sig);
+                }
+                Some(r) = beacon_in.next() => Event::Beacon(r),
+                Some(r) = outcomes.next() => Event::Outcome(r),
+                Some(r) = left.next() => Event::Reading(0, r),
+                Some(r) = ahead.next() => Event::Reading(1, r),
+                Some(r) = right.next() => Event::Reading(2, r),
+                _ = house.tick() => Event::Tick,
+            };
+            if let Some(stop) = self.on_event(event, sensor_timeout).await {
+                return stop;
+            }
+        }
+    }
+
+    /// Takes in one event, then moves if the step is complete.
+    async fn on_event(&mut self, event: Event, sensor_timeout: Duration) -> Option<StopReason> {
+        let mut halt: Option<Halt> = None;
+        match event {
+            Event::Beacon(Ok((b, _))) if b.reason == Beacon::OPERATOR_HALT => {
+                let name = self.pubs.node.name();
+                log::info!("{name}: OPERATOR_HALT ({:?}); no more moves", b.detail);
+                return Some(StopReason::OperatorHalt);
+            }
+            Event::Beacon(Ok(_)) => {}
+            Event::Beacon(Err(e)) => {
+                self.core.warnings.warn("undecodable_beacon", e);
+            }
+            Event::Outcome(Ok((o, _))) => halt = self.core.on_outcome(&o),
+            Event::Outcome(Err(e)) => {
+                self.core.warnings.warn("undecodable_outcome", e);
+            }
+            Event::Reading(_, Err(e)) => {
+                self.core.warnings.warn("undecodable_reading", e);
+            }
+            Event::Reading(sensor, Ok((msg, _))) => self.on_reading(sensor, &msg),
+            Event::Tick => self.check_sensor_timeout(sensor_timeout).await,
+        }
+        if let Some(Halt::MissionComplete { step }) = halt {
+            let detail = format!("every target captured (outcome of step {step})");
+            self.beacon(Beacon::MISSION_COMPLETE, step, detail).await;
+            return Some(StopReason::MissionComplete);
+        }
+        if !self.core.ready() {
+            return None;
+        }
+        let (policy, warnings) = self.core.policy_and_warnings();
+        self.saver.maybe_save(policy, warnings).await;
+        match self.core.act() {
+            Some(Ok((step, mv))) => {
+                self.saver.acts_since += 1;
+                self.publish_move(step, mv);
+            }
+            Some(Err(Halt::Stuck { step, steps })) => {
+                let detail = format!("no capture for {steps} steps (at step {step})");
+                self.beacon(Beacon::STUCK, self.core.last_step(), detail)
+                    .await;
+                return Some(StopReason::Stuck);
+            }
+            Some(Err(Halt::MissionComplete { .. })) | None => {}
+        }
+        None
+    }
+
+    fn on_reading(&mut self, sensor: usize, msg: &SensorReading) {
+        let effect = self.core.on_reading(sensor, msg);
+        if effect != ReadingEffect::Dropped {
+            self.last_fresh = Some(Instant::now());
+            if self.timed_out {
+                self.timed_out = false;
+                log::info!(
+                    "{}: readings are back (step {}); carrying on",
+                    self.pubs.node.name(),
+                    msg.step
+                );
+            }
+        }
+        if let ReadingEffect::Resend { step, mv } = effect
+            && self
+                .last_resend
+                .is_none_or(|t| t.elapsed() >= Duration::from_millis(50))
+        {
+            self.last_resend = Some(Instant::now());
+            self.core.warnings.count("move_resent");
+            self.publish_move(step, mv);
+        }
+    }
+
+    /// Raises SENSOR_TIMEOUT once the readings have stopped for `timeout`.
+    async fn check_sensor_timeout(&mut self, timeout: Duration) {
+        if let Some(t) = self.last_fresh
+            && !self.timed_out
+            && t.elapsed() >= timeout
+        {
+            self.timed_out = true;
+            self.sensor_timeouts += 1;
+            self.core.unsync();
+            let detail = format!("no sensor reading for {:.1} s", t.elapsed().as_secs_f64());
+            self.beacon(Beacon::SENSOR_TIMEOUT, self.core.last_step(), detail)
+                .await;
+        }
+    }
+
+    fn publish_move(&mut self, step: u64, mv: Move) {
+        let msg = move_msg(mv, step, kohonav_node::now());
+        let Pubs { node, moves, .. } = &mut self.pubs;
+        moves.publish(node, msg, &mut self.core.warnings);
+    }
+
+    async fn beacon(&mut self, reason: u8, step: u64, detail: String) {
+        publish_beacon(&self.pubs.beacon, &mut self.beacons, reason, step, detail).await;
+    }
+
+    /// After the stop: lingers so a halting beacon is delivered, saves the final state (a
+    /// failed save raises FAULT), tears DDS down and sums up.
+    async fn finish(
+        mut self,
+        subs: Subs,
+        stop: StopReason,
+        shutdown: &mut Shutdown,
+        config: &Config,
+        start: Instant,
+    ) -> anyhow::Result<Summary> {
+        // A halting beacon must reach the others before this participant goes away.
+        if matches!(stop, StopReason::MissionComplete | StopReason::Stuck)
+            && !config.linger.is_zero()
+        {
+            tokio::select! {
+                _ = tokio::time::sleep(config.linger) => {}
+                _ = shutdown.recv() => {}
+            }
+        }
+        let save = self.saver.finish(self.core.policy()).await;
+        if let Err(e) = &save {
+            let detail = format!("{e:#}");
+            self.beacon(Beacon::FAULT, self.core.last_step(), detail)
+                .await;
+            tokio::time::sleep(config.linger.min(Duration::from_secs(1))).await;
+        }
+        let elapsed = start.elapsed().as_secs_f64();
+        let Pubs {
+            node,
+            moves,
+            beacon,
+        } = self.pubs;
+        drop((moves, beacon));
+        drop(subs);
+        node.shutdown(Duration::from_secs(2)).await;
+        self.core.warnings.flush();
+        save?;
+        let core = &self.core;
+        Ok(Summary {
+            policy: core.policy().kind(),
+            reading: reading_of(core.policy()),
+            seed: config.seed,
+            resumed: config.resume,
+            acts: core.stats.acts,
+            outcomes_applied: core.stats.outcomes_applied,
+            captures: core.stats.captures,
+            collisions: core.stats.collisions,
+            first_step: core.stats.first_step,
+            last_step: core.last_step(),
+            syncs: core.stats.syncs,
+            sensor_timeouts: self.sensor_timeouts,
+            beacons: self.beacons,
+            state_saves: self.saver.saves,
+            messages: core.warnings.totals(),
+            stop_reason: stop,
+            elapsed_s: elapsed,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn config(args: &[&str]) -> anyhow::Result<Config> {
+        let argv = std::iter::once(BINARY).chain(args.iter().copied());
+        Config::from_args(Args::try_parse_from(argv)?)
+    }
+
+    #[test]
+    fn the_defaults_are_claps() {
+        let c = config(&["--domain", "0"]).unwrap();
+        assert_eq!(c.dds, DdsConfig::local(0));
+        assert_eq!((c.seed, c.policy, c.resume), (1, None, false));
+        assert_eq!((c.stuck_steps, c.save_every), (20_000, 1000));
+        assert_eq!(c.sensor_timeout, Duration::from_secs(2));
+        assert_eq!(c.linger, Duration::from_secs(1));
+        assert_eq!(
+            c.params.kohonen,
+            KohonenParams::preset(ReadingPreset::Corrected)
+        );
+        assert_eq!(c.validate().unwrap().kind(), PolicyKind::Kohonen);
+    }
+
+    #[test]
+    fn bad_options_are_refused_before_dds() {
+        let e = config(&["--linger=-1"]).unwrap_err().to_string();
+        assert!(e.starts_with("--linger must be a number of seconds"), "{e}");
+        for (args, needle) in [
+            (
+                &["--seed", "18446744073709551615"][..],
+                "--seed 18446744073709551615 is too large",
+            ),
+            (
+                &["--sensor-timeout", "0"][..],
+                "--sensor-timeout must be more than 0 s",
+            ),
+            (&["--summary", "/no/such/dir/s.json"][..], "--summary"),
+        ] {
+            let c = config(&[&["--domain", "0"][..], args].concat()).unwrap();
+            let e = format!("{:#}", c.validate().unwrap_err());
+            assert!(e.contains(needle), "{args:?}: {e}");
+        }
+        let dir = std::env::temp_dir().join(format!("controller_args_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let state = dir.join("lion.state");
+        let lion = AnyPolicy::new(PolicyKind::Lion, &PolicyParams::default(), 1).unwrap();
+        std::fs::write(&state, learners::state::to_bytes(&lion)).unwrap();
+        let s = state.to_str().unwrap();
+        let c = config(&["--domain", "0", "--resume", "--state", s]).unwrap();
+        assert_eq!(c.validate().unwrap().kind(), PolicyKind::Lion);
+        let c = config(&[
+            "--domain", "0", "--resume", "--state", s, "--policy", "fixed",
+        ])
+        .unwrap();
+        let e = format!("{:#}", c.validate().unwrap_err());
+        assert_eq!(e, format!("--resume: {s} holds a lion learner, not fixed"));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }
