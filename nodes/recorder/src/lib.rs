@@ -28,13 +28,15 @@ use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use anyhow::{Context as _, anyhow};
+use clap::{ArgAction, Parser};
 use futures::StreamExt;
 use ros2_client::qos::History;
 use ros2_client::{MessageTypeName, Name, NodeName, NodeOptions, Subscription};
 use tokio::sync::mpsc as tmpsc;
 
+use kohonav_node::shell::secs;
 use kohonav_node::shutdown::Shutdown;
-use kohonav_node::{DdsConfig, Warnings};
+use kohonav_node::{DdsArgs, DdsConfig, Warnings};
 
 use crate::bag::{BagOptions, BagSummary, BagTopic, BagWriter, Decoded};
 use crate::qos::QosBook;
@@ -62,19 +64,60 @@ pub struct Config {
     pub bag: BagOptions,
 }
 
+/// The recorder's command line (`kohonav_recorder recover` is parsed apart, in main.rs).
+#[derive(Parser, Debug)]
+#[command(name = "kohonav_recorder", version, about)]
+pub struct Args {
+    #[command(flatten)]
+    pub dds: DdsArgs,
+    /// Bag directory to create (may exist if empty).
+    #[arg(long, value_name = "BAGDIR")]
+    pub out: PathBuf,
+    /// Topics to record, without namespace (default: every topic of docs/protocol.md).
+    #[arg(long, num_args = 1.., value_name = "TOPIC")]
+    pub topics: Option<Vec<String>>,
+    /// Stop after a halting beacon (MISSION_COMPLETE, STUCK, OPERATOR_HALT, FAULT).
+    #[arg(long, default_value_t = true, action = ArgAction::Set, value_name = "BOOL")]
+    pub stop_on_halt: bool,
+    /// After a halting beacon, stop once no message has arrived for this many seconds (at
+    /// most 10 s after the beacon).
+    #[arg(long, default_value_t = 0.5, value_name = "SECONDS")]
+    pub halt_drain: f64,
+    /// Target uncompressed size of an MCAP chunk (a crash loses at most the open chunk).
+    #[arg(long, default_value_t = 1 << 20, value_name = "BYTES")]
+    pub chunk_size: u64,
+    /// Close and flush the open chunk after this long.
+    #[arg(long, default_value_t = 1.0, value_name = "SECONDS")]
+    pub flush_interval: f64,
+    /// zstd level of the chunks (0: zstd's default).
+    #[arg(long, default_value_t = 0)]
+    pub zstd_level: u32,
+    /// Capacity of the receive → writer queue, in messages.
+    #[arg(long, default_value_t = 100_000)]
+    pub queue_messages: usize,
+    /// Capacity of the receive → writer queue, in MiB.
+    #[arg(long, default_value_t = 256)]
+    pub queue_mib: usize,
+}
+
 impl Config {
-    /// Every topic, loopback only, no namespace, default limits.
-    pub fn new(domain: u16, out: impl Into<PathBuf>) -> Config {
-        Config {
-            dds: DdsConfig::local(domain),
-            out: out.into(),
-            topics: None,
-            stop_on_halt: true,
-            halt_drain: Duration::from_millis(500),
-            queue_messages: 100_000,
-            queue_bytes: 256 << 20,
-            bag: BagOptions::default(),
-        }
+    /// The configuration the command line gives (its defaults are clap's).
+    pub fn from_args(args: Args) -> anyhow::Result<Config> {
+        Ok(Config {
+            dds: args.dds.resolve()?,
+            out: args.out,
+            topics: args.topics,
+            stop_on_halt: args.stop_on_halt,
+            halt_drain: secs("halt-drain", args.halt_drain)?,
+            queue_messages: args.queue_messages,
+            queue_bytes: args.queue_mib.saturating_mul(1 << 20),
+            bag: BagOptions {
+                chunk_size: args.chunk_size,
+                compression_level: args.zstd_level,
+                flush_interval: secs("flush-interval", args.flush_interval)?,
+                ..BagOptions::default()
+            },
+        })
     }
 }
 
@@ -228,23 +271,10 @@ fn select_topics(names: &Option<Vec<String>>) -> anyhow::Result<Vec<TopicSpec>> 
     Ok(out)
 }
 
-/// Records until a stop condition; returns the report of the finished bag. Errors: the bag
-/// could not be created or written, or DDS could not be set up (the bag is then still
-/// finished with what it has).
-pub fn run(config: Config) -> anyhow::Result<Report> {
-    kohonav_node::limit_malloc_arenas();
-    let rt = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .thread_name("recorder-dds")
-        .enable_all()
-        .build()
-        .context("cannot start the tokio runtime")?;
-    // Signal handlers first, so a Ctrl-C during start-up still finishes the bag.
-    let shutdown = {
-        let _guard = rt.enter();
-        Shutdown::install()?
-    };
-
+/// Records until a stop condition; prints the report of the finished bag to stderr and
+/// returns it. Errors: the bag could not be created or written, or DDS could not be set up
+/// (the bag is then still finished with what it has). [`kohonav_node::shell::main`] runs it.
+pub async fn run(config: Config, shutdown: Shutdown) -> anyhow::Result<Report> {
     config.dds.validate()?;
     let ns = config.dds.namespace.as_str().to_owned();
     let specs = select_topics(&config.topics)?;
@@ -292,10 +322,32 @@ pub fn run(config: Config) -> anyhow::Result<Report> {
         book: book.clone(),
         ev_tx,
     };
-    let outcome = rt.block_on(dds.record(ev_rx, shutdown));
+    let outcome = dds.record(ev_rx, shutdown).await;
+    // Off the runtime's threads: the second-signal exit (see `Dds::record`) stays live while
+    // the writer drains and the bag is finished.
+    let stop_reason = match &outcome {
+        Ok(r) => r.clone(),
+        Err(e) => format!("error: {e:#}"),
+    };
+    let report = tokio::task::spawn_blocking(move || {
+        finish(writer, stop_reason, &stats, &book, &bag_topics)
+    })
+    .await
+    .context("the task finishing the bag")??;
+    eprint!("{}", report.text());
+    // The bag is complete either way; a DDS failure is still an error of the run.
+    outcome.map(|_| report)
+}
 
-    // The receive side is gone (and with it every sender): the writer drains the channel
-    // and returns the bag.
+/// Waits for the writer (the receive side is gone, and with it every sender: it drains the
+/// channel and returns the bag), then finishes the bag with the counts in its metadata.
+fn finish(
+    writer: std::thread::JoinHandle<anyhow::Result<BagWriter>>,
+    stop_reason: String,
+    stats: &Stats,
+    book: &Mutex<QosBook>,
+    bag_topics: &[BagTopic],
+) -> anyhow::Result<Report> {
     let written = writer
         .join()
         .map_err(|_| anyhow!("the writer thread panicked"))?;
@@ -306,11 +358,6 @@ pub fn run(config: Config) -> anyhow::Result<Report> {
              its MCAP file is incomplete (no summary) and metadata.yaml was not written"
         )
     })?;
-
-    let stop_reason = match &outcome {
-        Ok(r) => r.clone(),
-        Err(e) => format!("error: {e:#}"),
-    };
     let offered: Vec<_> = {
         let b = book.lock().unwrap_or_else(|e| e.into_inner());
         (0..bag_topics.len()).map(|i| b.profiles(i)).collect()
@@ -326,12 +373,49 @@ pub fn run(config: Config) -> anyhow::Result<Report> {
             )
         })
         .collect();
+    let custom = custom_data(
+        &stop_reason,
+        &lost_per_topic,
+        &bag.undecodable_counts(),
+        bag_topics,
+    );
+    let summary = bag.finish(&offered, &custom)?;
+    let topics = summary
+        .topics
+        .iter()
+        .zip(&lost_per_topic)
+        .map(|(t, &(q, m, r))| TopicReport {
+            name: t.name.clone(),
+            type_name: t.type_name.clone(),
+            recorded: t.count,
+            undecodable: t.undecodable,
+            dropped_queue_full: q,
+            missed_in_dds: m,
+            receive_errors: r,
+        })
+        .collect();
+    Ok(Report {
+        stop_reason,
+        bag: summary,
+        topics,
+        peak_queued_messages: stats.peak_queued_messages.load(Relaxed),
+    })
+}
+
+/// metadata.yaml's `custom_data`: the version, the stop reason and every loss, in total and
+/// per topic (dropped, missed and receive errors per topic as `lost_per_topic` counts them).
+fn custom_data(
+    stop_reason: &str,
+    lost_per_topic: &[(u64, u64, u64)],
+    undecodable: &[u64],
+    bag_topics: &[BagTopic],
+) -> Vec<(String, String)> {
     let mut custom: Vec<(String, String)> = vec![
         (
             "kohonav_recorder.version".into(),
             env!("CARGO_PKG_VERSION").into(),
         ),
-        ("kohonav_recorder.stop_reason".into(), stop_reason.clone()),
+        ("kohonav_recorder.stop_reason".into(), stop_reason.into()),
     ];
     let sum = |f: fn(&(u64, u64, u64)) -> u64| lost_per_topic.iter().map(f).sum::<u64>();
     let (q, m, r) = (sum(|x| x.0), sum(|x| x.1), sum(|x| x.2));
@@ -342,7 +426,6 @@ pub fn run(config: Config) -> anyhow::Result<Report> {
     custom.push(("kohonav_recorder.dropped_queue_full".into(), q.to_string()));
     custom.push(("kohonav_recorder.missed_in_dds".into(), m.to_string()));
     custom.push(("kohonav_recorder.receive_errors".into(), r.to_string()));
-    let undecodable = bag.undecodable_counts();
     custom.push((
         "kohonav_recorder.undecodable_recorded".into(),
         undecodable.iter().sum::<u64>().to_string(),
@@ -360,32 +443,7 @@ pub fn run(config: Config) -> anyhow::Result<Report> {
             }
         }
     }
-    let summary = bag.finish(&offered, &custom)?;
-    let topics = summary
-        .topics
-        .iter()
-        .zip(&lost_per_topic)
-        .map(|(t, &(q, m, r))| TopicReport {
-            name: t.name.clone(),
-            type_name: t.type_name.clone(),
-            recorded: t.count,
-            undecodable: t.undecodable,
-            dropped_queue_full: q,
-            missed_in_dds: m,
-            receive_errors: r,
-        })
-        .collect();
-    let report = Report {
-        stop_reason,
-        bag: summary,
-        topics,
-        peak_queued_messages: stats.peak_queued_messages.load(Relaxed),
-    };
-    // The bag is complete either way; a DDS failure is still an error of the run.
-    if outcome.is_err() {
-        eprint!("{}", report.text());
-    }
-    outcome.map(|_| report)
+    custom
 }
 
 fn writer_loop(
@@ -728,5 +786,46 @@ async fn receive(r: Receiver) {
                 );
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn config(args: &[&str]) -> anyhow::Result<Config> {
+        let argv = ["kohonav_recorder", "--out", "bag"].into_iter();
+        Config::from_args(Args::try_parse_from(argv.chain(args.iter().copied()))?)
+    }
+
+    #[test]
+    fn the_defaults_are_claps() {
+        let c = config(&["--domain", "3"]).unwrap();
+        assert_eq!(c.dds, DdsConfig::local(3));
+        assert_eq!(c.out, PathBuf::from("bag"));
+        assert_eq!(c.topics, None);
+        assert!(c.stop_on_halt);
+        assert_eq!(c.halt_drain, Duration::from_millis(500));
+        assert_eq!((c.queue_messages, c.queue_bytes), (100_000, 256 << 20));
+        assert_eq!(c.bag.chunk_size, 1 << 20);
+        assert_eq!(c.bag.flush_interval, Duration::from_secs(1));
+        assert_eq!(c.bag.compression_level, 0);
+        assert_eq!(select_topics(&c.topics).unwrap().len(), topics::ALL.len());
+    }
+
+    #[test]
+    fn bad_options_are_refused() {
+        let e = config(&["--halt-drain=-1"]).unwrap_err().to_string();
+        assert!(
+            e.starts_with("--halt-drain must be a number of seconds"),
+            "{e}"
+        );
+        let e = config(&["--flush-interval", "nan"])
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("--flush-interval must be"), "{e}");
+        let c = config(&["--topics", "/robot/nowhere"]).unwrap();
+        let e = select_topics(&c.topics).unwrap_err().to_string();
+        assert!(e.contains("unknown topic \"/robot/nowhere\""), "{e}");
     }
 }

@@ -10,51 +10,12 @@
 
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::time::Duration;
 
-use clap::{ArgAction, Parser};
-use kohonav_node::DdsArgs;
-use kohonav_recorder::{Config, bag::BagOptions};
+use clap::Parser;
+use kohonav_node::shell;
+use kohonav_recorder::{Args, Config};
 
-#[derive(Parser, Debug)]
-#[command(name = "kohonav_recorder", version, about)]
-struct Args {
-    #[command(flatten)]
-    dds: DdsArgs,
-    /// Bag directory to create (may exist if empty).
-    #[arg(long, value_name = "BAGDIR")]
-    out: PathBuf,
-    /// Topics to record, without namespace (default: every topic of docs/protocol.md).
-    #[arg(long, num_args = 1.., value_name = "TOPIC")]
-    topics: Option<Vec<String>>,
-    /// Stop after a halting beacon (MISSION_COMPLETE, STUCK, OPERATOR_HALT, FAULT).
-    #[arg(long, default_value_t = true, action = ArgAction::Set, value_name = "BOOL")]
-    stop_on_halt: bool,
-    /// After a halting beacon, stop once no message has arrived for this many seconds (at
-    /// most 10 s after the beacon).
-    #[arg(long, default_value_t = 0.5, value_name = "SECONDS")]
-    halt_drain: f64,
-    /// Target uncompressed size of an MCAP chunk (a crash loses at most the open chunk).
-    #[arg(long, default_value_t = 1 << 20, value_name = "BYTES")]
-    chunk_size: u64,
-    /// Close and flush the open chunk after this long.
-    #[arg(long, default_value_t = 1.0, value_name = "SECONDS")]
-    flush_interval: f64,
-    /// zstd level of the chunks (0: zstd's default).
-    #[arg(long, default_value_t = 0)]
-    zstd_level: u32,
-    /// Capacity of the receive → writer queue, in messages.
-    #[arg(long, default_value_t = 100_000)]
-    queue_messages: usize,
-    /// Capacity of the receive → writer queue, in MiB.
-    #[arg(long, default_value_t = 256)]
-    queue_mib: usize,
-}
-
-fn seconds(s: f64, what: &str) -> Result<Duration, String> {
-    Duration::try_from_secs_f64(s)
-        .map_err(|_| format!("--{what}: {s} is not a duration in seconds"))
-}
+const BINARY: &str = "kohonav_recorder";
 
 /// `kohonav_recorder recover BAGDIR`: finishes the bag of a recorder that died.
 #[derive(Parser, Debug)]
@@ -97,47 +58,9 @@ fn main() -> ExitCode {
         argv.next();
         return recover(argv);
     }
-    let args = Args::parse();
-    kohonav_node::logging::init("recorder");
-    let durations = seconds(args.halt_drain, "halt-drain")
-        .and_then(|d| Ok((d, seconds(args.flush_interval, "flush-interval")?)));
-    let (halt_drain, flush_interval) = match durations {
-        Ok(d) => d,
-        Err(e) => {
-            eprintln!("kohonav_recorder: error: {e}");
-            return ExitCode::from(2);
-        }
+    let config = match Config::from_args(Args::parse()) {
+        Ok(c) => c,
+        Err(e) => return shell::bad_arguments(BINARY, &e),
     };
-    let dds = match args.dds.resolve() {
-        Ok(d) => d,
-        Err(e) => {
-            eprintln!("kohonav_recorder: error: {e}");
-            return ExitCode::from(2);
-        }
-    };
-    let config = Config {
-        dds,
-        out: args.out,
-        topics: args.topics,
-        stop_on_halt: args.stop_on_halt,
-        halt_drain,
-        queue_messages: args.queue_messages,
-        queue_bytes: args.queue_mib.saturating_mul(1 << 20),
-        bag: BagOptions {
-            chunk_size: args.chunk_size,
-            compression_level: args.zstd_level,
-            flush_interval,
-            ..BagOptions::default()
-        },
-    };
-    match kohonav_recorder::run(config) {
-        Ok(report) => {
-            eprint!("{}", report.text());
-            ExitCode::SUCCESS
-        }
-        Err(e) => {
-            eprintln!("kohonav_recorder: error: {e:#}");
-            ExitCode::FAILURE
-        }
-    }
+    shell::main(BINARY, Ok(config), kohonav_recorder::run)
 }
