@@ -295,9 +295,7 @@ impl Core {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::Config;
     use kohonav_msgs::std_msgs::Header;
-    use kohonav_node::DdsConfig;
 
     const MS: Duration = Duration::from_millis(1);
 
@@ -311,7 +309,7 @@ mod tests {
     }
 
     fn core(rules: Rules) -> Core {
-        let world = Config::new(DdsConfig::local(0), 1).validate().unwrap();
+        let world = crate::tests::config(&[]).validate().unwrap();
         Core::new(world, rules)
     }
 

@@ -17,17 +17,18 @@ use std::pin::pin;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
-use clap::{Args, Parser};
+use clap::Parser;
 use futures::StreamExt;
 use kohonav_msgs::builtin_interfaces::Time;
 use kohonav_msgs::{Beacon, Move as MoveMsg, SensorReading};
 use kohonav_node::convert::{map_msg, outcome_msg, pose_msg, reading_msg, targets_msg};
+pub use kohonav_node::shell::StopReason;
+use kohonav_node::shell::{self, Parameters, secs};
 use kohonav_node::shutdown::Shutdown;
 use kohonav_node::{
-    DdsArgs, DdsConfig, RenewingPublisher, RosNode, WarnTotals, fsutil, qos, read_only_parameters,
-    topics,
+    DdsArgs, DdsConfig, RenewingPublisher, RosNode, WarnTotals, fsutil, qos, topics,
 };
-use ros2_client::{NodeOptions, ParameterValue};
+use ros2_client::NodeOptions;
 use serde::Serialize;
 use sim_world::rng::rng_from_seed;
 use sim_world::{RunSeeds, SensorNoise, World, WorldConfig};
@@ -38,8 +39,11 @@ use crate::core::{Core, Decision, Rules};
 
 const NODE: &str = "simulator";
 
+/// The binary's name: the start of its log and error lines.
+pub const BINARY: &str = "kohonav_simulator";
+
 /// World overrides, as `kohonav experiment` takes them; defaults are the calibrated world.
-#[derive(Debug, Clone, Default, Args)]
+#[derive(Debug, Clone, Default, clap::Args)]
 pub struct WorldArgs {
     /// Number of walls.
     #[arg(long)]
@@ -85,7 +89,7 @@ impl WorldArgs {
     version,
     about = "The simulated robot of the kohonav node stack (the driver side of docs/protocol.md)"
 )]
-pub struct Cli {
+pub struct Args {
     #[command(flatten)]
     pub dds: DdsArgs,
     /// Seed of the run: the world is that of `kohonav experiment --runs 1 --seed S`.
@@ -124,33 +128,6 @@ pub struct Cli {
     pub finish_timeout: f64,
 }
 
-fn secs(name: &str, v: f64) -> anyhow::Result<Duration> {
-    kohonav_node::seconds_arg(name, v).map_err(anyhow::Error::msg)
-}
-
-impl Cli {
-    pub fn into_config(self) -> anyhow::Result<Config> {
-        let mut world = WorldConfig::default();
-        self.world.apply(&mut world);
-        Ok(Config {
-            dds: self.dds.resolve()?,
-            seed: self.seed,
-            world,
-            sensor_noise: self.sensor_noise,
-            clock: match self.rate {
-                Some(rate_hz) => Clock::RealTime { rate_hz },
-                None => Clock::Lockstep,
-            },
-            max_steps: self.max_steps,
-            summary: self.summary,
-            progress_every: self.progress_every,
-            progress_interval: secs("progress-interval", self.progress_interval)?,
-            resend_after: secs("resend-after", self.resend_after)?,
-            finish_timeout: secs("finish-timeout", self.finish_timeout)?,
-        })
-    }
-}
-
 /// How steps are paced.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Clock {
@@ -180,33 +157,32 @@ pub struct Config {
 }
 
 impl Config {
-    /// Defaults of the command line (lockstep, seed `seed`, the calibrated world).
-    pub fn new(dds: DdsConfig, seed: u64) -> Config {
-        Config {
-            dds,
-            seed,
-            world: WorldConfig::default(),
-            sensor_noise: SensorNoise::NONE,
-            clock: Clock::Lockstep,
-            max_steps: None,
-            summary: None,
-            progress_every: 0,
-            progress_interval: Duration::from_secs(1),
-            resend_after: Duration::from_millis(200),
-            finish_timeout: Duration::from_secs(5),
-        }
+    /// The configuration the command line gives (its defaults are clap's).
+    pub fn from_args(args: Args) -> anyhow::Result<Config> {
+        let mut world = WorldConfig::default();
+        args.world.apply(&mut world);
+        Ok(Config {
+            dds: args.dds.resolve()?,
+            seed: args.seed,
+            world,
+            sensor_noise: args.sensor_noise,
+            clock: match args.rate {
+                Some(rate_hz) => Clock::RealTime { rate_hz },
+                None => Clock::Lockstep,
+            },
+            max_steps: args.max_steps,
+            summary: args.summary,
+            progress_every: args.progress_every,
+            progress_interval: secs("progress-interval", args.progress_interval)?,
+            resend_after: secs("resend-after", args.resend_after)?,
+            finish_timeout: secs("finish-timeout", args.finish_timeout)?,
+        })
     }
 
     /// Checks everything and draws the world, before any DDS traffic.
     pub fn validate(&self) -> anyhow::Result<World> {
         self.dds.validate()?;
-        if i64::try_from(self.seed).is_err() {
-            bail!(
-                "--seed {} is too large: it must fit a ROS integer parameter (at most {})",
-                self.seed,
-                i64::MAX
-            );
-        }
+        shell::check_seed(self.seed)?;
         if let Clock::RealTime { rate_hz } = self.clock
             && !(rate_hz.is_finite() && rate_hz > 0.0 && rate_hz <= 100_000.0)
         {
@@ -241,79 +217,25 @@ impl Config {
     }
 
     fn parameters(&self) -> NodeOptions {
-        let int = |v: u64| ParameterValue::Integer(i64::try_from(v).unwrap_or(i64::MAX));
         let w = &self.world;
         let rate_hz = match self.clock {
             Clock::Lockstep => 0.0,
             Clock::RealTime { rate_hz } => rate_hz,
         };
-        read_only_parameters(
-            NODE,
-            vec![
-                ("seed", int(self.seed)),
-                (
-                    "lockstep",
-                    ParameterValue::Boolean(self.clock == Clock::Lockstep),
-                ),
-                ("rate_hz", ParameterValue::Double(rate_hz)),
-                ("max_steps", int(self.max_steps.unwrap_or(0))),
-                ("width", int(w.width.into())),
-                ("height", int(w.height.into())),
-                ("targets", int(w.targets.into())),
-                ("sensor_range", int(w.sensor_range.into())),
-                ("walls", int(w.walls.count.into())),
-                ("wall_min", int(w.walls.min_len.into())),
-                ("wall_max", int(w.walls.max_len.into())),
-                (
-                    "sensor_noise",
-                    ParameterValue::String(self.sensor_noise.to_string()),
-                ),
-            ],
-        )
-    }
-}
-
-/// Why a run ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum StopReason {
-    /// A MISSION_COMPLETE beacon.
-    MissionComplete,
-    /// A STUCK beacon.
-    Stuck,
-    /// An OPERATOR_HALT beacon.
-    OperatorHalt,
-    /// A FAULT beacon.
-    Fault,
-    Sigint,
-    Sigterm,
-    MaxSteps,
-    /// Every target captured but no MISSION_COMPLETE within the finish timeout.
-    WorldEmpty,
-}
-
-impl StopReason {
-    pub fn as_str(self) -> &'static str {
-        match self {
-            StopReason::MissionComplete => "mission_complete",
-            StopReason::Stuck => "stuck",
-            StopReason::OperatorHalt => "operator_halt",
-            StopReason::Fault => "fault",
-            StopReason::Sigint => "sigint",
-            StopReason::Sigterm => "sigterm",
-            StopReason::MaxSteps => "max_steps",
-            StopReason::WorldEmpty => "world_empty",
-        }
-    }
-
-    fn from_beacon(reason: u8) -> Option<StopReason> {
-        match reason {
-            Beacon::MISSION_COMPLETE => Some(StopReason::MissionComplete),
-            Beacon::STUCK => Some(StopReason::Stuck),
-            Beacon::OPERATOR_HALT => Some(StopReason::OperatorHalt),
-            Beacon::FAULT => Some(StopReason::Fault),
-            _ => None,
-        }
+        Parameters::new(NODE)
+            .int("seed", self.seed)
+            .boolean("lockstep", self.clock == Clock::Lockstep)
+            .double("rate_hz", rate_hz)
+            .int("max_steps", self.max_steps.unwrap_or(0))
+            .int("width", w.width.into())
+            .int("height", w.height.into())
+            .int("targets", w.targets.into())
+            .int("sensor_range", w.sensor_range.into())
+            .int("walls", w.walls.count.into())
+            .int("wall_min", w.walls.min_len.into())
+            .int("wall_max", w.walls.max_len.into())
+            .string("sensor_noise", self.sensor_noise.to_string())
+            .options()
     }
 }
 
@@ -352,9 +274,9 @@ pub struct Summary {
     pub steps_per_s: f64,
 }
 
-impl Summary {
+impl shell::Summary for Summary {
     /// The human-readable form printed to stderr.
-    pub fn text(&self) -> String {
+    fn text(&self) -> String {
         let mut s = format!(
             "simulator stopped ({}) after {} steps in {:.2} s ({:.0} steps/s): {}/{} targets, {} collisions",
             self.stop_reason.as_str(),
@@ -492,22 +414,10 @@ impl Dds {
     }
 }
 
-/// Validates `config`, then runs the simulator until it stops; prints the summary to stderr
-/// and writes it to `config.summary`. Builds its own tokio runtime.
-pub fn run(config: Config) -> anyhow::Result<Summary> {
+/// Validates `config`, then runs the simulator until it (or `shutdown`) stops it; prints the
+/// summary to stderr and writes it to `config.summary`. [`shell::main`] runs it.
+pub async fn run(config: Config, mut shutdown: Shutdown) -> anyhow::Result<Summary> {
     let world = config.validate()?;
-    let rt = kohonav_node::runtime().context("starting the tokio runtime")?;
-    rt.block_on(run_world(config, world))
-}
-
-/// [`run`] inside a running tokio runtime (validates first, too).
-pub async fn run_async(config: Config) -> anyhow::Result<Summary> {
-    let world = config.validate()?;
-    run_world(config, world).await
-}
-
-async fn run_world(config: Config, world: World) -> anyhow::Result<Summary> {
-    let mut shutdown = Shutdown::install()?;
     let mut dds = Dds::new(&config)?;
     let targets_total = world.targets_remaining();
     let mut core = Core::new(world, config.rules());
@@ -524,11 +434,7 @@ async fn run_world(config: Config, world: World) -> anyhow::Result<Summary> {
     core.warnings.flush();
 
     let summary = summary(&config, core, targets_total, stop, elapsed, moving);
-    eprintln!("{}", summary.text());
-    if let Some(path) = &config.summary {
-        let json = serde_json::to_vec_pretty(&summary).context("serialising the summary")?;
-        fsutil::atomic_write(path, &json).context("writing the summary")?;
-    }
+    shell::report(&summary, config.summary.as_deref())?;
     Ok(summary)
 }
 
@@ -587,7 +493,7 @@ async fn serve(
             biased;
             sig = shutdown.recv() => {
                 log::info!("{NODE}: {sig}, stopping");
-                Decision::Stop(if sig == "SIGINT" { StopReason::Sigint } else { StopReason::Sigterm })
+                Decision::Stop(StopReason::from_signal(sig))
             }
             Some(r) = beacons.next() => match r {
                 Ok((b, _)) => core.on_beacon(&b),
@@ -743,6 +649,14 @@ mod tests {
     use super::*;
     use sim_world::{Move, Outcome};
 
+    /// The configuration of the command line `kohonav_simulator --domain 0 ARGS..`.
+    pub(crate) fn config(args: &[&str]) -> Config {
+        let argv = [BINARY, "--domain", "0"]
+            .into_iter()
+            .chain(args.iter().copied());
+        Config::from_args(Args::try_parse_from(argv).unwrap()).unwrap()
+    }
+
     /// A lockstep core on `config`'s world, and a way to play a move in it.
     fn core(config: &Config) -> Core {
         let mut c = Core::new(config.validate().unwrap(), config.rules());
@@ -759,7 +673,16 @@ mod tests {
 
     #[test]
     fn config_is_checked_before_dds() {
-        let ok = Config::new(DdsConfig::local(0), 1);
+        let ok = config(&[]);
+        assert_eq!(ok.dds, DdsConfig::local(0));
+        assert_eq!(
+            (ok.seed, ok.clock, ok.max_steps),
+            (1, Clock::Lockstep, None)
+        );
+        assert_eq!(ok.sensor_noise, SensorNoise::NONE);
+        assert_eq!(ok.progress_interval, Duration::from_secs(1));
+        assert_eq!(ok.resend_after, Duration::from_millis(200));
+        assert_eq!(ok.finish_timeout, Duration::from_secs(5));
         assert!(ok.validate().is_ok());
         let mut c = ok.clone();
         c.clock = Clock::RealTime { rate_hz: 0.0 };
@@ -791,7 +714,7 @@ mod tests {
     fn counts_steps_per_target_as_run_in() {
         use learners::training::run_in;
         use learners::{AnyPolicy, Policy, PolicyKind, PolicyParams};
-        let config = Config::new(DdsConfig::local(0), 5);
+        let config = config(&["--seed", "5"]);
         let mut s = core(&config);
         let seeds = RunSeeds::new(5, 0);
         let mut p =
@@ -813,8 +736,12 @@ mod tests {
     fn noisy_readings_are_those_of_run_in() {
         use learners::training::run_observed;
         use learners::{AnyPolicy, Policy, PolicyKind, PolicyParams};
-        let mut config = Config::new(DdsConfig::local(0), 5);
-        config.sensor_noise = "sigma=1,miss=0.1,swap=0.02".parse().unwrap();
+        let config = config(&[
+            "--seed",
+            "5",
+            "--sensor-noise",
+            "sigma=1,miss=0.1,swap=0.02",
+        ]);
         let mut s = core(&config);
         let seeds = RunSeeds::new(5, 0);
         let mut p =
@@ -839,14 +766,14 @@ mod tests {
 
     #[test]
     fn bad_sensor_noise_is_refused_before_dds() {
-        let mut c = Config::new(DdsConfig::local(0), 1);
+        let mut c = config(&[]);
         c.sensor_noise.miss = 1.5;
         let e = format!("{:#}", c.validate().unwrap_err());
         assert!(
             e.contains("--sensor-noise") && e.contains("miss must be a probability"),
             "{e}"
         );
-        let e = Cli::try_parse_from(["kohonav_simulator", "--sensor-noise", "sigma=1,fog=2"])
+        let e = Args::try_parse_from(["kohonav_simulator", "--sensor-noise", "sigma=1,fog=2"])
             .err()
             .unwrap()
             .to_string();

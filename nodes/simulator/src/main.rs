@@ -1,8 +1,7 @@
 use clap::Parser;
+use kohonav_simulator::{Args, BINARY, Config};
 
-fn main() -> anyhow::Result<()> {
-    kohonav_node::logging::init("kohonav_simulator");
-    let config = kohonav_simulator::Cli::parse().into_config()?;
-    kohonav_simulator::run(config)?;
-    Ok(())
+fn main() -> std::process::ExitCode {
+    let config = Config::from_args(Args::parse());
+    kohonav_node::shell::main(BINARY, config, kohonav_simulator::run)
 }
