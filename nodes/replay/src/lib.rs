@@ -21,11 +21,15 @@ use kohonav_msgs::geometry_msgs::{PoseArray, PoseStamped};
 use kohonav_msgs::nav_msgs::OccupancyGrid;
 use kohonav_msgs::{Beacon, Move, Outcome, RosMessage, SensorReading, decode};
 use kohonav_node::driver::{StepDriver, StepDue};
+use kohonav_node::shell::{self, secs};
 use kohonav_node::topics::{self, TopicSpec};
 use kohonav_node::{DdsArgs, DdsConfig, RosNode, Warnings, shutdown::Shutdown};
 use ros2_client::qos::{Durability, History, WhenFull};
 use ros2_client::{MessageInfo, Publisher, QosProfile, Subscription};
 use serde::Serialize;
+
+/// The binary's name: the start of its log and error lines.
+pub const BINARY: &str = "kohonav_replay";
 
 #[derive(Debug, clap::Parser)]
 #[command(
@@ -33,7 +37,7 @@ use serde::Serialize;
     version,
     about = "Replay a kohonav bag onto DDS"
 )]
-pub struct Cli {
+pub struct Args {
     /// A bag directory (metadata.yaml + .mcap) or a bare .mcap file.
     pub bag: PathBuf,
     #[command(flatten)]
@@ -92,27 +96,24 @@ pub struct Config {
     pub summary: Option<PathBuf>,
 }
 
-impl Cli {
-    /// Checks every option before any DDS traffic.
-    pub fn into_config(self) -> anyhow::Result<Config> {
-        let rate = if self.fast {
+impl Config {
+    /// The configuration the command line gives (its defaults are clap's), every option
+    /// checked before any DDS traffic.
+    pub fn from_args(args: Args) -> anyhow::Result<Config> {
+        let rate = if args.fast {
             None
         } else {
-            if !(self.rate.is_finite() && self.rate > 0.0) {
-                bail!("--rate must be a positive number, got {}", self.rate);
+            if !(args.rate.is_finite() && args.rate > 0.0) {
+                bail!("--rate must be a positive number, got {}", args.rate);
             }
-            Some(self.rate)
+            Some(args.rate)
         };
-        if !(self.start_offset.is_finite() && self.start_offset >= 0.0) {
-            bail!(
-                "--start-offset must be a non-negative number of seconds, got {}",
-                self.start_offset
-            );
+        let start_offset = secs("start-offset", args.start_offset)?;
+        let move_timeout = secs("move-timeout", args.move_timeout)?;
+        if move_timeout.is_zero() {
+            bail!("--move-timeout must be positive, got {}", args.move_timeout);
         }
-        if !(self.move_timeout.is_finite() && self.move_timeout > 0.0) {
-            bail!("--move-timeout must be positive, got {}", self.move_timeout);
-        }
-        for t in &self.topics {
+        for t in &args.topics {
             if spec_of(t).is_none() {
                 bail!(
                     "--topics: {t} is not a kohonav topic (one of {})",
@@ -120,20 +121,20 @@ impl Cli {
                 );
             }
         }
-        if self.repeat && self.compare {
+        if args.repeat && args.compare {
             bail!("--loop and --compare do not go together: a comparison runs once");
         }
         Ok(Config {
-            dds: self.dds.resolve()?,
-            bag_path: self.bag,
+            dds: args.dds.resolve()?,
+            bag_path: args.bag,
             rate,
-            topics: self.topics,
-            repeat: self.repeat,
-            start_offset: Duration::from_secs_f64(self.start_offset),
-            compare: self.compare,
-            lockstep: self.lockstep,
-            move_timeout: Duration::from_secs_f64(self.move_timeout),
-            summary: self.summary,
+            topics: args.topics,
+            repeat: args.repeat,
+            start_offset,
+            compare: args.compare,
+            lockstep: args.lockstep,
+            move_timeout,
+            summary: args.summary,
         })
     }
 }
@@ -278,17 +279,19 @@ pub struct Summary {
     pub stopped_by: String,
 }
 
-pub fn run(config: Config) -> anyhow::Result<Summary> {
-    let bag = Bag::open(&config.bag_path)?;
-    let rt = kohonav_node::runtime().context("starting the tokio runtime")?;
-    let summary = rt.block_on(replay(&config, &bag))?;
-    if let Some(path) = &config.summary {
-        kohonav_node::fsutil::atomic_write(
-            path,
-            serde_json::to_string_pretty(&summary)?.as_bytes(),
-        )
-        .with_context(|| format!("writing {}", path.display()))?;
+impl shell::Summary for Summary {
+    /// The replay prints its summary as the JSON `--summary` writes.
+    fn text(&self) -> String {
+        serde_json::to_string_pretty(self).unwrap_or_default()
     }
+}
+
+/// Opens the bag and replays it until its end (or `shutdown`); prints the summary to stderr
+/// and writes it to `config.summary`. [`shell::main`] runs it.
+pub async fn run(config: Config, shutdown: Shutdown) -> anyhow::Result<Summary> {
+    let bag = Bag::open(&config.bag_path)?;
+    let summary = replay(&config, &bag, shutdown).await?;
+    shell::report(&summary, config.summary.as_deref())?;
     Ok(summary)
 }
 
@@ -304,8 +307,7 @@ fn wanted(config: &Config, spec: &TopicSpec) -> bool {
     !(config.compare && (spec.path == topics::CMD_MOVE || spec.path == topics::BEACON))
 }
 
-async fn replay(config: &Config, bag: &Bag) -> anyhow::Result<Summary> {
-    let shutdown = Shutdown::install()?;
+async fn replay(config: &Config, bag: &Bag, shutdown: Shutdown) -> anyhow::Result<Summary> {
     let mut node = RosNode::new(
         &config.dds,
         topics::NODE_REPLAY,

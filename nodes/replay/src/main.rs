@@ -1,9 +1,7 @@
 use clap::Parser;
+use kohonav_replay::{Args, BINARY, Config};
 
-fn main() -> anyhow::Result<()> {
-    kohonav_node::logging::init("kohonav_replay");
-    let config = kohonav_replay::Cli::parse().into_config()?;
-    let summary = kohonav_replay::run(config)?;
-    eprintln!("{}", serde_json::to_string_pretty(&summary)?);
-    Ok(())
+fn main() -> std::process::ExitCode {
+    let config = Config::from_args(Args::parse());
+    kohonav_node::shell::main(BINARY, config, kohonav_replay::run)
 }
