@@ -21,6 +21,7 @@ pub mod recover;
 pub mod topics;
 pub mod yaml;
 
+use std::collections::HashMap;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering::Relaxed};
 use std::sync::mpsc::{self, RecvTimeoutError, SyncSender, TrySendError};
@@ -31,7 +32,7 @@ use anyhow::{Context as _, anyhow};
 use clap::{ArgAction, Parser};
 use futures::StreamExt;
 use ros2_client::qos::History;
-use ros2_client::{MessageTypeName, Name, NodeName, NodeOptions, Subscription};
+use ros2_client::{MessageInfo, MessageTypeName, Name, NodeName, NodeOptions, Subscription};
 use tokio::sync::mpsc as tmpsc;
 
 use kohonav_node::shell::secs;
@@ -508,62 +509,66 @@ struct Dds<'a> {
 }
 
 impl Dds<'_> {
+    /// Subscribes to every topic, hands their samples to the writer until a stop condition,
+    /// and returns why it stopped.
     async fn record(
         self,
         mut ev_rx: tmpsc::UnboundedReceiver<Event>,
         mut shutdown: Shutdown,
     ) -> anyhow::Result<String> {
         let config = self.config;
-        let ctx = kohonav_node::loopback_context(config.dds.domain, config.dds.open_network)
-            .with_context(|| {
-                format!(
-                    "cannot create the DDS participant on domain {}",
-                    config.dds.domain
-                )
-            })?;
-        let mut node = ctx
-            .new_node(
-                NodeName::new(
-                    config.dds.namespace.node_namespace(),
-                    kohonav_node::topics::NODE_RECORDER,
-                )
-                .map_err(|e| anyhow!("node name: {e:?}"))?,
-                NodeOptions::new(),
-            )
-            .map_err(|e| anyhow!("cannot create the node: {e:?}"))?;
+        let (ctx, mut node) = open_node(config)?;
         let dp = ctx.domain_participant();
-
-        let mut subs: Vec<Subscription<RawSample>> = Vec::new();
-        for t in self.topics {
-            let spec = t.spec;
-            let qos = if spec.latched {
-                kohonav_node::qos::latched()
-            } else {
-                // The protocol's profile with a deeper reader history (depth does not take
-                // part in matching).
-                kohonav_node::qos::step().history(History::KeepLast {
-                    depth: topics::VOLATILE_READER_DEPTH,
-                })
-            };
-            let name = Name::parse(&t.name).map_err(|e| anyhow!("topic name {}: {e:?}", t.name))?;
-            let topic = node
-                .create_topic(
-                    &name,
-                    MessageTypeName::new(spec.package, spec.msg_name),
-                    &qos,
-                )
-                .map_err(|e| anyhow!("cannot create topic {}: {e:?}", t.name))?;
-            subs.push(
-                node.create_subscription::<RawSample>(&topic, Some(qos))
-                    .map_err(|e| anyhow!("cannot subscribe to {}: {e:?}", t.name))?,
-            );
-        }
+        let subs = subscribe(&mut node, self.topics)?;
         let spinner = tokio::spawn(
             node.spinner()
                 .map_err(|e| anyhow!("cannot start the node spinner: {e:?}"))?
                 .spin(),
         );
+        let tasks = self.spawn_receivers(subs, &dp);
+        let Dds {
+            ns,
+            topics,
+            tx,
+            stats,
+            book,
+            ev_tx,
+            ..
+        } = self;
+        drop(tx);
+        drop(ev_tx);
+        log_start(config, ns, topics.len());
 
+        let reason = wait_for_stop(config, &stats, &book, &dp, &mut ev_rx, &mut shutdown).await;
+        // A second signal while the bag is being finished ends the process at once.
+        tokio::spawn(async move {
+            shutdown.recv().await;
+            eprintln!("recorder: second signal: exiting without finishing the bag");
+            std::process::exit(130);
+        });
+
+        let w = dp.discovered_writers();
+        book.lock().unwrap_or_else(|e| e.into_inner()).refresh(&w);
+        for t in &tasks {
+            t.abort();
+        }
+        for t in tasks {
+            let _ = t.await;
+        }
+        drop(dp);
+        drop(node);
+        let _ = tokio::time::timeout(Duration::from_secs(2), spinner).await;
+        drop(ctx);
+        Ok(reason)
+    }
+
+    /// One [`receive`] task per subscription (in the order of `self.topics`).
+    fn spawn_receivers(
+        &self,
+        subs: Vec<Subscription<RawSample>>,
+        dp: &rustdds::DomainParticipant,
+    ) -> Vec<tokio::task::JoinHandle<()>> {
+        let config = self.config;
         let mut tasks = Vec::new();
         for (i, sub) in subs.into_iter().enumerate() {
             let is_beacon = self.topics[i].spec.name == topics::BEACON;
@@ -579,88 +584,136 @@ impl Dds<'_> {
                 max_bytes: config.queue_bytes,
             })));
         }
-        drop(self.tx);
-        drop(self.ev_tx);
-        log::info!(
-            "node {}/recorder on domain {}{}: recording {} topics into {}",
-            self.ns,
-            config.dds.domain,
-            if config.dds.open_network {
-                " (all networks)"
-            } else {
-                " (loopback only)"
-            },
-            self.topics.len(),
-            config.out.display()
-        );
+        tasks
+    }
+}
 
-        let mut refresh = tokio::time::interval(Duration::from_millis(500));
-        let reason = loop {
-            tokio::select! {
-                sig = shutdown.recv() => break sig.to_owned(),
-                ev = ev_rx.recv() => match ev {
-                    Some(Event::Halt(r)) => {
-                        let name = topics::beacon_reason_name(r);
-                        log::info!(
-                            "halting beacon {name} received; stopping once the topics have been quiet for {:?}",
-                            config.halt_drain
-                        );
-                        // The robot's last steps can still be on their way (or in the readers'
-                        // caches, behind a busy machine) when the beacon arrives: wait for the
-                        // topics to fall quiet, not a fixed time.
-                        let started = tokio::time::Instant::now();
-                        let quiet_ns = config.halt_drain.as_nanos() as u64;
-                        loop {
-                            let last = self.stats.last_sample_ns.load(Relaxed);
-                            if now_ns().saturating_sub(last) >= quiet_ns {
-                                break;
-                            }
-                            if started.elapsed() >= HALT_DRAIN_LIMIT {
-                                log::warn!(
-                                    "topics still busy {HALT_DRAIN_LIMIT:?} after the halting beacon: stopping"
-                                );
-                                break;
-                            }
-                            tokio::select! {
-                                _ = tokio::time::sleep(Duration::from_millis(20)) => {}
-                                _ = shutdown.recv() => break,
-                            }
-                        }
-                        break format!("halting beacon {name}");
-                    }
-                    Some(Event::WriteFailed) => break "write error".to_owned(),
-                    // Every sender gone (cannot happen while the tasks run).
-                    None => break "internal: event channel closed".to_owned(),
-                },
-                _ = refresh.tick() => {
-                    let w = dp.discovered_writers();
-                    self.book.lock().unwrap_or_else(|e| e.into_inner()).refresh(&w);
-                }
-            }
+/// The recorder's DDS participant (loopback only unless `--open-network`) and its node.
+fn open_node(config: &Config) -> anyhow::Result<(ros2_client::Context, ros2_client::Node)> {
+    let ctx = kohonav_node::loopback_context(config.dds.domain, config.dds.open_network)
+        .with_context(|| {
+            format!(
+                "cannot create the DDS participant on domain {}",
+                config.dds.domain
+            )
+        })?;
+    let node = ctx
+        .new_node(
+            NodeName::new(
+                config.dds.namespace.node_namespace(),
+                kohonav_node::topics::NODE_RECORDER,
+            )
+            .map_err(|e| anyhow!("node name: {e:?}"))?,
+            NodeOptions::new(),
+        )
+        .map_err(|e| anyhow!("cannot create the node: {e:?}"))?;
+    Ok((ctx, node))
+}
+
+/// A raw subscription per topic, with the protocol's QoS (a deeper history on the volatile
+/// topics).
+fn subscribe(
+    node: &mut ros2_client::Node,
+    bag_topics: &[BagTopic],
+) -> anyhow::Result<Vec<Subscription<RawSample>>> {
+    let mut subs: Vec<Subscription<RawSample>> = Vec::new();
+    for t in bag_topics {
+        let spec = t.spec;
+        let qos = if spec.latched {
+            kohonav_node::qos::latched()
+        } else {
+            // The protocol's profile with a deeper reader history (depth does not take
+            // part in matching).
+            kohonav_node::qos::step().history(History::KeepLast {
+                depth: topics::VOLATILE_READER_DEPTH,
+            })
         };
-        // A second signal while the bag is being finished ends the process at once.
-        tokio::spawn(async move {
-            shutdown.recv().await;
-            eprintln!("recorder: second signal: exiting without finishing the bag");
-            std::process::exit(130);
-        });
+        let name = Name::parse(&t.name).map_err(|e| anyhow!("topic name {}: {e:?}", t.name))?;
+        let topic = node
+            .create_topic(
+                &name,
+                MessageTypeName::new(spec.package, spec.msg_name),
+                &qos,
+            )
+            .map_err(|e| anyhow!("cannot create topic {}: {e:?}", t.name))?;
+        subs.push(
+            node.create_subscription::<RawSample>(&topic, Some(qos))
+                .map_err(|e| anyhow!("cannot subscribe to {}: {e:?}", t.name))?,
+        );
+    }
+    Ok(subs)
+}
 
-        let w = dp.discovered_writers();
-        self.book
-            .lock()
-            .unwrap_or_else(|e| e.into_inner())
-            .refresh(&w);
-        for t in &tasks {
-            t.abort();
+fn log_start(config: &Config, ns: &str, topics: usize) {
+    log::info!(
+        "node {}/recorder on domain {}{}: recording {} topics into {}",
+        ns,
+        config.dds.domain,
+        if config.dds.open_network {
+            " (all networks)"
+        } else {
+            " (loopback only)"
+        },
+        topics,
+        config.out.display()
+    );
+}
+
+/// Waits for a signal, a halting beacon (then for the topics to fall quiet) or a write
+/// error, keeping the offered-QoS book up to date meanwhile; returns the stop's description.
+async fn wait_for_stop(
+    config: &Config,
+    stats: &Stats,
+    book: &Mutex<QosBook>,
+    dp: &rustdds::DomainParticipant,
+    ev_rx: &mut tmpsc::UnboundedReceiver<Event>,
+    shutdown: &mut Shutdown,
+) -> String {
+    let mut refresh = tokio::time::interval(Duration::from_millis(500));
+    loop {
+        tokio::select! {
+            sig = shutdown.recv() => break sig.to_owned(),
+            ev = ev_rx.recv() => match ev {
+                Some(Event::Halt(r)) => {
+                    let name = topics::beacon_reason_name(r);
+                    log::info!(
+                        "halting beacon {name} received; stopping once the topics have been quiet for {:?}",
+                        config.halt_drain
+                    );
+                    drain(stats, config.halt_drain, shutdown).await;
+                    break format!("halting beacon {name}");
+                }
+                Some(Event::WriteFailed) => break "write error".to_owned(),
+                // Every sender gone (cannot happen while the tasks run).
+                None => break "internal: event channel closed".to_owned(),
+            },
+            _ = refresh.tick() => {
+                let w = dp.discovered_writers();
+                book.lock().unwrap_or_else(|e| e.into_inner()).refresh(&w);
+            }
         }
-        for t in tasks {
-            let _ = t.await;
+    }
+}
+
+/// After a halting beacon: the robot's last steps can still be on their way (or in the
+/// readers' caches, behind a busy machine), so wait for the topics to have been quiet for
+/// `quiet`, not a fixed time (at most [`HALT_DRAIN_LIMIT`]; a signal cuts it short).
+async fn drain(stats: &Stats, quiet: Duration, shutdown: &mut Shutdown) {
+    let started = tokio::time::Instant::now();
+    let quiet_ns = quiet.as_nanos() as u64;
+    loop {
+        let last = stats.last_sample_ns.load(Relaxed);
+        if now_ns().saturating_sub(last) >= quiet_ns {
+            break;
         }
-        drop(dp);
-        drop(node);
-        let _ = tokio::time::timeout(Duration::from_secs(2), spinner).await;
-        drop(ctx);
-        Ok(reason)
+        if started.elapsed() >= HALT_DRAIN_LIMIT {
+            log::warn!("topics still busy {HALT_DRAIN_LIMIT:?} after the halting beacon: stopping");
+            break;
+        }
+        tokio::select! {
+            _ = tokio::time::sleep(Duration::from_millis(20)) => {}
+            _ = shutdown.recv() => break,
+        }
     }
 }
 
@@ -684,10 +737,12 @@ struct Receiver {
     max_bytes: usize,
 }
 
+/// Takes one topic's samples and queues them for the writer, counting what is lost on the way
+/// (and, on the beacon topic with `stop_on_halt`, reporting the first halting beacon).
 async fn receive(r: Receiver) {
     let st = &r.stats.topics[r.topic];
     let mut warnings = Warnings::new("");
-    let mut last_seq: std::collections::HashMap<ros2_client::Gid, i64> = Default::default();
+    let mut last_seq: HashMap<ros2_client::Gid, i64> = HashMap::new();
     let mut halted = false;
     let stream = r.sub.async_stream();
     futures::pin_mut!(stream);
@@ -710,71 +765,101 @@ async fn receive(r: Receiver) {
             .filter(|&t| t > 0)
             .map(|t| t as u64)
             .unwrap_or_else(now_ns);
+        r.check_sequence(&mut last_seq, &info, &mut warnings);
+        if !halted {
+            halted = r.report_halt(&data);
+        }
+        r.enqueue(recv_ns, data, &mut warnings);
+    }
+}
+
+impl Receiver {
+    /// Counts the gaps in a publisher's sequence numbers (messages DDS lost before the
+    /// recorder took them); on a publisher's first message, makes sure its offered QoS is
+    /// known before that message reaches the writer (which names the channel's offers).
+    fn check_sequence(
+        &self,
+        last_seq: &mut HashMap<ros2_client::Gid, i64>,
+        info: &MessageInfo,
+        warnings: &mut Warnings,
+    ) {
         let seq = info.sequence_number();
         let gid = info.publisher_gid();
         match last_seq.insert(gid, seq) {
             None => {
-                // A new publisher: make sure its offered QoS is known before its first
-                // message reaches the writer (which names the channel's offers).
                 let guid = rustdds::GUID::from(gid);
-                let known = r
+                let known = self
                     .book
                     .lock()
                     .unwrap_or_else(|e| e.into_inner())
-                    .knows(r.topic, guid);
+                    .knows(self.topic, guid);
                 if !known {
-                    let w = r.dp.discovered_writers();
-                    r.book.lock().unwrap_or_else(|e| e.into_inner()).refresh(&w);
+                    let w = self.dp.discovered_writers();
+                    self.book
+                        .lock()
+                        .unwrap_or_else(|e| e.into_inner())
+                        .refresh(&w);
                 }
             }
             Some(prev) if seq > prev + 1 => {
                 let n = (seq - prev - 1) as u64;
-                st.missed.fetch_add(n, Relaxed);
+                self.stats.topics[self.topic].missed.fetch_add(n, Relaxed);
                 warnings.warn(
                     "missed_in_dds",
                     format_args!(
                         "{n} messages on {} were lost before the recorder got them",
-                        r.name
+                        self.name
                     ),
                 );
             }
             Some(_) => {}
         }
-        if let Some(h) = &r.halt
-            && !halted
-            && let Ok(b) = kohonav_msgs::decode::<kohonav_msgs::Beacon>(&data)
+    }
+
+    /// On the beacon topic (with `stop_on_halt`): whether `data` is a halting beacon, which
+    /// is then reported to the recording loop.
+    fn report_halt(&self, data: &[u8]) -> bool {
+        if let Some(h) = &self.halt
+            && let Ok(b) = kohonav_msgs::decode::<kohonav_msgs::Beacon>(data)
             && topics::is_halting(b.reason)
         {
-            halted = true;
             let _ = h.send(Event::Halt(b.reason));
+            return true;
         }
+        false
+    }
+
+    /// Queues a message for the writer unless that would exceed the byte budget or the
+    /// channel is full (the message is then dropped and counted).
+    fn enqueue(&self, recv_ns: u64, data: Vec<u8>, warnings: &mut Warnings) {
+        let st = &self.stats.topics[self.topic];
         let len = data.len();
-        let before = r.stats.queued_bytes.fetch_add(len, Relaxed);
-        if before + len > r.max_bytes && before > 0 {
-            r.stats.queued_bytes.fetch_sub(len, Relaxed);
+        let before = self.stats.queued_bytes.fetch_add(len, Relaxed);
+        if before + len > self.max_bytes && before > 0 {
+            self.stats.queued_bytes.fetch_sub(len, Relaxed);
             st.dropped_queue.fetch_add(1, Relaxed);
             warnings.warn(
                 "dropped_queue_full",
                 format_args!(
                     "writer queue over its byte budget: a message on {} was dropped",
-                    r.name
+                    self.name
                 ),
             );
-            continue;
+            return;
         }
-        let queued = r.stats.queued_messages.fetch_add(1, Relaxed) + 1;
-        match r.tx.try_send(Item {
-            topic: r.topic,
+        let queued = self.stats.queued_messages.fetch_add(1, Relaxed) + 1;
+        match self.tx.try_send(Item {
+            topic: self.topic,
             recv_ns,
             data,
         }) {
             Ok(()) => {
                 st.queued.fetch_add(1, Relaxed);
-                r.stats.peak_queued_messages.fetch_max(queued, Relaxed);
+                self.stats.peak_queued_messages.fetch_max(queued, Relaxed);
             }
             Err(e) => {
-                r.stats.queued_bytes.fetch_sub(len, Relaxed);
-                r.stats.queued_messages.fetch_sub(1, Relaxed);
+                self.stats.queued_bytes.fetch_sub(len, Relaxed);
+                self.stats.queued_messages.fetch_sub(1, Relaxed);
                 st.dropped_queue.fetch_add(1, Relaxed);
                 let why = match e {
                     TrySendError::Full(_) => "writer queue full",
@@ -782,7 +867,7 @@ async fn receive(r: Receiver) {
                 };
                 warnings.warn(
                     "dropped_queue_full",
-                    format_args!("{why}: a message on {} was dropped", r.name),
+                    format_args!("{why}: a message on {} was dropped", self.name),
                 );
             }
         }
