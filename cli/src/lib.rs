@@ -5,6 +5,7 @@ pub mod bag;
 pub mod bag_plot;
 pub mod diagnose;
 pub mod experiment;
+pub mod launch;
 pub mod network_plot;
 pub mod paper;
 pub mod plot;

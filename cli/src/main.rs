@@ -99,6 +99,9 @@ enum Command {
         #[command(flatten)]
         world: WorldArgs,
     },
+    /// Start a node graph from a launch file in ROS 2's YAML format (launch/train.launch.yaml),
+    /// wait for its end, stop the nodes in reverse order and report each node's exit.
+    Launch(LaunchArgs),
 }
 
 #[derive(Subcommand)]
@@ -1066,6 +1069,7 @@ fn main() -> anyhow::Result<()> {
         Command::Robustness(args) => robustness(args),
         Command::Sweep { what } => sweep(what),
         Command::Study { what } => study(what),
+        Command::Launch(args) => launch(args),
         Command::World { seed, svg, world } => {
             let mut config = sim_world::WorldConfig::default();
             apply_world(&mut config, &world);
@@ -1078,4 +1082,71 @@ fn main() -> anyhow::Result<()> {
             Ok(())
         }
     }
+}
+
+#[derive(Args)]
+struct LaunchArgs {
+    /// The launch file.
+    file: PathBuf,
+    /// Launch arguments, as NAME:=VALUE.
+    #[arg(value_name = "NAME:=VALUE")]
+    args: Vec<String>,
+    /// Each node's stderr to DIR/NAME.log and stdout to DIR/NAME.out (default: this terminal).
+    #[arg(long, value_name = "DIR")]
+    log_dir: Option<PathBuf>,
+    /// Where the node executables are [default: this kohonav's own directory].
+    #[arg(long, value_name = "DIR")]
+    bin_dir: Option<PathBuf>,
+    /// After the shutdown node's normal exit, seconds the others get to stop by themselves.
+    #[arg(long, value_name = "SECS", default_value_t = 3.0)]
+    linger: f64,
+    /// Print each node's command line and start nothing.
+    #[arg(long)]
+    dry_run: bool,
+}
+
+/// `kohonav launch`: exit status 0 when every node exited cleanly, 1 when one failed (or had
+/// to be killed), 130 after Ctrl-C.
+fn launch(a: LaunchArgs) -> anyhow::Result<()> {
+    use kohonav::launch::{Launch, LaunchFile, Options, catch_interrupts, parse_override};
+    let file = LaunchFile::read(&a.file)?;
+    let overrides = a
+        .args
+        .iter()
+        .map(|s| parse_override(s))
+        .collect::<Result<Vec<_>, _>>()?;
+    let plan = file
+        .plan(&overrides)
+        .with_context(|| format!("in {}", a.file.display()))?;
+    let bin_dir = match a.bin_dir {
+        Some(d) => d,
+        None => std::env::current_exe()?
+            .parent()
+            .context("the directory of this kohonav")?
+            .to_path_buf(),
+    };
+    if a.dry_run {
+        plan.check_executables(&bin_dir)?;
+        for n in &plan.nodes {
+            println!("{}: {}", n.name, n.display(&bin_dir));
+        }
+        return Ok(());
+    }
+    if !(a.linger.is_finite() && a.linger >= 0.0) {
+        anyhow::bail!("--linger must be a number of seconds >= 0");
+    }
+    let mut options = Options::new(bin_dir);
+    options.log_dir = a.log_dir;
+    options.linger = std::time::Duration::from_secs_f64(a.linger);
+    let interrupted = catch_interrupts();
+    let launch = Launch::start(&plan, options)?;
+    let report = launch.run(&interrupted);
+    eprint!("{report}");
+    if interrupted() {
+        std::process::exit(130);
+    }
+    if !report.success() {
+        std::process::exit(1);
+    }
+    Ok(())
 }

@@ -1,0 +1,82 @@
+# The kohonav node stack of one training run: recorder, controller and simulator over DDS.
+#
+#   kohonav launch launch/train.launch.yaml domain:=D run_dir:=DIR [seed:=S] [policy:=P] ...
+#
+# launch_scripts/train.sh, kill_demo.sh, the benchmark (kohonav_bench) and the system tests
+# (tests/) all start the stack from this file. It is in ROS 2's YAML launch format
+# (`ros2 launch` reads the same keys); `kohonav launch` (cli/src/launch.rs) reads it without
+# ROS 2 installed and, unlike ros2 launch, refuses any key it does not know.
+#
+# Shared values: the simulator and the controller take the same `seed`. The simulator builds
+# the world of `kohonav experiment --runs 1 --seed S` (RunSeeds::new(S, 0).world) and the
+# controller's learner draws from the same run's policy seed, so a lockstep run with seed S
+# moves exactly as that experiment. All three nodes join ROS domain `domain`, set for every
+# node with ROS_DOMAIN_ID (our nodes read it when no --domain is given).
+#
+# How a `param:` reaches our nodes: today they read command-line flags, not ROS parameters
+# (those come with --ros-args in a later issue). So `kohonav launch` turns each
+# `{name: max_steps, value: 500}` into `--max-steps 500` (the name with `_` as `-`); a YAML
+# boolean is a switch (true: `--name` alone, false: nothing); a value that is empty after
+# substitution gives nothing, so the node keeps its own default (stated once, in its --help).
+# `ros2 launch` would hand the same entries to the nodes as ROS parameters (--ros-args
+# --params-file), which they do not accept yet. `name` is the node's ROS name, which each node
+# sets itself (it is the label of the node's log and exit report here); `namespace` becomes
+# `--namespace`; the nodes take no remappings yet, so there is no `remap:` and `kohonav launch`
+# refuses one.
+#
+# The end: the simulator is `on_exit: shutdown`, the launch ends when it exits (after
+# MISSION_COMPLETE, STUCK, --max-steps ...), when any node fails, or on Ctrl-C. The nodes still
+# running then get a moment to stop by themselves (on a halting beacon the controller and the
+# recorder do), and are then stopped in the reverse of the order below: SIGINT, after
+# `sigterm_timeout` seconds SIGTERM, after `sigkill_timeout` more SIGKILL.
+launch:
+  - arg: {name: domain, description: "ROS domain id (0..=232) of every node"}
+  - arg: {name: run_dir, description: "directory of the run: bag/, summaries, learner.state"}
+  - arg: {name: seed, default: "1", description: "the run's seed, shared by simulator and controller"}
+  - arg: {name: policy, default: "kohonen", description: "kohonen, kohonen-dither, kohonen-gate, kohonen-2d, lion, fixed or rules:FILE"}
+  - arg: {name: reading, default: "", description: "the Kohonen learner's reading: corrected or spec (empty: the controller's default)"}
+  - arg: {name: rate, default: "", description: "real time at this many Hz (empty: lockstep)"}
+  - arg: {name: targets, default: "", description: "number of targets (empty: the world's default)"}
+  - arg: {name: max_steps, default: "", description: "stop after this many steps (empty: no limit)"}
+  - arg: {name: sensor_noise, default: "", description: "sigma=S,miss=P,swap=Q or off (empty: off)"}
+  - arg: {name: namespace, default: "", description: "namespace of every node and topic (empty: none)"}
+
+  - set_env: {name: ROS_DOMAIN_ID, value: $(var domain)}
+
+  # Started first, so that its readers are there before the first step.
+  - node:
+      pkg: kohonav_recorder
+      exec: kohonav_recorder
+      name: recorder
+      namespace: $(var namespace)
+      sigterm_timeout: 20
+      param:
+        - {name: out, value: $(var run_dir)/bag}
+
+  - node:
+      pkg: kohonav_controller
+      exec: kohonav_controller
+      name: controller
+      namespace: $(var namespace)
+      sigterm_timeout: 10
+      param:
+        - {name: seed, value: $(var seed)}
+        - {name: policy, value: $(var policy)}
+        - {name: reading, value: $(var reading)}
+        - {name: state, value: $(var run_dir)/learner.state}
+        - {name: summary, value: $(var run_dir)/controller.json}
+
+  - node:
+      pkg: kohonav_simulator
+      exec: kohonav_simulator
+      name: simulator
+      namespace: $(var namespace)
+      on_exit: shutdown
+      sigterm_timeout: 10
+      param:
+        - {name: seed, value: $(var seed)}
+        - {name: rate, value: $(var rate)}
+        - {name: targets, value: $(var targets)}
+        - {name: max_steps, value: $(var max_steps)}
+        - {name: sensor_noise, value: $(var sensor_noise)}
+        - {name: summary, value: $(var run_dir)/simulator.json}
