@@ -9,11 +9,12 @@
 # --sensor-noise sigma=CELLS,miss=P,swap=Q (any subset, or off) gives the simulator unreliable
 # sensors (kohonav_simulator --help); `kohonav experiment --sensor-noise` with the same seed and
 # SPEC takes the same steps.
-# Builds the three nodes if needed, then re-runs itself inside launch_scripts/netns.sh (a
-# network namespace with only loopback: nothing leaves the machine) and starts, as separate
-# processes, the recorder, the controller and the simulator on a fresh ROS domain. Shows the
-# simulator's progress lines; the run ends when the simulator stops (after MISSION_COMPLETE,
-# STUCK, ...) or on Ctrl-C, and every node is then stopped cleanly.
+# Builds the three nodes and `kohonav` if needed, then re-runs itself inside
+# launch_scripts/netns.sh (a network namespace with only loopback: nothing leaves the machine)
+# and starts the node graph of launch/train.launch.yaml (recorder, controller and simulator as
+# separate processes) with `kohonav launch` on a fresh ROS domain. Shows the simulator's
+# progress lines; the run ends when the simulator stops (after MISSION_COMPLETE, STUCK, ...), a
+# node fails, or on Ctrl-C, and every node is then stopped cleanly, in order.
 #
 # rules:FILE runs rules read from a network (kohonav network rules; docs/rules/README.md).
 # Everything of the run goes to DIR/train-<policy>-seed<S>-<timestamp>/ (DIR: bags/; for
@@ -22,7 +23,7 @@
 #   simulator.json    the simulator's summary (steps per target, collisions, stop reason)
 #   controller.json   the controller's summary
 #   learner.state     the learned state (kohonav_controller --resume --state ... continues it)
-#   logs/*.log        each node's stderr
+#   logs/*.log        each node's stderr; launch.log: the launcher's report of each node's exit
 #
 # Exit status: 0 when every node exited cleanly, 1 when one failed (or had to be killed),
 # 2 on bad arguments, 130 after Ctrl-C.
@@ -90,10 +91,10 @@ if [[ "${_KOHONAV_TRAIN_INNER:-}" != 1 ]]; then
     if command -v cargo > /dev/null; then
         echo "train.sh: building the nodes (release)" >&2
         (cd "$ROOT" && cargo build --release --quiet \
-            -p kohonav_simulator -p kohonav_controller -p kohonav_recorder) \
+            -p kohonav -p kohonav_simulator -p kohonav_controller -p kohonav_recorder) \
             || die "cargo build failed"
     fi
-    for b in kohonav_simulator kohonav_controller kohonav_recorder; do
+    for b in kohonav kohonav_simulator kohonav_controller kohonav_recorder; do
         [[ -x "$BIN/$b" ]] || die "$BIN/$b is missing (cargo build --release -p $b)"
     done
     # The simulator's own parser checks the noise (it parses values in order and stops at
@@ -137,93 +138,40 @@ logs="$run_dir/logs"
 echo "train.sh: policy $policy, seed $seed, ${clock[*]}, sensor noise $sensor_noise, ROS domain $domain (loopback only)" >&2
 echo "train.sh: run directory $run_dir" >&2
 
-declare -A pid=() rc=()
-names=(recorder controller simulator)
-
-# Each node in its own session, so that a Ctrl-C on the terminal reaches only this script,
-# which then stops the nodes once, in order.
-start() {
-    local name="$1"; shift
-    setsid "$@" 2> "$logs/$name.log" < /dev/null &
-    pid[$name]=$!
-}
-
-alive() { [[ -n "${pid[$1]:-}" ]] && [[ -z "${rc[$1]:-}" ]] && kill -0 "${pid[$1]}" 2> /dev/null; }
-
-reap() {
-    local name="$1" status=0
-    [[ -n "${pid[$name]:-}" && -z "${rc[$name]:-}" ]] || return 0
-    kill -0 "${pid[$name]}" 2> /dev/null && return 0
-    wait "${pid[$name]}" || status=$?
-    rc[$name]=$status
-}
-
-# SIGINT, then up to $2 seconds for a clean exit, then SIGKILL.
-stop() {
-    local name="$1" grace="$2" i
-    reap "$name"
-    alive "$name" || return 0
-    kill -INT "${pid[$name]}" 2> /dev/null || true
-    for ((i = 0; i < grace * 10; i++)); do
-        reap "$name"
-        alive "$name" || return 0
-        sleep 0.1
-    done
-    echo "train.sh: $name did not stop within ${grace}s; killing it" >&2
-    kill -KILL "${pid[$name]}" 2> /dev/null || true
-    reap "$name"
-    rc[$name]=137
-}
+# The node graph (which nodes, their shared seed and domain, start and stop order) is
+# launch/train.launch.yaml; `kohonav launch` starts it, waits for the simulator (or a failing
+# node), stops the rest in order and reports each node's exit. Each node's stderr goes to
+# logs/NAME.log, the launcher's report to logs/launch.log.
+launch_args=(domain:="$domain" run_dir:="$run_dir" seed:="$seed" policy:="$policy"
+    reading:="$reading" sensor_noise:="$sensor_noise")
+[[ "${clock[0]}" == --rate ]] && launch_args+=(rate:="${clock[1]}")
+for ((i = 0; i < ${#world[@]}; i += 2)); do
+    case "${world[i]}" in
+        --targets) launch_args+=(targets:="${world[i + 1]}") ;;
+        --max-steps) launch_args+=(max_steps:="${world[i + 1]}") ;;
+    esac
+done
 
 interrupted=0
-on_signal() { interrupted=1; }
+on_signal() { interrupted=1; kill -INT "$launch_pid" 2> /dev/null || true; }
+launch_pid=""
 trap on_signal INT TERM
-
-start recorder "$BIN/kohonav_recorder" --domain "$domain" --out "$run_dir/bag"
-sleep 0.5
-reap recorder
-alive recorder || die "the recorder exited at once (status ${rc[recorder]:-?}); see $logs/recorder.log"
-start controller "$BIN/kohonav_controller" --domain "$domain" --policy "$policy" --reading "$reading" --seed "$seed" \
-    --state "$run_dir/learner.state" --summary "$run_dir/controller.json"
-start simulator "$BIN/kohonav_simulator" --domain "$domain" --seed "$seed" "${clock[@]}" ${world[@]+"${world[@]}"} \
-    --sensor-noise "$sensor_noise" --summary "$run_dir/simulator.json"
+"$BIN/kohonav" launch "$ROOT/launch/train.launch.yaml" "${launch_args[@]}" --log-dir "$logs" \
+    2> "$logs/launch.log" < /dev/null &
+launch_pid=$!
 
 # Progress: the simulator's progress lines, as they come.
-tail -n +1 -s 0.2 -F --pid="${pid[simulator]}" "$logs/simulator.log" 2> /dev/null \
+tail -n +1 -s 0.2 -F --pid="$launch_pid" "$logs/simulator.log" 2> /dev/null \
     | grep --line-buffered 'progress:' | sed -u 's/^kohonav_simulator *[0-9.]* info: /  /' >&2 &
 progress_pid=$!
 
-# Wait for the simulator; a node that fails meanwhile ends the run.
-failed_early=""
-while alive simulator; do
-    if (( interrupted )); then
-        echo "train.sh: interrupted; stopping the nodes" >&2
-        break
-    fi
-    for n in recorder controller; do
-        reap "$n"
-        if [[ -n "${rc[$n]:-}" && "${rc[$n]}" != 0 && -z "$failed_early" ]]; then
-            failed_early=$n
-            echo "train.sh: the $n failed (status ${rc[$n]}); stopping the run" >&2
-        fi
-    done
-    [[ -n "$failed_early" ]] && break
-    sleep 0.2
+# `wait` returns early when a trapped signal arrives: wait again until the launcher is gone.
+launch_rc=0
+wait "$launch_pid" || launch_rc=$?
+while kill -0 "$launch_pid" 2> /dev/null; do
+    launch_rc=0
+    wait "$launch_pid" || launch_rc=$?
 done
-
-# Shutdown order: the simulator (writes its summary), the controller (saves its state, after
-# relaying the last beacon), the recorder last (finishes the bag). After a normal end the
-# controller and the recorder stop by themselves on the halting beacon: give them a moment.
-stop simulator 10
-if (( ! interrupted )) && [[ -z "$failed_early" ]]; then
-    for ((i = 0; i < 30; i++)); do
-        reap controller; reap recorder
-        alive controller || alive recorder || break
-        sleep 0.1
-    done
-fi
-stop controller 10
-stop recorder 20
 wait "$progress_pid" 2> /dev/null || true
 trap - INT TERM
 
@@ -231,12 +179,11 @@ echo >&2
 sed -n '/^simulator stopped/,$p' "$logs/simulator.log" >&2 || true
 grep '^controller stopped' "$logs/controller.log" >&2 || true
 status=0
-for n in "${names[@]}"; do
-    if [[ "${rc[$n]:-?}" != 0 ]]; then
-        echo "train.sh: $n exited with status ${rc[$n]:-?} (log: $logs/$n.log)" >&2
-        status=1
-    fi
-done
+if [[ "$launch_rc" != 0 ]]; then
+    status=1
+    sed 's/^/train.sh: /' "$logs/launch.log" >&2
+    echo "train.sh: a node failed (logs: $logs/NAME.log)" >&2
+fi
 echo "bag: $run_dir/bag"
 (( interrupted )) && exit 130
 exit $status
