@@ -181,8 +181,14 @@ grep '^controller stopped' "$logs/controller.log" >&2 || true
 status=0
 if [[ "$launch_rc" != 0 ]]; then
     status=1
-    sed 's/^/train.sh: /' "$logs/launch.log" >&2
-    echo "train.sh: a node failed (logs: $logs/NAME.log)" >&2
+    # The launcher's report: why the run ended and each failed node (or its own error).
+    if grep -q '^launch: ended: ' "$logs/launch.log"; then
+        sed -n 's/^launch: ended: /train.sh: the run ended: /p' "$logs/launch.log" >&2
+        sed -n "s|^launch: \([^:]*\): FAILED: \(.*\)|train.sh: \1 failed: \2 (log: $logs/\1.log)|p" \
+            "$logs/launch.log" >&2
+    else
+        sed 's/^/train.sh: /' "$logs/launch.log" >&2
+    fi
 fi
 echo "bag: $run_dir/bag"
 (( interrupted )) && exit 130

@@ -671,19 +671,19 @@ impl NodeExit {
 }
 
 impl fmt::Display for NodeExit {
+    /// `controller: exit status 0 after SIGINT`, `simulator: FAILED: killed by SIGKILL (9)`.
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match (self.code, self.signal) {
-            (Some(c), _) => write!(f, "{}: exit status {c}", self.name)?,
-            (None, Some(s)) => write!(f, "{}: killed by {} ({s})", self.name, signal_name(s))?,
-            (None, None) => write!(f, "{}: exit unknown", self.name)?,
-        }
-        if self.sent.is_empty() {
-            write!(f, ", stopped by itself")?;
-        } else {
-            write!(f, ", after {}", self.sent.join(", "))?;
-        }
+        write!(f, "{}: ", self.name)?;
         if !self.ok() {
-            write!(f, " (FAILED)")?;
+            write!(f, "FAILED: ")?;
+        }
+        match (self.code, self.signal) {
+            (Some(c), _) => write!(f, "exit status {c}")?,
+            (None, Some(s)) => write!(f, "killed by {} ({s})", signal_name(s))?,
+            (None, None) => write!(f, "exit unknown")?,
+        }
+        if !self.sent.is_empty() {
+            write!(f, " after {}", self.sent.join(", "))?;
         }
         Ok(())
     }
@@ -1096,7 +1096,7 @@ mod tests {
         assert_eq!(report.node("bad").unwrap().code, Some(3));
         assert!(report.node("server").unwrap().ok(), "{report}");
         assert!(
-            report.to_string().contains("bad: exit status 3"),
+            report.to_string().contains("bad: FAILED: exit status 3"),
             "{report}"
         );
     }

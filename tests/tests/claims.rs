@@ -423,20 +423,21 @@ fn train_sh_exits_non_zero_when_a_node_fails() {
         .unwrap_or_else(|| panic!("train.sh did not end after the kill:\n{}", err()));
     let err = err();
     assert_eq!(status.code(), Some(1), "train.sh: {status}\n{err}");
+    // The launcher's report, as train.sh shows it.
     assert!(
-        err.contains("the controller failed (status 137); stopping the run"),
+        err.contains("train.sh: the run ended: controller failed"),
         "{err}"
     );
     assert!(
         err.contains(&format!(
-            "controller exited with status 137 (log: {}/logs/controller.log)",
+            "train.sh: controller failed: killed by SIGKILL (9) (log: {}/logs/controller.log)",
             run.display()
         )),
         "{err}"
     );
     for other in ["simulator", "recorder"] {
         assert!(
-            !err.contains(&format!("{other} exited with status")),
+            !err.contains(&format!("{other} failed")),
             "{other} is named too:\n{err}"
         );
     }
