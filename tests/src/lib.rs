@@ -1,5 +1,7 @@
 //! Helpers for the system tests: where the built binaries and the ROS 2 venv are, processes
-//! that are killed when a test ends, and the network-safety check every DDS test makes first.
+//! that are killed when a test ends, the node stack of `launch/train.launch.yaml` (started
+//! through the `kohonav launch` library, node by node, so a test can still kill or restart one),
+//! and the network-safety check every DDS test makes first.
 //!
 //! The tests run inside `launch_scripts/netns.sh` (the README's test command does that), so
 //! every DDS participant they start sees only loopback. Each test uses its own ROS domain id so
@@ -9,6 +11,8 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command};
 use std::time::{Duration, Instant};
 
+use kohonav::launch::{LaunchFile, Plan};
+
 /// The repository root.
 pub fn repo_root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -17,12 +21,22 @@ pub fn repo_root() -> PathBuf {
         .to_path_buf()
 }
 
-/// A release binary of the workspace (`launch_scripts/test.sh` builds them all before the tests).
-pub fn bin(name: &str) -> PathBuf {
+/// Where the release binaries of the workspace are.
+pub fn bin_dir() -> PathBuf {
     let target = std::env::var_os("CARGO_TARGET_DIR")
         .map(PathBuf::from)
         .unwrap_or_else(|| repo_root().join("target"));
-    let path = target.join("release").join(name);
+    target.join("release")
+}
+
+/// The launch file of the node stack.
+pub fn train_launch_file() -> PathBuf {
+    repo_root().join("launch/train.launch.yaml")
+}
+
+/// A release binary of the workspace (`launch_scripts/test.sh` builds them all before the tests).
+pub fn bin(name: &str) -> PathBuf {
+    let path = bin_dir().join(name);
     assert!(
         path.exists(),
         "{} is not built: run `cargo build --workspace --release` first",
@@ -151,10 +165,52 @@ impl Run {
             .env("ROS_DISTRO", "kilted")
             .env_remove("ROS_DOMAIN_ID")
             .stdin(std::process::Stdio::null())
-            .stdout(std::fs::File::create(self.path(&format!("{log}.out"))).expect("out file"))
-            .stderr(std::fs::File::create(self.path(&format!("{log}.log"))).expect("log file"));
+            .stdout(self.file(&format!("{log}.out")))
+            .stderr(self.file(&format!("{log}.log")));
         self.procs.push(Proc::spawn(log, &mut cmd));
         self.procs.len() - 1
+    }
+
+    /// The nodes `nodes` of `launch/train.launch.yaml` on this run: `domain` and `run_dir` are
+    /// the run's (so summaries land in [`Run::path`]), `args` sets other launch arguments.
+    /// Change a node's flags through [`Plan::node_mut`] before [`Run::launch`].
+    pub fn stack(&self, nodes: &[&str], args: &[(&str, &str)]) -> Plan {
+        let mut all = vec![
+            ("domain".to_string(), self.domain.to_string()),
+            ("run_dir".to_string(), self.dir.display().to_string()),
+        ];
+        all.extend(args.iter().map(|(k, v)| (k.to_string(), v.to_string())));
+        LaunchFile::read(&train_launch_file())
+            .and_then(|f| f.plan(&all))
+            .and_then(|p| p.only(nodes))
+            .unwrap_or_else(|e| panic!("launch/train.launch.yaml: {e}"))
+    }
+
+    /// Starts the plan's nodes in its order, each as a process of the run named after its node
+    /// (its index: [`Run::node`]), with the command line `kohonav launch` would give it.
+    pub fn launch(&mut self, plan: &Plan) {
+        let bins = bin_dir();
+        plan.check_executables(&bins)
+            .unwrap_or_else(|e| panic!("{e}: run `cargo build --workspace --release` first"));
+        for n in &plan.nodes {
+            let mut cmd = n.command(&bins);
+            cmd.env("ROS_DISTRO", "kilted")
+                .stdout(self.file(&format!("{}.out", n.name)))
+                .stderr(self.file(&format!("{}.log", n.name)));
+            self.procs.push(Proc::spawn(&n.name, &mut cmd));
+        }
+    }
+
+    /// The index in [`Run::procs`] of the process named `name` (the last one, if several).
+    pub fn node(&self, name: &str) -> usize {
+        self.procs
+            .iter()
+            .rposition(|p| p.name == name)
+            .unwrap_or_else(|| panic!("no process {name} in this run"))
+    }
+
+    fn file(&self, name: &str) -> std::fs::File {
+        std::fs::File::create(self.path(name)).unwrap_or_else(|e| panic!("creating {name}: {e}"))
     }
 
     /// What process `name` wrote to stderr so far.

@@ -139,28 +139,26 @@ const CRASH_RUN_STEPS: u64 = 30_000;
 /// The lockstep simulator of the long crash runs (the world above), stopping at `max_steps`,
 /// with a progress line every 100 steps and its summary in `simulator.json`.
 fn spawn_long_run(run: &mut Run, max_steps: u64) -> usize {
-    let summary = run.path("simulator.json");
-    run.spawn(
-        "simulator",
-        "kohonav_simulator",
-        &[
-            "--lockstep",
-            "--seed",
-            SEED,
-            "--targets",
-            TARGETS,
-            "--size",
-            SIZE,
-            "--max-steps",
-            &max_steps.to_string(),
-            "--progress-every",
-            "100",
-            "--progress-interval",
-            "0",
-            "--summary",
-            summary.to_str().unwrap(),
-        ],
-    )
+    run.launch(&long_run(run, &["simulator"], max_steps));
+    run.node("simulator")
+}
+
+/// The nodes `nodes` of launch/train.launch.yaml on the world of the long crash runs.
+fn long_run(run: &Run, nodes: &[&str], max_steps: u64) -> kohonav::launch::Plan {
+    let max = max_steps.to_string();
+    let mut plan = run.stack(
+        nodes,
+        &[("seed", SEED), ("targets", TARGETS), ("max_steps", &max)],
+    );
+    plan.node_mut("simulator").unwrap().args(&[
+        "--size",
+        SIZE,
+        "--progress-every",
+        "100",
+        "--progress-interval",
+        "0",
+    ]);
+    plan
 }
 
 /// kill -9 the controller three times in one lockstep run, each time a new one `--resume`s:
@@ -411,20 +409,13 @@ fn state_file_is_never_half_written() {
     let tmp = tmp_of(&state);
     let state_s = state.to_str().unwrap().to_string();
     let reader = TightReader::start(state.clone());
-    let sim = run.spawn(
-        "simulator",
-        "kohonav_simulator",
-        &[
-            "--rate",
-            "400",
-            "--seed",
-            "2",
-            "--max-steps",
-            &MAX_STEPS.to_string(),
-            "--summary",
-            run.path("simulator.json").to_str().unwrap(),
-        ],
+    let max = MAX_STEPS.to_string();
+    let plan = run.stack(
+        &["simulator"],
+        &[("rate", "400"), ("seed", "2"), ("max_steps", &max)],
     );
+    run.launch(&plan);
+    let sim = run.node("simulator");
     let mut ctl = run.spawn(
         "controller0",
         "kohonav_controller",
@@ -553,22 +544,16 @@ fn state_file_is_never_half_written() {
 #[test]
 fn killed_recorder_does_not_stall_the_run() {
     let mut run = Run::new("crash_recorder_in_stack", 74);
-    let sim = spawn_long_run(&mut run, 20_000);
-    let ctl = run.spawn(
-        "controller",
-        "kohonav_controller",
-        &[
-            "--seed",
-            SEED,
-            "--summary",
-            run.path("controller.json").to_str().unwrap(),
-        ],
-    );
     let bag = run.path("bag");
-    let rec = run.spawn(
-        "recorder",
-        "kohonav_recorder",
-        &["--out", bag.to_str().unwrap()],
+    run.launch(&long_run(
+        &run,
+        &["recorder", "controller", "simulator"],
+        20_000,
+    ));
+    let (rec, ctl, sim) = (
+        run.node("recorder"),
+        run.node("controller"),
+        run.node("simulator"),
     );
     // Kill it once it is part of the run: the simulator is past step 3000 and the recorder has
     // flushed a chunk of received messages (every second by default).

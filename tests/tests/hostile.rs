@@ -213,31 +213,13 @@ fn attacked_run(policy: &str, domain: u16, world: &[&str]) {
     );
     run.wait_for_log("hostile", "loopback only", Duration::from_secs(10));
     std::thread::sleep(Duration::from_millis(300));
-    let ctl = run.spawn(
-        "controller",
-        "kohonav_controller",
-        &[
-            "--policy",
-            policy,
-            "--seed",
-            "1",
-            "--summary",
-            run.path("controller.json").to_str().unwrap(),
-        ],
+    let mut plan = run.stack(
+        &["controller", "simulator"],
+        &[("policy", policy), ("seed", "1")],
     );
-    let mut sim_args = vec![
-        "--lockstep",
-        "--seed",
-        "1",
-        "--summary",
-        run.path("simulator.json")
-            .to_str()
-            .unwrap()
-            .to_string()
-            .leak(),
-    ];
-    sim_args.extend_from_slice(world);
-    let sim = run.spawn("simulator", "kohonav_simulator", &sim_args);
+    plan.node_mut("simulator").unwrap().args(world);
+    run.launch(&plan);
+    let (ctl, sim) = (run.node("controller"), run.node("simulator"));
     run.expect_exit_ok(sim, Duration::from_secs(40));
     run.expect_exit_ok(ctl, Duration::from_secs(10));
     run.interrupt_ok(hostile);
@@ -549,34 +531,18 @@ fn recorder_under_attack_writes_a_readable_bag() {
         "kohonav_hostile",
         &["--duration", "40", "--seed", "2"],
     );
-    let rec = run.spawn(
-        "recorder",
-        "kohonav_recorder",
-        &["--out", bag.to_str().unwrap()],
+    let plan = run.stack(
+        &["recorder", "controller", "simulator"],
+        &[("policy", "fixed")],
     );
+    run.launch(&plan.clone().only(&["recorder"]).unwrap());
+    let rec = run.node("recorder");
     run.wait_for_log("recorder", "loopback only", Duration::from_secs(10));
     std::thread::sleep(Duration::from_millis(1000));
     // The run's messages are stamped within [from_ns, to_ns].
     let from_ns = wall_ns();
-    let ctl = run.spawn(
-        "controller",
-        "kohonav_controller",
-        &[
-            "--policy",
-            "fixed",
-            "--summary",
-            run.path("controller.json").to_str().unwrap(),
-        ],
-    );
-    let sim = run.spawn(
-        "simulator",
-        "kohonav_simulator",
-        &[
-            "--lockstep",
-            "--summary",
-            run.path("simulator.json").to_str().unwrap(),
-        ],
-    );
+    run.launch(&plan.only(&["controller", "simulator"]).unwrap());
+    let (ctl, sim) = (run.node("controller"), run.node("simulator"));
     run.expect_exit_ok(sim, Duration::from_secs(40));
     run.expect_exit_ok(ctl, Duration::from_secs(10));
     let to_ns = wall_ns();

@@ -85,31 +85,12 @@ fn determinism_with(
     };
     let mut run = Run::new(&name, domain);
     let seed_arg = seed.to_string();
-    let summary = run.path("simulator.json");
-    let mut sim_flags = vec![
-        "--lockstep",
-        "--seed",
-        &seed_arg,
-        "--summary",
-        summary.to_str().unwrap(),
-    ];
-    if let Some(n) = noise {
-        sim_flags.extend(["--sensor-noise", n]);
-    }
-    sim_flags.extend(sim_args);
-    let ctl = run.spawn(
-        "controller",
-        "kohonav_controller",
-        &[
-            "--policy",
-            policy,
-            "--seed",
-            &seed.to_string(),
-            "--summary",
-            run.path("controller.json").to_str().unwrap(),
-        ],
-    );
-    let sim = run.spawn("simulator", "kohonav_simulator", &sim_flags);
+    let mut args = vec![("seed", seed_arg.as_str()), ("policy", policy)];
+    args.extend(noise.map(|n| ("sensor_noise", n)));
+    let mut plan = run.stack(&["controller", "simulator"], &args);
+    plan.node_mut("simulator").unwrap().args(sim_args);
+    run.launch(&plan);
+    let (ctl, sim) = (run.node("controller"), run.node("simulator"));
     run.expect_exit_ok(sim, Duration::from_secs(45));
     run.expect_exit_ok(ctl, Duration::from_secs(10));
     let s = run.json("simulator.json");
@@ -194,19 +175,12 @@ fn lockstep_over_dds_with_sensor_noise_moves_exactly_as_the_experiment() {
 #[test]
 fn bad_moves_are_dropped_and_counted() {
     let mut run = Run::new("lockstep_bad_moves", 13);
-    let summary = run.path("simulator.json");
-    let sim = run.spawn(
-        "simulator",
-        "kohonav_simulator",
-        &[
-            "--seed",
-            "1",
-            "--progress-every",
-            "1",
-            "--summary",
-            summary.to_str().unwrap(),
-        ],
-    );
+    let mut plan = run.stack(&["simulator"], &[]);
+    plan.node_mut("simulator")
+        .unwrap()
+        .args(&["--progress-every", "1"]);
+    run.launch(&plan);
+    let sim = run.node("simulator");
     let inj = run.spawn(
         "inject",
         "kohonav_inject",
@@ -252,23 +226,12 @@ fn bad_moves_are_dropped_and_counted() {
 #[test]
 fn operator_halt_stops_controller_and_simulator() {
     let mut run = Run::new("lockstep_operator_halt", 14);
-    let ctl = run.spawn(
-        "controller",
-        "kohonav_controller",
-        &["--summary", run.path("controller.json").to_str().unwrap()],
-    );
-    let sim = run.spawn(
-        "simulator",
-        "kohonav_simulator",
-        &[
-            "--rate",
-            "100",
-            "--progress-every",
-            "20",
-            "--summary",
-            run.path("simulator.json").to_str().unwrap(),
-        ],
-    );
+    let mut plan = run.stack(&["controller", "simulator"], &[("rate", "100")]);
+    plan.node_mut("simulator")
+        .unwrap()
+        .args(&["--progress-every", "20"]);
+    run.launch(&plan);
+    let (ctl, sim) = (run.node("controller"), run.node("simulator"));
     run.wait_until("40 steps", Duration::from_secs(15), |r| {
         r.log("simulator").contains("progress: step 40,")
     });
@@ -380,23 +343,12 @@ fn sensor_timeout_is_raised_and_the_controller_resumes() {
 fn stuck_halts_the_stack() {
     let mut run = Run::new("lockstep_stuck", 16);
     // The fixed behaviour needs 36 steps for the first target of seed 1.
-    let ctl = run.spawn(
-        "controller",
-        "kohonav_controller",
-        &[
-            "--policy",
-            "fixed",
-            "--stuck-steps",
-            "30",
-            "--summary",
-            run.path("controller.json").to_str().unwrap(),
-        ],
-    );
-    let sim = run.spawn(
-        "simulator",
-        "kohonav_simulator",
-        &["--summary", run.path("simulator.json").to_str().unwrap()],
-    );
+    let mut plan = run.stack(&["controller", "simulator"], &[("policy", "fixed")]);
+    plan.node_mut("controller")
+        .unwrap()
+        .args(&["--stuck-steps", "30"]);
+    run.launch(&plan);
+    let (ctl, sim) = (run.node("controller"), run.node("simulator"));
     run.expect_exit_ok(sim, Duration::from_secs(20));
     run.expect_exit_ok(ctl, Duration::from_secs(10));
     let s = run.json("simulator.json");
