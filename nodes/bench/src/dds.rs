@@ -9,6 +9,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, anyhow, bail};
 use clap::Args;
+use kohonav::launch::{LaunchFile, Plan};
 use kohonav_msgs::{Move, Outcome, SensorReading};
 use serde_json::{Value, json};
 
@@ -153,17 +154,6 @@ impl Bench {
         self.quiet_calls
     }
 
-    fn bin(&self, name: &str) -> Result<PathBuf> {
-        let p = self.bins.join(name);
-        if !p.exists() {
-            bail!(
-                "{} not built (cargo build --release --workspace)",
-                p.display()
-            );
-        }
-        Ok(p)
-    }
-
     fn spawn(&mut self, name: &str, mut cmd: Command, domain: u16) -> Result<Kid> {
         self.run_no += 1;
         let base = self.work.join(format!("{:03}-{name}", self.run_no));
@@ -178,12 +168,6 @@ impl Bench {
             name: format!("{name} ({})", base.display()),
             child,
         })
-    }
-
-    fn node(&self, bin: &str, domain: u16, args: &[String]) -> Result<Command> {
-        let mut c = Command::new(self.bin(bin)?);
-        c.arg("--domain").arg(domain.to_string()).args(args);
-        Ok(c)
     }
 
     fn python(&self, script: &str, args: &[String]) -> Result<Command> {
@@ -248,6 +232,64 @@ impl Bench {
         Ok(r)
     }
 
+    /// The nodes of launch/train.launch.yaml for one lockstep run on domain `d`, with the
+    /// flags this benchmark has always given them: the controller without a state file or
+    /// summary (a save every 1000 moves would be timed too), the simulator with the run's step
+    /// limit, progress lines every --window steps, its summary at `summary` and --sim-args.
+    fn stack(&self, d: u16, steps: u64, policy: &str, summary: &Path, bag: &Path) -> Result<Plan> {
+        let file = repo_root().join("launch/train.launch.yaml");
+        let args = [
+            ("domain", d.to_string()),
+            ("run_dir", self.work.display().to_string()),
+            ("seed", self.args.seed.to_string()),
+            ("policy", policy.to_string()),
+            ("max_steps", steps.to_string()),
+        ]
+        .map(|(k, v)| (k.to_string(), v));
+        let mut plan = LaunchFile::read(&file)
+            .and_then(|f| f.plan(&args))
+            .with_context(|| format!("in {}", file.display()))?;
+        plan.node_mut("recorder")?
+            .set_param("out", &bag.display().to_string());
+        plan.node_mut("controller")?
+            .remove_param("state")
+            .remove_param("summary");
+        let sim_args: Vec<&str> = self.args.sim_args.split_whitespace().collect();
+        plan.node_mut("simulator")?
+            .set_param("summary", &summary.display().to_string())
+            .args(&["--progress-every", &self.args.window.to_string()])
+            .args(&["--progress-interval", "0"])
+            .args(&sim_args);
+        plan.check_executables(&self.bins)?;
+        Ok(plan)
+    }
+
+    /// The controller of a lockstep run: the file's Rust controller, the rclpy fixed
+    /// controller or the instrumented Rust one.
+    fn controller(&self, controller: Controller, plan: &Plan, d: u16) -> Result<Command> {
+        let seed = self.args.seed.to_string();
+        Ok(match controller {
+            Controller::Rust(_) => plan.node("controller")?.command(&self.bins),
+            Controller::Rclpy => self.python(
+                "fixed_controller.py",
+                &[
+                    "--seed".into(),
+                    seed,
+                    "--idle".into(),
+                    "3".into(),
+                    "--timing".into(),
+                ],
+            )?,
+            Controller::Probe => self.own(&[
+                "probe-controller".into(),
+                "--domain".into(),
+                d.to_string(),
+                "--seed".into(),
+                seed,
+            ])?,
+        })
+    }
+
     /// One lockstep run: simulator + a controller (Rust with `policy`, or the rclpy fixed
     /// controller), optionally with the recorder. Steps/s and what was published/recorded.
     fn lockstep(&mut self, controller: Controller, record: bool) -> Result<Value> {
@@ -264,81 +306,24 @@ impl Bench {
         let bag = self.work.join(format!("{:03}-{tag}-bag", self.run_no + 1));
         let _ = std::fs::remove_dir_all(&bag);
         let _ = std::fs::remove_file(&summary);
-        let seed = self.args.seed.to_string();
+        let plan = self.stack(d, steps, controller.policy(), &summary, &bag)?;
 
         let mut recorder = None;
         if record {
-            let c = self.node(
-                "kohonav_recorder",
-                d,
-                &["--out".into(), bag.display().to_string()],
-            )?;
+            let c = plan.node("recorder")?.command(&self.bins);
             recorder = Some(self.spawn(&format!("{tag}-recorder"), c, d)?);
             // Let the recorder's readers be discovered before the run starts.
             std::thread::sleep(Duration::from_millis(1500));
         }
-        let ctl_cmd = match controller {
-            Controller::Rust(policy) => self.node(
-                "kohonav_controller",
-                d,
-                &[
-                    "--seed".into(),
-                    seed.clone(),
-                    "--policy".into(),
-                    policy.into(),
-                ],
-            )?,
-            Controller::Rclpy => self.python(
-                "fixed_controller.py",
-                &[
-                    "--seed".into(),
-                    seed.clone(),
-                    "--idle".into(),
-                    "3".into(),
-                    "--timing".into(),
-                ],
-            )?,
-            Controller::Probe => self.own(&[
-                "probe-controller".into(),
-                "--domain".into(),
-                d.to_string(),
-                "--seed".into(),
-                seed.clone(),
-            ])?,
-        };
         let ctl_name = format!("{tag}-controller");
+        let ctl_cmd = self.controller(controller, &plan, d)?;
         let mut ctl = self.spawn(&ctl_name, ctl_cmd, d)?;
-        let mut sim_args: Vec<String> = self
-            .args
-            .sim_args
-            .split_whitespace()
-            .map(String::from)
-            .collect();
-        let sim_cmd = self.node(
-            "kohonav_simulator",
-            d,
-            &[
-                "--seed".into(),
-                seed,
-                "--lockstep".into(),
-                "--max-steps".into(),
-                steps.to_string(),
-                "--summary".into(),
-                summary.display().to_string(),
-                "--progress-every".into(),
-                self.args.window.to_string(),
-                "--progress-interval".into(),
-                "0".into(),
-            ]
-            .into_iter()
-            .chain(sim_args.drain(..))
-            .collect::<Vec<_>>(),
-        )?;
+        let ctl_run_no = self.run_no;
         let t0 = Instant::now();
         let sim_name = format!("{tag}-simulator");
+        let sim_cmd = plan.node("simulator")?.command(&self.bins);
         let mut sim = self.spawn(&sim_name, sim_cmd, d)?;
         let sim_err = self.work.join(format!("{:03}-{sim_name}.err", self.run_no));
-        let ctl_run_no = self.run_no - 1;
         let st = sim.wait(Duration::from_secs(300))?;
         let wall = t0.elapsed().as_secs_f64();
         if !st.success() {
@@ -369,27 +354,33 @@ impl Bench {
             }
             out["recorded"] = json!(count_bag(&bag)?);
         }
-        let log = std::fs::read_to_string(&sim_err).unwrap_or_default();
-        let points = progress_points(&log);
-        let (whole, how) = steps_per_s(&out["summary"], wall)
-            .ok_or_else(|| anyhow!("no step count in {}", summary.display()))?;
-        out["whole_run_steps_per_s"] = json!(whole);
-        // Steady state: from the first progress line (discovery, matching and the first
-        // window are behind it) to the last.
-        match (points.first(), points.last()) {
-            (Some(&(t1, s1)), Some(&(t2, s2))) if s2 > s1 && t2 > t1 => {
-                out["steps_per_s"] = json!((s2 - s1) as f64 / (t2 - t1));
-                out["measured_by"] = json!(format!(
-                    "simulator log: steps {s1}..{s2} over their timestamps (start-up excluded)"
-                ));
-            }
-            _ => {
-                out["steps_per_s"] = json!(whole);
-                out["measured_by"] = json!(how);
-            }
-        }
+        add_rates(&mut out, &sim_err, wall, &summary)?;
         Ok(out)
     }
+}
+
+/// The whole run's and the steady-state steps/s of a lockstep run, into `out`.
+fn add_rates(out: &mut Value, sim_err: &Path, wall: f64, summary: &Path) -> Result<()> {
+    let log = std::fs::read_to_string(sim_err).unwrap_or_default();
+    let points = progress_points(&log);
+    let (whole, how) = steps_per_s(&out["summary"], wall)
+        .ok_or_else(|| anyhow!("no step count in {}", summary.display()))?;
+    out["whole_run_steps_per_s"] = json!(whole);
+    // Steady state: from the first progress line (discovery, matching and the first
+    // window are behind it) to the last.
+    match (points.first(), points.last()) {
+        (Some(&(t1, s1)), Some(&(t2, s2))) if s2 > s1 && t2 > t1 => {
+            out["steps_per_s"] = json!((s2 - s1) as f64 / (t2 - t1));
+            out["measured_by"] = json!(format!(
+                "simulator log: steps {s1}..{s2} over their timestamps (start-up excluded)"
+            ));
+        }
+        _ => {
+            out["steps_per_s"] = json!(whole);
+            out["measured_by"] = json!(how);
+        }
+    }
+    Ok(())
 }
 
 #[derive(Clone, Copy)]
@@ -401,6 +392,14 @@ enum Controller {
 }
 
 impl Controller {
+    /// The policy of the launch file's controller (only the Rust one is started from it).
+    fn policy(self) -> &'static str {
+        match self {
+            Controller::Rust(p) => p,
+            Controller::Rclpy | Controller::Probe => "fixed",
+        }
+    }
+
     fn tag(self) -> String {
         match self {
             Controller::Rust(p) => format!("rust-{p}"),
@@ -555,6 +554,32 @@ fn us(x: f64) -> String {
     format!("{x:.0} µs")
 }
 
+/// The lockstep cases `--only`, `--no-rclpy` and `--no-recorder` leave.
+fn cases(args: &DdsArgs) -> Vec<(Controller, bool)> {
+    let part = |p: &str| args.only.is_empty() || args.only.iter().any(|o| o == p);
+    let mut cases: Vec<(Controller, bool)> = Vec::new();
+    if part("rust") {
+        cases.extend([
+            (Controller::Rust("fixed"), false),
+            (Controller::Rust("kohonen"), false),
+        ]);
+    }
+    if !args.no_rclpy && part("rclpy") {
+        cases.push((Controller::Rclpy, false));
+    }
+    if part("probe") {
+        cases.push((Controller::Probe, false));
+    }
+    if !args.no_recorder && part("recorder") {
+        cases.push((Controller::Rust("fixed"), true));
+    }
+    cases
+}
+
+fn label((c, rec): (Controller, bool)) -> String {
+    format!("{}{}", c.tag(), if rec { " + recorder" } else { "" })
+}
+
 pub fn run(args: DdsArgs) -> Result<()> {
     let (work, bins) = crate::work_and_bins(&args.work_dir, "bench-dds", &args.bin_dir)?;
     let cores = std::thread::available_parallelism()
@@ -584,28 +609,7 @@ pub fn run(args: DdsArgs) -> Result<()> {
         quiet_calls: 0,
     };
     let mut report = json!({"reps": args.reps, "steps": args.steps, "rclpy_steps": args.rclpy_steps, "cores": cores, "sim_args": args.sim_args});
-    let part = |p: &str| args.only.is_empty() || args.only.iter().any(|o| o == p);
-
-    // The lockstep cases.
-    let mut cases: Vec<(Controller, bool)> = Vec::new();
-    if part("rust") {
-        cases.extend([
-            (Controller::Rust("fixed"), false),
-            (Controller::Rust("kohonen"), false),
-        ]);
-    }
-    if !args.no_rclpy && part("rclpy") {
-        cases.push((Controller::Rclpy, false));
-    }
-    if part("probe") {
-        cases.push((Controller::Probe, false));
-    }
-    if !args.no_recorder && part("recorder") {
-        cases.push((Controller::Rust("fixed"), true));
-    }
-    let label = |(c, rec): (Controller, bool)| {
-        format!("{}{}", c.tag(), if rec { " + recorder" } else { "" })
-    };
+    let cases = cases(&args);
 
     // Repetitions interleave the ping-pong floor and every lockstep case, so that a busy or a
     // quiet spell of the machine touches all of them alike.
@@ -619,6 +623,30 @@ pub fn run(args: DdsArgs) -> Result<()> {
             case_runs.entry(label(case)).or_default().push(r);
         }
     }
+    let rtt = report_rtt(&rtt_runs, &mut report);
+    let part = |p: &str| args.only.is_empty() || args.only.iter().any(|o| o == p);
+    if part("pingpong") || part("fan") {
+        fan_out(&mut b, rtt, &mut report)?;
+    }
+    let compute = compute_floors(&args, &mut report)?;
+
+    println!();
+    let mut rates = BTreeMap::new();
+    for &case in &cases {
+        let name = label(case);
+        let m = report_case(case, &case_runs[&name], rtt, &compute, &mut report);
+        rates.insert(name, m);
+    }
+    print_summary(&b, rtt, &rates, &case_runs, &mut report);
+    if let Some(path) = &args.json {
+        std::fs::write(path, serde_json::to_string_pretty(&report)?)?;
+        println!("  results written to {}", path.display());
+    }
+    Ok(())
+}
+
+/// (iii): the median of the 1-reply ping-pong runs' median RTTs, printed and into `report`.
+fn report_rtt(rtt_runs: &[Value], report: &mut Value) -> f64 {
     let rtt_meds: Vec<f64> = rtt_runs
         .iter()
         .filter_map(|r| r["median_us"].as_f64())
@@ -637,24 +665,25 @@ pub fn run(args: DdsArgs) -> Result<()> {
         us(rtt_p99)
     );
     report["pingpong_rtt_us"] = json!({"median": rtt, "runs": rtt_meds, "p99": rtt_p99});
+    rtt
+}
 
-    // The fan-out breakdown: what each extra message of an exchange costs.
+/// The fan-out breakdown: what each extra message of an exchange costs.
+fn fan_out(b: &mut Bench, rtt: f64, report: &mut Value) -> Result<()> {
     let mut fan_medians = BTreeMap::new();
     fan_medians.insert(1usize, rtt);
-    if part("pingpong") || part("fan") {
-        for fan in 2..=args.max_fan.max(1) {
-            let mut med = Vec::new();
-            for _ in 0..args.reps.clamp(1, 3) {
-                med.push(b.pingpong(fan)?["median_us"].as_f64().unwrap_or(f64::NAN));
-            }
-            let m = median(&med);
-            println!(
-                "      1 request -> {fan} replies: RTT median {} (runs {})",
-                us(m),
-                join(&med, 0)
-            );
-            fan_medians.insert(fan, m);
+    for fan in 2..=b.args.max_fan.max(1) {
+        let mut med = Vec::new();
+        for _ in 0..b.args.reps.clamp(1, 3) {
+            med.push(b.pingpong(fan)?["median_us"].as_f64().unwrap_or(f64::NAN));
         }
+        let m = median(&med);
+        println!(
+            "      1 request -> {fan} replies: RTT median {} (runs {})",
+            us(m),
+            join(&med, 0)
+        );
+        fan_medians.insert(fan, m);
     }
     if fan_medians.len() >= 2 {
         let (xs, ys): (Vec<f64>, Vec<f64>) =
@@ -663,14 +692,17 @@ pub fn run(args: DdsArgs) -> Result<()> {
         println!(
             "      each extra message per exchange: about {} (least-squares slope over 1..{} replies); 4 replies (a step's shape): {}",
             us(slope),
-            args.max_fan,
+            b.args.max_fan,
             fan_medians.get(&4).map_or("-".into(), |m| us(*m))
         );
         report["fan_out_us"] = json!(fan_medians);
         report["extra_message_us"] = json!(slope);
     }
+    Ok(())
+}
 
-    // Compute alone: the same world and policy stepped in-process, no DDS.
+/// Compute alone: the same world and policy stepped in-process, no DDS.
+fn compute_floors(args: &DdsArgs, report: &mut Value) -> Result<BTreeMap<String, f64>> {
     let mut compute = BTreeMap::new();
     for kind in [learners::PolicyKind::Fixed, learners::PolicyKind::Kohonen] {
         let c = compute_floor(kind, args.seed, args.steps)?;
@@ -685,92 +717,93 @@ pub fn run(args: DdsArgs) -> Result<()> {
             .join(", ")
     );
     report["compute_us_per_step"] = json!(compute);
+    Ok(compute)
+}
 
-    // Lockstep results.
-    println!();
-    let mut rates = BTreeMap::new();
-    for case in &cases {
-        let name = label(*case);
-        let runs = &case_runs[&name];
-        let sps: Vec<f64> = runs
-            .iter()
-            .filter_map(|r| r["steps_per_s"].as_f64())
-            .collect();
-        let whole: Vec<f64> = runs
-            .iter()
-            .filter_map(|r| r["whole_run_steps_per_s"].as_f64())
-            .collect();
-        let steps: Vec<f64> = runs
-            .iter()
-            .filter_map(|r| r["summary"]["steps"].as_f64())
-            .collect();
-        let m = median(&sps);
-        let step_us = 1e6 / m;
-        let what = match case {
-            (Controller::Rclpy, _) => "(ii)",
-            (Controller::Probe, _) => "(v)",
-            (_, true) => "(iv)",
-            _ => "(i)",
-        };
+/// One lockstep case's results, printed and into `report`; its median steady steps/s.
+fn report_case(
+    case: (Controller, bool),
+    runs: &[Value],
+    rtt: f64,
+    compute: &BTreeMap<String, f64>,
+    report: &mut Value,
+) -> f64 {
+    let name = label(case);
+    let of = |f: &dyn Fn(&Value) -> Option<f64>| runs.iter().filter_map(f).collect::<Vec<f64>>();
+    let sps = of(&|r| r["steps_per_s"].as_f64());
+    let whole = of(&|r| r["whole_run_steps_per_s"].as_f64());
+    let steps = of(&|r| r["summary"]["steps"].as_f64());
+    let m = median(&sps);
+    let step_us = 1e6 / m;
+    let what = match case {
+        (Controller::Rclpy, _) => "(ii)",
+        (Controller::Probe, _) => "(v)",
+        (_, true) => "(iv)",
+        _ => "(i)",
+    };
+    println!(
+        "{what} lockstep {name}: {m:.0} steps/s steady (runs {}), {} per step = {:.2} x RTT; whole run incl. start-up {:.0} steps/s; {:.0} steps per run",
+        join(&sps, 0),
+        us(step_us),
+        step_us / rtt,
+        median(&whole),
+        median(&steps)
+    );
+    if let (Controller::Rust(p), false) = case
+        && let Some(c) = compute.get(p)
+    {
         println!(
-            "{what} lockstep {name}: {m:.0} steps/s steady (runs {}), {} per step = {:.2} x RTT; whole run incl. start-up {:.0} steps/s; {:.0} steps per run",
-            join(&sps, 0),
-            us(step_us),
-            step_us / rtt,
-            median(&whole),
-            median(&steps)
+            "      of which world + policy compute {c:.1} µs; the rest, {}, is DDS and the two processes' scheduling",
+            us(step_us - c)
         );
-        if let (Controller::Rust(p), false) = case
-            && let Some(c) = compute.get(*p)
-        {
-            println!(
-                "      of which world + policy compute {c:.1} µs; the rest, {}, is DDS and the two processes' scheduling",
-                us(step_us - c)
-            );
-        }
-        if let (Controller::Rclpy | Controller::Probe, _) = case {
-            let t = |k: &str| {
-                median(
-                    &runs
-                        .iter()
-                        .filter_map(|r| r["controller_result"]["timing"][k].as_f64())
-                        .collect::<Vec<_>>(),
-                )
-            };
-            println!(
-                "      where a step goes, seen by the {} controller (medians): move sent -> first input {} (the simulator's turn and the transport both ways), first -> last of the 4 inputs {}, last input -> move sent {} (of which publish {}); own clock {:.0} steps/s",
-                if let Controller::Rclpy = case.0 {
-                    "rclpy"
-                } else {
-                    "instrumented Rust"
-                },
-                us(t("sent_to_first_input_us")),
-                us(t("first_to_last_input_us")),
-                us(t("last_input_to_sent_us")),
-                us(t("publish_call_us")),
-                median(
-                    &runs
-                        .iter()
-                        .filter_map(|r| r["controller_result"]["steps_per_s"].as_f64())
-                        .collect::<Vec<_>>()
-                )
-            );
-        }
-        let mut loss = Vec::new();
-        if case.1 {
-            for r in runs {
-                let l = recorder_loss(r);
-                println!("      recorder: {}", l["text"].as_str().unwrap_or(""));
-                loss.push(l);
-            }
-        }
-        rates.insert(name.clone(), m);
-        report["lockstep"][&name] = json!({"steps_per_s_median": m, "steps_per_s_runs": sps, "whole_run_steps_per_s_median": median(&whole), "step_us": step_us, "step_over_rtt": step_us / rtt, "recorder": loss, "runs": runs});
     }
+    if let (Controller::Rclpy | Controller::Probe, _) = case {
+        print_step_breakdown(case.0, runs);
+    }
+    let mut loss = Vec::new();
+    if case.1 {
+        for r in runs {
+            let l = recorder_loss(r);
+            println!("      recorder: {}", l["text"].as_str().unwrap_or(""));
+            loss.push(l);
+        }
+    }
+    report["lockstep"][&name] = json!({"steps_per_s_median": m, "steps_per_s_runs": sps, "whole_run_steps_per_s_median": median(&whole), "step_us": step_us, "step_over_rtt": step_us / rtt, "recorder": loss, "runs": runs});
+    m
+}
 
+/// Where a step goes, as the rclpy or the instrumented controller timed it (medians).
+fn print_step_breakdown(controller: Controller, runs: &[Value]) {
+    let med =
+        |f: &dyn Fn(&Value) -> Option<f64>| median(&runs.iter().filter_map(f).collect::<Vec<_>>());
+    let t = |k: &str| med(&|r| r["controller_result"]["timing"][k].as_f64());
+    println!(
+        "      where a step goes, seen by the {} controller (medians): move sent -> first input {} (the simulator's turn and the transport both ways), first -> last of the 4 inputs {}, last input -> move sent {} (of which publish {}); own clock {:.0} steps/s",
+        if let Controller::Rclpy = controller {
+            "rclpy"
+        } else {
+            "instrumented Rust"
+        },
+        us(t("sent_to_first_input_us")),
+        us(t("first_to_last_input_us")),
+        us(t("last_input_to_sent_us")),
+        us(t("publish_call_us")),
+        med(&|r| r["controller_result"]["steps_per_s"].as_f64())
+    );
+}
+
+/// The summary lines: the floor, each case against its targets, the recorder's loss, how
+/// busy the machine was.
+fn print_summary(
+    b: &Bench,
+    rtt: f64,
+    rates: &BTreeMap<String, f64>,
+    case_runs: &BTreeMap<String, Vec<Value>>,
+    report: &mut Value,
+) {
     println!("\nsummary:");
     println!("  ping-pong RTT (the floor of one exchange): {}", us(rtt));
-    for (name, m) in &rates {
+    for (name, m) in rates {
         let step_us = 1e6 / m;
         println!(
             "  {name}: {m:.0} steps/s, {}/step; step/RTT {:.2} (target <= 1.5: {}); >= 2000 steps/s: {}",
@@ -808,7 +841,7 @@ pub fn run(args: DdsArgs) -> Result<()> {
         "  machine: {} of {} runs started with other load above {:.0}% CPU (highest {:.0}%){}",
         b.busy_runs,
         b.run_no_runs(),
-        100.0 * args.busy_max,
+        100.0 * b.args.busy_max,
         100.0 * b.max_busy,
         if b.busy_runs > 0 {
             "; those numbers are pessimistic"
@@ -818,11 +851,6 @@ pub fn run(args: DdsArgs) -> Result<()> {
     );
     report["busy_runs"] = json!(b.busy_runs);
     report["max_busy"] = json!(b.max_busy);
-    if let Some(path) = &args.json {
-        std::fs::write(path, serde_json::to_string_pretty(&report)?)?;
-        println!("  results written to {}", path.display());
-    }
-    Ok(())
 }
 
 fn join(v: &[f64], decimals: usize) -> String {

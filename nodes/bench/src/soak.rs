@@ -32,6 +32,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
+use kohonav::launch::{LaunchFile, Plan};
 use kohonav_msgs::{Move, Outcome, SensorReading};
 use serde_json::{Value, json};
 
@@ -168,26 +169,43 @@ impl Drop for Node {
     }
 }
 
-fn spawn(
-    name: &'static str,
-    bin: &Path,
-    domain: u16,
-    args: &[String],
-    work: &Path,
-) -> Result<Node> {
+/// Starts `node` of the launch plan with its stderr in `work/NAME.log`.
+fn spawn(name: &'static str, plan: &Plan, bins: &Path, work: &Path) -> Result<Node> {
     let log = work.join(format!("{name}.log"));
-    let child = Command::new(bin)
-        .arg("--domain")
-        .arg(domain.to_string())
-        .args(args)
+    let node = plan.node(name)?;
+    let child = node
+        .command(bins)
         .env("ROS_DISTRO", "kilted")
-        .env_remove("ROS_DOMAIN_ID")
-        .stdin(Stdio::null())
         .stdout(Stdio::null())
         .stderr(File::create(&log)?)
         .spawn()
-        .with_context(|| format!("starting {}", bin.display()))?;
+        .with_context(|| format!("starting {}", node.executable(bins).display()))?;
     Ok(Node { name, child, log })
+}
+
+/// The nodes of launch/train.launch.yaml for the soak: its policy and seed, the big world,
+/// progress lines every second, no STUCK halt, and no state file (the soak times the run).
+fn stack(args: &SoakArgs, size: u32, work: &Path, bins: &Path) -> Result<Plan> {
+    let file = crate::repo_root().join("launch/train.launch.yaml");
+    let launch_args = [
+        ("domain", args.domain.to_string()),
+        ("run_dir", work.display().to_string()),
+        ("seed", args.seed.to_string()),
+        ("policy", args.policy.clone()),
+        ("targets", args.targets.to_string()),
+    ]
+    .map(|(k, v)| (k.to_string(), v));
+    let mut plan = LaunchFile::read(&file)
+        .and_then(|f| f.plan(&launch_args))
+        .with_context(|| format!("in {}", file.display()))?;
+    plan.node_mut("controller")?
+        .remove_param("state")
+        .args(&["--stuck-steps", "0"]);
+    plan.node_mut("simulator")?
+        .args(&["--size", &size.to_string()])
+        .args(&["--progress-interval", "1"]);
+    plan.check_executables(bins)?;
+    Ok(plan)
 }
 
 /// The newest `progress: step N` line of the simulator's log: (seconds since its start, N).
@@ -259,66 +277,16 @@ pub fn run(args: SoakArgs) -> Result<()> {
         .unwrap_or_else(|| (450.0 * (secs / 60.0).sqrt()).clamp(300.0, 20_000.0) as u32);
     let sample = Duration::from_secs_f64(args.sample_every.clamp(0.2, 600.0));
     let (work, bins) = crate::work_and_bins(&args.work_dir, "bench-soak", &args.bin_dir)?;
-    let bin = |n: &str| -> Result<PathBuf> {
-        let p = bins.join(n);
-        if !p.exists() {
-            bail!(
-                "{} not built (cargo build --release --workspace)",
-                p.display()
-            );
-        }
-        Ok(p)
-    };
     let bag = work.join("bag");
     let sim_json = work.join("simulator.json");
-    let ctl_json = work.join("controller.json");
     let d = args.domain;
-    let s = |x: &str| x.to_string();
+    let plan = stack(&args, size, &work, &bins)?;
 
-    let mut recorder = spawn(
-        "recorder",
-        &bin("kohonav_recorder")?,
-        d,
-        &[s("--out"), bag.display().to_string()],
-        &work,
-    )?;
+    let mut recorder = spawn("recorder", &plan, &bins, &work)?;
     // Let the recorder's readers be discovered before the run starts.
     std::thread::sleep(Duration::from_millis(1500));
-    let mut controller = spawn(
-        "controller",
-        &bin("kohonav_controller")?,
-        d,
-        &[
-            s("--policy"),
-            args.policy.clone(),
-            s("--seed"),
-            args.seed.to_string(),
-            s("--stuck-steps"),
-            s("0"),
-            s("--summary"),
-            ctl_json.display().to_string(),
-        ],
-        &work,
-    )?;
-    let mut simulator = spawn(
-        "simulator",
-        &bin("kohonav_simulator")?,
-        d,
-        &[
-            s("--lockstep"),
-            s("--seed"),
-            args.seed.to_string(),
-            s("--size"),
-            size.to_string(),
-            s("--targets"),
-            args.targets.to_string(),
-            s("--progress-interval"),
-            s("1"),
-            s("--summary"),
-            sim_json.display().to_string(),
-        ],
-        &work,
-    )?;
+    let mut controller = spawn("controller", &plan, &bins, &work)?;
+    let mut simulator = spawn("simulator", &plan, &bins, &work)?;
     eprintln!(
         "soak: {secs:.0} s of lockstep ({} policy, seed {}, {}x{} world, {} targets), domain {d}, logs in {}",
         args.policy,
