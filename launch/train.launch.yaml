@@ -37,7 +37,9 @@ launch:
   - arg: {name: reading, default: "", description: "the Kohonen learner's reading: corrected or spec (empty: the controller's default)"}
   - arg: {name: rate, default: "", description: "real time at this many Hz (empty: lockstep)"}
   - arg: {name: targets, default: "", description: "number of targets (empty: the world's default)"}
+  - arg: {name: size, default: "", description: "side of the square torus (empty: the world's default)"}
   - arg: {name: max_steps, default: "", description: "stop after this many steps (empty: no limit)"}
+  - arg: {name: stuck_steps, default: "", description: "STUCK after this many steps without a capture, 0: never (empty: the controller's default)"}
   - arg: {name: sensor_noise, default: "", description: "sigma=S,miss=P,swap=Q or off (empty: off)"}
   - arg: {name: namespace, default: "", description: "namespace of every node and topic (empty: none)"}
 
@@ -63,6 +65,7 @@ launch:
         - {name: seed, value: $(var seed)}
         - {name: policy, value: $(var policy)}
         - {name: reading, value: $(var reading)}
+        - {name: stuck_steps, value: $(var stuck_steps)}
         - {name: state, value: $(var run_dir)/learner.state}
         - {name: summary, value: $(var run_dir)/controller.json}
 
@@ -77,6 +80,7 @@ launch:
         - {name: seed, value: $(var seed)}
         - {name: rate, value: $(var rate)}
         - {name: targets, value: $(var targets)}
+        - {name: size, value: $(var size)}
         - {name: max_steps, value: $(var max_steps)}
         - {name: sensor_noise, value: $(var sensor_noise)}
         - {name: summary, value: $(var run_dir)/simulator.json}

@@ -1100,6 +1100,9 @@ struct LaunchArgs {
     /// After the shutdown node's normal exit, seconds the others get to stop by themselves.
     #[arg(long, value_name = "SECS", default_value_t = 3.0)]
     linger: f64,
+    /// Start only these nodes (comma-separated names), in the file's order.
+    #[arg(long, value_name = "NAME,...", value_delimiter = ',')]
+    nodes: Vec<String>,
     /// Print each node's command line and start nothing.
     #[arg(long)]
     dry_run: bool,
@@ -1115,9 +1118,13 @@ fn launch(a: LaunchArgs) -> anyhow::Result<()> {
         .iter()
         .map(|s| parse_override(s))
         .collect::<Result<Vec<_>, _>>()?;
-    let plan = file
+    let mut plan = file
         .plan(&overrides)
         .with_context(|| format!("in {}", a.file.display()))?;
+    if !a.nodes.is_empty() {
+        let names: Vec<&str> = a.nodes.iter().map(String::as_str).collect();
+        plan = plan.only(&names)?;
+    }
     let bin_dir = match a.bin_dir {
         Some(d) => d,
         None => std::env::current_exe()?
