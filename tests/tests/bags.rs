@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
-use kohonav_tests::{Proc, bin, repo_root, require_loopback_only, scratch_dir, venv_python};
+use kohonav_tests::{Proc, Run, bin, repo_root, require_loopback_only, scratch_dir, venv_python};
 use serde_json::Value;
 
 fn recorder(domain: u16, out: &Path, extra: &[&str]) -> Command {
@@ -385,41 +385,29 @@ fn keeps_up_with_a_flood_of_10k_messages_per_second() {
 
 #[test]
 fn records_a_lockstep_mission_until_mission_complete() {
-    require_loopback_only();
-    let dir = scratch_dir("bags_mission");
-    let bag = dir.join("mission");
-    let sim_summary = dir.join("sim.json");
-    let rec = Proc::spawn("recorder", &mut recorder(27, &bag, &[]));
-    std::thread::sleep(Duration::from_millis(500));
-    let quiet = |c: &mut Command| {
-        c.env("ROS_DISTRO", "kilted")
-            .stdout(Stdio::null())
-            .stderr(Stdio::null());
-    };
-    let mut sim_cmd = Command::new(bin("kohonav_simulator"));
-    sim_cmd
-        .args(["--domain", "27", "--seed", "3", "--targets", "10"])
-        .args(["--progress-interval", "0", "--summary"])
-        .arg(&sim_summary);
-    quiet(&mut sim_cmd);
-    let mut sim = Proc::spawn("simulator", &mut sim_cmd);
-    let mut ctl_cmd = Command::new(bin("kohonav_controller"));
-    ctl_cmd.args(["--domain", "27", "--policy", "kohonen", "--seed", "3"]);
-    quiet(&mut ctl_cmd);
-    let ctl = Proc::spawn("controller", &mut ctl_cmd);
-    let status = sim.wait_timeout(Duration::from_secs(120));
-    assert!(status.is_some_and(|s| s.success()), "simulator: {status:?}");
-    // The controller's MISSION_COMPLETE stops the recorder.
-    let (status, err) = finish_recorder(rec, Duration::from_secs(20));
-    drop(ctl);
-    assert!(
-        status.is_some_and(|s| s.success()),
-        "recorder: {status:?}\n{err}"
+    let mut run = Run::new("bags_mission", 27);
+    let plan = run.stack(
+        &["recorder", "controller", "simulator"],
+        &[("seed", "3"), ("targets", "10")],
     );
+    run.launch(&plan.clone().only(&["recorder"]).unwrap());
+    let rec = run.node("recorder");
+    std::thread::sleep(Duration::from_millis(500));
+    let mut rest = plan.only(&["controller", "simulator"]).unwrap();
+    rest.node_mut("simulator")
+        .unwrap()
+        .args(&["--progress-interval", "0"]);
+    run.launch(&rest);
+    run.expect_exit_ok(run.node("simulator"), Duration::from_secs(120));
+    // The controller's MISSION_COMPLETE stops the recorder.
+    run.expect_exit_ok(rec, Duration::from_secs(20));
+    let err = run.log("recorder");
     assert!(
         err.contains("stopped (halting beacon MISSION_COMPLETE)"),
         "{err}"
     );
+    let bag = run.path("bag");
+    let sim_summary = run.path("simulator.json");
     let r = read_bag(&bag, None, true);
     let s: Value = serde_json::from_str(&std::fs::read_to_string(&sim_summary).unwrap()).unwrap();
     let steps = s["steps"].as_u64().unwrap();
