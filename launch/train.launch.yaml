@@ -3,9 +3,10 @@
 #   kohonav launch launch/train.launch.yaml domain:=D run_dir:=DIR [seed:=S] [policy:=P] ...
 #
 # launch_scripts/train.sh, kill_demo.sh, the benchmark (kohonav_bench) and the system tests
-# (tests/) all start the stack from this file. It is in ROS 2's YAML launch format
-# (`ros2 launch` reads the same keys); `kohonav launch` (cli/src/launch.rs) reads it without
-# ROS 2 installed and, unlike ros2 launch, refuses any key it does not know.
+# (tests/) all start the stack from this file. It is in ROS 2's YAML launch format (only keys
+# that launch's arg/set_env and launch_ros's node parse; not yet run by a real `ros2 launch`,
+# which this repository does not install); `kohonav launch` (cli/src/launch.rs) reads it
+# without ROS 2 and, unlike ros2 launch, refuses any key it does not know.
 #
 # Shared values: the simulator and the controller take the same `seed`. The simulator builds
 # the world of `kohonav experiment --runs 1 --seed S` (RunSeeds::new(S, 0).world) and the
@@ -51,7 +52,7 @@ launch:
       exec: kohonav_recorder
       name: recorder
       namespace: $(var namespace)
-      sigterm_timeout: 20
+      sigterm_timeout: 20.0
       param:
         - {name: out, value: $(var run_dir)/bag}
 
@@ -60,7 +61,7 @@ launch:
       exec: kohonav_controller
       name: controller
       namespace: $(var namespace)
-      sigterm_timeout: 10
+      sigterm_timeout: 10.0
       param:
         - {name: seed, value: $(var seed)}
         - {name: policy, value: $(var policy)}
@@ -75,7 +76,7 @@ launch:
       name: simulator
       namespace: $(var namespace)
       on_exit: shutdown
-      sigterm_timeout: 10
+      sigterm_timeout: 10.0
       param:
         - {name: seed, value: $(var seed)}
         - {name: rate, value: $(var rate)}
