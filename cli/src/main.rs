@@ -80,7 +80,8 @@ enum Command {
         #[arg(long, value_name = "SPEC", default_value = "off")]
         sensor_noise: SensorNoise,
     },
-    /// Read recorded bags: what is in them, a learner over their sensor stream, a picture.
+    /// Read recorded bags: what is in them, a learner over their sensor stream, a picture;
+    /// recover the bag of a recorder that died.
     Bag {
         #[command(subcommand)]
         what: BagCommand,
@@ -134,6 +135,16 @@ enum BagCommand {
         bag: PathBuf,
         #[arg(long)]
         out: PathBuf,
+    },
+    /// Complete the bag of a recorder that died (kill -9, power loss): keep every message of
+    /// every complete chunk, drop the incomplete trailing one, write summary, index and
+    /// metadata.yaml. A complete bag is left as it is.
+    Recover {
+        /// The bag directory (metadata.yaml, if any, and one .mcap file).
+        bag: PathBuf,
+        /// Also print the result as JSON on stdout.
+        #[arg(long)]
+        json: bool,
     },
 }
 
@@ -918,6 +929,13 @@ fn bag(what: BagCommand) -> anyhow::Result<()> {
             let title = format!("{}", path.display());
             write_file(&out, &kohonav::bag_plot::bag_svg(&bag, &title)?)?;
             eprintln!("run drawn to {}", out.display());
+        }
+        BagCommand::Recover { bag: path, json } => {
+            let r = kohonav_bag::recover::recover(&path)?;
+            eprint!("{}", r.text());
+            if json {
+                println!("{}", r.json());
+            }
         }
     }
     Ok(())
