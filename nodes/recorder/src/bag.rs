@@ -15,25 +15,20 @@
 //!   chunk indexes (the mcap crate's defaults), and a metadata record `rosbag2` whose
 //!   `serialized_metadata` is the bag metadata YAML, as rosbag2's `update_metadata` writes it.
 //!
-//! `metadata.yaml` is written atomically (temporary file, fsync, rename) after the MCAP file
-//! is finished and synced.
+//! `metadata.yaml` (`kohonav_bag::metadata`) is written atomically (temporary file, fsync,
+//! rename) after the MCAP file is finished and synced.
 
 use std::collections::{BTreeMap, HashMap};
 use std::fs::{self, File, OpenOptions};
-use std::io::{BufWriter, Write};
+use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
+use kohonav_bag::metadata::{BagMetadata, MetadataFile, QosProfile, TopicMetadata, TopicWithCount};
 
-use crate::qos::{OfferedQos, profiles_yaml};
+use crate::qos::{OfferedQos, profiles};
 use crate::topics::TopicSpec;
-use crate::yaml::Yaml;
-
-/// rosbag2 metadata format version written (Kilted's rosbag2_storage `BagMetadata::version`).
-pub const METADATA_VERSION: i64 = 9;
-
-pub const METADATA_FILE: &str = "metadata.yaml";
 
 /// A topic as it appears in the bag (the name includes the namespace).
 #[derive(Clone, Debug)]
@@ -61,10 +56,7 @@ impl Default for BagOptions {
             chunk_size: 1024 * 1024,
             compression_level: 0,
             flush_interval: Duration::from_secs(1),
-            ros_distro: std::env::var("ROS_DISTRO")
-                .ok()
-                .filter(|d| !d.is_empty())
-                .unwrap_or_else(|| "kilted".into()),
+            ros_distro: kohonav_bag::metadata::ros_distro_from_env(),
         }
     }
 }
@@ -225,7 +217,7 @@ impl BagWriter {
         let metadata = BTreeMap::from([
             (
                 "offered_qos_profiles".to_owned(),
-                profiles_yaml(offered).to_text(false),
+                QosProfile::list_to_yaml(&profiles(offered))?,
             ),
             ("topic_type_hash".to_owned(), spec.type_hash.to_owned()),
         ]);
@@ -323,10 +315,7 @@ impl BagWriter {
         self.mcap
             .write_metadata(&mcap::records::Metadata {
                 name: "rosbag2".into(),
-                metadata: BTreeMap::from([(
-                    "serialized_metadata".to_owned(),
-                    metadata.to_text(true),
-                )]),
+                metadata: BTreeMap::from([("serialized_metadata".to_owned(), metadata.to_yaml()?)]),
             })
             .with_context(|| format!("cannot write to {}", path.display()))?;
         let summary = self
@@ -344,8 +333,10 @@ impl BagWriter {
         let file_bytes = file.metadata().map(|m| m.len()).unwrap_or(0);
         drop(file);
 
-        let doc = Yaml::map([("rosbag2_bagfile_information", metadata)]);
-        write_atomically(&self.dir.join(METADATA_FILE), doc.to_text(true).as_bytes())?;
+        MetadataFile {
+            rosbag2_bagfile_information: metadata,
+        }
+        .write(&self.dir)?;
 
         let (start, end) = self.bounds.unwrap_or((0, 0));
         Ok(BagSummary {
@@ -369,64 +360,38 @@ impl BagWriter {
         })
     }
 
-    /// rosbag2_storage's `BagMetadata` (version 9) in yaml-cpp's key order
-    /// (rosbag2_storage/include/rosbag2_storage/yaml.hpp, `convert<BagMetadata>::encode`).
-    fn metadata(&self, offered: &[Vec<OfferedQos>], custom_data: &[(String, String)]) -> Yaml {
-        let (start, end) = self.bounds.unwrap_or((0, 0));
-        let duration = Yaml::map([("nanoseconds", Yaml::int(end - start))]);
-        let starting = Yaml::map([("nanoseconds_since_epoch", Yaml::int(start))]);
+    /// rosbag2_storage's `BagMetadata` (version 9) of what was recorded.
+    fn metadata(
+        &self,
+        offered: &[Vec<OfferedQos>],
+        custom_data: &[(String, String)],
+    ) -> BagMetadata {
         let topics = self
             .topics
             .iter()
             .enumerate()
-            .map(|(i, t)| {
-                let o = offered.get(i).map(Vec::as_slice).unwrap_or_default();
-                Yaml::map([
-                    (
-                        "topic_metadata",
-                        Yaml::map([
-                            ("name", Yaml::str(&t.topic.name)),
-                            ("type", Yaml::str(t.topic.spec.type_name)),
-                            ("serialization_format", Yaml::str("cdr")),
-                            ("offered_qos_profiles", profiles_yaml(o)),
-                            ("type_description_hash", Yaml::str(t.topic.spec.type_hash)),
-                        ]),
+            .map(|(i, t)| TopicWithCount {
+                topic_metadata: TopicMetadata {
+                    name: t.topic.name.clone(),
+                    type_name: t.topic.spec.type_name.into(),
+                    serialization_format: "cdr".into(),
+                    offered_qos_profiles: profiles(
+                        offered.get(i).map(Vec::as_slice).unwrap_or_default(),
                     ),
-                    ("message_count", Yaml::int(t.count)),
-                ])
+                    type_description_hash: t.topic.spec.type_hash.into(),
+                },
+                message_count: t.count,
             })
             .collect();
-        let custom = if custom_data.is_empty() {
-            Yaml::Null
-        } else {
-            Yaml::map(custom_data.iter().map(|(k, v)| (k.clone(), Yaml::str(v))))
-        };
-        Yaml::map([
-            ("version", Yaml::int(METADATA_VERSION)),
-            ("storage_identifier", Yaml::str("mcap")),
-            ("duration", duration.clone()),
-            ("starting_time", starting.clone()),
-            ("message_count", Yaml::int(self.total)),
-            ("topics_with_message_count", Yaml::Seq(topics)),
-            // rosbag2-level compression: none (the MCAP chunks are zstd, a storage detail).
-            ("compression_format", Yaml::str("")),
-            ("compression_mode", Yaml::str("")),
-            (
-                "relative_file_paths",
-                Yaml::Seq(vec![Yaml::str(&self.file_name)]),
-            ),
-            (
-                "files",
-                Yaml::Seq(vec![Yaml::map([
-                    ("path", Yaml::str(&self.file_name)),
-                    ("starting_time", starting),
-                    ("duration", duration),
-                    ("message_count", Yaml::int(self.total)),
-                ])]),
-            ),
-            ("custom_data", custom),
-            ("ros_distro", Yaml::str(&self.opts.ros_distro)),
-        ])
+        let custom = (!custom_data.is_empty()).then(|| custom_data.iter().cloned().collect());
+        BagMetadata::new(
+            &self.file_name,
+            topics,
+            self.total,
+            self.bounds,
+            custom,
+            self.opts.ros_distro.clone(),
+        )
     }
 }
 
@@ -435,31 +400,11 @@ fn mcap_library() -> &'static str {
     mcap::LIBRARY_IDENTIFIER
 }
 
-/// Writes `path` via a temporary file in the same directory, fsync, rename, directory fsync.
-pub fn write_atomically(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
-    let dir = path.parent().unwrap_or(Path::new("."));
-    let tmp = dir.join(format!(
-        ".{}.tmp",
-        path.file_name().and_then(|n| n.to_str()).unwrap_or("file")
-    ));
-    let result = (|| -> std::io::Result<()> {
-        let mut f = File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-        drop(f);
-        fs::rename(&tmp, path)?;
-        File::open(dir)?.sync_all()
-    })();
-    if result.is_err() {
-        let _ = fs::remove_file(&tmp);
-    }
-    result.with_context(|| format!("cannot write {}", path.display()))
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::topics;
+    use kohonav_bag::metadata::METADATA_FILE;
 
     fn scratch(name: &str) -> PathBuf {
         let d = std::env::temp_dir().join(format!(
@@ -518,8 +463,19 @@ mod tests {
         assert!(meta.starts_with(
             "rosbag2_bagfile_information:\n  version: 9\n  storage_identifier: mcap\n"
         ));
-        assert!(meta.contains("  relative_file_paths:\n    - mybag_0.mcap\n"));
-        assert!(meta.contains("  custom_data:\n    k: \"0\"\n  ros_distro: "));
+        assert!(
+            meta.contains("  relative_file_paths:\n  - mybag_0.mcap\n"),
+            "{meta}"
+        );
+        assert!(
+            meta.contains("  custom_data:\n    k: '0'\n  ros_distro: "),
+            "{meta}"
+        );
+        let read = MetadataFile::read(&dir)
+            .unwrap()
+            .rosbag2_bagfile_information;
+        assert_eq!(read.message_count, 6);
+        assert_eq!(read.topics_with_message_count.len(), 9);
         // A bag directory that is not empty is refused.
         let err = BagWriter::create(&dir, vec![], BagOptions::default())
             .err()

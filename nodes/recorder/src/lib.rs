@@ -17,9 +17,7 @@
 pub mod bag;
 pub mod qos;
 pub mod raw;
-pub mod recover;
 pub mod topics;
-pub mod yaml;
 
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering::Relaxed};

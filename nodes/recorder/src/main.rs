@@ -1,8 +1,8 @@
 //! `kohonav_recorder`: the ROS 2 node `recorder`. Records the kohonav robot and world topics
 //! into a rosbag2-style bag directory (metadata.yaml + `<bagname>_0.mcap`).
 //!
-//! `kohonav_recorder recover BAGDIR` finishes the bag of a recorder that died (see
-//! `kohonav_recorder::recover`).
+//! `kohonav_recorder recover BAGDIR` finishes the bag of a recorder that died: an alias of
+//! `kohonav bag recover BAG` (both call `kohonav_bag::recover`).
 //!
 //! Exit status: 0 when the bag was finished (dropped messages are reported, not an error),
 //! 1 on an error (bag not creatable or writable, DDS set-up failed), 2 on bad arguments,
@@ -56,7 +56,8 @@ fn seconds(s: f64, what: &str) -> Result<Duration, String> {
         .map_err(|_| format!("--{what}: {s} is not a duration in seconds"))
 }
 
-/// `kohonav_recorder recover BAGDIR`: finishes the bag of a recorder that died.
+/// `kohonav_recorder recover BAGDIR`: finishes the bag of a recorder that died (an alias of
+/// `kohonav bag recover`).
 #[derive(Parser, Debug)]
 #[command(
     name = "kohonav_recorder recover",
@@ -75,7 +76,7 @@ struct RecoverArgs {
 fn recover(args: impl Iterator<Item = std::ffi::OsString>) -> ExitCode {
     let args =
         RecoverArgs::parse_from(std::iter::once("kohonav_recorder recover".into()).chain(args));
-    match kohonav_recorder::recover::recover(&args.bagdir) {
+    match kohonav_bag::recover::recover(&args.bagdir) {
         Ok(r) => {
             eprint!("{}", r.text());
             if args.json {

@@ -12,10 +12,13 @@
 use rustdds::discovery::DiscoveredWriterData;
 use rustdds::policy::{Durability, Liveliness, Reliability};
 
-use crate::yaml::Yaml;
+use kohonav_bag::metadata::{QosDuration, QosProfile};
 
 /// rmw's RMW_DURATION_INFINITE, as rosbag2 writes it.
-pub const INFINITE: (i64, i64) = (9_223_372_036, 854_775_807);
+pub const INFINITE: (i64, i64) = (
+    kohonav_bag::metadata::INFINITE.sec,
+    kohonav_bag::metadata::INFINITE.nsec,
+);
 
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct OfferedQos {
@@ -78,30 +81,26 @@ impl OfferedQos {
         }
     }
 
-    pub fn to_yaml(&self) -> Yaml {
-        let t = |(sec, nsec): (i64, i64)| {
-            Yaml::map([("sec", Yaml::int(sec)), ("nsec", Yaml::int(nsec))])
-        };
-        Yaml::map([
-            ("history", Yaml::str(self.history)),
-            ("depth", Yaml::int(self.depth)),
-            ("reliability", Yaml::str(self.reliability)),
-            ("durability", Yaml::str(self.durability)),
-            ("deadline", t(self.deadline)),
-            ("lifespan", t(self.lifespan)),
-            ("liveliness", Yaml::str(self.liveliness)),
-            (
-                "liveliness_lease_duration",
-                t(self.liveliness_lease_duration),
-            ),
-            ("avoid_ros_namespace_conventions", Yaml::Bool(false)),
-        ])
+    /// The profile as metadata.yaml and the channel metadata store it.
+    pub fn to_profile(&self) -> QosProfile {
+        let t = |(sec, nsec): (i64, i64)| QosDuration { sec, nsec };
+        QosProfile {
+            history: self.history.into(),
+            depth: self.depth,
+            reliability: self.reliability.into(),
+            durability: self.durability.into(),
+            deadline: t(self.deadline),
+            lifespan: t(self.lifespan),
+            liveliness: self.liveliness.into(),
+            liveliness_lease_duration: t(self.liveliness_lease_duration),
+            avoid_ros_namespace_conventions: false,
+        }
     }
 }
 
-/// A list of offers as YAML (a sequence; `[]` when empty).
-pub fn profiles_yaml(profiles: &[OfferedQos]) -> Yaml {
-    Yaml::Seq(profiles.iter().map(OfferedQos::to_yaml).collect())
+/// A list of offers as rosbag2 stores them.
+pub fn profiles(offered: &[OfferedQos]) -> Vec<QosProfile> {
+    offered.iter().map(OfferedQos::to_profile).collect()
 }
 
 /// The offers of every publisher seen so far on each recorded topic, in discovery order. A
@@ -156,12 +155,12 @@ mod tests {
             liveliness: "automatic",
             liveliness_lease_duration: INFINITE,
         };
-        let text = profiles_yaml(&[q]).to_text(false);
+        let text = QosProfile::list_to_yaml(&profiles(&[q])).unwrap();
         assert_eq!(
             text,
             "- history: unknown\n  depth: 0\n  reliability: reliable\n  durability: transient_local\n  deadline:\n    sec: 9223372036\n    nsec: 854775807\n  lifespan:\n    sec: 9223372036\n    nsec: 854775807\n  liveliness: automatic\n  liveliness_lease_duration:\n    sec: 9223372036\n    nsec: 854775807\n  avoid_ros_namespace_conventions: false"
         );
-        assert_eq!(profiles_yaml(&[]).to_text(false), "[]");
+        assert_eq!(QosProfile::list_to_yaml(&profiles(&[])).unwrap(), "[]");
         assert_eq!(
             duration(Some(rustdds::Duration::from_millis(1500))),
             (1, 500_000_000)
