@@ -14,7 +14,8 @@
 //!   targets, pose).
 //! * [`logging`]: a tiny stderr logger for the `log` records of the nodes, ros2-client and
 //!   rustdds.
-//! * [`fsutil::atomic_write`]: write-fsync-rename-fsync for state and summary files.
+//! * [`fsutil::atomic_write`]: write-fsync-rename-fsync for state and summary files
+//!   (kohonav_bag's, re-exported).
 
 pub mod convert;
 pub mod dds;
