@@ -16,7 +16,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
 use futures::StreamExt;
-use kohonav::bag::{Bag, Record};
+use kohonav_bag::{Bag, Record};
 use kohonav_msgs::geometry_msgs::{PoseArray, PoseStamped};
 use kohonav_msgs::nav_msgs::OccupancyGrid;
 use kohonav_msgs::{Beacon, Move, Outcome, RosMessage, SensorReading, decode};
@@ -173,30 +173,26 @@ pub fn recorded_qos(bag: &Bag, spec: &TopicSpec) -> QosProfile {
     else {
         return q;
     };
-    // The first profile's top-level fields ("- key: value" or "  key: value").
-    let field = |name: &str| {
-        yaml.lines()
-            .map(|l| l.trim_start_matches(['-', ' ']))
-            .find_map(|l| {
-                l.strip_prefix(name)?
-                    .strip_prefix(':')
-                    .map(|v| v.trim().to_string())
-            })
+    // The first profile; channel metadata that does not parse leaves the protocol's.
+    let Some(offered) = kohonav_bag::metadata::QosProfile::parse_list(yaml)
+        .ok()
+        .and_then(|list| list.into_iter().next())
+    else {
+        return q;
     };
-    match field("reliability").as_deref() {
-        Some("best_effort") => q = q.reliability_best_effort(),
-        Some("reliable") => q = q.reliability_reliable(WhenFull::DEFAULT),
+    match offered.reliability.as_str() {
+        "best_effort" => q = q.reliability_best_effort(),
+        "reliable" => q = q.reliability_reliable(WhenFull::DEFAULT),
         _ => {}
     }
-    match field("durability").as_deref() {
-        Some("transient_local") => q = q.durability(Durability::TransientLocal),
-        Some("volatile") => q = q.durability(Durability::Volatile),
+    match offered.durability.as_str() {
+        "transient_local" => q = q.durability(Durability::TransientLocal),
+        "volatile" => q = q.durability(Durability::Volatile),
         _ => {}
     }
-    if field("history").as_deref() == Some("keep_last")
-        && let Some(depth) = field("depth")
-            .and_then(|d| d.parse::<usize>().ok())
-            .filter(|&d| d > 0)
+    if offered.history == "keep_last"
+        && let Ok(depth) = usize::try_from(offered.depth)
+        && depth > 0
     {
         q = q.history(History::KeepLast { depth });
     }
