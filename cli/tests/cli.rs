@@ -810,3 +810,113 @@ fn a_closed_stdout_ends_quietly() {
     // 13: SIGPIPE on Linux.
     assert_eq!(out.status.signal(), Some(13), "{:?}: {err}", out.status);
 }
+
+/// `kohonav bag recover` on a copy of a sample bag cut inside its last chunk, as a recorder
+/// killed mid-chunk leaves it (no summary, footer or metadata.yaml): the recovered bag reads
+/// back with `bag info`, holds the sample's messages up to the last whole chunk unchanged, and
+/// loses only the cut chunk.
+#[test]
+fn bag_recover_completes_a_truncated_sample_bag() {
+    let sample = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../bags/samples/fixed-seed1-rate100/bag/bag_0.mcap");
+    let bytes = std::fs::read(&sample).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().expect("a summary");
+    let last = summary
+        .chunk_indexes
+        .iter()
+        .max_by_key(|c| c.chunk_start_offset)
+        .unwrap();
+    assert!(
+        summary.chunk_indexes.len() > 2,
+        "the sample has several chunks"
+    );
+    let last_start = last.chunk_start_offset as usize;
+    let cut = last_start + last.chunk_length as usize / 2;
+    // What the mcap crate's streaming reader reads before the cut chunk.
+    let kept: usize = mcap::MessageStream::new(&bytes[..last_start])
+        .unwrap()
+        .take_while(Result::is_ok)
+        .count();
+    assert!(kept > 0);
+
+    let dir = std::env::temp_dir().join(format!("kohonav-recover-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let bag = dir.join("bag");
+    std::fs::create_dir_all(&bag).unwrap();
+    std::fs::write(bag.join("bag_0.mcap"), &bytes[..cut]).unwrap();
+    let bag_arg = bag.to_str().unwrap();
+    let info = kohonav(&["bag", "info", bag_arg]);
+    assert!(!info.status.success(), "the cut bag is refused");
+    assert!(String::from_utf8_lossy(&info.stderr).contains("truncated"));
+
+    let r = json_of(&kohonav(&["bag", "recover", bag_arg, "--json"]));
+    assert_eq!(r["intact"], false, "{r}");
+    assert_eq!(r["messages"], kept, "{r}");
+    assert_eq!(r["chunks_read"], summary.chunk_indexes.len() - 1, "{r}");
+    assert_eq!(r["original_bytes"], cut, "{r}");
+    assert_eq!(r["kept_bytes"], last_start, "{r}");
+    assert_eq!(r["dropped_bytes"], cut - last_start, "{r}");
+
+    let recovered = json_of(&kohonav(&["bag", "info", bag_arg, "--json"]));
+    let original = json_of(&kohonav(&[
+        "bag",
+        "info",
+        sample.to_str().unwrap(),
+        "--json",
+    ]));
+    assert_eq!(recovered["messages"], kept);
+    let count = |info: &Value, topic: &str| {
+        info["topics"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|t| t["topic"] == topic)
+            .map_or(0, |t| t["count"].as_u64().unwrap())
+    };
+    for t in recovered["topics"].as_array().unwrap() {
+        let topic = t["topic"].as_str().unwrap();
+        assert!(
+            count(&recovered, topic) <= count(&original, topic),
+            "{topic}"
+        );
+    }
+    // The messages kept are the sample's first ones, unchanged.
+    let (a, b) = (
+        kohonav::bag::Bag::open(&bag).unwrap(),
+        kohonav::bag::Bag::open(&sample).unwrap(),
+    );
+    assert_eq!(a.records.len(), kept);
+    for (got, want) in a.records.iter().zip(&b.records) {
+        assert_eq!(
+            (
+                &got.topic,
+                got.log_time,
+                got.publish_time,
+                got.sequence,
+                &got.data
+            ),
+            (
+                &want.topic,
+                want.log_time,
+                want.publish_time,
+                want.sequence,
+                &want.data
+            )
+        );
+    }
+    // metadata.yaml was written with the real counts.
+    let meta = kohonav_bag::metadata::MetadataFile::read(&bag)
+        .unwrap()
+        .rosbag2_bagfile_information;
+    assert_eq!(meta.message_count, kept as u64);
+    let per_topic: u64 = meta
+        .topics_with_message_count
+        .iter()
+        .map(|t| t.message_count)
+        .sum();
+    assert_eq!(per_topic, kept as u64);
+    // A complete bag is left as it is.
+    let again = json_of(&kohonav(&["bag", "recover", bag_arg, "--json"]));
+    assert_eq!(again["intact"], true, "{again}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
