@@ -106,13 +106,14 @@ fn read_bag(bag: &Path, expect: Option<&Path>, no_loss: bool) -> Value {
 }
 
 fn custom(bag: &Path, key: &str) -> String {
-    let meta = std::fs::read_to_string(bag.join("metadata.yaml")).unwrap();
-    let prefix = format!("    kohonav_recorder.{key}: ");
-    meta.lines()
-        .find_map(|l| l.strip_prefix(&prefix))
-        .unwrap_or_else(|| panic!("no custom_data {key} in\n{meta}"))
-        .trim_matches('"')
-        .to_owned()
+    let meta = kohonav_bag::metadata::MetadataFile::read(bag)
+        .unwrap()
+        .rosbag2_bagfile_information;
+    meta.custom_data
+        .as_ref()
+        .and_then(|c| c.get(&format!("kohonav_recorder.{key}")))
+        .unwrap_or_else(|| panic!("no custom_data {key} in {meta:#?}"))
+        .clone()
 }
 
 #[test]

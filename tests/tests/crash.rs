@@ -685,22 +685,17 @@ fn read_bag(bag: &Path) -> Value {
     r
 }
 
-/// metadata.yaml's top-level `message_count` and the per-topic counts.
+/// metadata.yaml's top-level `message_count` and the sum of the per-topic counts.
 fn metadata_counts(bag: &Path) -> (u64, u64) {
-    let meta = std::fs::read_to_string(bag.join("metadata.yaml")).expect("metadata.yaml");
-    let total = meta
-        .lines()
-        .find_map(|l| l.strip_prefix("  message_count: "))
-        .and_then(|n| n.parse().ok())
-        .expect("message_count");
+    let meta = kohonav_bag::metadata::MetadataFile::read(bag)
+        .expect("metadata.yaml")
+        .rosbag2_bagfile_information;
     let per_topic = meta
-        .lines()
-        .skip_while(|l| !l.starts_with("  topics_with_message_count:"))
-        .take_while(|l| !l.starts_with("  compression_format:"))
-        .filter_map(|l| l.strip_prefix("      message_count: "))
-        .map(|n| n.parse::<u64>().expect("a count"))
+        .topics_with_message_count
+        .iter()
+        .map(|t| t.message_count)
         .sum();
-    (total, per_topic)
+    (meta.message_count, per_topic)
 }
 
 /// kill -9 the recorder while it records a flood: the truncated file is read up to its last
