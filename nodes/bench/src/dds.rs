@@ -12,6 +12,7 @@ use clap::Args;
 use kohonav_msgs::{Move, Outcome, SensorReading};
 use serde_json::{Value, json};
 
+use crate::pingpong::Shape;
 use crate::repo_root;
 use crate::stats::median;
 
@@ -211,29 +212,24 @@ impl Bench {
         Ok(c)
     }
 
-    /// One ping-pong run with `fan` replies per request: the client's RTT summary.
-    fn pingpong(&mut self, fan: usize) -> Result<Value> {
+    /// One ping-pong run of `shape`: the client's RTT summary.
+    fn pingpong(&mut self, shape: Shape) -> Result<Value> {
         let busy = self.quiet();
         let d = self.domain();
         let s = |v: &str| v.to_string();
-        let server = self.own(&[
-            s("pong-server"),
-            s("--domain"),
-            d.to_string(),
-            s("--fan"),
-            fan.to_string(),
-        ])?;
-        let mut server = self.spawn(&format!("pong-fan{fan}"), server, d)?;
-        let client = self.own(&[
-            s("ping-client"),
-            s("--domain"),
-            d.to_string(),
-            s("--fan"),
-            fan.to_string(),
-            s("--n"),
-            self.args.pings.to_string(),
-        ])?;
-        let name = format!("ping-fan{fan}");
+        let how = match shape {
+            Shape::Fan(fan) => vec![s("--fan"), fan.to_string()],
+            Shape::Step => vec![s("--step")],
+        };
+        let mut server = vec![s("pong-server"), s("--domain"), d.to_string()];
+        server.extend(how.iter().cloned());
+        let server = self.own(&server)?;
+        let mut server = self.spawn(&format!("pong-{}", shape.name()), server, d)?;
+        let mut client = vec![s("ping-client"), s("--domain"), d.to_string()];
+        client.extend(how);
+        client.extend([s("--n"), self.args.pings.to_string()]);
+        let client = self.own(&client)?;
+        let name = format!("ping-{}", shape.name());
         let mut client = self.spawn(&name, client, d)?;
         let st = client.wait(Duration::from_secs(120))?;
         let r = result_line(&self.work, self.run_no, &name)?;
@@ -610,10 +606,12 @@ pub fn run(args: DdsArgs) -> Result<()> {
     // Repetitions interleave the ping-pong floor and every lockstep case, so that a busy or a
     // quiet spell of the machine touches all of them alike.
     let mut rtt_runs: Vec<Value> = Vec::new();
+    let mut step_floor_runs: Vec<Value> = Vec::new();
     let mut case_runs: BTreeMap<String, Vec<Value>> = BTreeMap::new();
     for rep in 0..args.reps {
         eprintln!("rep {}/{}", rep + 1, args.reps);
-        rtt_runs.push(b.pingpong(1)?);
+        rtt_runs.push(b.pingpong(Shape::Fan(1))?);
+        step_floor_runs.push(b.pingpong(Shape::Step)?);
         for &case in &cases {
             let r = b.lockstep(case.0, case.1)?;
             case_runs.entry(label(case)).or_default().push(r);
@@ -637,6 +635,17 @@ pub fn run(args: DdsArgs) -> Result<()> {
         us(rtt_p99)
     );
     report["pingpong_rtt_us"] = json!({"median": rtt, "runs": rtt_meds, "p99": rtt_p99});
+    let floor_meds: Vec<f64> = step_floor_runs
+        .iter()
+        .filter_map(|r| r["median_us"].as_f64())
+        .collect();
+    let floor = median(&floor_meds);
+    println!(
+        "      a step's exchange with no work in it (outcome, three readings and the pose out on the protocol's topics, one move back): RTT median {} (runs {})",
+        us(floor),
+        join(&floor_meds, 0)
+    );
+    report["step_exchange_us"] = json!({"median": floor, "runs": floor_meds});
 
     // The fan-out breakdown: what each extra message of an exchange costs.
     let mut fan_medians = BTreeMap::new();
@@ -645,7 +654,11 @@ pub fn run(args: DdsArgs) -> Result<()> {
         for fan in 2..=args.max_fan.max(1) {
             let mut med = Vec::new();
             for _ in 0..args.reps.clamp(1, 3) {
-                med.push(b.pingpong(fan)?["median_us"].as_f64().unwrap_or(f64::NAN));
+                med.push(
+                    b.pingpong(Shape::Fan(fan))?["median_us"]
+                        .as_f64()
+                        .unwrap_or(f64::NAN),
+                );
             }
             let m = median(&med);
             println!(
@@ -661,10 +674,9 @@ pub fn run(args: DdsArgs) -> Result<()> {
             fan_medians.iter().map(|(f, m)| (*f as f64, *m)).unzip();
         let slope = ols_slope(&xs, &ys);
         println!(
-            "      each extra message per exchange: about {} (least-squares slope over 1..{} replies); 4 replies (a step's shape): {}",
+            "      each extra message per exchange: about {} (least-squares slope over 1..{} replies)",
             us(slope),
             args.max_fan,
-            fan_medians.get(&4).map_or("-".into(), |m| us(*m))
         );
         report["fan_out_us"] = json!(fan_medians);
         report["extra_message_us"] = json!(slope);
@@ -713,10 +725,11 @@ pub fn run(args: DdsArgs) -> Result<()> {
             _ => "(i)",
         };
         println!(
-            "{what} lockstep {name}: {m:.0} steps/s steady (runs {}), {} per step = {:.2} x RTT; whole run incl. start-up {:.0} steps/s; {:.0} steps per run",
+            "{what} lockstep {name}: {m:.0} steps/s steady (runs {}), {} per step = {:.2} x RTT = {:.2} x the step exchange; whole run incl. start-up {:.0} steps/s; {:.0} steps per run",
             join(&sps, 0),
             us(step_us),
             step_us / rtt,
+            step_us / floor,
             median(&whole),
             median(&steps)
         );
@@ -765,15 +778,19 @@ pub fn run(args: DdsArgs) -> Result<()> {
             }
         }
         rates.insert(name.clone(), m);
-        report["lockstep"][&name] = json!({"steps_per_s_median": m, "steps_per_s_runs": sps, "whole_run_steps_per_s_median": median(&whole), "step_us": step_us, "step_over_rtt": step_us / rtt, "recorder": loss, "runs": runs});
+        report["lockstep"][&name] = json!({"steps_per_s_median": m, "steps_per_s_runs": sps, "whole_run_steps_per_s_median": median(&whole), "step_us": step_us, "step_over_rtt": step_us / rtt, "step_over_step_exchange": step_us / floor, "recorder": loss, "runs": runs});
     }
 
     println!("\nsummary:");
     println!("  ping-pong RTT (the floor of one exchange): {}", us(rtt));
+    println!(
+        "  step exchange (the floor of a step: its messages, no work): {}",
+        us(floor)
+    );
     for (name, m) in &rates {
         let step_us = 1e6 / m;
         println!(
-            "  {name}: {m:.0} steps/s, {}/step; step/RTT {:.2} (target <= 1.5: {}); >= 2000 steps/s: {}",
+            "  {name}: {m:.0} steps/s, {}/step; step/RTT {:.2} (target <= 1.5: {}); step / step exchange {:.2}; >= 2000 steps/s: {}",
             us(step_us),
             step_us / rtt,
             if step_us / rtt <= 1.5 {
@@ -781,6 +798,7 @@ pub fn run(args: DdsArgs) -> Result<()> {
             } else {
                 "MISSED"
             },
+            step_us / floor,
             if *m >= 2000.0 { "met" } else { "MISSED" }
         );
     }

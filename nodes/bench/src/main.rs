@@ -3,9 +3,10 @@
 //!   cargo run --release -p kohonav_bench -- dds [--reps 5] [--steps 4000] [--rclpy-steps 2000]
 //!
 //! One invocation measures, with medians over `--reps` repetitions:
-//! 1. the Rust↔Rust ping-pong of one small message (two processes): the floor of one exchange;
-//!    and the same exchange with 2..5 replies per request, the shape of a step, so the slope is
-//!    what each extra message costs;
+//! 1. the Rust↔Rust ping-pong of one small message (two processes, set up as the nodes are):
+//!    the floor of one exchange; a step's exchange with no work in it (outcome, three readings
+//!    and the pose out on the protocol's topics, one move back): the floor of a step; and the
+//!    exchange with 2..5 replies per request, so the slope is what each extra message costs;
 //! 2. lockstep steps/s of `kohonav_simulator` + `kohonav_controller` (fixed and kohonen);
 //! 3. the same loop with the rclpy controller `tests/py/fixed_controller.py`;
 //! 4. the recorder recording the lockstep run: recorded vs published per topic.
@@ -44,13 +45,16 @@ enum Cmd {
     Dds(dds::DdsArgs),
     /// A long lockstep run (simulator + controller + recorder): RSS, step-rate trend, loss.
     Soak(soak::SoakArgs),
-    /// Peer process: answers /bench/cmd with `fan` replies (started by `dds`).
+    /// Peer process: answers /bench/cmd with `fan` replies, or with `--step` a Move on
+    /// /robot/cmd_move with a step's messages (started by `dds`).
     #[command(hide = true)]
     PongServer {
         #[arg(long)]
         domain: u16,
         #[arg(long, default_value_t = 1)]
         fan: usize,
+        #[arg(long)]
+        step: bool,
     },
     /// Peer process: an instrumented Rust controller (fixed behaviour) for the lockstep loop,
     /// prints `RESULT {json}` with where a step's time goes.
@@ -71,6 +75,8 @@ enum Cmd {
         domain: u16,
         #[arg(long, default_value_t = 1)]
         fan: usize,
+        #[arg(long)]
+        step: bool,
         #[arg(long, default_value_t = 300)]
         warmup: usize,
         #[arg(long, default_value_t = 2000)]
@@ -150,10 +156,9 @@ fn ensure_loopback_namespace() -> Result<()> {
     std::process::exit(status.code().unwrap_or(1));
 }
 
+/// The peers run on the nodes' runtime, so they pay what a node pays.
 fn runtime() -> Result<tokio::runtime::Runtime> {
-    Ok(tokio::runtime::Builder::new_multi_thread()
-        .enable_all()
-        .build()?)
+    Ok(kohonav_node::runtime()?)
 }
 
 fn main() -> Result<()> {
@@ -163,7 +168,9 @@ fn main() -> Result<()> {
     match cli.command {
         Cmd::Dds(args) => dds::run(args),
         Cmd::Soak(args) => soak::run(args),
-        Cmd::PongServer { domain, fan } => runtime()?.block_on(pingpong::server(domain, fan)),
+        Cmd::PongServer { domain, fan, step } => {
+            runtime()?.block_on(pingpong::server(domain, pingpong::Shape::new(fan, step)?))
+        }
         Cmd::ProbeController { domain, seed, idle } => {
             let r = runtime()?.block_on(probe::controller(
                 domain,
@@ -176,14 +183,16 @@ fn main() -> Result<()> {
         Cmd::PingClient {
             domain,
             fan,
+            step,
             warmup,
             n,
         } => {
-            let rtts = runtime()?.block_on(pingpong::client(domain, fan, warmup, n))?;
+            let shape = pingpong::Shape::new(fan, step)?;
+            let rtts = runtime()?.block_on(pingpong::client(domain, shape, warmup, n))?;
             let s = stats::Summary::of(&rtts);
             println!(
                 "RESULT {}",
-                serde_json::json!({"fan": fan, "n": rtts.len(), "median_us": s.median, "p90_us": s.p90, "p99_us": s.p99, "min_us": s.min, "max_us": s.max, "mean_us": s.mean})
+                serde_json::json!({"shape": shape.name(), "n": rtts.len(), "median_us": s.median, "p90_us": s.p90, "p99_us": s.p99, "min_us": s.min, "max_us": s.max, "mean_us": s.mean})
             );
             Ok(())
         }

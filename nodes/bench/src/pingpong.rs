@@ -1,172 +1,282 @@
-//! Rust↔Rust exchange over DDS, the floor a lockstep step is measured against.
+//! Rust↔Rust exchanges over DDS, the floors a lockstep step is measured against.
 //!
-//! `client` publishes `Move{step: k}` on `/bench/cmd`; `server` answers each with `fan`
-//! `SensorReading{step: k}`, one on each of `/bench/reply0..fan`; the client waits for all of
-//! them before it sends `k+1`. `fan = 1` is the plain ping-pong of one small message each way;
-//! `fan = 4` has the shape of a lockstep step (three readings and an outcome one way, one move
-//! back), so the slope over `fan` is what each extra message of a step costs.
+//! `client` publishes `Move{step: k}`; `server` answers it and the client waits for every
+//! answer before it sends `k+1`. Two shapes:
 //!
-//! Same set-up as the nodes: ros2-client on a loopback-only rustdds participant, reliable,
-//! volatile, keep last 100 (the contract's step QoS), one pinned `async_stream()` per
-//! subscription, a multi-thread tokio runtime.
+//! * [`Shape::Fan`]`(n)`: `n` `SensorReading{step: k}`, one on each of `/bench/reply0..n`, to a
+//!   `Move` on `/bench/cmd`. `Fan(1)` is the plain ping-pong of one small message each way;
+//!   the slope over `n` is what each extra message of an exchange costs.
+//! * [`Shape::Step`]: a lockstep step with no work in it. The server plays the simulator: to
+//!   `Move{k}` on `/robot/cmd_move` it publishes `Outcome{k}`, the three
+//!   `SensorReading{k+1}` and the `PoseStamped`, in the simulator's order, on the protocol's
+//!   topics. The client plays the controller: it reads the outcome and the three readings (not
+//!   the pose, as the controller does not) and sends `Move{k+1}`.
+//!
+//! Both peers are set up as a kohonav node is, so the floor is what a node pays: a
+//! [`RosNode`] (the nodes' loopback-only context, rosout on), [`qos::step`] for every topic,
+//! the nodes' [`RenewingPublisher`] (a blocking write) on both sides, one pinned
+//! `async_stream()` per subscription, on [`kohonav_node::runtime`] (started in `main.rs`).
 
-use std::net::{IpAddr, Ipv4Addr};
-use std::pin::pin;
+use std::pin::Pin;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context as _, Result, bail};
-use futures::StreamExt;
-use kohonav_msgs::builtin_interfaces::Time;
-use kohonav_msgs::std_msgs::Header;
-use kohonav_msgs::{Move, RosMessage, SensorReading};
-use ros2_client::qos::{Durability, History, WhenFull};
-use ros2_client::{
-    Context, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile,
-    Subscription,
-};
-use serde::Serialize;
+use futures::{Stream, StreamExt};
+use kohonav_msgs::geometry_msgs::PoseStamped;
+use kohonav_msgs::{Move, Outcome, SensorReading};
+use kohonav_node::convert::{move_msg, outcome_msg, pose_msg, reading_msg};
+use kohonav_node::shutdown::Shutdown;
+use kohonav_node::{DdsConfig, RenewingPublisher, RosNode, Warnings, qos, topics};
+use ros2_client::{NodeOptions, Subscription};
+use sim_world::{Readings, World, WorldConfig};
 
 pub const STOP: u64 = u64::MAX;
 
-/// Reliable, volatile, keep last 100.
-pub fn step_qos() -> QosProfile {
-    QosProfile::publisher_default()
-        .reliability_reliable(WhenFull::DEFAULT)
-        .durability(Durability::Volatile)
-        .history(History::KeepLast { depth: 100 })
+/// What one request is answered with.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Shape {
+    /// `n` SensorReadings on `/bench/reply0..n`.
+    Fan(usize),
+    /// A lockstep step's messages on the protocol's topics.
+    Step,
 }
 
-pub fn loopback_context(domain: u16) -> Result<Context> {
-    let dp = rustdds::DomainParticipantBuilder::new(domain)
-        .with_only_networks([IpAddr::V4(Ipv4Addr::LOCALHOST)])
-        .build()
-        .context("DDS participant")?;
-    Context::from_domain_participant(dp).context("ros2-client context")
+impl Shape {
+    /// `--step` wins over `--fan`.
+    pub fn new(fan: usize, step: bool) -> Result<Shape> {
+        match (step, fan) {
+            (true, _) => Ok(Shape::Step),
+            (false, 0) => bail!("--fan must be at least 1"),
+            (false, n) => Ok(Shape::Fan(n)),
+        }
+    }
+
+    pub fn name(self) -> String {
+        match self {
+            Shape::Fan(n) => format!("fan{n}"),
+            Shape::Step => "step".into(),
+        }
+    }
 }
 
-fn type_of<T: RosMessage>() -> MessageTypeName {
-    MessageTypeName::new(T::PACKAGE, T::NAME)
+const CMD: &str = "/bench/cmd";
+
+fn reply_topic(i: usize) -> String {
+    format!("/bench/reply{i}")
 }
 
-struct Endpoints {
-    node: Node,
-    cmd_pub: Option<Publisher<Move>>,
-    cmd_sub: Option<Subscription<Move>>,
-    reply_pubs: Vec<Publisher<SensorReading>>,
-    reply_subs: Vec<Subscription<SensorReading>>,
+/// The nodes' options (rosout on, as [`kohonav_node::read_only_parameters`] sets it), with
+/// no parameters.
+fn node_options() -> NodeOptions {
+    kohonav_node::read_only_parameters("bench peer", vec![])
 }
 
-fn endpoints(ctx: &Context, server: bool, fan: usize) -> Result<Endpoints> {
-    let q = step_qos();
-    let node = ctx.new_node(
-        NodeName::new("/bench", if server { "pong" } else { "ping" })?,
-        NodeOptions::new().enable_rosout(false),
-    )?;
-    let cmd = node.create_topic(&Name::new("/bench", "cmd")?, type_of::<Move>(), &q)?;
-    let mut e = Endpoints {
-        cmd_pub: None,
-        cmd_sub: None,
-        reply_pubs: vec![],
-        reply_subs: vec![],
-        node,
+fn ros_node(domain: u16, name: &str) -> Result<RosNode> {
+    RosNode::new(&DdsConfig::local(domain), name, node_options())
+        .with_context(|| format!("creating the {name} node"))
+}
+
+/// The server's answer to one `Move`.
+enum Replies {
+    Fan(Vec<RenewingPublisher<SensorReading>>),
+    Step(Box<StepReplies>),
+}
+
+/// The simulator's step writers.
+struct StepReplies {
+    outcome: RenewingPublisher<Outcome>,
+    sensors: [RenewingPublisher<SensorReading>; 3],
+    pose: RenewingPublisher<PoseStamped>,
+    /// A real world, so the messages have a real step's content and size.
+    world: World,
+    readings: Readings,
+}
+
+impl Replies {
+    fn new(node: &mut RosNode, shape: Shape) -> Result<Replies> {
+        let q = qos::step();
+        Ok(match shape {
+            Shape::Fan(n) => Replies::Fan(
+                (0..n)
+                    .map(|i| RenewingPublisher::new(node, &reply_topic(i), q.clone()))
+                    .collect::<kohonav_node::Result<_>>()?,
+            ),
+            Shape::Step => {
+                let mut world = World::generate(
+                    &WorldConfig::default(),
+                    &mut sim_world::rng::rng_from_seed(1),
+                )?;
+                let readings = world.observe();
+                Replies::Step(Box::new(StepReplies {
+                    outcome: RenewingPublisher::new(node, topics::OUTCOME, q.clone())?,
+                    sensors: [
+                        RenewingPublisher::new(node, topics::SENSOR_LEFT, q.clone())?,
+                        RenewingPublisher::new(node, topics::SENSOR_AHEAD, q.clone())?,
+                        RenewingPublisher::new(node, topics::SENSOR_RIGHT, q.clone())?,
+                    ],
+                    pose: RenewingPublisher::new(node, topics::POSE, q)?,
+                    world,
+                    readings,
+                }))
+            }
+        })
+    }
+
+    /// Publishes the answer to `Move{k}`, as the simulator orders a step's messages.
+    fn answer(&mut self, node: &mut RosNode, k: u64, warnings: &mut Warnings) {
+        let stamp = kohonav_node::now();
+        match self {
+            Replies::Fan(pubs) => {
+                for (i, p) in pubs.iter_mut().enumerate() {
+                    let frame = SensorReading::FRAME_IDS[i % 3];
+                    let m = SensorReading::seen(stamp, frame, k, SensorReading::WALL, 3.0, 40.0);
+                    p.publish(node, m, warnings);
+                }
+            }
+            Replies::Step(r) => {
+                let StepReplies {
+                    outcome,
+                    sensors,
+                    pose,
+                    world,
+                    readings,
+                } = &mut **r;
+                let range = world.sensor_range() as f32;
+                let o = outcome_msg(sim_world::Outcome::Nothing, k, 40, stamp);
+                outcome.publish(node, o, warnings);
+                for (i, p) in sensors.iter_mut().enumerate() {
+                    let m = reading_msg(readings[i], i, k.wrapping_add(1), range, stamp);
+                    p.publish(node, m, warnings);
+                }
+                pose.publish(node, pose_msg(world, stamp), warnings);
+            }
+        }
+    }
+}
+
+/// Answers every command until it gets [`STOP`] or a signal.
+pub async fn server(domain: u16, shape: Shape) -> Result<()> {
+    let mut shutdown = Shutdown::install()?;
+    let mut node = ros_node(domain, "bench_pong")?;
+    let cmd_topic = match shape {
+        Shape::Fan(_) => CMD,
+        Shape::Step => topics::CMD_MOVE,
     };
-    let mut replies = Vec::new();
-    for i in 0..fan {
-        let name = Name::new("/bench", &format!("reply{i}"))?;
-        replies.push(e.node.create_topic(&name, type_of::<SensorReading>(), &q)?);
-    }
-    if server {
-        e.cmd_sub = Some(e.node.create_subscription(&cmd, Some(q.clone()))?);
-        for t in &replies {
-            e.reply_pubs
-                .push(e.node.create_publisher(t, Some(q.clone()))?);
-        }
-    } else {
-        e.cmd_pub = Some(e.node.create_publisher(&cmd, Some(q.clone()))?);
-        for t in &replies {
-            e.reply_subs
-                .push(e.node.create_subscription(t, Some(q.clone()))?);
-        }
-    }
-    Ok(e)
-}
-
-fn reading(step: u64, i: usize) -> SensorReading {
-    let frame = ["left", "ahead", "right", "outcome", "pose", "extra"][i.min(5)];
-    SensorReading::seen(Time::default(), frame, step, SensorReading::WALL, 3.0, 40.0)
-}
-
-fn mv(step: u64) -> Move {
-    Move {
-        header: Header::new(Time::default(), ""),
-        step,
-        r#move: Move::AHEAD,
-    }
-}
-
-async fn publish<T: Serialize>(p: &Publisher<T>, m: T) -> Result<()> {
-    p.async_publish(m)
-        .await
-        .map_err(|e| anyhow::anyhow!("publish: {e}"))
-}
-
-/// Answers every command with `fan` replies until it gets [`STOP`] or a signal.
-pub async fn server(domain: u16, fan: usize) -> Result<()> {
-    let ctx = loopback_context(domain)?;
-    let mut e = endpoints(&ctx, true, fan)?;
-    let spinner = tokio::spawn(e.node.spinner()?.spin());
+    let cmd_sub = node.subscription::<Move>(cmd_topic, qos::step())?;
+    let mut replies = Replies::new(&mut node, shape)?;
+    let mut warnings = Warnings::new("bench pong");
     {
-        let sub = e.cmd_sub.as_ref().unwrap();
-        let mut cmds = pin!(sub.async_stream());
-        let mut stop = pin!(shutdown_signal());
+        let mut cmds = std::pin::pin!(cmd_sub.async_stream());
         loop {
             let m = tokio::select! {
-                _ = &mut stop => break,
-                m = cmds.next() => match m { Some(Ok((m, _))) => m, Some(Err(err)) => bail!("server read: {err:?}"), None => break },
+                _ = shutdown.recv() => break,
+                m = cmds.next() => match m {
+                    Some(Ok((m, _))) => m,
+                    Some(Err(err)) => bail!("server read: {err:?}"),
+                    None => break,
+                },
             };
-            for (i, p) in e.reply_pubs.iter().enumerate() {
-                publish(p, reading(m.step, i)).await?;
-            }
+            replies.answer(&mut node, m.step, &mut warnings);
             if m.step == STOP {
                 tokio::time::sleep(Duration::from_millis(200)).await;
                 break;
             }
         }
     }
-    drop(e.reply_pubs);
-    drop(e.cmd_sub);
-    drop(e.node);
-    let _ = tokio::time::timeout(Duration::from_secs(2), spinner).await;
+    drop(replies);
+    drop(cmd_sub);
+    node.shutdown(Duration::from_secs(2)).await;
+    if warnings.sum() > 0 {
+        bail!("server: {:?}", warnings.totals());
+    }
     Ok(())
 }
 
+/// The step numbers arriving on one subscription, and the step expected there in answer to
+/// `Move{k}`: `k + offset`.
+struct Answers<'a> {
+    steps: Pin<Box<dyn Stream<Item = Result<u64>> + 'a>>,
+    offset: u64,
+}
+
+fn answers<'a, M>(sub: &'a Subscription<M>, step_of: fn(&M) -> u64, offset: u64) -> Answers<'a>
+where
+    M: serde::de::DeserializeOwned + 'static,
+{
+    Answers {
+        steps: Box::pin(sub.async_stream().map(move |r| match r {
+            Ok((m, _)) => Ok(step_of(&m)),
+            Err(e) => Err(anyhow::anyhow!("client read: {e:?}")),
+        })),
+        offset,
+    }
+}
+
+/// The client's subscriptions, kept alive while their streams are read: the outcome (step
+/// shape only) answers `Move{k}` with step `k`, the readings with `k + reading_offset`.
+struct Inputs {
+    outcome: Option<Subscription<Outcome>>,
+    readings: Vec<Subscription<SensorReading>>,
+    reading_offset: u64,
+}
+
 /// Round trips, sorted, in µs.
-pub async fn client(domain: u16, fan: usize, warmup: usize, n: usize) -> Result<Vec<f64>> {
-    let ctx = loopback_context(domain)?;
-    let mut e = endpoints(&ctx, false, fan)?;
-    let spinner = tokio::spawn(e.node.spinner()?.spin());
+pub async fn client(domain: u16, shape: Shape, warmup: usize, n: usize) -> Result<Vec<f64>> {
+    let mut node = ros_node(domain, "bench_ping")?;
+    let q = qos::step();
+    let (cmd_topic, inputs) = match shape {
+        Shape::Fan(k) => (
+            CMD,
+            Inputs {
+                outcome: None,
+                readings: (0..k)
+                    .map(|i| node.subscription(&reply_topic(i), q.clone()))
+                    .collect::<kohonav_node::Result<_>>()?,
+                reading_offset: 0,
+            },
+        ),
+        Shape::Step => (
+            topics::CMD_MOVE,
+            Inputs {
+                outcome: Some(node.subscription(topics::OUTCOME, q.clone())?),
+                readings: topics::SENSORS
+                    .iter()
+                    .map(|t| node.subscription(t, q.clone()))
+                    .collect::<kohonav_node::Result<_>>()?,
+                reading_offset: 1,
+            },
+        ),
+    };
+    let mut cmd = RenewingPublisher::<Move>::new(&mut node, cmd_topic, q)?;
+    let mut warnings = Warnings::new("bench ping");
     let rtts = {
-        let p = e.cmd_pub.as_ref().unwrap();
-        let mut streams: Vec<_> = e
-            .reply_subs
-            .iter()
-            .map(|s| Box::pin(s.async_stream()))
+        let mut streams: Vec<Answers> = (inputs.outcome.iter())
+            .map(|s| answers(s, |m: &Outcome| m.step, 0))
+            .chain(
+                inputs
+                    .readings
+                    .iter()
+                    .map(|s| answers(s, |m: &SensorReading| m.step, inputs.reading_offset)),
+            )
             .collect();
-        // Matching: publish step 0 until its replies come back (the first sample after a match
-        // may wait for a heartbeat), then drain duplicates.
+        let mut send = |node: &mut RosNode, warnings: &mut Warnings, k: u64| {
+            let m = move_msg(sim_world::Move::Ahead, k, kohonav_node::now());
+            cmd.publish(node, m, warnings);
+        };
+        // Matching: publish step 0 until every answer comes back (the first sample after a
+        // match may wait for a heartbeat), then drain duplicates.
         let t_match = Instant::now();
-        p.wait_for_subscription(&e.node).await;
         'first: loop {
-            publish(p, mv(0)).await?;
-            let mut got = 0;
-            while got < fan {
-                match tokio::time::timeout(Duration::from_millis(100), streams[got].next()).await {
-                    Ok(Some(Ok(_))) => got += 1,
-                    Ok(Some(Err(err))) => bail!("client read: {err:?}"),
+            send(&mut node, &mut warnings, 0);
+            for s in streams.iter_mut() {
+                match tokio::time::timeout(Duration::from_millis(100), s.steps.next()).await {
+                    Ok(Some(r)) => {
+                        r?;
+                    }
                     Ok(None) => bail!("stream closed"),
                     Err(_) => {
                         if t_match.elapsed() > Duration::from_secs(20) {
-                            bail!("no reply from the server within 20 s");
+                            bail!("no answer from the server within 20 s");
                         }
                         continue 'first;
                     }
@@ -175,7 +285,7 @@ pub async fn client(domain: u16, fan: usize, warmup: usize, n: usize) -> Result<
             break;
         }
         for s in streams.iter_mut() {
-            while tokio::time::timeout(Duration::from_millis(150), s.next())
+            while tokio::time::timeout(Duration::from_millis(150), s.steps.next())
                 .await
                 .is_ok()
             {}
@@ -183,13 +293,18 @@ pub async fn client(domain: u16, fan: usize, warmup: usize, n: usize) -> Result<
         let mut rtts = Vec::with_capacity(n);
         for step in 1..=(warmup + n) as u64 {
             let t0 = Instant::now();
-            publish(p, mv(step)).await?;
+            send(&mut node, &mut warnings, step);
             for s in streams.iter_mut() {
+                let want = step + s.offset;
+                // No timer per read (it would be part of what is measured): a lost answer
+                // hangs the client until `dds` gives up on it.
                 loop {
-                    match s.next().await {
-                        Some(Ok((m, _))) if m.step == step => break,
-                        Some(Ok(_)) => continue,
-                        Some(Err(err)) => bail!("client read: {err:?}"),
+                    match s.steps.next().await {
+                        Some(r) => {
+                            if r? == want {
+                                break;
+                            }
+                        }
                         None => bail!("stream closed"),
                     }
                 }
@@ -198,24 +313,17 @@ pub async fn client(domain: u16, fan: usize, warmup: usize, n: usize) -> Result<
                 rtts.push(t0.elapsed().as_secs_f64() * 1e6);
             }
         }
-        publish(p, mv(STOP)).await?;
+        send(&mut node, &mut warnings, STOP);
         tokio::time::sleep(Duration::from_millis(200)).await;
         rtts
     };
-    drop(e.cmd_pub);
-    drop(e.reply_subs);
-    drop(e.node);
-    let _ = tokio::time::timeout(Duration::from_secs(2), spinner).await;
+    drop(cmd);
+    drop(inputs);
+    node.shutdown(Duration::from_secs(2)).await;
+    if warnings.sum() > 0 {
+        bail!("client: {:?}", warnings.totals());
+    }
     let mut rtts = rtts;
     rtts.sort_by(f64::total_cmp);
     Ok(rtts)
-}
-
-pub async fn shutdown_signal() {
-    use tokio::signal::unix::{SignalKind, signal};
-    let mut term = signal(SignalKind::terminate()).expect("SIGTERM handler");
-    tokio::select! {
-        _ = tokio::signal::ctrl_c() => {}
-        _ = term.recv() => {}
-    }
 }

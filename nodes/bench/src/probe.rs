@@ -1,34 +1,29 @@
 //! An instrumented Rust controller for the lockstep loop (the fixed behaviour), to see where a
 //! step's time goes from the controller's side without touching `kohonav_controller`.
 //!
-//! Same pattern as a kohonav node: ros2-client on a loopback-only participant, the contract's
-//! topics and QoS, one pinned `async_stream()` per subscription in one `select!`. Per step `k`
+//! Set up as `kohonav_controller` is: a [`RosNode`] (the nodes' loopback-only context), the
+//! protocol's topics and QoS, one pinned `async_stream()` per subscription in one `select!`,
+//! the move sent through the nodes' [`RenewingPublisher`]. The simulator it runs against
+//! publishes a step's whole shape (outcome, three readings, pose). Per step `k`
 //! it notes when the first and the last of its four inputs (three readings of `k`, the
 //! outcome of `k-1`) arrived and when `Move{k}` went out; the medians over the run split a
 //! step into: move sent -> first input (the simulator's turn and the transport both ways),
 //! first -> last input (the four messages arriving one after another), last input -> move
-//! sent (the controller's own work and `async_publish`).
+//! sent (the controller's own work and the publish call).
 
 use std::collections::BTreeMap;
 use std::pin::pin;
 use std::time::{Duration, Instant};
 
-use anyhow::{Result, bail};
+use anyhow::{Context as _, Result, bail};
 use futures::StreamExt;
-use kohonav_msgs::builtin_interfaces::Time;
 use kohonav_msgs::std_msgs::Header;
-use kohonav_msgs::{Beacon, Move, Outcome, RosMessage, SensorReading};
+use kohonav_msgs::{Beacon, Move, Outcome, SensorReading};
+use kohonav_node::shutdown::Shutdown;
+use kohonav_node::{DdsConfig, RenewingPublisher, RosNode, Warnings, qos, topics};
 use learners::{FixedBehaviour, Policy};
-use ros2_client::qos::{Durability, History};
-use ros2_client::{MessageTypeName, Name, NodeName, NodeOptions};
 use serde_json::{Value, json};
 use sim_world::{Kind, Reading};
-
-use crate::pingpong::{loopback_context, shutdown_signal, step_qos};
-
-fn type_of<T: RosMessage>() -> MessageTypeName {
-    MessageTypeName::new(T::PACKAGE, T::NAME)
-}
 
 fn reading(m: &SensorReading) -> Reading {
     Reading {
@@ -45,38 +40,23 @@ struct StepTimes {
 }
 
 pub async fn controller(domain: u16, seed: u64, idle: Duration) -> Result<Value> {
-    let ctx = loopback_context(domain)?;
-    let mut node = ctx.new_node(
-        NodeName::new("/", "controller")?,
-        NodeOptions::new().enable_rosout(false),
-    )?;
-    let q = step_qos();
-    let latched = step_qos()
-        .durability(Durability::TransientLocal)
-        .history(History::KeepLast { depth: 1 });
-    let sensor_topics = ["left", "ahead", "right"].map(|f| {
-        node.create_topic(
-            &Name::new("/robot/sensors", f).expect("name"),
-            type_of::<SensorReading>(),
-            &q,
-        )
-    });
-    let mut subs = Vec::new();
-    for t in sensor_topics {
-        subs.push(node.create_subscription::<SensorReading>(&t?, Some(q.clone()))?);
-    }
-    let out_t = node.create_topic(&Name::new("/robot", "outcome")?, type_of::<Outcome>(), &q)?;
-    let out_sub = node.create_subscription::<Outcome>(&out_t, Some(q.clone()))?;
-    let move_t = node.create_topic(&Name::new("/robot", "cmd_move")?, type_of::<Move>(), &q)?;
-    let move_pub = node.create_publisher::<Move>(&move_t, Some(q.clone()))?;
-    let beacon_t = node.create_topic(
-        &Name::new("/robot", "beacon")?,
-        type_of::<Beacon>(),
-        &latched,
-    )?;
-    let beacon_sub = node.create_subscription::<Beacon>(&beacon_t, Some(latched.clone()))?;
-    let beacon_pub = node.create_publisher::<Beacon>(&beacon_t, Some(latched))?;
-    let spinner = tokio::spawn(node.spinner()?.spin());
+    let mut shutdown = Shutdown::install()?;
+    let mut node = RosNode::new(
+        &DdsConfig::local(domain),
+        topics::NODE_CONTROLLER,
+        kohonav_node::read_only_parameters("probe controller", vec![]),
+    )
+    .context("creating the probe controller node")?;
+    let q = qos::step();
+    let subs = topics::SENSORS
+        .iter()
+        .map(|t| node.subscription::<SensorReading>(t, q.clone()))
+        .collect::<kohonav_node::Result<Vec<_>>>()?;
+    let out_sub = node.subscription::<Outcome>(topics::OUTCOME, q.clone())?;
+    let mut move_pub = RenewingPublisher::<Move>::new(&mut node, topics::CMD_MOVE, q)?;
+    let beacon_sub = node.subscription::<Beacon>(topics::BEACON, qos::latched())?;
+    let beacon_pub = node.publisher::<Beacon>(topics::BEACON, qos::latched())?;
+    let mut warnings = Warnings::new("probe controller");
 
     let mut policy = FixedBehaviour::new(seed);
     let mut pending: BTreeMap<u64, StepTimes> = BTreeMap::new();
@@ -93,7 +73,6 @@ pub async fn controller(domain: u16, seed: u64, idle: Duration) -> Result<Value>
         let mut right = pin!(subs[2].async_stream());
         let mut outcomes = pin!(out_sub.async_stream());
         let mut beacons = pin!(beacon_sub.async_stream());
-        let mut stop = pin!(shutdown_signal());
         let mut last_input = Instant::now();
         let start = Instant::now();
         let mut tick = tokio::time::interval(Duration::from_millis(100));
@@ -101,7 +80,7 @@ pub async fn controller(domain: u16, seed: u64, idle: Duration) -> Result<Value>
         loop {
             let mut got: Option<(usize, SensorReading)> = None;
             tokio::select! {
-                _ = &mut stop => { stopped = "signal"; break }
+                _ = shutdown.recv() => { stopped = "signal"; break }
                 _ = tick.tick() => {
                     let quiet = if next.is_some() { last_input.elapsed() } else { start.elapsed() / 10 };
                     if quiet > idle { break }
@@ -117,7 +96,7 @@ pub async fn controller(domain: u16, seed: u64, idle: Duration) -> Result<Value>
                     t.last = Some(now);
                     outcome_step = Some(outcome_step.map_or(o.step, |s| s.max(o.step)));
                     if o.targets_remaining == 0 {
-                        let b = Beacon { header: Header::new(crate::probe::now(), ""), step: o.step, reason: Beacon::MISSION_COMPLETE, detail: "every target captured".into() };
+                        let b = Beacon { header: Header::new(kohonav_node::now(), ""), step: o.step, reason: Beacon::MISSION_COMPLETE, detail: "every target captured".into() };
                         let _ = beacon_pub.async_publish(b).await;
                         stopped = "mission_complete";
                         tokio::time::sleep(Duration::from_millis(300)).await;
@@ -156,14 +135,12 @@ pub async fn controller(domain: u16, seed: u64, idle: Duration) -> Result<Value>
             let r = t.readings.map(|x| x.unwrap());
             let mv = policy.act(&r);
             let msg = Move {
-                header: Header::new(now(), ""),
+                header: Header::new(kohonav_node::now(), ""),
                 step: k,
                 r#move: mv as u8,
             };
             let p0 = Instant::now();
-            if let Err(e) = move_pub.async_publish(msg).await {
-                bail!("publish: {e}");
-            }
+            move_pub.publish(&mut node, msg, &mut warnings);
             let done = Instant::now();
             publish_us.push((done - p0).as_secs_f64() * 1e6);
             sent.insert(k, done);
@@ -178,8 +155,10 @@ pub async fn controller(domain: u16, seed: u64, idle: Duration) -> Result<Value>
     drop(beacon_sub);
     drop(move_pub);
     drop(beacon_pub);
-    drop(node);
-    let _ = tokio::time::timeout(Duration::from_secs(2), spinner).await;
+    node.shutdown(Duration::from_secs(2)).await;
+    if warnings.sum() > 0 {
+        bail!("probe controller: {:?}", warnings.totals());
+    }
 
     let us = |d: Duration| d.as_secs_f64() * 1e6;
     let steps: Vec<u64> = sent
@@ -206,11 +185,4 @@ pub async fn controller(domain: u16, seed: u64, idle: Duration) -> Result<Value>
             "publish_call_us": crate::stats::median(&publish_us),
         }
     }))
-}
-
-pub fn now() -> Time {
-    let d = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .unwrap_or_default();
-    Time::new(d.as_secs() as i32, d.subsec_nanos())
 }
