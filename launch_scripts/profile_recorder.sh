@@ -1,16 +1,19 @@
 #!/usr/bin/env bash
 # Where the CPU goes when the recorder records a lockstep run: CPU time per step of each
-# process and each of its threads (simulator, fixed-behaviour controller, recorder), one run
-# without and one with the recorder, then a perf profile of the recorder during a third run.
+# process and each of its threads (simulator, fixed-behaviour controller, recorder) in three
+# runs: without the recorder, with it, with it recording only the latched topics (so that none
+# of a step's messages has a second reader); then a perf profile of the recorder in a fourth.
 #
 #   launch_scripts/profile_recorder.sh [BIN_DIR] [STEPS] [OUT_DIR]
 #
 # BIN_DIR: the kohonav_* binaries (default target/release); STEPS: lockstep steps per run
 # (default 40000, in a 300x300 world with 300 targets so that no run ends early); OUT_DIR:
-# logs, bags and perf.data (default target/profile-recorder). Runs itself inside
+# logs, bags and perf.data (default target/profile-recorder). The perf run ends with the
+# recorder's samples sorted into what they were doing. Runs itself inside
 # launch_scripts/netns.sh (loopback only). PERF=0 skips the perf run. CPU times come from
 # /proc (clock ticks, 10 ms): differences between a snapshot just before the simulator starts
-# and one just after it ends, so discovery and start-up are not counted.
+# and one just after it ends, so discovery and start-up are not counted (the simulator's own
+# figure, from /usr/bin/time, is its whole life).
 set -euo pipefail
 
 here=$(cd "$(dirname "$0")" && pwd)
@@ -107,4 +110,56 @@ run rec-latched latched 0
 if [[ "${PERF:-1}" == 1 ]]; then
     run rec-perf all 1
     echo "perf profile of the recorder: $out/perf.data (perf report -i $out/perf.data --no-children)"
+    perf script -i "$out/perf.data" -F comm,tid,ip,sym,dso >"$out/perf-script.txt" 2>/dev/null
+    # Each sample sorted by what its call chain was doing: the first rule (in order) that
+    # matches any frame wins. "At a context switch": the sample landed in the scheduler.
+    python3 - "$out/perf-script.txt" <<'EOF'
+import sys, re, collections
+RULES = [
+    (r"ZSTD_|zstd::", "zstd compression"),
+    (r"sync_all|fsync|fdatasync", "fsync"),
+    (r"decode_stamp|kohonav_msgs::decode|cdr_encoding", "CDR stamp decoding"),
+    (r"mcap::write", "MCAP records and index"),
+    (r"mpmc::.*recv|recv_timeout", "bag-writer: waiting for / taking the next message (std mpsc, park/unpark)"),
+    (r"mpmc::|SyncSender|try_send", "reader task: handing the sample to the bag-writer (std mpsc, wakes it)"),
+    (r"notify_cache_change|LoopWaker|Waker::wake", "DDS thread: waking the reader task"),
+    (r"tokio::runtime::(io|time)::driver|Driver::park|Condvar|Parker>::park|worker::Context::park", "reader task runtime: idle, parking and waking (tokio)"),
+    (r"sendto|UDPSender|write_to_vec|send_acknack|send_status|ACKNACK|AckNack", "DDS thread: sending ACKNACKs"),
+    (r"handle_heartbeat", "DDS thread: heartbeats"),
+    (r"handle_received_packet|process_received_data|add_change|dds_cache", "DDS thread: handling received samples (cache)"),
+    (r"messages_bounded|recvfrom|recvmsg|udp_listener", "DDS thread: reading UDP sockets"),
+    (r"epoll_wait", "DDS thread: event loop waiting (epoll)"),
+    (r"try_take|SimpleDataReader|async_stream|deserialize|RawSample|DataReader", "reader task: taking samples from DDS"),
+    (r"kohonav_recorder::receive", "reader task: other"),
+    (r"event_loop|DPEventLoop", "DDS thread: timers, other"),
+    (r"writer_loop", "bag-writer: other"),
+    (r"tokio::", "tokio: other"),
+]
+rules = [(re.compile(p), l) for p, l in RULES]
+per = collections.Counter(); cs = collections.Counter(); thr = collections.Counter()
+total = 0
+def flush(comm, frames):
+    global total
+    if not frames: return
+    total += 1
+    thr[comm] += 1
+    stack = "\n".join(frames)
+    cat = next((l for r, l in rules if r.search(stack)), "other")
+    per[cat] += 1
+    if re.search(r"finish_task_switch|__schedule", frames[0]):
+        cs[cat] += 1
+comm, frames = None, []
+for line in open(sys.argv[1]):
+    if not line.strip():
+        flush(comm, frames); comm, frames = None, []; continue
+    if not line.startswith("\t"):
+        comm = re.sub(r"\s+\d+\s*$", "", line.rstrip()); frames = []
+    else:
+        frames.append(line.strip())
+flush(comm, frames)
+print(f"{total} samples; by thread: " + ", ".join(f"{t.strip()} {100*n/total:.1f}%" for t, n in thr.most_common()))
+print(f"{'share':>6} {'in a context switch':>20}  what")
+for cat, m in per.most_common():
+    print(f"{100*m/total:5.1f}% {100*cs[cat]/total:19.1f}%  {cat}")
+EOF
 fi
