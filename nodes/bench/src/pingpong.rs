@@ -327,3 +327,17 @@ pub async fn client(domain: u16, shape: Shape, warmup: usize, n: usize) -> Resul
     rtts.sort_by(f64::total_cmp);
     Ok(rtts)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shapes() {
+        assert_eq!(Shape::new(1, false).unwrap(), Shape::Fan(1));
+        assert_eq!(Shape::new(4, true).unwrap(), Shape::Step);
+        assert!(Shape::new(0, false).is_err());
+        assert_eq!(Shape::Fan(3).name(), "fan3");
+        assert_eq!(Shape::Step.name(), "step");
+    }
+}
