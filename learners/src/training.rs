@@ -3,7 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 use sim_world::rng::rng_from_seed;
-use sim_world::{Move, Outcome, Readings, RunSeeds, World, WorldConfig};
+use sim_world::{Move, Outcome, Readings, RunSeeds, StepsPerTarget, World, WorldConfig};
 
 use crate::{AnyPolicy, Policy, PolicyKind, PolicyParams, Result};
 
@@ -60,12 +60,12 @@ pub fn run_observed<P: Policy>(
     mut observer: impl FnMut(&Step, &P),
 ) -> RunResult {
     let mut result = RunResult {
-        steps_per_target: Vec::with_capacity(world.targets_remaining() as usize),
+        steps_per_target: Vec::new(),
         total_steps: 0,
         collisions: 0,
         capped: false,
     };
-    let mut since_capture = 0;
+    let mut tally = StepsPerTarget::with_capacity(world.targets_remaining() as usize);
     while world.targets_remaining() > 0 {
         if result.total_steps >= step_cap {
             result.capped = true;
@@ -77,23 +77,20 @@ pub fn run_observed<P: Policy>(
         policy.outcome(outcome);
         observer(
             &Step {
-                captured: result.steps_per_target.len(),
+                captured: tally.captured(),
                 readings,
                 mv,
                 outcome,
             },
             policy,
         );
-        result.total_steps += 1;
-        since_capture += 1;
         match outcome {
-            Outcome::Capture => {
-                result.steps_per_target.push(since_capture);
-                since_capture = 0;
-            }
+            Outcome::Capture => tally.capture(result.total_steps),
             Outcome::Collision => result.collisions += 1,
             Outcome::Nothing => {}
         }
+        result.total_steps += 1;
     }
+    result.steps_per_target = tally.into_vec();
     result
 }

@@ -11,6 +11,7 @@ pub mod noise;
 mod render;
 pub mod rng;
 mod sensors;
+mod tally;
 mod world;
 
 pub use config::{Orientations, WallConfig, WorldConfig};
@@ -19,4 +20,5 @@ pub use geometry::{Heading, Pose};
 pub use noise::{NoisySensors, SensorNoise, noise_stream_seed};
 pub use rng::{KohonavRng, RunSeeds};
 pub use sensors::{Kind, Reading, Readings, SENSOR_NAMES, scale_and_mask, scale_reading};
+pub use tally::StepsPerTarget;
 pub use world::{Cell, Move, Outcome, World};
