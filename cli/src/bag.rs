@@ -9,19 +9,8 @@ use anyhow::{Context, bail};
 use kohonav_msgs::geometry_msgs::PoseStamped;
 use kohonav_msgs::nav_msgs::OccupancyGrid;
 use kohonav_msgs::{Beacon, Move, Outcome, SensorReading, decode};
+use kohonav_protocol::{beacon, topics};
 use serde::Serialize;
-
-/// Topic names relative to the stack's namespace (docs/protocol.md).
-pub const SENSOR_TOPICS: [&str; 3] = [
-    "/robot/sensors/left",
-    "/robot/sensors/ahead",
-    "/robot/sensors/right",
-];
-pub const OUTCOME_TOPIC: &str = "/robot/outcome";
-pub const MOVE_TOPIC: &str = "/robot/cmd_move";
-pub const BEACON_TOPIC: &str = "/robot/beacon";
-pub const MAP_TOPIC: &str = "/world/map";
-pub const POSE_TOPIC: &str = "/robot/pose";
 
 /// One recorded message.
 #[derive(Debug, Clone)]
@@ -368,21 +357,15 @@ pub struct BagInfo {
     pub undecodable: usize,
 }
 
+/// The reason's `Beacon.msg` name, or `UNKNOWN(code)`.
 pub fn beacon_reason(code: u8) -> String {
-    match code {
-        Beacon::MISSION_COMPLETE => "MISSION_COMPLETE".into(),
-        Beacon::STUCK => "STUCK".into(),
-        Beacon::SENSOR_TIMEOUT => "SENSOR_TIMEOUT".into(),
-        Beacon::OPERATOR_HALT => "OPERATOR_HALT".into(),
-        Beacon::FAULT => "FAULT".into(),
-        other => format!("UNKNOWN({other})"),
-    }
+    beacon::name(code).map_or_else(|| format!("UNKNOWN({code})"), str::to_string)
 }
 
 /// Outcomes in step order, one per step (a repeated step keeps its first outcome).
 fn outcomes(bag: &Bag, undecodable: &mut usize) -> BTreeMap<u64, Outcome> {
     let mut out = BTreeMap::new();
-    for r in bag.on(OUTCOME_TOPIC) {
+    for r in bag.on(topics::OUTCOME) {
         match decode::<Outcome>(&r.data) {
             Ok(o) => {
                 out.entry(o.step).or_insert(o);
@@ -426,14 +409,14 @@ pub fn info(path: &Path) -> anyhow::Result<BagInfo> {
     let mut undecodable = 0;
     let outcomes = outcomes(&bag, &mut undecodable);
     let mut steps = 0;
-    for r in bag.on(MOVE_TOPIC) {
+    for r in bag.on(topics::CMD_MOVE) {
         match decode::<Move>(&r.data) {
             Ok(_) => steps += 1,
             Err(_) => undecodable += 1,
         }
     }
     let mut beacons = Vec::new();
-    for r in bag.on(BEACON_TOPIC) {
+    for r in bag.on(topics::BEACON) {
         match decode::<Beacon>(&r.data) {
             Ok(b) => beacons.push(BeaconInfo {
                 step: b.step,
@@ -443,7 +426,7 @@ pub fn info(path: &Path) -> anyhow::Result<BagInfo> {
             Err(_) => undecodable += 1,
         }
     }
-    for topic in SENSOR_TOPICS {
+    for topic in topics::SENSORS {
         undecodable += bag
             .on(topic)
             .filter(|r| decode::<SensorReading>(&r.data).is_err())
@@ -518,7 +501,7 @@ pub struct RecordedStep {
 pub fn recorded_steps(bag: &Bag) -> anyhow::Result<(Vec<RecordedStep>, usize)> {
     let mut undecodable = 0;
     let mut readings: BTreeMap<u64, [Option<sim_world::Reading>; 3]> = BTreeMap::new();
-    for (k, topic) in SENSOR_TOPICS.iter().enumerate() {
+    for (k, topic) in topics::SENSORS.iter().enumerate() {
         for r in bag.on(topic) {
             match decode::<SensorReading>(&r.data) {
                 Ok(m) if m.validate().is_ok() => {
@@ -533,7 +516,7 @@ pub fn recorded_steps(bag: &Bag) -> anyhow::Result<(Vec<RecordedStep>, usize)> {
         }
     }
     let mut moves = BTreeMap::new();
-    for r in bag.on(MOVE_TOPIC) {
+    for r in bag.on(topics::CMD_MOVE) {
         match decode::<Move>(&r.data) {
             Ok(m) => {
                 moves.entry(m.step).or_insert(m.r#move);
@@ -635,7 +618,7 @@ pub fn evaluate(bag: &Bag, mut policy: learners::AnyPolicy) -> anyhow::Result<Ev
 /// The recorded world map, if the bag has one: `(width, height, walls)` with `walls[y][x]`
 /// in grid rows (row 0 at the top).
 pub fn map(bag: &Bag) -> Option<(u32, u32, Vec<Vec<bool>>)> {
-    let grid: OccupancyGrid = bag.on(MAP_TOPIC).find_map(|r| decode(&r.data).ok())?;
+    let grid: OccupancyGrid = bag.on(topics::MAP).find_map(|r| decode(&r.data).ok())?;
     let (w, h) = (grid.info.width, grid.info.height);
     if grid.data.len() != (w as usize) * (h as usize) || w == 0 || h == 0 {
         return None;
@@ -653,7 +636,7 @@ pub fn map(bag: &Bag) -> Option<(u32, u32, Vec<Vec<bool>>)> {
 
 /// Robot cells in step order, from the pose topic, in grid coordinates (row 0 at the top).
 pub fn trajectory(bag: &Bag, height: u32) -> Vec<(i64, i64)> {
-    bag.on(POSE_TOPIC)
+    bag.on(topics::POSE)
         .filter_map(|r| decode::<PoseStamped>(&r.data).ok())
         .map(|p| {
             (

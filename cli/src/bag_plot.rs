@@ -6,18 +6,23 @@ use std::fmt::Write;
 
 use kohonav_msgs::{Outcome, decode};
 
-use crate::bag::{Bag, OUTCOME_TOPIC, map, steps_per_target, trajectory};
+use crate::bag::{Bag, map, steps_per_target, trajectory};
 use crate::svg;
+use kohonav_protocol::topics;
 
 const CELL: f64 = 12.0;
 const BARS_H: f64 = 140.0;
 
 pub fn bag_svg(bag: &Bag, title: &str) -> anyhow::Result<String> {
     let (w, h, walls) = map(bag).ok_or_else(|| {
-        anyhow::anyhow!("{} has no /world/map to draw on", bag.mcap_path.display())
+        anyhow::anyhow!(
+            "{} has no {} to draw on",
+            bag.mcap_path.display(),
+            topics::MAP
+        )
     })?;
     let outcomes: BTreeMap<u64, Outcome> = bag
-        .on(OUTCOME_TOPIC)
+        .on(topics::OUTCOME)
         .filter_map(|r| decode::<Outcome>(&r.data).ok())
         .map(|o| (o.step, o))
         .collect();

@@ -10,6 +10,7 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result, anyhow, bail};
 use clap::Args;
 use kohonav_msgs::{Move, Outcome, SensorReading};
+use kohonav_protocol::topics;
 use serde_json::{Value, json};
 
 use crate::repo_root;
@@ -526,11 +527,11 @@ fn count_bag(dir: &Path) -> Result<Value> {
             let m = m.with_context(|| format!("reading {}", f.display()))?;
             let topic = m.channel.topic.clone();
             *counts.entry(topic.clone()).or_insert(0) += 1;
-            let step = if topic.contains("/robot/sensors/") {
+            let step = if topics::SENSORS.iter().any(|t| topic.ends_with(t)) {
                 Some(kohonav_msgs::decode::<SensorReading>(&m.data).map(|x| x.step))
-            } else if topic.ends_with("/robot/outcome") {
+            } else if topic.ends_with(topics::OUTCOME) {
                 Some(kohonav_msgs::decode::<Outcome>(&m.data).map(|x| x.step))
-            } else if topic.ends_with("/robot/cmd_move") {
+            } else if topic.ends_with(topics::CMD_MOVE) {
                 Some(kohonav_msgs::decode::<Move>(&m.data).map(|x| x.step))
             } else {
                 None
@@ -862,11 +863,11 @@ fn recorder_loss(run: &Value) -> Value {
     let rec = &run["recorded"];
     let steps = run["summary"]["steps"].as_u64().unwrap_or(0);
     let topics = [
-        "/robot/sensors/left",
-        "/robot/sensors/ahead",
-        "/robot/sensors/right",
-        "/robot/outcome",
-        "/robot/cmd_move",
+        topics::SENSOR_LEFT,
+        topics::SENSOR_AHEAD,
+        topics::SENSOR_RIGHT,
+        topics::OUTCOME,
+        topics::CMD_MOVE,
     ];
     let mut expected = 0u64;
     let mut got = 0u64;
@@ -877,7 +878,7 @@ fn recorder_loss(run: &Value) -> Value {
         got += d;
         per.push(format!("{} {d}/{steps}", t.rsplit('/').next().unwrap_or(t)));
     }
-    let pose = rec["messages"]["/robot/pose"].as_u64().unwrap_or(0);
+    let pose = rec["messages"][topics::POSE].as_u64().unwrap_or(0);
     let lost = expected - got;
     json!({
         "expected": expected,

@@ -18,6 +18,8 @@ use futures::StreamExt;
 use kohonav_msgs::builtin_interfaces::Time;
 use kohonav_msgs::std_msgs::Header;
 use kohonav_msgs::{Beacon, Move, Outcome, RosMessage, SensorReading};
+use kohonav_protocol::beacon::Reason;
+use kohonav_protocol::topics;
 use learners::{FixedBehaviour, Policy};
 use ros2_client::qos::{Durability, History};
 use ros2_client::{MessageTypeName, Name, NodeName, NodeOptions};
@@ -54,9 +56,9 @@ pub async fn controller(domain: u16, seed: u64, idle: Duration) -> Result<Value>
     let latched = step_qos()
         .durability(Durability::TransientLocal)
         .history(History::KeepLast { depth: 1 });
-    let sensor_topics = ["left", "ahead", "right"].map(|f| {
+    let sensor_topics = topics::SENSORS.map(|t| {
         node.create_topic(
-            &Name::new("/robot/sensors", f).expect("name"),
+            &Name::parse(t).expect("name"),
             type_of::<SensorReading>(),
             &q,
         )
@@ -65,15 +67,12 @@ pub async fn controller(domain: u16, seed: u64, idle: Duration) -> Result<Value>
     for t in sensor_topics {
         subs.push(node.create_subscription::<SensorReading>(&t?, Some(q.clone()))?);
     }
-    let out_t = node.create_topic(&Name::new("/robot", "outcome")?, type_of::<Outcome>(), &q)?;
+    let out_t = node.create_topic(&Name::parse(topics::OUTCOME)?, type_of::<Outcome>(), &q)?;
     let out_sub = node.create_subscription::<Outcome>(&out_t, Some(q.clone()))?;
-    let move_t = node.create_topic(&Name::new("/robot", "cmd_move")?, type_of::<Move>(), &q)?;
+    let move_t = node.create_topic(&Name::parse(topics::CMD_MOVE)?, type_of::<Move>(), &q)?;
     let move_pub = node.create_publisher::<Move>(&move_t, Some(q.clone()))?;
-    let beacon_t = node.create_topic(
-        &Name::new("/robot", "beacon")?,
-        type_of::<Beacon>(),
-        &latched,
-    )?;
+    let beacon_t =
+        node.create_topic(&Name::parse(topics::BEACON)?, type_of::<Beacon>(), &latched)?;
     let beacon_sub = node.create_subscription::<Beacon>(&beacon_t, Some(latched.clone()))?;
     let beacon_pub = node.create_publisher::<Beacon>(&beacon_t, Some(latched))?;
     let spinner = tokio::spawn(node.spinner()?.spin());
@@ -119,7 +118,7 @@ pub async fn controller(domain: u16, seed: u64, idle: Duration) -> Result<Value>
                     if o.targets_remaining == 0 {
                         let b = Beacon { header: Header::new(crate::probe::now(), ""), step: o.step, reason: Beacon::MISSION_COMPLETE, detail: "every target captured".into() };
                         let _ = beacon_pub.async_publish(b).await;
-                        stopped = "mission_complete";
+                        stopped = Reason::MissionComplete.key();
                         tokio::time::sleep(Duration::from_millis(300)).await;
                         break;
                     }

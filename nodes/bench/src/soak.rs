@@ -33,6 +33,7 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use kohonav_msgs::{Move, Outcome, SensorReading};
+use kohonav_protocol::topics;
 use serde_json::{Value, json};
 
 #[derive(Args, Debug, Clone)]
@@ -220,15 +221,15 @@ fn count_bag(dir: &Path) -> Result<(BTreeMap<String, u64>, StepsSeen)> {
             let m = m.with_context(|| format!("reading {}", p.display()))?;
             let topic = m.channel.topic.clone();
             *counts.entry(topic.clone()).or_insert(0) += 1;
-            let step = if topic.contains("/robot/sensors/") {
+            let step = if topics::SENSORS.iter().any(|t| topic.ends_with(t)) {
                 kohonav_msgs::decode::<SensorReading>(&m.data)
                     .ok()
                     .map(|x| x.step)
-            } else if topic.ends_with("/robot/outcome") {
+            } else if topic.ends_with(topics::OUTCOME) {
                 kohonav_msgs::decode::<Outcome>(&m.data)
                     .ok()
                     .map(|x| x.step)
-            } else if topic.ends_with("/robot/cmd_move") {
+            } else if topic.ends_with(topics::CMD_MOVE) {
                 kohonav_msgs::decode::<Move>(&m.data).ok().map(|x| x.step)
             } else {
                 None
@@ -413,11 +414,11 @@ pub fn run(args: SoakArgs) -> Result<()> {
     // Recorder loss, as `dds` counts it: distinct steps 0..S-1 of each step topic.
     let (counts, distinct) = count_bag(&bag)?;
     let topics = [
-        "/robot/sensors/left",
-        "/robot/sensors/ahead",
-        "/robot/sensors/right",
-        "/robot/outcome",
-        "/robot/cmd_move",
+        topics::SENSOR_LEFT,
+        topics::SENSOR_AHEAD,
+        topics::SENSOR_RIGHT,
+        topics::OUTCOME,
+        topics::CMD_MOVE,
     ];
     let mut per_topic = BTreeMap::new();
     let (mut expected, mut recorded) = (0u64, 0u64);

@@ -19,6 +19,7 @@ use kohonav_node::{
     DdsArgs, DdsConfig, RenewingPublisher, RosNode, WarnTotals, fsutil, qos, read_only_parameters,
     topics,
 };
+use kohonav_protocol::beacon::{self, Reason};
 use learners::kohonen::ReadingPreset;
 use learners::{AnyPolicy, KohonenParams, PolicyKind, PolicyParams, PolicySpec, RuleSet};
 use ros2_client::{NodeOptions, ParameterValue, Publisher};
@@ -275,9 +276,9 @@ pub enum StopReason {
 impl StopReason {
     pub fn as_str(self) -> &'static str {
         match self {
-            StopReason::MissionComplete => "mission_complete",
-            StopReason::Stuck => "stuck",
-            StopReason::OperatorHalt => "operator_halt",
+            StopReason::MissionComplete => Reason::MissionComplete.key(),
+            StopReason::Stuck => Reason::Stuck.key(),
+            StopReason::OperatorHalt => Reason::OperatorHalt.key(),
             StopReason::Sigint => "sigint",
             StopReason::Sigterm => "sigterm",
         }
@@ -309,17 +310,6 @@ pub struct Summary {
     pub messages: WarnTotals,
     pub stop_reason: StopReason,
     pub elapsed_s: f64,
-}
-
-fn reason_name(r: u8) -> &'static str {
-    match r {
-        Beacon::MISSION_COMPLETE => "mission_complete",
-        Beacon::STUCK => "stuck",
-        Beacon::SENSOR_TIMEOUT => "sensor_timeout",
-        Beacon::OPERATOR_HALT => "operator_halt",
-        Beacon::FAULT => "fault",
-        _ => "unknown",
-    }
 }
 
 /// Periodic state saves. Each save (write, fsync, rename, fsync of the directory) is awaited
@@ -416,9 +406,9 @@ async fn publish_beacon(
 ) {
     log::info!(
         "controller: raising {} at step {step}: {detail}",
-        reason_name(reason).to_ascii_uppercase()
+        beacon::name(reason).unwrap_or("UNKNOWN")
     );
-    beacons.push(reason_name(reason));
+    beacons.push(beacon::key(reason).unwrap_or("unknown"));
     let b = Beacon {
         header: kohonav_node::header(""),
         step,
@@ -534,7 +524,7 @@ async fn run_policy(config: Config, policy: AnyPolicy) -> anyhow::Result<Summary
                 }
                 Some(r) = beacon_in.next() => match r {
                     Ok((b, _)) if b.reason == Beacon::OPERATOR_HALT => {
-                        log::info!("{}: OPERATOR_HALT ({:?}); no more moves", node.name(), b.detail);
+                        log::info!("{}: {} ({:?}); no more moves", node.name(), Reason::OperatorHalt.name(), b.detail);
                         break StopReason::OperatorHalt;
                     }
                     Ok(_) => {}

@@ -353,11 +353,14 @@ mod tests {
         let ns = Namespace::parse("robot1").unwrap();
         assert_eq!(ns, Namespace::parse("/robot1").unwrap());
         assert_eq!(
-            ns.topic("/robot/sensors/left"),
+            ns.topic(crate::topics::SENSOR_LEFT),
             "/robot1/robot/sensors/left"
         );
         assert_eq!(ns.node_namespace(), "/robot1");
-        assert_eq!(Namespace::root().topic("/world/map"), "/world/map");
+        assert_eq!(
+            Namespace::root().topic(crate::topics::MAP),
+            crate::topics::MAP
+        );
         assert_eq!(Namespace::root().node_namespace(), "/");
         assert_eq!(
             Namespace::parse("fleet/r_2").unwrap().as_str(),

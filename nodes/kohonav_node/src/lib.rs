@@ -3,20 +3,18 @@
 //! * [`dds`]: the DDS context (loopback-only unless `--network`), the domain id and namespace
 //!   options ([`DdsArgs`] → [`DdsConfig`]), a node with its spinner ([`RosNode`]) and its clean
 //!   teardown, typed publishers and subscriptions for [`kohonav_msgs::RosMessage`] types.
-//! * [`topics`]: every topic name of the protocol and its type and QoS.
-//! * [`qos`]: the two QoS profiles (step topics, latched topics).
+//! * [`topics`]: the protocol's topic table (from [`kohonav_protocol`]).
+//! * [`qos`]: the two QoS profiles (step topics, latched topics) as DDS profiles.
 //! * [`steps`]: the step window (stale / far-future) every node applies to incoming messages.
 //! * [`RenewingPublisher`]: a reliable publisher that renews its writer when a killed peer
 //!   stops acknowledging, instead of stalling until the peer's lease ends.
 //! * [`Warnings`]: counted, rate-limited warnings for dropped or bad messages.
 //! * [`shutdown`]: SIGINT / SIGTERM as a future.
-//! * [`convert`]: sim_world values ⇄ kohonav_msgs messages (readings, moves, outcomes, map,
-//!   targets, pose).
+//! * [`convert`]: sim_world values ⇄ kohonav_msgs messages (from [`kohonav_protocol`]).
 //! * [`logging`]: a tiny stderr logger for the `log` records of the nodes, ros2-client and
 //!   rustdds.
 //! * [`fsutil::atomic_write`]: write-fsync-rename-fsync for state and summary files.
 
-pub mod convert;
 pub mod dds;
 mod error;
 pub mod fsutil;
@@ -27,6 +25,8 @@ pub mod shutdown;
 pub mod steps;
 pub mod topics;
 mod warnings;
+
+pub use kohonav_protocol::convert;
 
 pub use dds::{
     DdsArgs, DdsConfig, Namespace, RosNode, loopback_context, parse_domain, read_only_parameters,

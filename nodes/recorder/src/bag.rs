@@ -476,7 +476,7 @@ mod tests {
         let all: Vec<BagTopic> = topics::ALL
             .iter()
             .map(|s| BagTopic {
-                name: s.name.into(),
+                name: s.path.into(),
                 spec: *s,
             })
             .collect();
@@ -486,7 +486,7 @@ mod tests {
         let bytes = kohonav_msgs::encode(&m);
         let mv = topics::ALL
             .iter()
-            .position(|t| t.name == "/robot/cmd_move")
+            .position(|t| t.path == topics::CMD_MOVE)
             .unwrap();
         for i in 0..5u64 {
             assert!(matches!(

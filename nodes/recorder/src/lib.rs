@@ -212,13 +212,13 @@ fn select_topics(names: &Option<Vec<String>>) -> anyhow::Result<Vec<TopicSpec>> 
         .filter(|n| !n.trim().is_empty())
     {
         let spec = topics::find(n).ok_or_else(|| {
-            let known: Vec<&str> = topics::ALL.iter().map(|t| t.name).collect();
+            let known: Vec<&str> = topics::ALL.iter().map(|t| t.path).collect();
             anyhow!(
                 "unknown topic {n:?}; the recorder knows {}",
                 known.join(", ")
             )
         })?;
-        if !out.iter().any(|t| t.name == spec.name) {
+        if !out.iter().any(|t| t.path == spec.path) {
             out.push(*spec);
         }
     }
@@ -251,7 +251,7 @@ pub fn run(config: Config) -> anyhow::Result<Report> {
     let bag_topics: Vec<BagTopic> = specs
         .iter()
         .map(|s| BagTopic {
-            name: format!("{ns}{}", s.name),
+            name: format!("{ns}{}", s.path),
             spec: *s,
         })
         .collect();
@@ -478,7 +478,7 @@ impl Dds<'_> {
         let mut subs: Vec<Subscription<RawSample>> = Vec::new();
         for t in self.topics {
             let spec = t.spec;
-            let qos = if spec.latched {
+            let qos = if spec.latched() {
                 kohonav_node::qos::latched()
             } else {
                 // The protocol's profile with a deeper reader history (depth does not take
@@ -489,11 +489,7 @@ impl Dds<'_> {
             };
             let name = Name::parse(&t.name).map_err(|e| anyhow!("topic name {}: {e:?}", t.name))?;
             let topic = node
-                .create_topic(
-                    &name,
-                    MessageTypeName::new(spec.package, spec.msg_name),
-                    &qos,
-                )
+                .create_topic(&name, MessageTypeName::new(spec.package, spec.name), &qos)
                 .map_err(|e| anyhow!("cannot create topic {}: {e:?}", t.name))?;
             subs.push(
                 node.create_subscription::<RawSample>(&topic, Some(qos))
@@ -508,7 +504,7 @@ impl Dds<'_> {
 
         let mut tasks = Vec::new();
         for (i, sub) in subs.into_iter().enumerate() {
-            let is_beacon = self.topics[i].spec.name == topics::BEACON;
+            let is_beacon = self.topics[i].spec.path == topics::BEACON;
             tasks.push(tokio::spawn(receive(Receiver {
                 topic: i,
                 name: self.topics[i].name.clone(),
@@ -542,7 +538,8 @@ impl Dds<'_> {
                 sig = shutdown.recv() => break sig.to_owned(),
                 ev = ev_rx.recv() => match ev {
                     Some(Event::Halt(r)) => {
-                        let name = topics::beacon_reason_name(r);
+                        let name = kohonav_protocol::beacon::name(r)
+                            .map_or_else(|| format!("reason {r}"), str::to_string);
                         log::info!(
                             "halting beacon {name} received; stopping once the topics have been quiet for {:?}",
                             config.halt_drain
@@ -685,7 +682,7 @@ async fn receive(r: Receiver) {
         if let Some(h) = &r.halt
             && !halted
             && let Ok(b) = kohonav_msgs::decode::<kohonav_msgs::Beacon>(&data)
-            && topics::is_halting(b.reason)
+            && kohonav_protocol::beacon::halts(b.reason)
         {
             halted = true;
             let _ = h.send(Event::Halt(b.reason));

@@ -164,7 +164,7 @@ fn typed<T: RosMessage>(data: &[u8]) -> Result<T, String> {
 /// protocol's. Publishers discovered over DDS report no depth (`history: unknown`); the
 /// protocol's depth stands then.
 pub fn recorded_qos(bag: &Bag, spec: &TopicSpec) -> QosProfile {
-    let mut q = spec.qos();
+    let mut q = kohonav_node::qos::profile(spec.qos);
     let Some(yaml) = bag
         .offered_qos
         .iter()
@@ -669,10 +669,13 @@ mod tests {
         ));
         // What DDS discovery reports (no depth) keeps the protocol's depth.
         let seen = "- history: unknown\n  depth: 0\n  reliability: reliable\n  durability: transient_local\n";
-        let q = recorded_qos(&bag_with("/world/map", seen), map);
+        let q = recorded_qos(&bag_with(topics::MAP, seen), map);
         assert_eq!(q.history, History::KeepLast { depth: 1 });
         assert_eq!(q.durability, Durability::TransientLocal);
         // Nothing recorded: the protocol's profile.
-        assert_eq!(recorded_qos(&bag_with("/other", yaml), pose), pose.qos());
+        assert_eq!(
+            recorded_qos(&bag_with("/other", yaml), pose),
+            kohonav_node::qos::profile(pose.qos)
+        );
     }
 }

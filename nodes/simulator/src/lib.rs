@@ -39,6 +39,7 @@ use kohonav_node::{
     DdsArgs, DdsConfig, RenewingPublisher, RosNode, WarnTotals, Warnings, fsutil, qos,
     read_only_parameters, topics,
 };
+use kohonav_protocol::beacon::Reason;
 use ros2_client::{NodeOptions, ParameterValue};
 use serde::Serialize;
 use sim_world::rng::rng_from_seed;
@@ -293,10 +294,10 @@ pub enum StopReason {
 impl StopReason {
     pub fn as_str(self) -> &'static str {
         match self {
-            StopReason::MissionComplete => "mission_complete",
-            StopReason::Stuck => "stuck",
-            StopReason::OperatorHalt => "operator_halt",
-            StopReason::Fault => "fault",
+            StopReason::MissionComplete => Reason::MissionComplete.key(),
+            StopReason::Stuck => Reason::Stuck.key(),
+            StopReason::OperatorHalt => Reason::OperatorHalt.key(),
+            StopReason::Fault => Reason::Fault.key(),
             StopReason::Sigint => "sigint",
             StopReason::Sigterm => "sigterm",
             StopReason::MaxSteps => "max_steps",
@@ -304,13 +305,14 @@ impl StopReason {
         }
     }
 
-    fn from_beacon(reason: u8) -> Option<StopReason> {
-        match reason {
-            Beacon::MISSION_COMPLETE => Some(StopReason::MissionComplete),
-            Beacon::STUCK => Some(StopReason::Stuck),
-            Beacon::OPERATOR_HALT => Some(StopReason::OperatorHalt),
-            Beacon::FAULT => Some(StopReason::Fault),
-            _ => None,
+    /// The stop a halting beacon asks for (none for SENSOR_TIMEOUT).
+    fn from_beacon(code: u8) -> Option<StopReason> {
+        match Reason::from_code(code)? {
+            Reason::MissionComplete => Some(StopReason::MissionComplete),
+            Reason::Stuck => Some(StopReason::Stuck),
+            Reason::OperatorHalt => Some(StopReason::OperatorHalt),
+            Reason::Fault => Some(StopReason::Fault),
+            Reason::SensorTimeout => None,
         }
     }
 }
@@ -669,7 +671,7 @@ async fn run_world(config: Config, mut world: World) -> anyhow::Result<Summary> 
                             );
                             break reason;
                         } else {
-                            log::info!("{}: beacon SENSOR_TIMEOUT from the controller ({:?})", node.name(), b.detail);
+                            log::info!("{}: beacon {} from the controller ({:?})", node.name(), Reason::SensorTimeout.name(), b.detail);
                         }
                     }
                     Err(e) => { sim.warnings.warn("undecodable_beacon", e); }
@@ -692,8 +694,8 @@ async fn run_world(config: Config, mut world: World) -> anyhow::Result<Summary> 
                     if let Some(t) = sim.finished_at {
                         if t.elapsed() >= config.finish_timeout {
                             log::warn!(
-                                "{}: every target captured but no MISSION_COMPLETE beacon within {:?}; stopping",
-                                node.name(), config.finish_timeout
+                                "{}: every target captured but no {} beacon within {:?}; stopping",
+                                node.name(), Reason::MissionComplete.name(), config.finish_timeout
                             );
                             break StopReason::WorldEmpty;
                         }
@@ -728,9 +730,10 @@ async fn run_world(config: Config, mut world: World) -> anyhow::Result<Summary> 
                 if sim.world.targets_remaining() == 0 && sim.finished_at.is_none() {
                     sim.finished_at = Some(Instant::now());
                     log::info!(
-                        "{}: every target captured at step {}; waiting for MISSION_COMPLETE",
+                        "{}: every target captured at step {}; waiting for {}",
                         node.name(),
-                        sim.step
+                        sim.step,
+                        Reason::MissionComplete.name()
                     );
                 }
                 pubs.step(&mut node, &mut sim, true);

@@ -21,6 +21,7 @@ use clap::{Parser, Subcommand};
 use futures::StreamExt;
 use kohonav_msgs::{Beacon, Move};
 use kohonav_node::{DdsArgs, RosNode, logging, qos, topics};
+use kohonav_protocol::beacon::{self, Reason};
 use ros2_client::{MessageTypeName, Name, NodeOptions};
 use serde::Serialize;
 
@@ -70,18 +71,8 @@ enum Item {
 #[derive(Serialize)]
 struct Garbage(u32);
 
-const REASONS: [&str; 5] = [
-    "mission_complete",
-    "stuck",
-    "sensor_timeout",
-    "operator_halt",
-    "fault",
-];
-
 fn reason_name(r: u8) -> String {
-    REASONS
-        .get(r as usize)
-        .map_or_else(|| format!("unknown({r})"), |s| s.to_string())
+    beacon::key(r).map_or_else(|| format!("unknown({r})"), str::to_string)
 }
 
 fn parse_item(s: &str) -> anyhow::Result<Item> {
@@ -89,8 +80,8 @@ fn parse_item(s: &str) -> anyhow::Result<Item> {
     Ok(match parts.as_slice() {
         ["garbage"] => Item::Garbage,
         ["beacon", reason, rest @ ..] => {
-            let code = match REASONS.iter().position(|r| r == reason) {
-                Some(i) => i as u8,
+            let code = match Reason::ALL.into_iter().find(|r| r.key() == *reason) {
+                Some(r) => r.code(),
                 None => reason
                     .parse()
                     .with_context(|| format!("unknown beacon reason {reason:?}"))?,

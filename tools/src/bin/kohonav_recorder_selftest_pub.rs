@@ -23,6 +23,8 @@ use kohonav_msgs::geometry_msgs::{Point, Pose, PoseArray, PoseStamped, Quaternio
 use kohonav_msgs::nav_msgs::{MapMetaData, OccupancyGrid};
 use kohonav_msgs::std_msgs::Header;
 use kohonav_msgs::{Beacon, Move, Outcome, RosMessage, SensorReading};
+use kohonav_protocol::beacon::Reason;
+use kohonav_protocol::topics;
 use ros2_client::{MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher};
 use serde::{Serialize, Serializer, ser::SerializeTuple};
 
@@ -133,15 +135,13 @@ impl Pubs {
     }
 }
 
+/// The code of a reason given by its `Beacon.msg` name.
 fn halting_reason(name: &str) -> anyhow::Result<u8> {
-    Ok(match name {
-        "MISSION_COMPLETE" => Beacon::MISSION_COMPLETE,
-        "STUCK" => Beacon::STUCK,
-        "OPERATOR_HALT" => Beacon::OPERATOR_HALT,
-        "FAULT" => Beacon::FAULT,
-        "SENSOR_TIMEOUT" => Beacon::SENSOR_TIMEOUT,
-        other => anyhow::bail!("unknown beacon reason {other}"),
-    })
+    Reason::ALL
+        .into_iter()
+        .find(|r| r.name() == name)
+        .map(Reason::code)
+        .ok_or_else(|| anyhow::anyhow!("unknown beacon reason {name}"))
 }
 
 async fn run(args: Args) -> anyhow::Result<serde_json::Value> {
@@ -165,27 +165,27 @@ async fn run(args: Args) -> anyhow::Result<serde_json::Value> {
         ns,
         published: BTreeMap::new(),
     };
-    let map = p.create::<OccupancyGrid>("/world/map", true)?;
-    let targets = p.create::<PoseArray>("/world/targets", true)?;
-    let beacon = p.create::<Beacon>("/robot/beacon", true)?;
+    let map = p.create::<OccupancyGrid>(topics::MAP, true)?;
+    let targets = p.create::<PoseArray>(topics::TARGETS, true)?;
+    let beacon = p.create::<Beacon>(topics::BEACON, true)?;
     let sensors = [
         (
-            "/robot/sensors/left",
-            p.create::<SensorReading>("/robot/sensors/left", false)?,
+            topics::SENSOR_LEFT,
+            p.create::<SensorReading>(topics::SENSOR_LEFT, false)?,
         ),
         (
-            "/robot/sensors/ahead",
-            p.create::<SensorReading>("/robot/sensors/ahead", false)?,
+            topics::SENSOR_AHEAD,
+            p.create::<SensorReading>(topics::SENSOR_AHEAD, false)?,
         ),
         (
-            "/robot/sensors/right",
-            p.create::<SensorReading>("/robot/sensors/right", false)?,
+            topics::SENSOR_RIGHT,
+            p.create::<SensorReading>(topics::SENSOR_RIGHT, false)?,
         ),
     ];
-    let outcome = p.create::<Outcome>("/robot/outcome", false)?;
-    let moves = p.create::<Move>("/robot/cmd_move", false)?;
-    let garbage = p.create_as::<Move, Garbage>("/robot/cmd_move", false)?;
-    let pose = p.create::<PoseStamped>("/robot/pose", false)?;
+    let outcome = p.create::<Outcome>(topics::OUTCOME, false)?;
+    let moves = p.create::<Move>(topics::CMD_MOVE, false)?;
+    let garbage = p.create_as::<Move, Garbage>(topics::CMD_MOVE, false)?;
+    let pose = p.create::<PoseStamped>(topics::POSE, false)?;
     let spinner = tokio::spawn(
         p.node
             .spinner()
@@ -208,7 +208,7 @@ async fn run(args: Args) -> anyhow::Result<serde_json::Value> {
             .map(|i| if i % 7 == 0 { 100 } else { 0 })
             .collect(),
     };
-    p.publish(&map, "/world/map", grid).await?;
+    p.publish(&map, topics::MAP, grid).await?;
     let poses = (0..3)
         .map(|i| Pose {
             position: Point {
@@ -221,7 +221,7 @@ async fn run(args: Args) -> anyhow::Result<serde_json::Value> {
         .collect();
     p.publish(
         &targets,
-        "/world/targets",
+        topics::TARGETS,
         PoseArray {
             header: header("map"),
             poses,
@@ -234,7 +234,7 @@ async fn run(args: Args) -> anyhow::Result<serde_json::Value> {
         reason: Beacon::SENSOR_TIMEOUT,
         detail: "selftest: not a halting beacon".into(),
     };
-    p.publish(&beacon, "/robot/beacon", b).await?;
+    p.publish(&beacon, topics::BEACON, b).await?;
 
     // 2. Wait for the recorder.
     let wait = async {
@@ -281,12 +281,12 @@ async fn run(args: Args) -> anyhow::Result<serde_json::Value> {
                         orientation: Quaternion::IDENTITY,
                     },
                 };
-                p.publish(&pose, "/robot/pose", m).await?;
+                p.publish(&pose, topics::POSE, m).await?;
                 sent += 1;
             }
         }
         let secs = start.elapsed().as_secs_f64();
-        flood = serde_json::json!({"topic": format!("{}/robot/pose", p.ns), "messages": sent,
+        flood = serde_json::json!({"topic": format!("{}{}", p.ns, topics::POSE), "messages": sent,
                                    "seconds": secs, "rate": sent as f64 / secs});
     } else {
         let period = (args.rate > 0.0).then(|| Duration::from_secs_f64(1.0 / args.rate));
@@ -298,7 +298,7 @@ async fn run(args: Args) -> anyhow::Result<serde_json::Value> {
                 result: (k % 3) as u8,
                 targets_remaining: 3,
             };
-            p.publish(&outcome, "/robot/outcome", o).await?;
+            p.publish(&outcome, topics::OUTCOME, o).await?;
             for (i, (topic, s)) in sensors.iter().enumerate() {
                 let frame = SensorReading::FRAME_IDS[i];
                 let r = match (k + i as u64) % 3 {
@@ -312,7 +312,7 @@ async fn run(args: Args) -> anyhow::Result<serde_json::Value> {
                 step: k,
                 r#move: (k % 3) as u8,
             };
-            p.publish(&moves, "/robot/cmd_move", m).await?;
+            p.publish(&moves, topics::CMD_MOVE, m).await?;
             let ps = PoseStamped {
                 header: header("map"),
                 pose: Pose {
@@ -324,7 +324,7 @@ async fn run(args: Args) -> anyhow::Result<serde_json::Value> {
                     orientation: Quaternion::from_yaw(0.0),
                 },
             };
-            p.publish(&pose, "/robot/pose", ps).await?;
+            p.publish(&pose, topics::POSE, ps).await?;
             if let Some(period) = period {
                 let due = start + period * (k as u32 + 1);
                 tokio::time::sleep_until(due.into()).await;
@@ -334,10 +334,10 @@ async fn run(args: Args) -> anyhow::Result<serde_json::Value> {
     let mut undecodable = BTreeMap::new();
     for _ in 0..args.garbage {
         // Too short for a Move: decoding fails, the recorder must still record it.
-        p.publish(&garbage, "/robot/cmd_move", Garbage(vec![1, 2, 3]))
+        p.publish(&garbage, topics::CMD_MOVE, Garbage(vec![1, 2, 3]))
             .await?;
         *undecodable
-            .entry(format!("{}/robot/cmd_move", p.ns))
+            .entry(format!("{}{}", p.ns, topics::CMD_MOVE))
             .or_insert(0u64) += 1;
     }
     if let Some(h) = &args.halt {
@@ -348,7 +348,7 @@ async fn run(args: Args) -> anyhow::Result<serde_json::Value> {
             reason: halting_reason(h)?,
             detail: "selftest".into(),
         };
-        p.publish(&beacon, "/robot/beacon", b).await?;
+        p.publish(&beacon, topics::BEACON, b).await?;
     }
     tokio::time::sleep(Duration::from_secs_f64(args.linger)).await;
 

@@ -1,0 +1,170 @@
+//! The topics of docs/protocol.md, before a namespace is applied, and the node names: the one
+//! table the nodes, the recorder, the replay, the tools and `kohonav bag` read.
+
+use kohonav_msgs::geometry_msgs::{PoseArray, PoseStamped};
+use kohonav_msgs::nav_msgs::OccupancyGrid;
+use kohonav_msgs::std_msgs::Header;
+use kohonav_msgs::{Beacon, Move, Outcome, RosMessage, SensorReading};
+
+pub const SENSOR_LEFT: &str = "/robot/sensors/left";
+pub const SENSOR_AHEAD: &str = "/robot/sensors/ahead";
+pub const SENSOR_RIGHT: &str = "/robot/sensors/right";
+/// The three sensor topics in `sim_world::Readings` order (left, ahead, right); the readings on
+/// topic `SENSORS[i]` carry frame_id `SensorReading::FRAME_IDS[i]`.
+pub const SENSORS: [&str; 3] = [SENSOR_LEFT, SENSOR_AHEAD, SENSOR_RIGHT];
+pub const OUTCOME: &str = "/robot/outcome";
+pub const CMD_MOVE: &str = "/robot/cmd_move";
+pub const BEACON: &str = "/robot/beacon";
+pub const POSE: &str = "/robot/pose";
+pub const MAP: &str = "/world/map";
+pub const TARGETS: &str = "/world/targets";
+
+/// Node names (in the namespace).
+pub const NODE_SIMULATOR: &str = "simulator";
+pub const NODE_CONTROLLER: &str = "controller";
+pub const NODE_RECORDER: &str = "recorder";
+pub const NODE_REPLAY: &str = "replay";
+
+/// The two QoS profiles of the protocol (the nodes map them to DDS profiles).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum QosClass {
+    /// Sensors, outcome, cmd_move, pose: reliable, volatile, keep last [`STEP_DEPTH`].
+    Step,
+    /// Beacon, map, targets: reliable, transient local, keep last 1, so a late joiner gets
+    /// the last sample.
+    Latched,
+}
+
+/// History depth of the step topics.
+pub const STEP_DEPTH: usize = 100;
+
+/// One topic of the protocol.
+#[derive(Debug, Clone, Copy)]
+pub struct TopicSpec {
+    /// The topic name without namespace, e.g. `/robot/pose`.
+    pub path: &'static str,
+    /// ROS package of the type, e.g. `kohonav_msgs`.
+    pub package: &'static str,
+    /// Message name in the package, e.g. `SensorReading`.
+    pub name: &'static str,
+    /// Full ROS type name, e.g. `kohonav_msgs/msg/SensorReading`.
+    pub type_name: &'static str,
+    pub qos: QosClass,
+    /// REP-2011 type description hash (RIHS01) of the type as ROS 2 Kilted builds it. The
+    /// values are those of `share/<pkg>/msg/<Name>.json` in the ROS venv; tests/py/read_bag.py
+    /// checks them against those files.
+    pub type_hash: &'static str,
+    /// The ros2msg schema text (rosbag2 style, dependencies appended).
+    pub schema: fn() -> &'static str,
+    /// Decodes a serialized message (encapsulation header included) completely and returns
+    /// its `header.stamp` in nanoseconds (every protocol message has a header).
+    pub decode_stamp: fn(&[u8]) -> Result<i64, kohonav_msgs::Error>,
+}
+
+impl TopicSpec {
+    const fn of<T: Stamped>(path: &'static str, qos: QosClass, type_hash: &'static str) -> Self {
+        TopicSpec {
+            path,
+            package: T::PACKAGE,
+            name: T::NAME,
+            type_name: T::TYPE_NAME,
+            qos,
+            type_hash,
+            schema: T::schema_text,
+            decode_stamp: decode_stamp::<T>,
+        }
+    }
+
+    /// Reliable + transient local + keep last 1 ([`QosClass::Latched`]).
+    pub const fn latched(&self) -> bool {
+        matches!(self.qos, QosClass::Latched)
+    }
+}
+
+trait Stamped: RosMessage {
+    fn header(&self) -> &Header;
+}
+
+macro_rules! stamped {
+    ($($t:ty),*) => {$(
+        impl Stamped for $t {
+            fn header(&self) -> &Header {
+                &self.header
+            }
+        }
+    )*};
+}
+stamped!(
+    SensorReading,
+    Outcome,
+    Move,
+    Beacon,
+    OccupancyGrid,
+    PoseArray,
+    PoseStamped
+);
+
+fn decode_stamp<T: Stamped>(bytes: &[u8]) -> Result<i64, kohonav_msgs::Error> {
+    kohonav_msgs::decode::<T>(bytes).map(|m| m.header().stamp.as_nanos())
+}
+
+const H_SENSOR: &str = "RIHS01_6faeb5ad90d18a93fe59cae2017c6060d4836276825392badf9c12e5e3e06d5a";
+const H_OUTCOME: &str = "RIHS01_415ce19fa645bc6bfa8ab8f4f164486068679071d5ad270365cccd5d04c2f652";
+const H_MOVE: &str = "RIHS01_7173af349d702328d7fe2fc31e05e4cfa94e9a42a48f8647f44e5768008d8ea5";
+const H_BEACON: &str = "RIHS01_80d24ba68ba47a7b70bb9d7d50b463ef780edaa098d040927ed3b1932f8bdc81";
+const H_GRID: &str = "RIHS01_8d348150c12913a31ee0ec170fbf25089e4745d17035792a1ba94d6f0bc0cfc7";
+const H_POSE_ARRAY: &str =
+    "RIHS01_af0cc36d190e104d546d168d6b39df04fa4b4ccecf59cb4c9ed328d3d5004aa0";
+const H_POSE_STAMPED: &str =
+    "RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8";
+
+use QosClass::{Latched, Step};
+
+/// Every topic of the protocol, in the order the recorder lists them.
+pub const ALL: [TopicSpec; 9] = [
+    TopicSpec::of::<SensorReading>(SENSOR_LEFT, Step, H_SENSOR),
+    TopicSpec::of::<SensorReading>(SENSOR_AHEAD, Step, H_SENSOR),
+    TopicSpec::of::<SensorReading>(SENSOR_RIGHT, Step, H_SENSOR),
+    TopicSpec::of::<Outcome>(OUTCOME, Step, H_OUTCOME),
+    TopicSpec::of::<Move>(CMD_MOVE, Step, H_MOVE),
+    TopicSpec::of::<Beacon>(BEACON, Latched, H_BEACON),
+    TopicSpec::of::<OccupancyGrid>(MAP, Latched, H_GRID),
+    TopicSpec::of::<PoseArray>(TARGETS, Latched, H_POSE_ARRAY),
+    TopicSpec::of::<PoseStamped>(POSE, Step, H_POSE_STAMPED),
+];
+
+/// The spec of a topic named without namespace (`/robot/pose` or `robot/pose`).
+pub fn find(name: &str) -> Option<&'static TopicSpec> {
+    let name = name.trim();
+    ALL.iter()
+        .find(|t| t.path == name || t.path.strip_prefix('/') == Some(name))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_schema_resolves_and_names_match() {
+        for t in &ALL {
+            assert!(!(t.schema)().is_empty(), "{}", t.path);
+            assert_eq!(t.type_name, format!("{}/msg/{}", t.package, t.name));
+            assert!(t.type_hash.starts_with("RIHS01_") && t.type_hash.len() == 7 + 64);
+        }
+        assert!(find("robot/pose").is_some());
+        assert!(find("/world/map").unwrap().latched());
+        assert!(find("/robot/nope").is_none());
+        let latched: Vec<&str> = ALL.iter().filter(|t| t.latched()).map(|t| t.path).collect();
+        assert_eq!(latched, [BEACON, MAP, TARGETS]);
+    }
+
+    #[test]
+    fn stamps_decode() {
+        let mut m = Move::default();
+        m.header.stamp = kohonav_msgs::builtin_interfaces::Time::new(3, 5);
+        let bytes = kohonav_msgs::encode(&m);
+        let t = find(CMD_MOVE).unwrap();
+        assert_eq!((t.decode_stamp)(&bytes).unwrap(), 3_000_000_005);
+        assert!((t.decode_stamp)(&bytes[..6]).is_err());
+    }
+}
