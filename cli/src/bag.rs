@@ -9,7 +9,7 @@ use anyhow::{Context, bail};
 use kohonav_msgs::geometry_msgs::PoseStamped;
 use kohonav_msgs::nav_msgs::OccupancyGrid;
 use kohonav_msgs::{Beacon, Move, Outcome, SensorReading, decode};
-use kohonav_protocol::{beacon, topics};
+use kohonav_protocol::{StepsPerTarget, beacon, topics};
 use serde::Serialize;
 
 /// One recorded message.
@@ -379,15 +379,13 @@ fn outcomes(bag: &Bag, undecodable: &mut usize) -> BTreeMap<u64, Outcome> {
 /// Steps per target from outcomes, counted as a training run counts them: the steps since the
 /// previous capture, the capturing step included.
 pub fn steps_per_target(outcomes: &BTreeMap<u64, Outcome>) -> Vec<u64> {
-    let mut steps = Vec::new();
-    let mut start = 0;
+    let mut tally = StepsPerTarget::default();
     for (&step, o) in outcomes {
         if o.result == Outcome::CAPTURE {
-            steps.push(step + 1 - start);
-            start = step + 1;
+            tally.capture(step);
         }
     }
-    steps
+    tally.into_vec()
 }
 
 pub fn info(path: &Path) -> anyhow::Result<BagInfo> {

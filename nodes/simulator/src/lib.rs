@@ -43,7 +43,9 @@ use kohonav_protocol::beacon::Reason;
 use ros2_client::{NodeOptions, ParameterValue};
 use serde::Serialize;
 use sim_world::rng::rng_from_seed;
-use sim_world::{Move, Outcome, Readings, RunSeeds, SensorNoise, World, WorldConfig};
+use sim_world::{
+    Move, Outcome, Readings, RunSeeds, SensorNoise, StepsPerTarget, World, WorldConfig,
+};
 
 const NODE: &str = "simulator";
 
@@ -331,8 +333,8 @@ pub struct Summary {
     pub steps: u64,
     pub targets_total: u32,
     pub targets_captured: u32,
-    /// Steps taken for each target, in capture order, counted as
-    /// `learners::training::run_in` counts them.
+    /// Steps taken for each target, in capture order ([`StepsPerTarget`], as training runs
+    /// count them).
     pub steps_per_target: Vec<u64>,
     pub collisions: u64,
     /// Real time: steps whose move did not arrive in time.
@@ -404,8 +406,7 @@ struct Sim {
     max_range: f32,
     /// The step whose readings are out and whose move is awaited.
     step: u64,
-    since_capture: u64,
-    steps_per_target: Vec<u64>,
+    steps_per_target: StepsPerTarget,
     collisions: u64,
     stand_stills: u64,
     resends: u64,
@@ -432,17 +433,13 @@ impl Sim {
                 Outcome::Nothing
             }
         };
-        self.step += 1;
-        self.readings = self.world.observe();
-        self.since_capture += 1;
         match outcome {
-            Outcome::Capture => {
-                self.steps_per_target.push(self.since_capture);
-                self.since_capture = 0;
-            }
+            Outcome::Capture => self.steps_per_target.capture(self.step),
             Outcome::Collision => self.collisions += 1,
             Outcome::Nothing => {}
         }
+        self.step += 1;
+        self.readings = self.world.observe();
         self.last_outcome = Some(outcome);
         outcome
     }
@@ -596,8 +593,7 @@ async fn run_world(config: Config, mut world: World) -> anyhow::Result<Summary> 
         world,
         max_range,
         step: 0,
-        since_capture: 0,
-        steps_per_target: Vec::with_capacity(targets_total as usize),
+        steps_per_target: StepsPerTarget::with_capacity(targets_total as usize),
         collisions: 0,
         stand_stills: 0,
         resends: 0,
@@ -761,7 +757,7 @@ async fn run_world(config: Config, mut world: World) -> anyhow::Result<Summary> 
         steps: sim.step,
         targets_total,
         targets_captured: targets_total - sim.world.targets_remaining(),
-        steps_per_target: sim.steps_per_target,
+        steps_per_target: sim.steps_per_target.into_vec(),
         collisions: sim.collisions,
         stand_stills: sim.stand_stills,
         resends: sim.resends,
@@ -813,8 +809,7 @@ mod tests {
             max_range: world.sensor_range() as f32,
             world,
             step: 0,
-            since_capture: 0,
-            steps_per_target: Vec::new(),
+            steps_per_target: StepsPerTarget::default(),
             collisions: 0,
             stand_stills: 0,
             resends: 0,
@@ -893,26 +888,6 @@ mod tests {
         }
     }
 
-    #[test]
-    fn counts_steps_per_target_as_run_in() {
-        use learners::training::run_in;
-        use learners::{AnyPolicy, Policy, PolicyKind, PolicyParams};
-        let config = Config::new(DdsConfig::local(0), 5);
-        let mut s = sim(&config);
-        let seeds = RunSeeds::new(5, 0);
-        let mut p =
-            AnyPolicy::new(PolicyKind::Fixed, &PolicyParams::default(), seeds.policy).unwrap();
-        let mut q = p.clone();
-        let expected = run_in(&mut config.validate().unwrap(), &mut q, 100_000);
-        while s.world.targets_remaining() > 0 {
-            let m = p.act(&s.world.sense());
-            let o = s.execute(Some(m));
-            p.outcome(o);
-        }
-        assert_eq!(s.steps_per_target, expected.steps_per_target);
-        assert_eq!(s.collisions, expected.collisions);
-    }
-
     /// With noise, the readings the simulator publishes (drawn once per step) are those
     /// `run_in` gives the policy in the same noisy world, step for step.
     #[test]
@@ -943,7 +918,7 @@ mod tests {
             let o = s.execute(Some(m));
             p.outcome(o);
         }
-        assert_eq!(s.steps_per_target, expected.steps_per_target);
+        assert_eq!(s.steps_per_target.as_slice(), expected.steps_per_target);
         assert!(truth_differs > 100, "the noise is on: {truth_differs}");
     }
 
