@@ -9,7 +9,9 @@ use anyhow::{Context, bail};
 use kohonav_msgs::geometry_msgs::PoseStamped;
 use kohonav_msgs::nav_msgs::OccupancyGrid;
 use kohonav_msgs::{Beacon, Move, Outcome, SensorReading, decode};
-use kohonav_protocol::{StepsPerTarget, beacon, topics};
+use kohonav_protocol::convert::{move_from_msg, outcome_from_msg, reading_from_msg};
+use kohonav_protocol::topics;
+use kohonav_protocol::{StepsPerTarget, beacon};
 use serde::Serialize;
 
 /// One recorded message.
@@ -491,23 +493,22 @@ pub fn info_text(info: &BagInfo) -> String {
 pub struct RecordedStep {
     pub step: u64,
     pub readings: [sim_world::Reading; 3],
-    pub recorded_move: Option<u8>,
-    pub outcome: Option<u8>,
+    pub recorded_move: Option<sim_world::Move>,
+    pub outcome: Option<sim_world::Outcome>,
 }
 
-/// The steps of a bag that have all three readings, in step order.
+/// The steps of a bag that have all three readings, in step order, converted as the nodes
+/// convert them ([`kohonav_protocol::convert`]); messages that do not decode or break their
+/// contract are counted in the second value and left out.
 pub fn recorded_steps(bag: &Bag) -> anyhow::Result<(Vec<RecordedStep>, usize)> {
     let mut undecodable = 0;
     let mut readings: BTreeMap<u64, [Option<sim_world::Reading>; 3]> = BTreeMap::new();
     for (k, topic) in topics::SENSORS.iter().enumerate() {
         for r in bag.on(topic) {
-            match decode::<SensorReading>(&r.data) {
-                Ok(m) if m.validate().is_ok() => {
-                    let kind = sim_world::Kind::from_code(m.kind).expect("validated kind");
-                    readings.entry(m.step).or_default()[k].get_or_insert(sim_world::Reading {
-                        kind,
-                        distance: m.distance,
-                    });
+            let msg = decode::<SensorReading>(&r.data).ok();
+            match msg.map(|m| (m.step, reading_from_msg(&m, k))) {
+                Some((step, Ok(reading))) => {
+                    readings.entry(step).or_default()[k].get_or_insert(reading);
                 }
                 _ => undecodable += 1,
             }
@@ -515,14 +516,24 @@ pub fn recorded_steps(bag: &Bag) -> anyhow::Result<(Vec<RecordedStep>, usize)> {
     }
     let mut moves = BTreeMap::new();
     for r in bag.on(topics::CMD_MOVE) {
-        match decode::<Move>(&r.data) {
-            Ok(m) => {
-                moves.entry(m.step).or_insert(m.r#move);
+        let msg = decode::<Move>(&r.data).ok();
+        match msg.map(|m| (m.step, move_from_msg(&m))) {
+            Some((step, Ok(mv))) => {
+                moves.entry(step).or_insert(mv);
             }
-            Err(_) => undecodable += 1,
+            _ => undecodable += 1,
         }
     }
-    let outcomes = outcomes(bag, &mut undecodable);
+    let outcomes: BTreeMap<u64, sim_world::Outcome> = outcomes(bag, &mut undecodable)
+        .into_iter()
+        .filter_map(|(step, o)| match outcome_from_msg(&o) {
+            Ok(outcome) => Some((step, outcome)),
+            Err(_) => {
+                undecodable += 1;
+                None
+            }
+        })
+        .collect();
     let steps: Vec<RecordedStep> = readings
         .into_iter()
         .filter_map(|(step, r)| match r {
@@ -530,7 +541,7 @@ pub fn recorded_steps(bag: &Bag) -> anyhow::Result<(Vec<RecordedStep>, usize)> {
                 step,
                 readings: [a, b, c],
                 recorded_move: moves.get(&step).copied(),
-                outcome: outcomes.get(&step).map(|o| o.result),
+                outcome: outcomes.get(&step).copied(),
             }),
             _ => None,
         })
@@ -569,12 +580,10 @@ pub fn evaluate(bag: &Bag, mut policy: learners::AnyPolicy) -> anyhow::Result<Ev
     let (steps, undecodable) = recorded_steps(bag)?;
     let (mut compared, mut agreed, mut first_disagreement) = (0, 0, None);
     let mut values: [Vec<f64>; 2] = [Vec::new(), Vec::new()];
-    let mut previous_outcome: Option<u8> = None;
+    let mut previous_outcome: Option<sim_world::Outcome> = None;
     for s in &steps {
-        if let Some(code) = previous_outcome.take() {
-            policy.outcome(
-                sim_world::Outcome::from_code(code).unwrap_or(sim_world::Outcome::Nothing),
-            );
+        if let Some(outcome) = previous_outcome.take() {
+            policy.outcome(outcome);
         }
         let mv = policy.act(&s.readings);
         if let learners::AnyPolicy::Kohonen(k) = &policy {
@@ -585,7 +594,7 @@ pub fn evaluate(bag: &Bag, mut policy: learners::AnyPolicy) -> anyhow::Result<Ev
         }
         if let Some(recorded) = s.recorded_move {
             compared += 1;
-            if recorded == mv as u8 {
+            if recorded == mv {
                 agreed += 1;
             } else if first_disagreement.is_none() {
                 first_disagreement = Some(s.step);
