@@ -5,6 +5,7 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 use kohonav::experiment::{DEFAULT_STEP_CAP, ExperimentConfig, run_experiment};
 use kohonav::{plot, report, sweep};
+use kohonav_protocol::WorldArgs;
 use learners::kohonen::{
     ActivityRule, ConscienceTiming, DecayClock, DitherPenalty, KohonenParams, Masking, MeanValue,
     ReadingPreset, RhoShape, ShiftTiming,
@@ -274,26 +275,6 @@ fn load_rules(path: &std::path::Path) -> anyhow::Result<RuleSet> {
     RuleSet::parse(&text).with_context(|| format!("in {}", path.display()))
 }
 
-/// World overrides; defaults are the calibrated world.
-#[derive(Args, Clone)]
-struct WorldArgs {
-    /// Number of walls.
-    #[arg(long)]
-    walls: Option<u32>,
-    /// Shortest wall, in cells.
-    #[arg(long)]
-    wall_min: Option<u32>,
-    /// Longest wall, in cells.
-    #[arg(long)]
-    wall_max: Option<u32>,
-    /// Grid side (square torus).
-    #[arg(long)]
-    size: Option<u32>,
-    /// Number of targets.
-    #[arg(long)]
-    targets: Option<u32>,
-}
-
 /// Which reading of the paper the Kohonen learner runs (docs/algorithm.md): a preset, then any
 /// single switch overridden.
 #[derive(Args, Clone)]
@@ -426,7 +407,7 @@ impl RunsArgs {
         let (kinds, rules) = self.policy.load()?;
         let mut config = ExperimentConfig::new(kinds, self.runs, self.seed);
         config.step_cap = self.step_cap;
-        apply_world(&mut config.world, &self.world);
+        self.world.apply(&mut config.world);
         config.sensor_noise = self.sensor_noise;
         config.params.kohonen = self.reading.params();
         config.params.rules = rules;
@@ -637,25 +618,6 @@ enum SweepCommand {
     },
 }
 
-fn apply_world(config: &mut sim_world::WorldConfig, args: &WorldArgs) {
-    if let Some(v) = args.walls {
-        config.walls.count = v;
-    }
-    if let Some(v) = args.wall_min {
-        config.walls.min_len = v;
-    }
-    if let Some(v) = args.wall_max {
-        config.walls.max_len = v;
-    }
-    if let Some(v) = args.size {
-        config.width = v;
-        config.height = v;
-    }
-    if let Some(v) = args.targets {
-        config.targets = v;
-    }
-}
-
 fn progress_bar(total: u64, what: &str) -> ProgressBar {
     let bar = ProgressBar::new(total);
     bar.set_style(
@@ -699,7 +661,7 @@ fn robustness(args: RobustnessArgs) -> anyhow::Result<()> {
     let (kinds, rules) = args.policy.load()?;
     let mut base = ExperimentConfig::new(kinds, args.runs, args.seed);
     base.step_cap = args.step_cap;
-    apply_world(&mut base.world, &args.world);
+    args.world.apply(&mut base.world);
     base.params.kohonen = args.reading.params();
     base.params.rules = rules;
     base.validate()?;
@@ -1068,7 +1030,7 @@ fn main() -> anyhow::Result<()> {
         Command::Study { what } => study(what),
         Command::World { seed, svg, world } => {
             let mut config = sim_world::WorldConfig::default();
-            apply_world(&mut config, &world);
+            world.apply(&mut config);
             let w = World::generate(&config, &mut rng_from_seed(RunSeeds::new(seed, 0).world))?;
             match svg {
                 Some(path) => std::fs::write(&path, w.render_svg())

@@ -5,6 +5,7 @@
 //!   the node names.
 //! * [`beacon`]: the beacon reasons, their names, and which of them halt the stack.
 //! * [`convert`]: sim_world values ⇄ kohonav_msgs messages.
+//! * `WorldArgs` (feature `clap`): the world's command-line flags.
 //!
 //! The steps-per-target tally is [`sim_world::StepsPerTarget`] (the learners count with it
 //! too, and they stay below the messages).
@@ -12,5 +13,9 @@
 pub mod beacon;
 pub mod convert;
 pub mod topics;
+#[cfg(feature = "clap")]
+mod world_args;
 
 pub use sim_world::StepsPerTarget;
+#[cfg(feature = "clap")]
+pub use world_args::WorldArgs;

@@ -27,7 +27,7 @@ use std::pin::pin;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
-use clap::{Args, Parser};
+use clap::Parser;
 use futures::StreamExt;
 use kohonav_msgs::{Beacon, Move as MoveMsg, SensorReading};
 use kohonav_node::convert::{
@@ -39,6 +39,7 @@ use kohonav_node::{
     DdsArgs, DdsConfig, RenewingPublisher, RosNode, WarnTotals, Warnings, fsutil, qos,
     read_only_parameters, topics,
 };
+pub use kohonav_protocol::WorldArgs;
 use kohonav_protocol::beacon::Reason;
 use ros2_client::{NodeOptions, ParameterValue};
 use serde::Serialize;
@@ -48,47 +49,6 @@ use sim_world::{
 };
 
 const NODE: &str = "simulator";
-
-/// World overrides, as `kohonav experiment` takes them; defaults are the calibrated world.
-#[derive(Debug, Clone, Default, Args)]
-pub struct WorldArgs {
-    /// Number of walls.
-    #[arg(long)]
-    pub walls: Option<u32>,
-    /// Shortest wall, in cells.
-    #[arg(long)]
-    pub wall_min: Option<u32>,
-    /// Longest wall, in cells.
-    #[arg(long)]
-    pub wall_max: Option<u32>,
-    /// Grid side (square torus).
-    #[arg(long)]
-    pub size: Option<u32>,
-    /// Number of targets.
-    #[arg(long)]
-    pub targets: Option<u32>,
-}
-
-impl WorldArgs {
-    pub fn apply(&self, config: &mut WorldConfig) {
-        if let Some(v) = self.walls {
-            config.walls.count = v;
-        }
-        if let Some(v) = self.wall_min {
-            config.walls.min_len = v;
-        }
-        if let Some(v) = self.wall_max {
-            config.walls.max_len = v;
-        }
-        if let Some(v) = self.size {
-            config.width = v;
-            config.height = v;
-        }
-        if let Some(v) = self.targets {
-            config.targets = v;
-        }
-    }
-}
 
 #[derive(Debug, Parser)]
 #[command(
