@@ -9,19 +9,10 @@ use anyhow::bail;
 use kohonav_msgs::geometry_msgs::PoseStamped;
 use kohonav_msgs::nav_msgs::OccupancyGrid;
 use kohonav_msgs::{Beacon, Move, Outcome, SensorReading, decode};
+use kohonav_protocol::convert::{move_from_msg, outcome_from_msg, reading_from_msg};
+use kohonav_protocol::topics;
+use kohonav_protocol::{StepsPerTarget, beacon};
 use serde::Serialize;
-
-/// Topic names relative to the stack's namespace (docs/protocol.md).
-pub const SENSOR_TOPICS: [&str; 3] = [
-    "/robot/sensors/left",
-    "/robot/sensors/ahead",
-    "/robot/sensors/right",
-];
-pub const OUTCOME_TOPIC: &str = "/robot/outcome";
-pub const MOVE_TOPIC: &str = "/robot/cmd_move";
-pub const BEACON_TOPIC: &str = "/robot/beacon";
-pub const MAP_TOPIC: &str = "/world/map";
-pub const POSE_TOPIC: &str = "/robot/pose";
 
 // The reading layer lives in kohonav_bag (shared with the recorder and the replay node).
 pub use kohonav_bag::{Bag, ReadRecords, Record, mcap_path, read_records};
@@ -57,21 +48,15 @@ pub struct BagInfo {
     pub undecodable: usize,
 }
 
+/// The reason's `Beacon.msg` name, or `UNKNOWN(code)`.
 pub fn beacon_reason(code: u8) -> String {
-    match code {
-        Beacon::MISSION_COMPLETE => "MISSION_COMPLETE".into(),
-        Beacon::STUCK => "STUCK".into(),
-        Beacon::SENSOR_TIMEOUT => "SENSOR_TIMEOUT".into(),
-        Beacon::OPERATOR_HALT => "OPERATOR_HALT".into(),
-        Beacon::FAULT => "FAULT".into(),
-        other => format!("UNKNOWN({other})"),
-    }
+    beacon::name(code).map_or_else(|| format!("UNKNOWN({code})"), str::to_string)
 }
 
 /// Outcomes in step order, one per step (a repeated step keeps its first outcome).
 fn outcomes(bag: &Bag, undecodable: &mut usize) -> BTreeMap<u64, Outcome> {
     let mut out = BTreeMap::new();
-    for r in bag.on(OUTCOME_TOPIC) {
+    for r in bag.on(topics::OUTCOME) {
         match decode::<Outcome>(&r.data) {
             Ok(o) => {
                 out.entry(o.step).or_insert(o);
@@ -85,15 +70,13 @@ fn outcomes(bag: &Bag, undecodable: &mut usize) -> BTreeMap<u64, Outcome> {
 /// Steps per target from outcomes, counted as a training run counts them: the steps since the
 /// previous capture, the capturing step included.
 pub fn steps_per_target(outcomes: &BTreeMap<u64, Outcome>) -> Vec<u64> {
-    let mut steps = Vec::new();
-    let mut start = 0;
+    let mut tally = StepsPerTarget::default();
     for (&step, o) in outcomes {
         if o.result == Outcome::CAPTURE {
-            steps.push(step + 1 - start);
-            start = step + 1;
+            tally.capture(step);
         }
     }
-    steps
+    tally.into_vec()
 }
 
 pub fn info(path: &Path) -> anyhow::Result<BagInfo> {
@@ -115,14 +98,14 @@ pub fn info(path: &Path) -> anyhow::Result<BagInfo> {
     let mut undecodable = 0;
     let outcomes = outcomes(&bag, &mut undecodable);
     let mut steps = 0;
-    for r in bag.on(MOVE_TOPIC) {
+    for r in bag.on(topics::CMD_MOVE) {
         match decode::<Move>(&r.data) {
             Ok(_) => steps += 1,
             Err(_) => undecodable += 1,
         }
     }
     let mut beacons = Vec::new();
-    for r in bag.on(BEACON_TOPIC) {
+    for r in bag.on(topics::BEACON) {
         match decode::<Beacon>(&r.data) {
             Ok(b) => beacons.push(BeaconInfo {
                 step: b.step,
@@ -132,7 +115,7 @@ pub fn info(path: &Path) -> anyhow::Result<BagInfo> {
             Err(_) => undecodable += 1,
         }
     }
-    for topic in SENSOR_TOPICS {
+    for topic in topics::SENSORS {
         undecodable += bag
             .on(topic)
             .filter(|r| decode::<SensorReading>(&r.data).is_err())
@@ -199,38 +182,47 @@ pub fn info_text(info: &BagInfo) -> String {
 pub struct RecordedStep {
     pub step: u64,
     pub readings: [sim_world::Reading; 3],
-    pub recorded_move: Option<u8>,
-    pub outcome: Option<u8>,
+    pub recorded_move: Option<sim_world::Move>,
+    pub outcome: Option<sim_world::Outcome>,
 }
 
-/// The steps of a bag that have all three readings, in step order.
+/// The steps of a bag that have all three readings, in step order, converted as the nodes
+/// convert them ([`kohonav_protocol::convert`]); messages that do not decode or break their
+/// contract are counted in the second value and left out.
 pub fn recorded_steps(bag: &Bag) -> anyhow::Result<(Vec<RecordedStep>, usize)> {
     let mut undecodable = 0;
     let mut readings: BTreeMap<u64, [Option<sim_world::Reading>; 3]> = BTreeMap::new();
-    for (k, topic) in SENSOR_TOPICS.iter().enumerate() {
+    for (k, topic) in topics::SENSORS.iter().enumerate() {
         for r in bag.on(topic) {
-            match decode::<SensorReading>(&r.data) {
-                Ok(m) if m.validate().is_ok() => {
-                    let kind = sim_world::Kind::from_code(m.kind).expect("validated kind");
-                    readings.entry(m.step).or_default()[k].get_or_insert(sim_world::Reading {
-                        kind,
-                        distance: m.distance,
-                    });
+            let msg = decode::<SensorReading>(&r.data).ok();
+            match msg.map(|m| (m.step, reading_from_msg(&m, k))) {
+                Some((step, Ok(reading))) => {
+                    readings.entry(step).or_default()[k].get_or_insert(reading);
                 }
                 _ => undecodable += 1,
             }
         }
     }
     let mut moves = BTreeMap::new();
-    for r in bag.on(MOVE_TOPIC) {
-        match decode::<Move>(&r.data) {
-            Ok(m) => {
-                moves.entry(m.step).or_insert(m.r#move);
+    for r in bag.on(topics::CMD_MOVE) {
+        let msg = decode::<Move>(&r.data).ok();
+        match msg.map(|m| (m.step, move_from_msg(&m))) {
+            Some((step, Ok(mv))) => {
+                moves.entry(step).or_insert(mv);
             }
-            Err(_) => undecodable += 1,
+            _ => undecodable += 1,
         }
     }
-    let outcomes = outcomes(bag, &mut undecodable);
+    let outcomes: BTreeMap<u64, sim_world::Outcome> = outcomes(bag, &mut undecodable)
+        .into_iter()
+        .filter_map(|(step, o)| match outcome_from_msg(&o) {
+            Ok(outcome) => Some((step, outcome)),
+            Err(_) => {
+                undecodable += 1;
+                None
+            }
+        })
+        .collect();
     let steps: Vec<RecordedStep> = readings
         .into_iter()
         .filter_map(|(step, r)| match r {
@@ -238,7 +230,7 @@ pub fn recorded_steps(bag: &Bag) -> anyhow::Result<(Vec<RecordedStep>, usize)> {
                 step,
                 readings: [a, b, c],
                 recorded_move: moves.get(&step).copied(),
-                outcome: outcomes.get(&step).map(|o| o.result),
+                outcome: outcomes.get(&step).copied(),
             }),
             _ => None,
         })
@@ -277,12 +269,10 @@ pub fn evaluate(bag: &Bag, mut policy: learners::AnyPolicy) -> anyhow::Result<Ev
     let (steps, undecodable) = recorded_steps(bag)?;
     let (mut compared, mut agreed, mut first_disagreement) = (0, 0, None);
     let mut values: [Vec<f64>; 2] = [Vec::new(), Vec::new()];
-    let mut previous_outcome: Option<u8> = None;
+    let mut previous_outcome: Option<sim_world::Outcome> = None;
     for s in &steps {
-        if let Some(code) = previous_outcome.take() {
-            policy.outcome(
-                sim_world::Outcome::from_code(code).unwrap_or(sim_world::Outcome::Nothing),
-            );
+        if let Some(outcome) = previous_outcome.take() {
+            policy.outcome(outcome);
         }
         let mv = policy.act(&s.readings);
         if let learners::AnyPolicy::Kohonen(k) = &policy {
@@ -293,7 +283,7 @@ pub fn evaluate(bag: &Bag, mut policy: learners::AnyPolicy) -> anyhow::Result<Ev
         }
         if let Some(recorded) = s.recorded_move {
             compared += 1;
-            if recorded == mv as u8 {
+            if recorded == mv {
                 agreed += 1;
             } else if first_disagreement.is_none() {
                 first_disagreement = Some(s.step);
@@ -324,7 +314,7 @@ pub fn evaluate(bag: &Bag, mut policy: learners::AnyPolicy) -> anyhow::Result<Ev
 /// The recorded world map, if the bag has one: `(width, height, walls)` with `walls[y][x]`
 /// in grid rows (row 0 at the top).
 pub fn map(bag: &Bag) -> Option<(u32, u32, Vec<Vec<bool>>)> {
-    let grid: OccupancyGrid = bag.on(MAP_TOPIC).find_map(|r| decode(&r.data).ok())?;
+    let grid: OccupancyGrid = bag.on(topics::MAP).find_map(|r| decode(&r.data).ok())?;
     let (w, h) = (grid.info.width, grid.info.height);
     if grid.data.len() != (w as usize) * (h as usize) || w == 0 || h == 0 {
         return None;
@@ -342,7 +332,7 @@ pub fn map(bag: &Bag) -> Option<(u32, u32, Vec<Vec<bool>>)> {
 
 /// Robot cells in step order, from the pose topic, in grid coordinates (row 0 at the top).
 pub fn trajectory(bag: &Bag, height: u32) -> Vec<(i64, i64)> {
-    bag.on(POSE_TOPIC)
+    bag.on(topics::POSE)
         .filter_map(|r| decode::<PoseStamped>(&r.data).ok())
         .map(|p| {
             (

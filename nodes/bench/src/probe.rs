@@ -21,6 +21,7 @@ use kohonav_msgs::std_msgs::Header;
 use kohonav_msgs::{Beacon, Move, Outcome, SensorReading};
 use kohonav_node::shutdown::Shutdown;
 use kohonav_node::{DdsConfig, RenewingPublisher, RosNode, Warnings, qos, topics};
+use kohonav_protocol::beacon::Reason;
 use learners::{FixedBehaviour, Policy};
 use serde_json::{Value, json};
 use sim_world::{Kind, Reading};
@@ -98,7 +99,7 @@ pub async fn controller(domain: u16, seed: u64, idle: Duration) -> Result<Value>
                     if o.targets_remaining == 0 {
                         let b = Beacon { header: Header::new(kohonav_node::now(), ""), step: o.step, reason: Beacon::MISSION_COMPLETE, detail: "every target captured".into() };
                         let _ = beacon_pub.async_publish(b).await;
-                        stopped = "mission_complete";
+                        stopped = Reason::MissionComplete.key();
                         tokio::time::sleep(Duration::from_millis(300)).await;
                         break;
                     }

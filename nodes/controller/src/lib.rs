@@ -19,6 +19,7 @@ use kohonav_node::shutdown::Shutdown;
 use kohonav_node::{
     DdsArgs, DdsConfig, RenewingPublisher, RosNode, WarnTotals, fsutil, qos, topics,
 };
+use kohonav_protocol::beacon::{self, Reason};
 use learners::kohonen::ReadingPreset;
 use learners::{AnyPolicy, KohonenParams, PolicyKind, PolicyParams, PolicySpec, RuleSet};
 use ros2_client::{MessageInfo, NodeOptions, Publisher, ReadResult, Subscription};
@@ -253,17 +254,6 @@ impl shell::Summary for Summary {
     }
 }
 
-fn reason_name(r: u8) -> &'static str {
-    match r {
-        Beacon::MISSION_COMPLETE => "mission_complete",
-        Beacon::STUCK => "stuck",
-        Beacon::SENSOR_TIMEOUT => "sensor_timeout",
-        Beacon::OPERATOR_HALT => "operator_halt",
-        Beacon::FAULT => "fault",
-        _ => "unknown",
-    }
-}
-
 /// Periodic state saves. Each save (write, fsync, rename, fsync of the directory) is awaited
 /// before the next move, so a `kill -9` loses at most `every - 1` moves of learning: a save
 /// running in the background while moves go on cannot keep that bound when fsync is slow
@@ -358,9 +348,9 @@ async fn publish_beacon(
 ) {
     log::info!(
         "controller: raising {} at step {step}: {detail}",
-        reason_name(reason).to_ascii_uppercase()
+        beacon::name(reason).unwrap_or("UNKNOWN")
     );
-    beacons.push(reason_name(reason));
+    beacons.push(beacon::key(reason).unwrap_or("unknown"));
     let b = Beacon {
         header: kohonav_node::header(""),
         step,
@@ -543,7 +533,11 @@ impl Steps {
         match event {
             Event::Beacon(Ok((b, _))) if b.reason == Beacon::OPERATOR_HALT => {
                 let name = self.pubs.node.name();
-                log::info!("{name}: OPERATOR_HALT ({:?}); no more moves", b.detail);
+                log::info!(
+                    "{name}: {} ({:?}); no more moves",
+                    Reason::OperatorHalt.name(),
+                    b.detail
+                );
                 return Some(StopReason::OperatorHalt);
             }
             Event::Beacon(Ok(_)) => {}

@@ -17,7 +17,7 @@ use std::pin::pin;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
-use clap::{Args, Parser};
+use clap::Parser;
 use futures::StreamExt;
 use kohonav_msgs::builtin_interfaces::Time;
 use kohonav_msgs::{Beacon, Move as MoveMsg, SensorReading};
@@ -27,6 +27,8 @@ use kohonav_node::{
     DdsArgs, DdsConfig, RenewingPublisher, RosNode, WarnTotals, fsutil, qos, read_only_parameters,
     topics,
 };
+pub use kohonav_protocol::WorldArgs;
+use kohonav_protocol::beacon::Reason;
 use ros2_client::{NodeOptions, ParameterValue};
 use serde::Serialize;
 use sim_world::rng::rng_from_seed;
@@ -37,47 +39,6 @@ pub mod core;
 use crate::core::{Core, Decision, Rules};
 
 const NODE: &str = "simulator";
-
-/// World overrides, as `kohonav experiment` takes them; defaults are the calibrated world.
-#[derive(Debug, Clone, Default, Args)]
-pub struct WorldArgs {
-    /// Number of walls.
-    #[arg(long)]
-    pub walls: Option<u32>,
-    /// Shortest wall, in cells.
-    #[arg(long)]
-    pub wall_min: Option<u32>,
-    /// Longest wall, in cells.
-    #[arg(long)]
-    pub wall_max: Option<u32>,
-    /// Grid side (square torus).
-    #[arg(long)]
-    pub size: Option<u32>,
-    /// Number of targets.
-    #[arg(long)]
-    pub targets: Option<u32>,
-}
-
-impl WorldArgs {
-    pub fn apply(&self, config: &mut WorldConfig) {
-        if let Some(v) = self.walls {
-            config.walls.count = v;
-        }
-        if let Some(v) = self.wall_min {
-            config.walls.min_len = v;
-        }
-        if let Some(v) = self.wall_max {
-            config.walls.max_len = v;
-        }
-        if let Some(v) = self.size {
-            config.width = v;
-            config.height = v;
-        }
-        if let Some(v) = self.targets {
-            config.targets = v;
-        }
-    }
-}
 
 #[derive(Debug, Parser)]
 #[command(
@@ -295,10 +256,10 @@ pub enum StopReason {
 impl StopReason {
     pub fn as_str(self) -> &'static str {
         match self {
-            StopReason::MissionComplete => "mission_complete",
-            StopReason::Stuck => "stuck",
-            StopReason::OperatorHalt => "operator_halt",
-            StopReason::Fault => "fault",
+            StopReason::MissionComplete => Reason::MissionComplete.key(),
+            StopReason::Stuck => Reason::Stuck.key(),
+            StopReason::OperatorHalt => Reason::OperatorHalt.key(),
+            StopReason::Fault => Reason::Fault.key(),
             StopReason::Sigint => "sigint",
             StopReason::Sigterm => "sigterm",
             StopReason::MaxSteps => "max_steps",
@@ -306,13 +267,14 @@ impl StopReason {
         }
     }
 
-    fn from_beacon(reason: u8) -> Option<StopReason> {
-        match reason {
-            Beacon::MISSION_COMPLETE => Some(StopReason::MissionComplete),
-            Beacon::STUCK => Some(StopReason::Stuck),
-            Beacon::OPERATOR_HALT => Some(StopReason::OperatorHalt),
-            Beacon::FAULT => Some(StopReason::Fault),
-            _ => None,
+    /// The stop a halting beacon asks for (none for SENSOR_TIMEOUT).
+    fn from_beacon(code: u8) -> Option<StopReason> {
+        match Reason::from_code(code)? {
+            Reason::MissionComplete => Some(StopReason::MissionComplete),
+            Reason::Stuck => Some(StopReason::Stuck),
+            Reason::OperatorHalt => Some(StopReason::OperatorHalt),
+            Reason::Fault => Some(StopReason::Fault),
+            Reason::SensorTimeout => None,
         }
     }
 }
@@ -331,8 +293,8 @@ pub struct Summary {
     pub steps: u64,
     pub targets_total: u32,
     pub targets_captured: u32,
-    /// Steps taken for each target, in capture order, counted as
-    /// `learners::training::run_in` counts them.
+    /// Steps taken for each target, in capture order ([`StepsPerTarget`], as training runs
+    /// count them).
     pub steps_per_target: Vec<u64>,
     pub collisions: u64,
     /// Real time: steps whose move did not arrive in time.
@@ -671,7 +633,7 @@ fn summary(
         targets_total,
         targets_captured: targets_total - core.world().targets_remaining(),
         resends: core.resends(),
-        steps_per_target: core.stats.steps_per_target,
+        steps_per_target: core.stats.steps_per_target.into_vec(),
         collisions: core.stats.collisions,
         stand_stills: core.stats.stand_stills,
         // RenewingPublisher counts each renewal as a `publisher_renewed` warning.
@@ -803,7 +765,10 @@ mod tests {
             let o = play(&mut s, m);
             p.outcome(o);
         }
-        assert_eq!(s.stats.steps_per_target, expected.steps_per_target);
+        assert_eq!(
+            s.stats.steps_per_target.as_slice(),
+            expected.steps_per_target
+        );
         assert_eq!(s.stats.collisions, expected.collisions);
     }
 
@@ -833,7 +798,10 @@ mod tests {
             let o = play(&mut s, m);
             p.outcome(o);
         }
-        assert_eq!(s.stats.steps_per_target, expected.steps_per_target);
+        assert_eq!(
+            s.stats.steps_per_target.as_slice(),
+            expected.steps_per_target
+        );
         assert!(truth_differs > 100, "the noise is on: {truth_differs}");
     }
 
