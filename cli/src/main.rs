@@ -5,6 +5,7 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 use kohonav::experiment::{DEFAULT_STEP_CAP, ExperimentConfig, run_experiment};
 use kohonav::{plot, report, sweep};
+use kohonav_protocol::WorldArgs;
 use learners::kohonen::{
     ActivityRule, ConscienceTiming, DecayClock, DitherPenalty, KohonenParams, Masking, MeanValue,
     ReadingPreset, RhoShape, ShiftTiming,
@@ -80,7 +81,8 @@ enum Command {
         #[arg(long, value_name = "SPEC", default_value = "off")]
         sensor_noise: SensorNoise,
     },
-    /// Read recorded bags: what is in them, a learner over their sensor stream, a picture.
+    /// Read recorded bags: what is in them, a learner over their sensor stream, a picture;
+    /// recover the bag of a recorder that died.
     Bag {
         #[command(subcommand)]
         what: BagCommand,
@@ -99,6 +101,9 @@ enum Command {
         #[command(flatten)]
         world: WorldArgs,
     },
+    /// Start a node graph from a launch file in ROS 2's YAML format (launch/train.launch.yaml),
+    /// wait for its end, stop the nodes in reverse order and report each node's exit.
+    Launch(LaunchArgs),
 }
 
 #[derive(Subcommand)]
@@ -134,6 +139,16 @@ enum BagCommand {
         bag: PathBuf,
         #[arg(long)]
         out: PathBuf,
+    },
+    /// Complete the bag of a recorder that died (kill -9, power loss): keep every message of
+    /// every complete chunk, drop the incomplete trailing one, write summary, index and
+    /// metadata.yaml. A complete bag is left as it is.
+    Recover {
+        /// The bag directory (metadata.yaml, if any, and one .mcap file).
+        bag: PathBuf,
+        /// Also print the result as JSON on stdout.
+        #[arg(long)]
+        json: bool,
     },
 }
 
@@ -274,26 +289,6 @@ fn load_rules(path: &std::path::Path) -> anyhow::Result<RuleSet> {
     RuleSet::parse(&text).with_context(|| format!("in {}", path.display()))
 }
 
-/// World overrides; defaults are the calibrated world.
-#[derive(Args, Clone)]
-struct WorldArgs {
-    /// Number of walls.
-    #[arg(long)]
-    walls: Option<u32>,
-    /// Shortest wall, in cells.
-    #[arg(long)]
-    wall_min: Option<u32>,
-    /// Longest wall, in cells.
-    #[arg(long)]
-    wall_max: Option<u32>,
-    /// Grid side (square torus).
-    #[arg(long)]
-    size: Option<u32>,
-    /// Number of targets.
-    #[arg(long)]
-    targets: Option<u32>,
-}
-
 /// Which reading of the paper the Kohonen learner runs (docs/algorithm.md): a preset, then any
 /// single switch overridden.
 #[derive(Args, Clone)]
@@ -426,7 +421,7 @@ impl RunsArgs {
         let (kinds, rules) = self.policy.load()?;
         let mut config = ExperimentConfig::new(kinds, self.runs, self.seed);
         config.step_cap = self.step_cap;
-        apply_world(&mut config.world, &self.world);
+        self.world.apply(&mut config.world);
         config.sensor_noise = self.sensor_noise;
         config.params.kohonen = self.reading.params();
         config.params.rules = rules;
@@ -637,25 +632,6 @@ enum SweepCommand {
     },
 }
 
-fn apply_world(config: &mut sim_world::WorldConfig, args: &WorldArgs) {
-    if let Some(v) = args.walls {
-        config.walls.count = v;
-    }
-    if let Some(v) = args.wall_min {
-        config.walls.min_len = v;
-    }
-    if let Some(v) = args.wall_max {
-        config.walls.max_len = v;
-    }
-    if let Some(v) = args.size {
-        config.width = v;
-        config.height = v;
-    }
-    if let Some(v) = args.targets {
-        config.targets = v;
-    }
-}
-
 fn progress_bar(total: u64, what: &str) -> ProgressBar {
     let bar = ProgressBar::new(total);
     bar.set_style(
@@ -699,7 +675,7 @@ fn robustness(args: RobustnessArgs) -> anyhow::Result<()> {
     let (kinds, rules) = args.policy.load()?;
     let mut base = ExperimentConfig::new(kinds, args.runs, args.seed);
     base.step_cap = args.step_cap;
-    apply_world(&mut base.world, &args.world);
+    args.world.apply(&mut base.world);
     base.params.kohonen = args.reading.params();
     base.params.rules = rules;
     base.validate()?;
@@ -907,6 +883,13 @@ fn bag(what: BagCommand) -> anyhow::Result<()> {
             write_file(&out, &kohonav::bag_plot::bag_svg(&bag, &title)?)?;
             eprintln!("run drawn to {}", out.display());
         }
+        BagCommand::Recover { bag: path, json } => {
+            let r = kohonav_bag::recover::recover(&path)?;
+            eprint!("{}", r.text());
+            if json {
+                println!("{}", r.json());
+            }
+        }
     }
     Ok(())
 }
@@ -1051,9 +1034,10 @@ fn main() -> anyhow::Result<()> {
         Command::Robustness(args) => robustness(args),
         Command::Sweep { what } => sweep(what),
         Command::Study { what } => study(what),
+        Command::Launch(args) => launch(args),
         Command::World { seed, svg, world } => {
             let mut config = sim_world::WorldConfig::default();
-            apply_world(&mut config, &world);
+            world.apply(&mut config);
             let w = World::generate(&config, &mut rng_from_seed(RunSeeds::new(seed, 0).world))?;
             match svg {
                 Some(path) => std::fs::write(&path, w.render_svg())
@@ -1063,4 +1047,78 @@ fn main() -> anyhow::Result<()> {
             Ok(())
         }
     }
+}
+
+#[derive(Args)]
+struct LaunchArgs {
+    /// The launch file.
+    file: PathBuf,
+    /// Launch arguments, as NAME:=VALUE.
+    #[arg(value_name = "NAME:=VALUE")]
+    args: Vec<String>,
+    /// Each node's stderr to DIR/NAME.log and stdout to DIR/NAME.out (default: this terminal).
+    #[arg(long, value_name = "DIR")]
+    log_dir: Option<PathBuf>,
+    /// Where the node executables are [default: this kohonav's own directory].
+    #[arg(long, value_name = "DIR")]
+    bin_dir: Option<PathBuf>,
+    /// After the shutdown node's normal exit, seconds the others get to stop by themselves.
+    #[arg(long, value_name = "SECS", default_value_t = 3.0)]
+    linger: f64,
+    /// Start only these nodes (comma-separated names), in the file's order.
+    #[arg(long, value_name = "NAME,...", value_delimiter = ',')]
+    nodes: Vec<String>,
+    /// Print each node's command line and start nothing.
+    #[arg(long)]
+    dry_run: bool,
+}
+
+/// `kohonav launch`: exit status 0 when every node exited cleanly, 1 when one failed (or had
+/// to be killed), 130 after Ctrl-C.
+fn launch(a: LaunchArgs) -> anyhow::Result<()> {
+    use kohonav::launch::{Launch, LaunchFile, Options, catch_interrupts, parse_override};
+    let file = LaunchFile::read(&a.file)?;
+    let overrides = a
+        .args
+        .iter()
+        .map(|s| parse_override(s))
+        .collect::<Result<Vec<_>, _>>()?;
+    let mut plan = file
+        .plan(&overrides)
+        .with_context(|| format!("in {}", a.file.display()))?;
+    if !a.nodes.is_empty() {
+        let names: Vec<&str> = a.nodes.iter().map(String::as_str).collect();
+        plan = plan.only(&names)?;
+    }
+    let bin_dir = match a.bin_dir {
+        Some(d) => d,
+        None => std::env::current_exe()?
+            .parent()
+            .context("the directory of this kohonav")?
+            .to_path_buf(),
+    };
+    if a.dry_run {
+        plan.check_executables(&bin_dir)?;
+        for n in &plan.nodes {
+            println!("{}: {}", n.name, n.display(&bin_dir));
+        }
+        return Ok(());
+    }
+    if !(a.linger.is_finite() && a.linger >= 0.0) {
+        anyhow::bail!("--linger must be a number of seconds >= 0");
+    }
+    let mut options = Options::new(bin_dir);
+    options.log_dir = a.log_dir;
+    options.linger = std::time::Duration::from_secs_f64(a.linger);
+    let interrupted = catch_interrupts();
+    let launch = Launch::start(&plan, options)?;
+    let report = launch.run(&interrupted);
+    eprint!("{report}");
+    if interrupted() {
+        std::process::exit(130);
+    }
+    if !report.success() {
+        std::process::exit(1);
+    }
+    Ok(())
 }

@@ -139,28 +139,26 @@ const CRASH_RUN_STEPS: u64 = 30_000;
 /// The lockstep simulator of the long crash runs (the world above), stopping at `max_steps`,
 /// with a progress line every 100 steps and its summary in `simulator.json`.
 fn spawn_long_run(run: &mut Run, max_steps: u64) -> usize {
-    let summary = run.path("simulator.json");
-    run.spawn(
-        "simulator",
-        "kohonav_simulator",
-        &[
-            "--lockstep",
-            "--seed",
-            SEED,
-            "--targets",
-            TARGETS,
-            "--size",
-            SIZE,
-            "--max-steps",
-            &max_steps.to_string(),
-            "--progress-every",
-            "100",
-            "--progress-interval",
-            "0",
-            "--summary",
-            summary.to_str().unwrap(),
-        ],
-    )
+    run.launch(&long_run(run, &["simulator"], max_steps));
+    run.node("simulator")
+}
+
+/// The nodes `nodes` of launch/train.launch.yaml on the world of the long crash runs.
+fn long_run(run: &Run, nodes: &[&str], max_steps: u64) -> kohonav::launch::Plan {
+    let max = max_steps.to_string();
+    let mut plan = run.stack(
+        nodes,
+        &[("seed", SEED), ("targets", TARGETS), ("max_steps", &max)],
+    );
+    plan.node_mut("simulator").unwrap().args(&[
+        "--size",
+        SIZE,
+        "--progress-every",
+        "100",
+        "--progress-interval",
+        "0",
+    ]);
+    plan
 }
 
 /// kill -9 the controller three times in one lockstep run, each time a new one `--resume`s:
@@ -411,20 +409,13 @@ fn state_file_is_never_half_written() {
     let tmp = tmp_of(&state);
     let state_s = state.to_str().unwrap().to_string();
     let reader = TightReader::start(state.clone());
-    let sim = run.spawn(
-        "simulator",
-        "kohonav_simulator",
-        &[
-            "--rate",
-            "400",
-            "--seed",
-            "2",
-            "--max-steps",
-            &MAX_STEPS.to_string(),
-            "--summary",
-            run.path("simulator.json").to_str().unwrap(),
-        ],
+    let max = MAX_STEPS.to_string();
+    let plan = run.stack(
+        &["simulator"],
+        &[("rate", "400"), ("seed", "2"), ("max_steps", &max)],
     );
+    run.launch(&plan);
+    let sim = run.node("simulator");
     let mut ctl = run.spawn(
         "controller0",
         "kohonav_controller",
@@ -553,22 +544,16 @@ fn state_file_is_never_half_written() {
 #[test]
 fn killed_recorder_does_not_stall_the_run() {
     let mut run = Run::new("crash_recorder_in_stack", 74);
-    let sim = spawn_long_run(&mut run, 20_000);
-    let ctl = run.spawn(
-        "controller",
-        "kohonav_controller",
-        &[
-            "--seed",
-            SEED,
-            "--summary",
-            run.path("controller.json").to_str().unwrap(),
-        ],
-    );
     let bag = run.path("bag");
-    let rec = run.spawn(
-        "recorder",
-        "kohonav_recorder",
-        &["--out", bag.to_str().unwrap()],
+    run.launch(&long_run(
+        &run,
+        &["recorder", "controller", "simulator"],
+        20_000,
+    ));
+    let (rec, ctl, sim) = (
+        run.node("recorder"),
+        run.node("controller"),
+        run.node("simulator"),
     );
     // Kill it once it is part of the run: the simulator is past step 3000 and the recorder has
     // flushed a chunk of received messages (every second by default).
@@ -685,22 +670,17 @@ fn read_bag(bag: &Path) -> Value {
     r
 }
 
-/// metadata.yaml's top-level `message_count` and the per-topic counts.
+/// metadata.yaml's top-level `message_count` and the sum of the per-topic counts.
 fn metadata_counts(bag: &Path) -> (u64, u64) {
-    let meta = std::fs::read_to_string(bag.join("metadata.yaml")).expect("metadata.yaml");
-    let total = meta
-        .lines()
-        .find_map(|l| l.strip_prefix("  message_count: "))
-        .and_then(|n| n.parse().ok())
-        .expect("message_count");
+    let meta = kohonav_bag::metadata::MetadataFile::read(bag)
+        .expect("metadata.yaml")
+        .rosbag2_bagfile_information;
     let per_topic = meta
-        .lines()
-        .skip_while(|l| !l.starts_with("  topics_with_message_count:"))
-        .take_while(|l| !l.starts_with("  compression_format:"))
-        .filter_map(|l| l.strip_prefix("      message_count: "))
-        .map(|n| n.parse::<u64>().expect("a count"))
+        .topics_with_message_count
+        .iter()
+        .map(|t| t.message_count)
         .sum();
-    (total, per_topic)
+    (meta.message_count, per_topic)
 }
 
 /// kill -9 the recorder while it records a flood: the truncated file is read up to its last

@@ -3,8 +3,8 @@
 //! * [`dds`]: the DDS context (loopback-only unless `--network`), the domain id and namespace
 //!   options ([`DdsArgs`] → [`DdsConfig`]), a node with its spinner ([`RosNode`]) and its clean
 //!   teardown, typed publishers and subscriptions for [`kohonav_msgs::RosMessage`] types.
-//! * [`topics`]: every topic name of the protocol and its type and QoS.
-//! * [`qos`]: the two QoS profiles (step topics, latched topics).
+//! * [`topics`]: the protocol's topic table (from [`kohonav_protocol`]).
+//! * [`qos`]: the two QoS profiles (step topics, latched topics) as DDS profiles.
 //! * [`steps`]: the step window (stale / far-future) every node applies to incoming messages.
 //! * [`driver`]: the driver side of lockstep (which step is out, which move answers it, when
 //!   to re-send), shared by the simulator and the replay.
@@ -12,15 +12,14 @@
 //!   stops acknowledging, instead of stalling until the peer's lease ends.
 //! * [`Warnings`]: counted, rate-limited warnings for dropped or bad messages.
 //! * [`shutdown`]: SIGINT / SIGTERM as a future.
-//! * [`convert`]: sim_world values ⇄ kohonav_msgs messages (readings, moves, outcomes, map,
-//!   targets, pose).
+//! * [`convert`]: sim_world values ⇄ kohonav_msgs messages (from [`kohonav_protocol`]).
 //! * [`logging`]: a tiny stderr logger for the `log` records of the nodes, ros2-client and
 //!   rustdds.
-//! * [`fsutil::atomic_write`]: write-fsync-rename-fsync for state and summary files.
+//! * [`fsutil::atomic_write`]: write-fsync-rename-fsync for state and summary files
+//!   (kohonav_bag's, re-exported).
 //! * [`shell`]: what every node does around its own loop (start-up, signals, exit status,
 //!   stop reasons, the summary, read-only parameters, the shared option checks).
 
-pub mod convert;
 pub mod dds;
 pub mod driver;
 mod error;
@@ -33,6 +32,8 @@ pub mod shutdown;
 pub mod steps;
 pub mod topics;
 mod warnings;
+
+pub use kohonav_protocol::convert;
 
 pub use dds::{
     DdsArgs, DdsConfig, Namespace, RosNode, loopback_context, parse_domain, read_only_parameters,

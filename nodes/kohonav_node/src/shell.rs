@@ -20,7 +20,7 @@ use std::process::ExitCode;
 use std::time::Duration;
 
 use anyhow::Context as _;
-use kohonav_msgs::Beacon;
+use kohonav_protocol::beacon::Reason;
 use ros2_client::{NodeOptions, ParameterValue};
 use serde::Serialize;
 
@@ -100,10 +100,10 @@ impl StopReason {
     /// The name in summaries and on stderr (`mission_complete`, `sigint`, ...).
     pub fn as_str(self) -> &'static str {
         match self {
-            StopReason::MissionComplete => "mission_complete",
-            StopReason::Stuck => "stuck",
-            StopReason::OperatorHalt => "operator_halt",
-            StopReason::Fault => "fault",
+            StopReason::MissionComplete => Reason::MissionComplete.key(),
+            StopReason::Stuck => Reason::Stuck.key(),
+            StopReason::OperatorHalt => Reason::OperatorHalt.key(),
+            StopReason::Fault => Reason::Fault.key(),
             StopReason::Sigint => "sigint",
             StopReason::Sigterm => "sigterm",
             StopReason::MaxSteps => "max_steps",
@@ -113,13 +113,13 @@ impl StopReason {
 
     /// The stop a beacon asks of the driver: every reason but SENSOR_TIMEOUT (and unknown
     /// codes) halts it.
-    pub fn from_beacon(reason: u8) -> Option<StopReason> {
-        match reason {
-            Beacon::MISSION_COMPLETE => Some(StopReason::MissionComplete),
-            Beacon::STUCK => Some(StopReason::Stuck),
-            Beacon::OPERATOR_HALT => Some(StopReason::OperatorHalt),
-            Beacon::FAULT => Some(StopReason::Fault),
-            _ => None,
+    pub fn from_beacon(code: u8) -> Option<StopReason> {
+        match Reason::from_code(code)? {
+            Reason::MissionComplete => Some(StopReason::MissionComplete),
+            Reason::Stuck => Some(StopReason::Stuck),
+            Reason::OperatorHalt => Some(StopReason::OperatorHalt),
+            Reason::Fault => Some(StopReason::Fault),
+            Reason::SensorTimeout => None,
         }
     }
 
@@ -216,6 +216,7 @@ pub fn check_seed(seed: u64) -> anyhow::Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use kohonav_msgs::Beacon;
 
     #[test]
     fn stop_reasons_are_named_as_serde_names_them() {

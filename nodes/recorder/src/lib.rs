@@ -17,9 +17,7 @@
 pub mod bag;
 pub mod qos;
 pub mod raw;
-pub mod recover;
 pub mod topics;
-pub mod yaml;
 
 use std::collections::HashMap;
 use std::path::PathBuf;
@@ -256,13 +254,13 @@ fn select_topics(names: &Option<Vec<String>>) -> anyhow::Result<Vec<TopicSpec>> 
         .filter(|n| !n.trim().is_empty())
     {
         let spec = topics::find(n).ok_or_else(|| {
-            let known: Vec<&str> = topics::ALL.iter().map(|t| t.name).collect();
+            let known: Vec<&str> = topics::ALL.iter().map(|t| t.path).collect();
             anyhow!(
                 "unknown topic {n:?}; the recorder knows {}",
                 known.join(", ")
             )
         })?;
-        if !out.iter().any(|t| t.name == spec.name) {
+        if !out.iter().any(|t| t.path == spec.path) {
             out.push(*spec);
         }
     }
@@ -282,7 +280,7 @@ pub async fn run(config: Config, shutdown: Shutdown) -> anyhow::Result<Report> {
     let bag_topics: Vec<BagTopic> = specs
         .iter()
         .map(|s| BagTopic {
-            name: format!("{ns}{}", s.name),
+            name: format!("{ns}{}", s.path),
             spec: *s,
         })
         .collect();
@@ -571,7 +569,7 @@ impl Dds<'_> {
         let config = self.config;
         let mut tasks = Vec::new();
         for (i, sub) in subs.into_iter().enumerate() {
-            let is_beacon = self.topics[i].spec.name == topics::BEACON;
+            let is_beacon = self.topics[i].spec.path == topics::BEACON;
             tasks.push(tokio::spawn(receive(Receiver {
                 topic: i,
                 name: self.topics[i].name.clone(),
@@ -619,7 +617,7 @@ fn subscribe(
     let mut subs: Vec<Subscription<RawSample>> = Vec::new();
     for t in bag_topics {
         let spec = t.spec;
-        let qos = if spec.latched {
+        let qos = if spec.latched() {
             kohonav_node::qos::latched()
         } else {
             // The protocol's profile with a deeper reader history (depth does not take
@@ -630,11 +628,7 @@ fn subscribe(
         };
         let name = Name::parse(&t.name).map_err(|e| anyhow!("topic name {}: {e:?}", t.name))?;
         let topic = node
-            .create_topic(
-                &name,
-                MessageTypeName::new(spec.package, spec.msg_name),
-                &qos,
-            )
+            .create_topic(&name, MessageTypeName::new(spec.package, spec.name), &qos)
             .map_err(|e| anyhow!("cannot create topic {}: {e:?}", t.name))?;
         subs.push(
             node.create_subscription::<RawSample>(&topic, Some(qos))
@@ -675,7 +669,8 @@ async fn wait_for_stop(
             sig = shutdown.recv() => break sig.to_owned(),
             ev = ev_rx.recv() => match ev {
                 Some(Event::Halt(r)) => {
-                    let name = topics::beacon_reason_name(r);
+                    let name = kohonav_protocol::beacon::name(r)
+                        .map_or_else(|| format!("reason {r}"), str::to_string);
                     log::info!(
                         "halting beacon {name} received; stopping once the topics have been quiet for {:?}",
                         config.halt_drain
@@ -821,7 +816,7 @@ impl Receiver {
     fn report_halt(&self, data: &[u8]) -> bool {
         if let Some(h) = &self.halt
             && let Ok(b) = kohonav_msgs::decode::<kohonav_msgs::Beacon>(data)
-            && topics::is_halting(b.reason)
+            && kohonav_protocol::beacon::halts(b.reason)
         {
             let _ = h.send(Event::Halt(b.reason));
             return true;

@@ -16,7 +16,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
 use futures::StreamExt;
-use kohonav::bag::{Bag, Record};
+use kohonav_bag::{Bag, Record};
 use kohonav_msgs::geometry_msgs::{PoseArray, PoseStamped};
 use kohonav_msgs::nav_msgs::OccupancyGrid;
 use kohonav_msgs::{Beacon, Move, Outcome, RosMessage, SensorReading, decode};
@@ -166,7 +166,7 @@ fn typed<T: RosMessage>(data: &[u8]) -> Result<T, String> {
 /// protocol's. Publishers discovered over DDS report no depth (`history: unknown`); the
 /// protocol's depth stands then.
 pub fn recorded_qos(bag: &Bag, spec: &TopicSpec) -> QosProfile {
-    let mut q = spec.qos();
+    let mut q = kohonav_node::qos::profile(spec.qos);
     let Some(yaml) = bag
         .offered_qos
         .iter()
@@ -175,30 +175,26 @@ pub fn recorded_qos(bag: &Bag, spec: &TopicSpec) -> QosProfile {
     else {
         return q;
     };
-    // The first profile's top-level fields ("- key: value" or "  key: value").
-    let field = |name: &str| {
-        yaml.lines()
-            .map(|l| l.trim_start_matches(['-', ' ']))
-            .find_map(|l| {
-                l.strip_prefix(name)?
-                    .strip_prefix(':')
-                    .map(|v| v.trim().to_string())
-            })
+    // The first profile; channel metadata that does not parse leaves the protocol's.
+    let Some(offered) = kohonav_bag::metadata::QosProfile::parse_list(yaml)
+        .ok()
+        .and_then(|list| list.into_iter().next())
+    else {
+        return q;
     };
-    match field("reliability").as_deref() {
-        Some("best_effort") => q = q.reliability_best_effort(),
-        Some("reliable") => q = q.reliability_reliable(WhenFull::DEFAULT),
+    match offered.reliability.as_str() {
+        "best_effort" => q = q.reliability_best_effort(),
+        "reliable" => q = q.reliability_reliable(WhenFull::DEFAULT),
         _ => {}
     }
-    match field("durability").as_deref() {
-        Some("transient_local") => q = q.durability(Durability::TransientLocal),
-        Some("volatile") => q = q.durability(Durability::Volatile),
+    match offered.durability.as_str() {
+        "transient_local" => q = q.durability(Durability::TransientLocal),
+        "volatile" => q = q.durability(Durability::Volatile),
         _ => {}
     }
-    if field("history").as_deref() == Some("keep_last")
-        && let Some(depth) = field("depth")
-            .and_then(|d| d.parse::<usize>().ok())
-            .filter(|&d| d > 0)
+    if offered.history == "keep_last"
+        && let Ok(depth) = usize::try_from(offered.depth)
+        && depth > 0
     {
         q = q.history(History::KeepLast { depth });
     }
@@ -811,10 +807,13 @@ mod tests {
         ));
         // What DDS discovery reports (no depth) keeps the protocol's depth.
         let seen = "- history: unknown\n  depth: 0\n  reliability: reliable\n  durability: transient_local\n";
-        let q = recorded_qos(&bag_with("/world/map", seen), map);
+        let q = recorded_qos(&bag_with(topics::MAP, seen), map);
         assert_eq!(q.history, History::KeepLast { depth: 1 });
         assert_eq!(q.durability, Durability::TransientLocal);
         // Nothing recorded: the protocol's profile.
-        assert_eq!(recorded_qos(&bag_with("/other", yaml), pose), pose.qos());
+        assert_eq!(
+            recorded_qos(&bag_with("/other", yaml), pose),
+            kohonav_node::qos::profile(pose.qos)
+        );
     }
 }

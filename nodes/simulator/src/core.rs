@@ -32,7 +32,8 @@ use kohonav_msgs::{Beacon, Move as MoveMsg};
 use kohonav_node::Warnings;
 use kohonav_node::convert::move_from_msg;
 use kohonav_node::driver::{StepDriver, StepDue};
-use sim_world::{Move, Outcome, Readings, World};
+use kohonav_protocol::beacon::Reason;
+use sim_world::{Move, Outcome, Readings, StepsPerTarget, World};
 
 use crate::{Clock, NODE, StopReason};
 
@@ -75,8 +76,8 @@ pub struct Rules {
 /// Counters for the summary.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct Stats {
-    /// Steps taken for each target, in capture order.
-    pub steps_per_target: Vec<u64>,
+    /// Steps taken for each target, in capture order (sim_world's one tally).
+    pub steps_per_target: StepsPerTarget,
     pub collisions: u64,
     /// Real time: steps whose move did not arrive in time.
     pub stand_stills: u64,
@@ -90,7 +91,6 @@ pub struct Core {
     readings: Readings,
     driver: StepDriver,
     rules: Rules,
-    since_capture: u64,
     /// Outcome of the step before the one out.
     last_outcome: Option<Outcome>,
     /// Real time: the move received for the step out.
@@ -110,12 +110,11 @@ impl Core {
             // Re-timed by `start`.
             driver: StepDriver::new(0, rules.resend_after, Instant::now()),
             rules,
-            since_capture: 0,
             last_outcome: None,
             pending: None,
             finished_at: None,
             stats: Stats {
-                steps_per_target: Vec::with_capacity(targets),
+                steps_per_target: StepsPerTarget::with_capacity(targets),
                 ..Stats::default()
             },
             warnings: Warnings::new(NODE),
@@ -192,7 +191,8 @@ impl Core {
         if let Some(t) = self.finished_at {
             if now.duration_since(t) >= self.rules.finish_timeout {
                 log::warn!(
-                    "{NODE}: every target captured but no MISSION_COMPLETE beacon within {:?}; stopping",
+                    "{NODE}: every target captured but no {} beacon within {:?}; stopping",
+                    Reason::MissionComplete.name(),
                     self.rules.finish_timeout
                 );
                 return Decision::Stop(StopReason::WorldEmpty);
@@ -222,7 +222,8 @@ impl Core {
             return Decision::Stop(reason);
         }
         log::info!(
-            "{NODE}: beacon SENSOR_TIMEOUT from the controller ({:?})",
+            "{NODE}: beacon {} from the controller ({:?})",
+            Reason::SensorTimeout.name(),
             b.detail
         );
         Decision::Wait
@@ -265,15 +266,12 @@ impl Core {
                 Outcome::Nothing
             }
         };
-        let step = self.driver.step() + 1;
+        let played = self.driver.step();
+        let step = played + 1;
         self.driver.begin(step, now);
         self.readings = self.world.observe();
-        self.since_capture += 1;
         match outcome {
-            Outcome::Capture => {
-                self.stats.steps_per_target.push(self.since_capture);
-                self.since_capture = 0;
-            }
+            Outcome::Capture => self.stats.steps_per_target.capture(played),
             Outcome::Collision => self.stats.collisions += 1,
             Outcome::Nothing => {}
         }
@@ -285,7 +283,8 @@ impl Core {
         if self.world.targets_remaining() == 0 && self.finished_at.is_none() {
             self.finished_at = Some(now);
             log::info!(
-                "{NODE}: every target captured at step {step}; waiting for MISSION_COMPLETE"
+                "{NODE}: every target captured at step {step}; waiting for {}",
+                Reason::MissionComplete.name()
             );
         }
         Decision::Step { targets }
@@ -429,7 +428,7 @@ mod tests {
         assert_eq!(c.step(), 1);
         assert_eq!(c.on_tick(t0 + 200 * MS), Decision::Step { targets: true });
         assert_eq!(c.last_outcome(), Some(Outcome::Capture));
-        assert_eq!(c.stats.steps_per_target, vec![2]);
+        assert_eq!(c.stats.steps_per_target.as_slice(), [2]);
         // Every target captured: the ticks stop.
         assert!(!c.ticking());
         assert_eq!(c.on_tick(t0 + 300 * MS), Decision::Wait);

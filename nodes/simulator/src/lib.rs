@@ -28,6 +28,7 @@ use kohonav_node::shutdown::Shutdown;
 use kohonav_node::{
     DdsArgs, DdsConfig, RenewingPublisher, RosNode, WarnTotals, fsutil, qos, topics,
 };
+pub use kohonav_protocol::WorldArgs;
 use ros2_client::NodeOptions;
 use serde::Serialize;
 use sim_world::rng::rng_from_seed;
@@ -41,47 +42,6 @@ const NODE: &str = "simulator";
 
 /// The binary's name: the start of its log and error lines.
 pub const BINARY: &str = "kohonav_simulator";
-
-/// World overrides, as `kohonav experiment` takes them; defaults are the calibrated world.
-#[derive(Debug, Clone, Default, clap::Args)]
-pub struct WorldArgs {
-    /// Number of walls.
-    #[arg(long)]
-    pub walls: Option<u32>,
-    /// Shortest wall, in cells.
-    #[arg(long)]
-    pub wall_min: Option<u32>,
-    /// Longest wall, in cells.
-    #[arg(long)]
-    pub wall_max: Option<u32>,
-    /// Grid side (square torus).
-    #[arg(long)]
-    pub size: Option<u32>,
-    /// Number of targets.
-    #[arg(long)]
-    pub targets: Option<u32>,
-}
-
-impl WorldArgs {
-    pub fn apply(&self, config: &mut WorldConfig) {
-        if let Some(v) = self.walls {
-            config.walls.count = v;
-        }
-        if let Some(v) = self.wall_min {
-            config.walls.min_len = v;
-        }
-        if let Some(v) = self.wall_max {
-            config.walls.max_len = v;
-        }
-        if let Some(v) = self.size {
-            config.width = v;
-            config.height = v;
-        }
-        if let Some(v) = self.targets {
-            config.targets = v;
-        }
-    }
-}
 
 #[derive(Debug, Parser)]
 #[command(
@@ -253,8 +213,8 @@ pub struct Summary {
     pub steps: u64,
     pub targets_total: u32,
     pub targets_captured: u32,
-    /// Steps taken for each target, in capture order, counted as
-    /// `learners::training::run_in` counts them.
+    /// Steps taken for each target, in capture order ([`StepsPerTarget`], as training runs
+    /// count them).
     pub steps_per_target: Vec<u64>,
     pub collisions: u64,
     /// Real time: steps whose move did not arrive in time.
@@ -577,7 +537,7 @@ fn summary(
         targets_total,
         targets_captured: targets_total - core.world().targets_remaining(),
         resends: core.resends(),
-        steps_per_target: core.stats.steps_per_target,
+        steps_per_target: core.stats.steps_per_target.into_vec(),
         collisions: core.stats.collisions,
         stand_stills: core.stats.stand_stills,
         // RenewingPublisher counts each renewal as a `publisher_renewed` warning.
@@ -726,7 +686,10 @@ mod tests {
             let o = play(&mut s, m);
             p.outcome(o);
         }
-        assert_eq!(s.stats.steps_per_target, expected.steps_per_target);
+        assert_eq!(
+            s.stats.steps_per_target.as_slice(),
+            expected.steps_per_target
+        );
         assert_eq!(s.stats.collisions, expected.collisions);
     }
 
@@ -760,7 +723,10 @@ mod tests {
             let o = play(&mut s, m);
             p.outcome(o);
         }
-        assert_eq!(s.stats.steps_per_target, expected.steps_per_target);
+        assert_eq!(
+            s.stats.steps_per_target.as_slice(),
+            expected.steps_per_target
+        );
         assert!(truth_differs > 100, "the noise is on: {truth_differs}");
     }
 
