@@ -537,9 +537,16 @@ impl Dds<'_> {
         drop(ev_tx);
         log_start(config, ns, topics.len());
 
-        let reason = wait_for_stop(config, &stats, &book, &dp, &mut ev_rx, &mut shutdown).await;
-        // A second signal while the bag is being finished ends the process at once.
+        let (reason, signalled) =
+            wait_for_stop(config, &stats, &book, &dp, &mut ev_rx, &mut shutdown).await;
+        // A second signal while the bag is being finished ends the process at once. After a
+        // halting beacon the first signal (a launcher stopping the nodes it started) only
+        // says what the beacon said already: the bag is finished all the same.
         tokio::spawn(async move {
+            if !signalled {
+                let sig = shutdown.recv().await;
+                log::info!("{sig} while finishing the bag: finishing it (a second signal exits)");
+            }
             shutdown.recv().await;
             eprintln!("recorder: second signal: exiting without finishing the bag");
             std::process::exit(130);
@@ -662,11 +669,11 @@ async fn wait_for_stop(
     dp: &rustdds::DomainParticipant,
     ev_rx: &mut tmpsc::UnboundedReceiver<Event>,
     shutdown: &mut Shutdown,
-) -> String {
+) -> (String, bool) {
     let mut refresh = tokio::time::interval(Duration::from_millis(500));
     loop {
         tokio::select! {
-            sig = shutdown.recv() => break sig.to_owned(),
+            sig = shutdown.recv() => break (sig.to_owned(), true),
             ev = ev_rx.recv() => match ev {
                 Some(Event::Halt(r)) => {
                     let name = kohonav_protocol::beacon::name(r)
@@ -675,12 +682,12 @@ async fn wait_for_stop(
                         "halting beacon {name} received; stopping once the topics have been quiet for {:?}",
                         config.halt_drain
                     );
-                    drain(stats, config.halt_drain, shutdown).await;
-                    break format!("halting beacon {name}");
+                    let signalled = drain(stats, config.halt_drain, shutdown).await;
+                    break (format!("halting beacon {name}"), signalled);
                 }
-                Some(Event::WriteFailed) => break "write error".to_owned(),
+                Some(Event::WriteFailed) => break ("write error".to_owned(), false),
                 // Every sender gone (cannot happen while the tasks run).
-                None => break "internal: event channel closed".to_owned(),
+                None => break ("internal: event channel closed".to_owned(), false),
             },
             _ = refresh.tick() => {
                 let w = dp.discovered_writers();
@@ -692,22 +699,23 @@ async fn wait_for_stop(
 
 /// After a halting beacon: the robot's last steps can still be on their way (or in the
 /// readers' caches, behind a busy machine), so wait for the topics to have been quiet for
-/// `quiet`, not a fixed time (at most [`HALT_DRAIN_LIMIT`]; a signal cuts it short).
-async fn drain(stats: &Stats, quiet: Duration, shutdown: &mut Shutdown) {
+/// `quiet`, not a fixed time (at most [`HALT_DRAIN_LIMIT`]; a signal cuts it short, and then
+/// it returns true).
+async fn drain(stats: &Stats, quiet: Duration, shutdown: &mut Shutdown) -> bool {
     let started = tokio::time::Instant::now();
     let quiet_ns = quiet.as_nanos() as u64;
     loop {
         let last = stats.last_sample_ns.load(Relaxed);
         if now_ns().saturating_sub(last) >= quiet_ns {
-            break;
+            return false;
         }
         if started.elapsed() >= HALT_DRAIN_LIMIT {
             log::warn!("topics still busy {HALT_DRAIN_LIMIT:?} after the halting beacon: stopping");
-            break;
+            return false;
         }
         tokio::select! {
             _ = tokio::time::sleep(Duration::from_millis(20)) => {}
-            _ = shutdown.recv() => break,
+            _ = shutdown.recv() => return true,
         }
     }
 }
