@@ -7,7 +7,7 @@
 //! A node's `main.rs` parses its clap `Args` (whose `default_value`s are the only place the
 //! defaults are written), builds its `Config` from them and hands both to [`main`]:
 //!
-//! ```ignore
+//! ```text
 //! fn main() -> std::process::ExitCode {
 //!     let config = Config::from_args(Args::parse());
 //!     kohonav_node::shell::main("kohonav_controller", config, kohonav_controller::run)
