@@ -34,6 +34,20 @@ pub fn train_launch_file() -> PathBuf {
     repo_root().join("launch/train.launch.yaml")
 }
 
+/// The nodes `nodes` of `launch/train.launch.yaml` with launch arguments `domain` and `run_dir`
+/// given, and `args` for the others; panics if the file or a name is wrong.
+pub fn train_plan(domain: u16, run_dir: &Path, nodes: &[&str], args: &[(&str, &str)]) -> Plan {
+    let mut all = vec![
+        ("domain".to_string(), domain.to_string()),
+        ("run_dir".to_string(), run_dir.display().to_string()),
+    ];
+    all.extend(args.iter().map(|(k, v)| (k.to_string(), v.to_string())));
+    LaunchFile::read(&train_launch_file())
+        .and_then(|f| f.plan(&all))
+        .and_then(|p| p.only(nodes))
+        .unwrap_or_else(|e| panic!("launch/train.launch.yaml: {e}"))
+}
+
 /// A release binary of the workspace (`launch_scripts/test.sh` builds them all before the tests).
 pub fn bin(name: &str) -> PathBuf {
     let path = bin_dir().join(name);
@@ -175,15 +189,7 @@ impl Run {
     /// the run's (so summaries land in [`Run::path`]), `args` sets other launch arguments.
     /// Change a node's flags through [`Plan::node_mut`] before [`Run::launch`].
     pub fn stack(&self, nodes: &[&str], args: &[(&str, &str)]) -> Plan {
-        let mut all = vec![
-            ("domain".to_string(), self.domain.to_string()),
-            ("run_dir".to_string(), self.dir.display().to_string()),
-        ];
-        all.extend(args.iter().map(|(k, v)| (k.to_string(), v.to_string())));
-        LaunchFile::read(&train_launch_file())
-            .and_then(|f| f.plan(&all))
-            .and_then(|p| p.only(nodes))
-            .unwrap_or_else(|e| panic!("launch/train.launch.yaml: {e}"))
+        train_plan(self.domain, &self.dir, nodes, args)
     }
 
     /// Starts the plan's nodes in its order, each as a process of the run named after its node

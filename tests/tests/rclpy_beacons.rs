@@ -32,23 +32,13 @@ fn wait_for_log(st: &Stack, name: &str, what: &str, timeout: Duration) {
 #[test]
 fn late_rclpy_operator_sees_sensor_timeout_and_halts_the_controller() {
     let mut st = Stack::new("rclpy_beacons", 36);
+    // The file's controller writes its summary to <run_dir>/controller.json.
     let summary = st.dir.join("controller.json");
-    st.spawn(
-        "controller",
-        st.node_cmd(
-            "kohonav_controller",
-            &[
-                "--seed",
-                "2",
-                "--policy",
-                "fixed",
-                "--sensor-timeout",
-                "0.5",
-                "--summary",
-                summary.to_str().unwrap(),
-            ],
-        ),
-    );
+    let mut plan = st.plan(&["controller"], &[("seed", "2"), ("policy", "fixed")]);
+    plan.node_mut("controller")
+        .unwrap()
+        .set_param("sensor_timeout", "0.5");
+    st.launch(&plan);
     // The rclpy driver plays 20 steps with it and goes away: the readings stop.
     let (status, r) = st.run_py(
         "driver",

@@ -15,19 +15,14 @@ use support::{Stack, u};
 #[test]
 fn rust_controller_and_recorder_train_on_an_rclpy_driver() {
     let mut st = Stack::new("rclpy_driver", 35);
+    // The file's recorder writes <run_dir>/bag; the driver takes the simulator's place.
     let bag = st.dir.join("bag");
     let log = st.dir.join("driver_log.json");
-    st.spawn(
-        "recorder",
-        st.node_cmd("kohonav_recorder", &["--out", bag.to_str().unwrap()]),
+    let plan = st.plan(
+        &["recorder", "controller"],
+        &[("seed", "4"), ("policy", "kohonen")],
     );
-    st.spawn(
-        "controller",
-        st.node_cmd(
-            "kohonav_controller",
-            &["--seed", "4", "--policy", "kohonen"],
-        ),
-    );
+    st.launch(&plan);
     // --subscribers 2: the driver starts once the controller and the recorder both listen.
     let (status, r) = st.run_py(
         "driver",

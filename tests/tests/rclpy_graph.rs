@@ -77,20 +77,12 @@ fn expectations() -> Vec<(&'static str, Endpoints, Endpoints)> {
 #[test]
 fn rclpy_sees_the_three_nodes_their_topics_and_types() {
     let mut st = Stack::new("rclpy_graph", 31);
-    let bag = st.dir.join("bag");
     // Real-time clock at a low rate, so the nodes stay up (and idle) while rclpy looks.
-    st.spawn(
-        "simulator",
-        st.node_cmd("kohonav_simulator", &["--seed", "3", "--rate", "20"]),
+    let plan = st.plan(
+        &["recorder", "controller", "simulator"],
+        &[("seed", "3"), ("policy", "fixed"), ("rate", "20")],
     );
-    st.spawn(
-        "controller",
-        st.node_cmd("kohonav_controller", &["--seed", "3", "--policy", "fixed"]),
-    );
-    st.spawn(
-        "recorder",
-        st.node_cmd("kohonav_recorder", &["--out", bag.to_str().unwrap()]),
-    );
+    st.launch(&plan);
 
     let expect: Value = Value::Object(
         expectations()

@@ -41,10 +41,9 @@ fn moves_from_rclpy_are_obeyed_by_the_simulator() {
             &["--steps", &steps.to_string(), "--halt", "--timeout", "35"],
         ),
     );
-    st.spawn(
-        "simulator",
-        st.node_cmd("kohonav_simulator", &["--seed", "5", "--lockstep"]),
-    );
+    // No `rate`: the file's simulator runs in lockstep.
+    let plan = st.plan(&["simulator"], &[("seed", "5")]);
+    st.launch(&plan);
     let status = st.wait("play", Duration::from_secs(45));
     let r = st.result("play");
     assert!(

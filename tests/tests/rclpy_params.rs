@@ -30,45 +30,29 @@ fn param<'a>(node: &'a Value, name: &str) -> &'a Value {
 #[test]
 fn rclpy_parameter_client_reads_the_flags_the_nodes_were_started_with() {
     let mut st = Stack::new("rclpy_params", 34);
-    // A slow real-time clock keeps both nodes up and nearly idle.
-    st.spawn(
-        "simulator",
-        st.node_cmd(
-            "kohonav_simulator",
-            &[
-                "--seed",
-                "17",
-                "--rate",
-                "4",
-                "--max-steps",
-                "100000",
-                "--size",
-                "30",
-                "--targets",
-                "12",
-                "--walls",
-                "5",
-                "--sensor-noise",
-                "miss=0.1,sigma=1.5",
-            ],
-        ),
+    // A slow real-time clock keeps both nodes up and nearly idle. Each node gets its own seed,
+    // so that a value read back can only be that node's.
+    let mut plan = st.plan(
+        &["controller", "simulator"],
+        &[
+            ("rate", "4"),
+            ("max_steps", "100000"),
+            ("size", "30"),
+            ("targets", "12"),
+            ("sensor_noise", "miss=0.1,sigma=1.5"),
+            ("policy", "lion"),
+            ("stuck_steps", "777"),
+        ],
     );
-    st.spawn(
-        "controller",
-        st.node_cmd(
-            "kohonav_controller",
-            &[
-                "--seed",
-                "23",
-                "--policy",
-                "lion",
-                "--sensor-timeout",
-                "3.5",
-                "--stuck-steps",
-                "777",
-            ],
-        ),
-    );
+    plan.node_mut("simulator")
+        .unwrap()
+        .set_param("seed", "17")
+        .set_param("walls", "5");
+    plan.node_mut("controller")
+        .unwrap()
+        .set_param("seed", "23")
+        .set_param("sensor_timeout", "3.5");
+    st.launch(&plan);
     let (status, r) = st.run_py(
         "param_probe",
         "param_probe.py",

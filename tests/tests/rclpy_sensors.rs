@@ -19,14 +19,11 @@ fn rclpy_decodes_sensors_outcome_and_moves_from_the_rust_nodes() {
         "listen",
         st.py_cmd("listen.py", &["--steps", "60", "--timeout", "25"]),
     );
-    st.spawn(
-        "simulator",
-        st.node_cmd("kohonav_simulator", &["--seed", "11", "--rate", "50"]),
+    let plan = st.plan(
+        &["controller", "simulator"],
+        &[("seed", "11"), ("policy", "fixed"), ("rate", "50")],
     );
-    st.spawn(
-        "controller",
-        st.node_cmd("kohonav_controller", &["--seed", "11", "--policy", "fixed"]),
-    );
+    st.launch(&plan);
     let status = st.wait("listen", Duration::from_secs(40));
     let r = st.result("listen");
     assert!(

@@ -1,6 +1,6 @@
-//! What the rclpy interop tests share (`#[path]`-included by each `rclpy_*.rs`): commands for
-//! the Rust nodes and the venv's Python programs in `tests/py/`, each with the test's own ROS
-//! domain, their output in a scratch directory, and the `RESULT {json}` line the Python
+//! What the rclpy interop tests share (`#[path]`-included by each `rclpy_*.rs`): the Rust nodes
+//! from `launch/train.launch.yaml` and the venv's Python programs in `tests/py/`, each with the
+//! test's own ROS domain, their output in a scratch directory, and the `RESULT {json}` line the Python
 //! programs print.
 //!
 //! Every rclpy process gets `FASTDDS_DEFAULT_PROFILES_FILE=tests/fastdds/heartbeat_100ms.xml`:
@@ -14,7 +14,10 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, ExitStatus, Stdio};
 use std::time::Duration;
 
-use kohonav_tests::{Proc, bin, repo_root, require_loopback_only, scratch_dir, venv_python};
+use kohonav::launch::Plan;
+use kohonav_tests::{
+    Proc, bin_dir, repo_root, require_loopback_only, scratch_dir, train_plan, venv_python,
+};
 use serde_json::Value;
 
 /// One test's processes: its domain, its scratch directory, and everything it started (killed
@@ -46,12 +49,24 @@ impl Stack {
         (o, e)
     }
 
-    /// A command for a workspace binary with `--domain D`, ROS_DOMAIN_ID and ROS_DISTRO set.
-    pub fn node_cmd(&self, binary: &str, args: &[&str]) -> Command {
-        let mut c = Command::new(bin(binary));
-        c.arg("--domain").arg(self.domain.to_string()).args(args);
-        self.env(&mut c);
-        c
+    /// The nodes `nodes` of `launch/train.launch.yaml` on this test's domain, with the scratch
+    /// directory as `run_dir` and `args` for other launch arguments. A test changes one node's
+    /// flags through [`Plan::node_mut`] before [`Stack::launch`].
+    pub fn plan(&self, nodes: &[&str], args: &[(&str, &str)]) -> Plan {
+        train_plan(self.domain, &self.dir, nodes, args)
+    }
+
+    /// Starts the plan's nodes in its order, each named after its node, with the command line
+    /// `kohonav launch` would give it.
+    pub fn launch(&mut self, plan: &Plan) {
+        let bins = bin_dir();
+        plan.check_executables(&bins)
+            .unwrap_or_else(|e| panic!("{e}: run `cargo build --workspace --release` first"));
+        for n in &plan.nodes {
+            let mut cmd = n.command(&bins);
+            self.env(&mut cmd);
+            self.spawn(&n.name, cmd);
+        }
     }
 
     /// A command for `tests/py/<script>` under the venv's Python.
