@@ -139,39 +139,9 @@ pub fn recover(dir: &Path) -> Result<Recovery> {
     let s = read_records(&bytes);
     let original_bytes = bytes.len() as u64;
     drop(bytes);
-    if s.header.is_none() {
-        let why = match &s.problem {
-            Some(p) if p.starts_with("not an MCAP file") => p.clone(),
-            _ => "not a readable MCAP file: it does not start with a header record".into(),
-        };
-        return Err(Error::Bag(format!(
-            "{} cannot be recovered: {why}",
-            path.display()
-        )));
-    }
+    require_header(&path, &s)?;
 
-    let mut counts: BTreeMap<u16, u64> = BTreeMap::new();
-    let mut bounds: Option<(u64, u64)> = None;
-    for m in &s.records {
-        *counts.entry(m.channel_id).or_default() += 1;
-        bounds = Some(match bounds {
-            None => (m.log_time, m.log_time),
-            Some((a, b)) => (a.min(m.log_time), b.max(m.log_time)),
-        });
-    }
-    let topics: Vec<RecoveredTopic> = s
-        .channels
-        .iter()
-        .map(|(id, c)| RecoveredTopic {
-            name: c.topic.clone(),
-            type_name: s
-                .schemas
-                .get(&c.schema_id)
-                .map(|x| x.name.clone())
-                .unwrap_or_default(),
-            count: counts.get(id).copied().unwrap_or(0),
-        })
-        .collect();
+    let (topics, bounds) = tally(&s);
     let mut report = Recovery {
         mcap_path: path.clone(),
         intact: false,
@@ -188,32 +158,87 @@ pub fn recover(dir: &Path) -> Result<Recovery> {
         report.intact = true;
         return Ok(report);
     }
+    report.file_bytes = replace_with_recovered(dir, &path, &s, &report, bounds)?;
+    Ok(report)
+}
 
+/// A file without a header record is not MCAP (or not readable as MCAP): nothing to recover.
+fn require_header(path: &Path, s: &ReadRecords) -> Result<()> {
+    if s.header.is_some() {
+        return Ok(());
+    }
+    let why = match &s.problem {
+        Some(p) if p.starts_with("not an MCAP file") => p.clone(),
+        _ => "not a readable MCAP file: it does not start with a header record".into(),
+    };
+    Err(Error::Bag(format!(
+        "{} cannot be recovered: {why}",
+        path.display()
+    )))
+}
+
+/// The messages per channel, and the first and last log time.
+fn tally(s: &ReadRecords) -> (Vec<RecoveredTopic>, Option<(u64, u64)>) {
+    let mut counts: BTreeMap<u16, u64> = BTreeMap::new();
+    let mut bounds: Option<(u64, u64)> = None;
+    for m in &s.records {
+        *counts.entry(m.channel_id).or_default() += 1;
+        bounds = Some(match bounds {
+            None => (m.log_time, m.log_time),
+            Some((a, b)) => (a.min(m.log_time), b.max(m.log_time)),
+        });
+    }
+    let topics = s
+        .channels
+        .iter()
+        .map(|(id, c)| RecoveredTopic {
+            name: c.topic.clone(),
+            type_name: s
+                .schemas
+                .get(&c.schema_id)
+                .map(|x| x.name.clone())
+                .unwrap_or_default(),
+            count: counts.get(id).copied().unwrap_or(0),
+        })
+        .collect();
+    (topics, bounds)
+}
+
+/// Writes the recovered file next to `path`, renames it over `path` and writes metadata.yaml;
+/// the new file's size.
+fn replace_with_recovered(
+    dir: &Path,
+    path: &Path,
+    s: &ReadRecords,
+    report: &Recovery,
+    bounds: Option<(u64, u64)>,
+) -> Result<u64> {
     let file_name = path
         .file_name()
         .and_then(|n| n.to_str())
         .ok_or_else(|| Error::Bag(format!("{}: the file name is not UTF-8", path.display())))?
         .to_owned();
     let tmp = dir.join(format!(".{file_name}.recover.tmp"));
-    let (meta, file_bytes) = match rewrite(&s, &tmp, &report, &file_name, bounds) {
+    let (meta, file_bytes) = match rewrite(s, &tmp, report, &file_name, bounds) {
         Ok(v) => v,
         Err(e) => {
             let _ = fs::remove_file(&tmp);
             return Err(e);
         }
     };
-    fs::rename(&tmp, &path).map_err(io(format!(
+    fs::rename(&tmp, path).map_err(io(format!(
         "cannot replace {} with the recovered file",
         path.display()
     )))?;
-    crate::atomic::sync_dir_of(&path)?;
+    crate::atomic::sync_dir_of(path)?;
     MetadataFile {
         rosbag2_bagfile_information: meta,
     }
     .write(dir)?;
-    report.file_bytes = file_bytes;
-    Ok(report)
+    Ok(file_bytes)
 }
+
+type McapWriter = mcap::Writer<BufWriter<File>>;
 
 /// Writes the recovered MCAP file to `tmp` and syncs it; the bag metadata and the file size.
 fn rewrite(
@@ -224,6 +249,37 @@ fn rewrite(
     bounds: Option<(u64, u64)>,
 ) -> Result<(BagMetadata, u64)> {
     let writing = || format!("cannot write {}", tmp.display());
+    let mut w = create_writer(s, tmp)?;
+    let (channel_ids, topics) = copy_channels(s, report, &mut w, tmp)?;
+    for m in &s.records {
+        let header = MessageHeader {
+            channel_id: channel_ids[&m.channel_id],
+            sequence: m.sequence,
+            log_time: m.log_time,
+            publish_time: m.publish_time,
+        };
+        w.write_to_known_channel(&header, &m.data)
+            .map_err(mcap_error(writing()))?;
+    }
+    let meta = BagMetadata::new(
+        file_name,
+        topics,
+        report.messages,
+        bounds,
+        Some(recovery_notes(report)),
+        ros_distro_from_env(),
+    );
+    w.write_metadata(&mcap::records::Metadata {
+        name: "rosbag2".to_owned(),
+        metadata: BTreeMap::from([("serialized_metadata".to_owned(), meta.to_yaml()?)]),
+    })
+    .map_err(mcap_error(writing()))?;
+    let len = finish_and_sync(w, tmp)?;
+    Ok((meta, len))
+}
+
+/// An MCAP writer on `tmp` with the old file's profile and library (ours if it named none).
+fn create_writer(s: &ReadRecords, tmp: &Path) -> Result<McapWriter> {
     let file = File::create(tmp).map_err(io(format!("cannot create {}", tmp.display())))?;
     let header = s.header.clone().unwrap_or_default();
     let library = if header.library.is_empty() {
@@ -235,14 +291,25 @@ fn rewrite(
     } else {
         header.library
     };
-    let mut w = mcap::WriteOptions::new()
+    mcap::WriteOptions::new()
         .profile(header.profile)
         .library(library)
         .compression(Some(mcap::Compression::Zstd))
         .compression_threads(0)
         .chunk_size(Some(1 << 20))
         .create(BufWriter::with_capacity(256 * 1024, file))
-        .map_err(mcap_error(writing()))?;
+        .map_err(mcap_error(format!("cannot write {}", tmp.display())))
+}
+
+/// Adds the old file's schemas and channels to `w`: the old channel id → the new one, and each
+/// channel's metadata.yaml entry with its count.
+fn copy_channels(
+    s: &ReadRecords,
+    report: &Recovery,
+    w: &mut McapWriter,
+    tmp: &Path,
+) -> Result<(BTreeMap<u16, u16>, Vec<TopicWithCount>)> {
+    let writing = || format!("cannot write {}", tmp.display());
     let mut schema_ids: BTreeMap<u16, u16> = BTreeMap::new();
     let mut channel_ids: BTreeMap<u16, u16> = BTreeMap::new();
     let mut topics = Vec::new();
@@ -264,37 +331,38 @@ fn rewrite(
             .add_channel(schema_id, &c.topic, &c.message_encoding, &c.metadata)
             .map_err(mcap_error(writing()))?;
         channel_ids.insert(*old_id, id);
-        let offered_qos_profiles = c
-            .metadata
-            .get("offered_qos_profiles")
-            .and_then(|q| QosProfile::parse_list(q).ok())
-            .unwrap_or_default();
-        topics.push(TopicWithCount {
-            topic_metadata: TopicMetadata {
-                name: t.name.clone(),
-                type_name: t.type_name.clone(),
-                serialization_format: "cdr".into(),
-                offered_qos_profiles,
-                type_description_hash: c
-                    .metadata
-                    .get("topic_type_hash")
-                    .cloned()
-                    .unwrap_or_default(),
-            },
-            message_count: t.count,
-        });
+        topics.push(topic_with_count(&c.metadata, t));
     }
-    for m in &s.records {
-        let header = MessageHeader {
-            channel_id: channel_ids[&m.channel_id],
-            sequence: m.sequence,
-            log_time: m.log_time,
-            publish_time: m.publish_time,
-        };
-        w.write_to_known_channel(&header, &m.data)
-            .map_err(mcap_error(writing()))?;
+    Ok((channel_ids, topics))
+}
+
+/// A topic's metadata.yaml entry, its QoS and type hash from the channel's metadata.
+fn topic_with_count(
+    channel_metadata: &BTreeMap<String, String>,
+    t: &RecoveredTopic,
+) -> TopicWithCount {
+    let offered_qos_profiles = channel_metadata
+        .get("offered_qos_profiles")
+        .and_then(|q| QosProfile::parse_list(q).ok())
+        .unwrap_or_default();
+    TopicWithCount {
+        topic_metadata: TopicMetadata {
+            name: t.name.clone(),
+            type_name: t.type_name.clone(),
+            serialization_format: "cdr".into(),
+            offered_qos_profiles,
+            type_description_hash: channel_metadata
+                .get("topic_type_hash")
+                .cloned()
+                .unwrap_or_default(),
+        },
+        message_count: t.count,
     }
-    let custom = BTreeMap::from([
+}
+
+/// The custom_data of the recovered bag's metadata: that it was recovered, and what was kept.
+fn recovery_notes(report: &Recovery) -> BTreeMap<String, String> {
+    BTreeMap::from([
         (
             "kohonav_recorder.version".to_owned(),
             env!("CARGO_PKG_VERSION").to_owned(),
@@ -315,31 +383,21 @@ fn rewrite(
             "kohonav_recorder.recovery_dropped_bytes".to_owned(),
             report.dropped_bytes.to_string(),
         ),
-    ]);
-    let meta = BagMetadata::new(
-        file_name,
-        topics,
-        report.messages,
-        bounds,
-        Some(custom),
-        ros_distro_from_env(),
-    );
-    w.write_metadata(&mcap::records::Metadata {
-        name: "rosbag2".to_owned(),
-        metadata: BTreeMap::from([("serialized_metadata".to_owned(), meta.to_yaml()?)]),
-    })
-    .map_err(mcap_error(writing()))?;
+    ])
+}
+
+/// Writes the summary and footer, flushes and fsyncs the file; its size.
+fn finish_and_sync(mut w: McapWriter, tmp: &Path) -> Result<u64> {
     w.finish()
         .map_err(mcap_error(format!("cannot finish {}", tmp.display())))?;
     let file = w
         .into_inner()
         .into_inner()
         .map_err(|e| e.into_error())
-        .map_err(io(writing()))?;
+        .map_err(io(format!("cannot write {}", tmp.display())))?;
     file.sync_all()
         .map_err(io(format!("cannot sync {}", tmp.display())))?;
-    let len = file.metadata().map(|m| m.len()).unwrap_or(0);
-    Ok((meta, len))
+    Ok(file.metadata().map(|m| m.len()).unwrap_or(0))
 }
 
 #[cfg(test)]
