@@ -220,111 +220,159 @@ struct Inputs {
     reading_offset: u64,
 }
 
+impl Inputs {
+    /// The subscriptions of `shape` and the topic its requests go to.
+    fn subscribe(node: &mut RosNode, shape: Shape) -> Result<(&'static str, Inputs)> {
+        let q = qos::step();
+        Ok(match shape {
+            Shape::Fan(k) => (
+                CMD,
+                Inputs {
+                    outcome: None,
+                    readings: (0..k)
+                        .map(|i| node.subscription(&reply_topic(i), q.clone()))
+                        .collect::<kohonav_node::Result<_>>()?,
+                    reading_offset: 0,
+                },
+            ),
+            Shape::Step => (
+                topics::CMD_MOVE,
+                Inputs {
+                    outcome: Some(node.subscription(topics::OUTCOME, q.clone())?),
+                    readings: topics::SENSORS
+                        .iter()
+                        .map(|t| node.subscription(t, q.clone()))
+                        .collect::<kohonav_node::Result<_>>()?,
+                    reading_offset: 1,
+                },
+            ),
+        })
+    }
+
+    /// One stream of answers per subscription, the outcome's first.
+    fn answers(&self) -> Vec<Answers<'_>> {
+        (self.outcome.iter())
+            .map(|s| answers(s, |m: &Outcome| m.step, 0))
+            .chain(
+                self.readings
+                    .iter()
+                    .map(|s| answers(s, |m: &SensorReading| m.step, self.reading_offset)),
+            )
+            .collect()
+    }
+}
+
+/// The client's requests: `Move{step: k}` on the shape's command topic.
+struct Requests {
+    cmd: RenewingPublisher<Move>,
+    warnings: Warnings,
+}
+
+impl Requests {
+    fn send(&mut self, node: &mut RosNode, k: u64) {
+        let m = move_msg(sim_world::Move::Ahead, k, kohonav_node::now());
+        self.cmd.publish(node, m, &mut self.warnings);
+    }
+}
+
 /// Round trips, sorted, in µs.
 pub async fn client(domain: u16, shape: Shape, warmup: usize, n: usize) -> Result<Vec<f64>> {
     let mut node = ros_node(domain, "bench_ping")?;
-    let q = qos::step();
-    let (cmd_topic, inputs) = match shape {
-        Shape::Fan(k) => (
-            CMD,
-            Inputs {
-                outcome: None,
-                readings: (0..k)
-                    .map(|i| node.subscription(&reply_topic(i), q.clone()))
-                    .collect::<kohonav_node::Result<_>>()?,
-                reading_offset: 0,
-            },
-        ),
-        Shape::Step => (
-            topics::CMD_MOVE,
-            Inputs {
-                outcome: Some(node.subscription(topics::OUTCOME, q.clone())?),
-                readings: topics::SENSORS
-                    .iter()
-                    .map(|t| node.subscription(t, q.clone()))
-                    .collect::<kohonav_node::Result<_>>()?,
-                reading_offset: 1,
-            },
-        ),
+    let (cmd_topic, inputs) = Inputs::subscribe(&mut node, shape)?;
+    let mut requests = Requests {
+        cmd: RenewingPublisher::<Move>::new(&mut node, cmd_topic, qos::step())?,
+        warnings: Warnings::new("bench ping"),
     };
-    let mut cmd = RenewingPublisher::<Move>::new(&mut node, cmd_topic, q)?;
-    let mut warnings = Warnings::new("bench ping");
-    let rtts = {
-        let mut streams: Vec<Answers> = (inputs.outcome.iter())
-            .map(|s| answers(s, |m: &Outcome| m.step, 0))
-            .chain(
-                inputs
-                    .readings
-                    .iter()
-                    .map(|s| answers(s, |m: &SensorReading| m.step, inputs.reading_offset)),
-            )
-            .collect();
-        let mut send = |node: &mut RosNode, warnings: &mut Warnings, k: u64| {
-            let m = move_msg(sim_world::Move::Ahead, k, kohonav_node::now());
-            cmd.publish(node, m, warnings);
-        };
-        // Matching: publish step 0 until every answer comes back (the first sample after a
-        // match may wait for a heartbeat), then drain duplicates.
-        let t_match = Instant::now();
-        'first: loop {
-            send(&mut node, &mut warnings, 0);
-            for s in streams.iter_mut() {
-                match tokio::time::timeout(Duration::from_millis(100), s.steps.next()).await {
-                    Ok(Some(r)) => {
-                        r?;
-                    }
-                    Ok(None) => bail!("stream closed"),
-                    Err(_) => {
-                        if t_match.elapsed() > Duration::from_secs(20) {
-                            bail!("no answer from the server within 20 s");
-                        }
-                        continue 'first;
-                    }
-                }
-            }
-            break;
-        }
-        for s in streams.iter_mut() {
-            while tokio::time::timeout(Duration::from_millis(150), s.steps.next())
-                .await
-                .is_ok()
-            {}
-        }
-        let mut rtts = Vec::with_capacity(n);
-        for step in 1..=(warmup + n) as u64 {
-            let t0 = Instant::now();
-            send(&mut node, &mut warnings, step);
-            for s in streams.iter_mut() {
-                let want = step + s.offset;
-                // No timer per read (it would be part of what is measured): a lost answer
-                // hangs the client until `dds` gives up on it.
-                loop {
-                    match s.steps.next().await {
-                        Some(r) => {
-                            if r? == want {
-                                break;
-                            }
-                        }
-                        None => bail!("stream closed"),
-                    }
-                }
-            }
-            if step as usize > warmup {
-                rtts.push(t0.elapsed().as_secs_f64() * 1e6);
-            }
-        }
-        send(&mut node, &mut warnings, STOP);
+    let mut rtts = {
+        let mut streams = inputs.answers();
+        wait_for_match(&mut node, &mut requests, &mut streams).await?;
+        drain(&mut streams).await;
+        let rtts = round_trips(&mut node, &mut requests, &mut streams, warmup, n).await?;
+        requests.send(&mut node, STOP);
         tokio::time::sleep(Duration::from_millis(200)).await;
         rtts
     };
+    let Requests { cmd, warnings } = requests;
     drop(cmd);
     drop(inputs);
     node.shutdown(Duration::from_secs(2)).await;
     if warnings.sum() > 0 {
         bail!("client: {:?}", warnings.totals());
     }
-    let mut rtts = rtts;
     rtts.sort_by(f64::total_cmp);
+    Ok(rtts)
+}
+
+/// Publishes step 0 until every answer comes back (the first sample after a match may wait for
+/// a heartbeat); gives up after 20 s.
+async fn wait_for_match(
+    node: &mut RosNode,
+    requests: &mut Requests,
+    streams: &mut [Answers<'_>],
+) -> Result<()> {
+    let t_match = Instant::now();
+    'first: loop {
+        requests.send(node, 0);
+        for s in streams.iter_mut() {
+            match tokio::time::timeout(Duration::from_millis(100), s.steps.next()).await {
+                Ok(Some(r)) => {
+                    r?;
+                }
+                Ok(None) => bail!("stream closed"),
+                Err(_) => {
+                    if t_match.elapsed() > Duration::from_secs(20) {
+                        bail!("no answer from the server within 20 s");
+                    }
+                    continue 'first;
+                }
+            }
+        }
+        return Ok(());
+    }
+}
+
+/// Drops the duplicate answers of the matching: until each stream is quiet for 150 ms.
+async fn drain(streams: &mut [Answers<'_>]) {
+    for s in streams.iter_mut() {
+        while tokio::time::timeout(Duration::from_millis(150), s.steps.next())
+            .await
+            .is_ok()
+        {}
+    }
+}
+
+/// Steps `1..=warmup + n`, each sent once every answer to the one before is in; the round trips
+/// after the warm-up, in µs, in order.
+async fn round_trips(
+    node: &mut RosNode,
+    requests: &mut Requests,
+    streams: &mut [Answers<'_>],
+    warmup: usize,
+    n: usize,
+) -> Result<Vec<f64>> {
+    let mut rtts = Vec::with_capacity(n);
+    for step in 1..=(warmup + n) as u64 {
+        let t0 = Instant::now();
+        requests.send(node, step);
+        for s in streams.iter_mut() {
+            let want = step + s.offset;
+            // No timer per read (it would be part of what is measured): a lost answer
+            // hangs the client until `dds` gives up on it.
+            loop {
+                match s.steps.next().await {
+                    Some(r) => {
+                        if r? == want {
+                            break;
+                        }
+                    }
+                    None => bail!("stream closed"),
+                }
+            }
+        }
+        if step as usize > warmup {
+            rtts.push(t0.elapsed().as_secs_f64() * 1e6);
+        }
+    }
     Ok(rtts)
 }
 
