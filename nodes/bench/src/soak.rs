@@ -263,7 +263,8 @@ fn count_bag(dir: &Path) -> Result<(BTreeMap<String, u64>, StepsSeen)> {
     Ok((counts, steps))
 }
 
-pub fn run(args: SoakArgs) -> Result<()> {
+/// The soak's length in seconds: `--minutes`, `--seconds` or a minute.
+fn duration_s(args: &SoakArgs) -> Result<f64> {
     let secs = match (args.minutes, args.seconds) {
         (Some(m), None) => m * 60.0,
         (None, Some(s)) => s,
@@ -273,89 +274,111 @@ pub fn run(args: SoakArgs) -> Result<()> {
     if !(secs.is_finite() && secs > 0.0) {
         bail!("the soak's duration must be positive");
     }
-    let size = args
-        .size
-        .unwrap_or_else(|| (450.0 * (secs / 60.0).sqrt()).clamp(300.0, 20_000.0) as u32);
-    let sample = Duration::from_secs_f64(args.sample_every.clamp(0.2, 600.0));
-    let (work, bins) = crate::work_and_bins(&args.work_dir, "bench-soak", &args.bin_dir)?;
-    let bag = work.join("bag");
-    let sim_json = work.join("simulator.json");
-    let d = args.domain;
-    let plan = stack(&args, size, &work, &bins)?;
+    Ok(secs)
+}
 
-    let mut recorder = spawn("recorder", &plan, &bins, &work)?;
-    // Let the recorder's readers be discovered before the run starts.
-    std::thread::sleep(Duration::from_millis(1500));
-    let mut controller = spawn("controller", &plan, &bins, &work)?;
-    let mut simulator = spawn("simulator", &plan, &bins, &work)?;
-    eprintln!(
-        "soak: {secs:.0} s of lockstep ({} policy, seed {}, {}x{} world, {} targets), domain {d}, logs in {}",
-        args.policy,
-        args.seed,
-        size,
-        size,
-        args.targets,
-        work.display()
-    );
+/// The three nodes of the soak.
+struct Nodes {
+    recorder: Node,
+    controller: Node,
+    simulator: Node,
+}
 
-    // Wait for the first progress line (the run is moving), then warm up.
-    let t_start = Instant::now();
-    while last_progress(&simulator.log).is_none() {
-        if t_start.elapsed() > Duration::from_secs(30) {
-            bail!(
-                "the simulator made no progress within 30 s (see {})",
-                work.display()
-            );
-        }
-        for n in [&mut recorder, &mut controller, &mut simulator] {
-            if !n.running() {
-                bail!("{} exited at start-up (see {})", n.name, n.log.display());
-            }
-        }
-        std::thread::sleep(Duration::from_millis(100));
+impl Nodes {
+    /// The recorder first, given time for its readers to be discovered, then the others.
+    fn start(plan: &Plan, bins: &Path, work: &Path) -> Result<Nodes> {
+        let recorder = spawn("recorder", plan, bins, work)?;
+        // Let the recorder's readers be discovered before the run starts.
+        std::thread::sleep(Duration::from_millis(1500));
+        let controller = spawn("controller", plan, bins, work)?;
+        let simulator = spawn("simulator", plan, bins, work)?;
+        Ok(Nodes {
+            recorder,
+            controller,
+            simulator,
+        })
     }
-    std::thread::sleep(Duration::from_secs_f64(args.warmup.max(0.0)));
-    let end =
-        Instant::now() + Duration::from_secs_f64((secs - args.warmup).max(sample.as_secs_f64()));
 
-    let mut samples: Vec<Value> = Vec::new();
-    let mut rss: BTreeMap<&str, Vec<u64>> = BTreeMap::new();
-    let mut points: Vec<(f64, u64)> = Vec::new();
-    let mut failure: Option<String> = None;
+    /// Waits for the simulator's first progress line (the run is moving).
+    fn wait_for_progress(&mut self, t_start: Instant, work: &Path) -> Result<()> {
+        while last_progress(&self.simulator.log).is_none() {
+            if t_start.elapsed() > Duration::from_secs(30) {
+                bail!(
+                    "the simulator made no progress within 30 s (see {})",
+                    work.display()
+                );
+            }
+            for n in [
+                &mut self.recorder,
+                &mut self.controller,
+                &mut self.simulator,
+            ] {
+                if !n.running() {
+                    bail!("{} exited at start-up (see {})", n.name, n.log.display());
+                }
+            }
+            std::thread::sleep(Duration::from_millis(100));
+        }
+        Ok(())
+    }
+
+    /// The nodes that are no longer running.
+    fn dead(&mut self) -> Vec<&'static str> {
+        [
+            &mut self.recorder,
+            &mut self.controller,
+            &mut self.simulator,
+        ]
+        .into_iter()
+        .filter_map(|n| (!n.running()).then_some(n.name))
+        .collect()
+    }
+
+    /// SIGINT to the driver first, so that everything it published reaches the recorder;
+    /// the exit statuses of simulator, controller and recorder.
+    fn stop(&mut self) -> Result<[(&'static str, std::process::ExitStatus); 3]> {
+        let sim_status = self.simulator.interrupt(Duration::from_secs(15))?;
+        let ctl_status = self.controller.interrupt(Duration::from_secs(15))?;
+        std::thread::sleep(Duration::from_millis(700));
+        let rec_status = self.recorder.interrupt(Duration::from_secs(60))?;
+        Ok([
+            ("simulator", sim_status),
+            ("controller", ctl_status),
+            ("recorder", rec_status),
+        ])
+    }
+}
+
+/// What the soak saw while the nodes ran: every sample, each node's RSS series, the
+/// simulator's (time, step) progress points, and why it ended early, if it did.
+struct Watch {
+    samples: Vec<Value>,
+    rss: BTreeMap<&'static str, Vec<u64>>,
+    points: Vec<(f64, u64)>,
+    failure: Option<String>,
+}
+
+/// Samples the nodes every `sample` until `end` or until one of them exits.
+fn watch(
+    nodes: &mut Nodes,
+    t_start: Instant,
+    end: Instant,
+    sample: Duration,
+    work: &Path,
+) -> Watch {
+    let mut w = Watch {
+        samples: Vec::new(),
+        rss: BTreeMap::new(),
+        points: Vec::new(),
+        failure: None,
+    };
     loop {
-        let t = t_start.elapsed().as_secs_f64();
-        let mut row = json!({"t_s": t, "heaps": {}});
-        for n in [&recorder, &controller, &simulator] {
-            if let Some(kib) = n.rss_kib() {
-                rss.entry(n.name).or_default().push(kib);
-                row[n.name] = json!(kib);
-            }
-            if let Some(h) = n.heaps() {
-                row["heaps"][n.name] = json!(h);
-            }
-        }
-        if let Some(p) = last_progress(&simulator.log)
-            && points.last().is_none_or(|q| q.0 < p.0)
-        {
-            points.push(p);
-            row["step"] = json!(p.1);
-        }
-        if let Some(w) = points
-            .len()
-            .checked_sub(2)
-            .map(|i| (points[i], points[i + 1]))
-        {
-            let rate = (w.1.1 - w.0.1) as f64 / (w.1.0 - w.0.0);
-            row["steps_per_s"] = json!(rate);
-        }
+        let row = sample_row(nodes, t_start, &mut w);
         eprintln!("soak: {row}");
-        samples.push(row);
-        let dead: Vec<&str> = [&mut recorder, &mut controller, &mut simulator]
-            .into_iter()
-            .filter_map(|n| (!n.running()).then_some(n.name))
-            .collect();
+        w.samples.push(row);
+        let dead = nodes.dead();
         if !dead.is_empty() {
-            failure = Some(format!(
+            w.failure = Some(format!(
                 "{} exited before the end of the soak (mission over? see {})",
                 dead.join(", "),
                 work.display()
@@ -367,20 +390,51 @@ pub fn run(args: SoakArgs) -> Result<()> {
         }
         std::thread::sleep(sample.min(end.saturating_duration_since(Instant::now())));
     }
+    w
+}
 
-    // Stop: the driver first, so that everything it published reaches the recorder.
-    let sim_status = simulator.interrupt(Duration::from_secs(15))?;
-    let ctl_status = controller.interrupt(Duration::from_secs(15))?;
-    std::thread::sleep(Duration::from_millis(700));
-    let rec_status = recorder.interrupt(Duration::from_secs(60))?;
-    let sim: Value = serde_json::from_str(
-        &std::fs::read_to_string(&sim_json)
-            .with_context(|| format!("reading {}", sim_json.display()))?,
-    )?;
-    let steps = sim["steps"].as_u64().unwrap_or(0);
+/// One sample: each node's RSS and heaps, the simulator's step and the rate since the last one.
+fn sample_row(nodes: &Nodes, t_start: Instant, w: &mut Watch) -> Value {
+    let t = t_start.elapsed().as_secs_f64();
+    let mut row = json!({"t_s": t, "heaps": {}});
+    for n in [&nodes.recorder, &nodes.controller, &nodes.simulator] {
+        if let Some(kib) = n.rss_kib() {
+            w.rss.entry(n.name).or_default().push(kib);
+            row[n.name] = json!(kib);
+        }
+        if let Some(h) = n.heaps() {
+            row["heaps"][n.name] = json!(h);
+        }
+    }
+    let points = &mut w.points;
+    if let Some(p) = last_progress(&nodes.simulator.log)
+        && points.last().is_none_or(|q| q.0 < p.0)
+    {
+        points.push(p);
+        row["step"] = json!(p.1);
+    }
+    if let Some(w) = points
+        .len()
+        .checked_sub(2)
+        .map(|i| (points[i], points[i + 1]))
+    {
+        let rate = (w.1.1 - w.0.1) as f64 / (w.1.0 - w.0.0);
+        row["steps_per_s"] = json!(rate);
+    }
+    row
+}
 
-    // Recorder loss, as `dds` counts it: distinct steps 0..S-1 of each step topic.
-    let (counts, distinct) = count_bag(&bag)?;
+/// The recorder's loss, as `dds` counts it: distinct steps 0..S-1 of each step topic.
+struct Loss {
+    expected: u64,
+    recorded: u64,
+    lost: u64,
+    per_topic: BTreeMap<&'static str, Value>,
+    counts: BTreeMap<String, u64>,
+}
+
+fn recorder_loss(bag: &Path, steps: u64) -> Result<Loss> {
+    let (counts, distinct) = count_bag(bag)?;
     let topics = [
         topics::SENSOR_LEFT,
         topics::SENSOR_AHEAD,
@@ -398,16 +452,25 @@ pub fn run(args: SoakArgs) -> Result<()> {
         recorded += got;
         per_topic.insert(t, json!({"recorded": got, "published": steps}));
     }
-    let lost = expected - recorded;
-    let rec_log = std::fs::read_to_string(&recorder.log).unwrap_or_default();
-    let rec_dropped = rec_log.contains("received but NOT recorded");
+    Ok(Loss {
+        expected,
+        recorded,
+        lost: expected - recorded,
+        per_topic,
+        counts,
+    })
+}
 
-    // RSS: start (first sample, after the warm-up), middle and end. The bound applies to the
-    // second half: DDS caches, the latched map and the learner are allocated once early on
-    // and then stay flat, a leak keeps growing.
+/// RSS: start (first sample, after the warm-up), middle and end of each node. The bound applies
+/// to the second half: DDS caches, the latched map and the learner are allocated once early on
+/// and then stay flat, a leak keeps growing.
+fn judge_rss(
+    args: &SoakArgs,
+    rss: &BTreeMap<&'static str, Vec<u64>>,
+    problems: &mut Vec<String>,
+) -> BTreeMap<&'static str, Value> {
     let mut rss_out = BTreeMap::new();
-    let mut problems: Vec<String> = failure.into_iter().collect();
-    for (name, v) in &rss {
+    for (name, v) in rss {
         let (first, mid, last) = (v[0], v[v.len() / 2], *v.last().expect("non-empty"));
         let peak = v.iter().copied().max().unwrap_or(0);
         let allowed_kib =
@@ -427,9 +490,20 @@ pub fn run(args: SoakArgs) -> Result<()> {
             ));
         }
     }
+    rss_out
+}
 
-    // Step rate: the windows (between the simulator's progress lines at the samples) of the
-    // first third of the run vs those of the last third.
+/// The step rate of the first and last thirds of the run.
+struct RateDecay {
+    windows: Vec<f64>,
+    first: f64,
+    last: f64,
+    decay_pct: f64,
+}
+
+/// The windows (between the simulator's progress lines at the samples) of the first third of
+/// the run vs those of the last third.
+fn judge_rate(args: &SoakArgs, points: &[(f64, u64)], problems: &mut Vec<String>) -> RateDecay {
     let rates: Vec<f64> = points
         .windows(2)
         .map(|w| (w[1].1 - w[0].1) as f64 / (w[1].0 - w[0].0))
@@ -459,11 +533,23 @@ pub fn run(args: SoakArgs) -> Result<()> {
             args.max_rate_decay_pct
         ));
     }
-    for (name, st) in [
-        ("simulator", sim_status),
-        ("controller", ctl_status),
-        ("recorder", rec_status),
-    ] {
+    RateDecay {
+        windows: rates,
+        first: first_rate,
+        last: last_rate,
+        decay_pct,
+    }
+}
+
+/// How the run ended: every node exited cleanly on the soak's SIGINT, the recorder lost nothing.
+fn judge_end(
+    statuses: &[(&'static str, std::process::ExitStatus)],
+    sim: &Value,
+    loss: &Loss,
+    rec_dropped: bool,
+    problems: &mut Vec<String>,
+) {
+    for (name, st) in statuses {
         if !st.success() {
             problems.push(format!("{name} exited with {st}"));
         }
@@ -474,14 +560,62 @@ pub fn run(args: SoakArgs) -> Result<()> {
             sim["stop_reason"]
         ));
     }
-    if lost > 0 {
+    if loss.lost > 0 {
         problems.push(format!(
-            "the recorder lost {lost} of {expected} step messages"
+            "the recorder lost {} of {} step messages",
+            loss.lost, loss.expected
         ));
     }
     if rec_dropped {
         problems.push("the recorder reports messages received but not recorded".into());
     }
+}
+
+pub fn run(args: SoakArgs) -> Result<()> {
+    let secs = duration_s(&args)?;
+    let size = args
+        .size
+        .unwrap_or_else(|| (450.0 * (secs / 60.0).sqrt()).clamp(300.0, 20_000.0) as u32);
+    let sample = Duration::from_secs_f64(args.sample_every.clamp(0.2, 600.0));
+    let (work, bins) = crate::work_and_bins(&args.work_dir, "bench-soak", &args.bin_dir)?;
+    let bag = work.join("bag");
+    let sim_json = work.join("simulator.json");
+    let d = args.domain;
+    let plan = stack(&args, size, &work, &bins)?;
+
+    let mut nodes = Nodes::start(&plan, &bins, &work)?;
+    eprintln!(
+        "soak: {secs:.0} s of lockstep ({} policy, seed {}, {}x{} world, {} targets), domain {d}, logs in {}",
+        args.policy,
+        args.seed,
+        size,
+        size,
+        args.targets,
+        work.display()
+    );
+
+    // Wait for the first progress line (the run is moving), then warm up.
+    let t_start = Instant::now();
+    nodes.wait_for_progress(t_start, &work)?;
+    std::thread::sleep(Duration::from_secs_f64(args.warmup.max(0.0)));
+    let end =
+        Instant::now() + Duration::from_secs_f64((secs - args.warmup).max(sample.as_secs_f64()));
+    let watched = watch(&mut nodes, t_start, end, sample, &work);
+
+    let statuses = nodes.stop()?;
+    let sim: Value = serde_json::from_str(
+        &std::fs::read_to_string(&sim_json)
+            .with_context(|| format!("reading {}", sim_json.display()))?,
+    )?;
+    let steps = sim["steps"].as_u64().unwrap_or(0);
+    let loss = recorder_loss(&bag, steps)?;
+    let rec_log = std::fs::read_to_string(&nodes.recorder.log).unwrap_or_default();
+    let rec_dropped = rec_log.contains("received but NOT recorded");
+
+    let mut problems: Vec<String> = watched.failure.into_iter().collect();
+    let rss_out = judge_rss(&args, &watched.rss, &mut problems);
+    let rate = judge_rate(&args, &watched.points, &mut problems);
+    judge_end(&statuses, &sim, &loss, rec_dropped, &mut problems);
 
     let report = json!({
         "duration_s": secs,
@@ -489,18 +623,18 @@ pub fn run(args: SoakArgs) -> Result<()> {
         "steps_per_s_whole_run": sim["steps_per_s"],
         "rss": rss_out,
         "rate": {
-            "windows": rates,
-            "first_steps_per_s": first_rate,
-            "last_steps_per_s": last_rate,
-            "decay_pct": decay_pct,
+            "windows": rate.windows,
+            "first_steps_per_s": rate.first,
+            "last_steps_per_s": rate.last,
+            "decay_pct": rate.decay_pct,
             "max_decay_pct": args.max_rate_decay_pct,
         },
         "recorder": {
-            "published": expected,
-            "recorded": recorded,
-            "lost": lost,
-            "per_topic": per_topic,
-            "messages": counts,
+            "published": loss.expected,
+            "recorded": loss.recorded,
+            "lost": loss.lost,
+            "per_topic": loss.per_topic,
+            "messages": loss.counts,
             "dropped_reported": rec_dropped,
         },
         "bounds": {
@@ -508,14 +642,36 @@ pub fn run(args: SoakArgs) -> Result<()> {
             "max_rss_growth_mib": args.max_rss_growth_mib,
             "max_rate_decay_pct": args.max_rate_decay_pct,
         },
-        "samples": samples,
+        "samples": watched.samples,
         "problems": problems,
         "ok": problems.is_empty(),
     });
+    print_summary(&args, secs, steps, &report, &rate, &loss, rec_dropped);
+    if let Some(p) = &args.json {
+        std::fs::write(p, serde_json::to_vec_pretty(&report)?)
+            .with_context(|| format!("writing {}", p.display()))?;
+    }
+    println!("SOAK {report}");
+    if !problems.is_empty() {
+        bail!("soak failed:\n  {}", problems.join("\n  "));
+    }
+    println!("soak: OK");
+    Ok(())
+}
 
+/// The human-readable lines before the `SOAK {json}` line.
+fn print_summary(
+    args: &SoakArgs,
+    secs: f64,
+    steps: u64,
+    report: &Value,
+    rate: &RateDecay,
+    loss: &Loss,
+    rec_dropped: bool,
+) {
     println!(
         "\nsoak: {steps} steps in {secs:.0} s ({:.0} steps/s over the run)",
-        sim["steps_per_s"].as_f64().unwrap_or(0.0)
+        report["steps_per_s_whole_run"].as_f64().unwrap_or(0.0)
     );
     for (name, r) in &report["rss"].as_object().cloned().unwrap_or_default() {
         println!(
@@ -529,25 +685,18 @@ pub fn run(args: SoakArgs) -> Result<()> {
         );
     }
     println!(
-        "  step rate: first third {first_rate:.0} steps/s, last third {last_rate:.0} steps/s ({decay_pct:+.1}% decay, bound {}%)",
-        args.max_rate_decay_pct
+        "  step rate: first third {:.0} steps/s, last third {:.0} steps/s ({:+.1}% decay, bound {}%)",
+        rate.first, rate.last, rate.decay_pct, args.max_rate_decay_pct
     );
     println!(
-        "  recorder: {recorded} of {expected} step messages recorded, {lost} lost{}",
+        "  recorder: {} of {} step messages recorded, {} lost{}",
+        loss.recorded,
+        loss.expected,
+        loss.lost,
         if rec_dropped {
             "; it reports drops"
         } else {
             ""
         }
     );
-    if let Some(p) = &args.json {
-        std::fs::write(p, serde_json::to_vec_pretty(&report)?)
-            .with_context(|| format!("writing {}", p.display()))?;
-    }
-    println!("SOAK {report}");
-    if !problems.is_empty() {
-        bail!("soak failed:\n  {}", problems.join("\n  "));
-    }
-    println!("soak: OK");
-    Ok(())
 }
