@@ -572,9 +572,10 @@ impl Progress {
         }
     }
 
-    /// After a step was played.
+    /// After a step was played (not when step 0 first goes out: no step has been played, and
+    /// a line then would start the bench's steady-rate window before the controller is found).
     fn every(&mut self, core: &Core) {
-        if self.every > 0 && core.step().is_multiple_of(self.every) {
+        if self.every > 0 && core.step() > 0 && core.step().is_multiple_of(self.every) {
             self.line(core);
         }
     }
