@@ -111,9 +111,13 @@ fn rclpy_decodes_sensors_outcome_and_moves_from_the_rust_nodes() {
     assert_eq!(targets["frame_id"], json!("map"), "{targets}");
     let remaining = r["last_targets_remaining"].as_i64().unwrap();
     assert!(remaining > 0, "{r}");
-    // The latched list may lag the newest outcome by a capture or two, never lead it.
+    // The latched list and the outcomes come from two writers, and DDS orders samples only per
+    // writer: the list the probe saw last can lag the newest outcome (by a capture or more), or
+    // lead it by the one capture whose list went out just before its outcome (the simulator
+    // publishes the new list, then the step; seen in CI: 36 listed, 37 remaining).
+    let count = u(targets, "count") as i64;
     assert!(
-        u(targets, "count") as i64 >= remaining,
+        count >= remaining - 1,
         "targets {targets} vs {remaining} remaining"
     );
 }
