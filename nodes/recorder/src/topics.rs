@@ -7,7 +7,3 @@ pub use kohonav_protocol::topics::*;
 /// keep-last 100 so that a burst waiting in the DDS reader cache is not overwritten before the
 /// receive task takes it (history depth does not take part in QoS matching).
 pub const VOLATILE_READER_DEPTH: usize = 10_000;
-
-/// Depth of the readers on the latched topics: 1, the ROS convention (a rustdds writer may hold
-/// more than its depth and would replay all of it to a deeper late joiner).
-pub const LATCHED_READER_DEPTH: usize = 1;

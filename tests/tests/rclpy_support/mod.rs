@@ -10,7 +10,7 @@
 #![allow(dead_code)]
 
 use std::fs::File;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::{Command, ExitStatus, Stdio};
 use std::time::Duration;
 
@@ -223,9 +223,4 @@ pub fn s<'a>(v: &'a Value, key: &str) -> &'a str {
     v[key]
         .as_str()
         .unwrap_or_else(|| panic!("{key} is not a string in {v}"))
-}
-
-/// Whether `path` exists (for bag directories).
-pub fn exists(path: &Path) -> bool {
-    path.exists()
 }
