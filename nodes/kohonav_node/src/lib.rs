@@ -91,14 +91,3 @@ pub fn limit_malloc_arenas() {
         }
     }
 }
-
-/// A command-line duration in seconds, checked: finite and in `0..=1e6`, else a clear message
-/// naming the option (`name` without the dashes).
-pub fn seconds_arg(name: &str, v: f64) -> std::result::Result<std::time::Duration, String> {
-    if !(0.0..=1e6).contains(&v) {
-        return Err(format!(
-            "--{name} must be a number of seconds in 0..=1e6, got {v}"
-        ));
-    }
-    Ok(std::time::Duration::from_secs_f64(v))
-}

@@ -196,10 +196,13 @@ impl Parameters {
     }
 }
 
-/// A `--NAME SECS` option as a duration: finite and in `0..=1e6` (see
-/// [`crate::seconds_arg`]).
+/// A `--NAME SECS` option as a duration: finite and in `0..=1e6`, else a clear message naming
+/// the option (`name` without the dashes).
 pub fn secs(name: &str, v: f64) -> anyhow::Result<Duration> {
-    crate::seconds_arg(name, v).map_err(anyhow::Error::msg)
+    if !(0.0..=1e6).contains(&v) {
+        anyhow::bail!("--{name} must be a number of seconds in 0..=1e6, got {v}");
+    }
+    Ok(Duration::from_secs_f64(v))
 }
 
 /// `--seed` is declared as a ROS integer parameter, so it must fit an `i64`.
