@@ -13,6 +13,7 @@ use anyhow::{Context, bail};
 use clap::Parser;
 use futures::StreamExt;
 use kohonav_msgs::{Beacon, Move as MoveMsg, Outcome as OutcomeMsg, SensorReading};
+use kohonav_node::beacons::BeaconReaders;
 use kohonav_node::convert::move_msg;
 use kohonav_node::shell::{self, Parameters, StopReason, secs};
 use kohonav_node::shutdown::Shutdown;
@@ -437,7 +438,7 @@ struct Pubs {
 struct Subs {
     sensors: [Subscription<SensorReading>; 3],
     outcome: Subscription<OutcomeMsg>,
-    beacon: Subscription<Beacon>,
+    beacon: BeaconReaders,
 }
 
 fn open(config: &Config, kind: PolicyKind, reading: &str) -> anyhow::Result<(Pubs, Subs)> {
@@ -453,7 +454,7 @@ fn open(config: &Config, kind: PolicyKind, reading: &str) -> anyhow::Result<(Pub
             node.subscription::<SensorReading>(topics::SENSOR_RIGHT, step_qos.clone())?,
         ],
         outcome: node.subscription::<OutcomeMsg>(topics::OUTCOME, step_qos)?,
-        beacon: node.subscription::<Beacon>(topics::BEACON, qos::latched())?,
+        beacon: BeaconReaders::new(&mut node)?,
     };
     Ok((
         Pubs {
@@ -502,7 +503,7 @@ impl Steps {
         let mut ahead = pin!(s1.async_stream());
         let mut right = pin!(s2.async_stream());
         let mut outcomes = pin!(subs.outcome.async_stream());
-        let mut beacon_in = pin!(subs.beacon.async_stream());
+        let mut beacon_in = pin!(subs.beacon.stream());
         let tick =
             (sensor_timeout / 10).clamp(Duration::from_millis(10), Duration::from_millis(100));
         let mut house = tokio::time::interval(tick);

@@ -15,11 +15,13 @@
 //! * [`convert`]: sim_world values ⇄ kohonav_msgs messages (from [`kohonav_protocol`]).
 //! * [`logging`]: a tiny stderr logger for the `log` records of the nodes, ros2-client and
 //!   rustdds.
+//! * [`beacons`]: the two beacon readers (latched history, any reliable writer) as one stream.
 //! * [`fsutil::atomic_write`]: write-fsync-rename-fsync for state and summary files
 //!   (kohonav_bag's, re-exported).
 //! * [`shell`]: what every node does around its own loop (start-up, signals, exit status,
 //!   stop reasons, the summary, read-only parameters, the shared option checks).
 
+pub mod beacons;
 pub mod dds;
 pub mod driver;
 mod error;

@@ -33,3 +33,16 @@ pub const fn latched() -> QosProfile {
         .durability(Durability::TransientLocal)
         .history(History::KeepLast { depth: 1 })
 }
+
+/// The second reader of every beacon listener ([`crate::beacons::BeaconReaders`]): reliable,
+/// volatile, keep last 10, the default of rclpy and of `ros2 topic pub`. It matches any
+/// reliable beacon writer, so the operator's first command (`ros2 topic pub --once
+/// /robot/beacon kohonav_msgs/msg/Beacon "{reason: 3}"`) halts the robot; the
+/// [`latched`] reader, which such a writer cannot match, still gets the last beacon raised
+/// before the listener joined.
+pub const fn beacon_volatile() -> QosProfile {
+    QosProfile::publisher_default()
+        .reliability_reliable(WhenFull::DEFAULT)
+        .durability(Durability::Volatile)
+        .history(History::KeepLast { depth: 10 })
+}

@@ -33,6 +33,7 @@ use ros2_client::qos::History;
 use ros2_client::{MessageInfo, MessageTypeName, Name, NodeName, NodeOptions, Subscription};
 use tokio::sync::mpsc as tmpsc;
 
+use kohonav_node::beacons::SeenSamples;
 use kohonav_node::shell::secs;
 use kohonav_node::shutdown::Shutdown;
 use kohonav_node::{DdsArgs, DdsConfig, Warnings};
@@ -570,7 +571,7 @@ impl Dds<'_> {
     /// One [`receive`] task per subscription (in the order of `self.topics`).
     fn spawn_receivers(
         &self,
-        subs: Vec<Subscription<RawSample>>,
+        subs: Vec<Vec<Subscription<RawSample>>>,
         dp: &rustdds::DomainParticipant,
     ) -> Vec<tokio::task::JoinHandle<()>> {
         let config = self.config;
@@ -580,7 +581,7 @@ impl Dds<'_> {
             tasks.push(tokio::spawn(receive(Receiver {
                 topic: i,
                 name: self.topics[i].name.clone(),
-                sub,
+                subs: sub,
                 tx: self.tx.clone(),
                 stats: self.stats.clone(),
                 book: self.book.clone(),
@@ -615,13 +616,14 @@ fn open_node(config: &Config) -> anyhow::Result<(ros2_client::Context, ros2_clie
     Ok((ctx, node))
 }
 
-/// A raw subscription per topic, with the protocol's QoS (a deeper history on the volatile
-/// topics).
+/// The raw subscriptions of each topic, with the protocol's QoS (a deeper history on the
+/// volatile topics); the beacon gets a second, volatile reader so that a volatile writer's
+/// beacons (`ros2 topic pub`'s default) are recorded too.
 fn subscribe(
     node: &mut ros2_client::Node,
     bag_topics: &[BagTopic],
-) -> anyhow::Result<Vec<Subscription<RawSample>>> {
-    let mut subs: Vec<Subscription<RawSample>> = Vec::new();
+) -> anyhow::Result<Vec<Vec<Subscription<RawSample>>>> {
+    let mut subs = Vec::new();
     for t in bag_topics {
         let spec = t.spec;
         let qos = if spec.latched() {
@@ -637,10 +639,18 @@ fn subscribe(
         let topic = node
             .create_topic(&name, MessageTypeName::new(spec.package, spec.name), &qos)
             .map_err(|e| anyhow!("cannot create topic {}: {e:?}", t.name))?;
-        subs.push(
-            node.create_subscription::<RawSample>(&topic, Some(qos))
-                .map_err(|e| anyhow!("cannot subscribe to {}: {e:?}", t.name))?,
-        );
+        let mut profiles = vec![qos];
+        if spec.path == topics::BEACON {
+            profiles.push(kohonav_node::qos::beacon_volatile());
+        }
+        let mut readers = Vec::new();
+        for qos in profiles {
+            readers.push(
+                node.create_subscription::<RawSample>(&topic, Some(qos))
+                    .map_err(|e| anyhow!("cannot subscribe to {}: {e:?}", t.name))?,
+            );
+        }
+        subs.push(readers);
     }
     Ok(subs)
 }
@@ -731,7 +741,8 @@ pub fn now_ns() -> u64 {
 struct Receiver {
     topic: usize,
     name: String,
-    sub: Subscription<RawSample>,
+    /// One reader, or the beacon's two ([`kohonav_node::beacons`]).
+    subs: Vec<Subscription<RawSample>>,
     tx: SyncSender<Item>,
     stats: Arc<Stats>,
     book: Arc<Mutex<QosBook>>,
@@ -747,10 +758,13 @@ async fn receive(r: Receiver) {
     let mut warnings = Warnings::new("");
     let mut last_seq: HashMap<ros2_client::Gid, i64> = HashMap::new();
     let mut halted = false;
-    let stream = r.sub.async_stream();
-    futures::pin_mut!(stream);
+    let mut seen = SeenSamples::default();
+    let dedup = r.subs.len() > 1;
+    let mut stream = futures::stream::select_all(r.subs.iter().map(|s| s.async_stream().boxed()));
     while let Some(sample) = stream.next().await {
         let (RawSample(data), info) = match sample {
+            // A writer both beacon readers match delivers each sample twice.
+            Ok((_, info)) if dedup && !seen.first(&info) => continue,
             Ok(s) => s,
             Err(e) => {
                 st.receive_errors.fetch_add(1, Relaxed);

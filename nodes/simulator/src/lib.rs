@@ -20,7 +20,8 @@ use anyhow::{Context, bail};
 use clap::Parser;
 use futures::StreamExt;
 use kohonav_msgs::builtin_interfaces::Time;
-use kohonav_msgs::{Beacon, Move as MoveMsg, SensorReading};
+use kohonav_msgs::{Move as MoveMsg, SensorReading};
+use kohonav_node::beacons::BeaconReaders;
 use kohonav_node::convert::{map_msg, outcome_msg, pose_msg, reading_msg, targets_msg};
 pub use kohonav_node::shell::StopReason;
 use kohonav_node::shell::{self, Parameters, secs};
@@ -343,7 +344,7 @@ struct Dds {
     pubs: Pubs,
     map: ros2_client::Publisher<kohonav_msgs::nav_msgs::OccupancyGrid>,
     moves: ros2_client::Subscription<MoveMsg>,
-    beacons: ros2_client::Subscription<Beacon>,
+    beacons: BeaconReaders,
 }
 
 impl Dds {
@@ -354,7 +355,7 @@ impl Dds {
             pubs: Pubs::new(&mut node)?,
             map: node.publisher(topics::MAP, qos::latched())?,
             moves: node.subscription(topics::CMD_MOVE, qos::step())?,
-            beacons: node.subscription(topics::BEACON, qos::latched())?,
+            beacons: BeaconReaders::new(&mut node)?,
             node,
         })
     }
@@ -426,7 +427,7 @@ async fn serve(
     shutdown: &mut Shutdown,
 ) -> StopReason {
     let mut moves = pin!(dds.moves.async_stream());
-    let mut beacons = pin!(dds.beacons.async_stream());
+    let mut beacons = pin!(dds.beacons.stream());
     let period = match config.clock {
         Clock::RealTime { rate_hz } => Duration::from_secs_f64(1.0 / rate_hz),
         Clock::Lockstep => Duration::from_secs(3600),

@@ -197,10 +197,11 @@ async fn watch(
     timeout: Option<f64>,
 ) -> anyhow::Result<()> {
     let mut node = RosNode::new(dds, "beacon_watch", NodeOptions::new())?;
-    let sub = node.subscription::<Beacon>(topics::BEACON, qos::latched())?;
+    // The latched history and any reliable writer, as the nodes listen.
+    let sub = kohonav_node::beacons::BeaconReaders::new(&mut node)?;
     let mut shutdown = kohonav_node::shutdown::Shutdown::install()?;
     {
-        let mut stream = pin!(sub.async_stream());
+        let mut stream = pin!(sub.stream());
         let deadline = tokio::time::sleep(Duration::from_secs_f64(timeout.unwrap_or(1e9)));
         let mut deadline = pin!(deadline);
         let mut seen = 0u64;
