@@ -2,7 +2,8 @@
 //! /robot/beacon kohonav_msgs/msg/Beacon "{reason: 3}"` (rclpy's default QoS: reliable,
 //! volatile, keep last 10), halts every node of the stack, and the recorder records that
 //! beacon once; a latched beacon still reaches a node that joins after it was raised, and an
-//! rclpy subscriber joining later.
+//! rclpy subscriber joining later; a peer whose QoS cannot match gets the warning rclpy would
+//! print, naming the topic and the policy, once.
 
 #[path = "rclpy_support/mod.rs"]
 mod support;
@@ -86,6 +87,11 @@ fn a_default_qos_operator_halt_stops_the_whole_stack() {
         Some("1"),
         "{beacon_line}"
     );
+    // No node complains about the operator's writer: one of its beacon readers matches it.
+    for n in ["simulator", "controller"] {
+        let err = std::fs::read_to_string(st.dir.join(format!("{n}.err"))).unwrap();
+        assert!(!err.contains("incompatible QoS"), "{n}:\n{err}");
+    }
 }
 
 #[test]
@@ -116,4 +122,31 @@ fn a_latched_beacon_reaches_a_node_and_a_probe_that_join_later() {
     );
     assert!(status.success(), "beacon_probe.py: {status}\n{}", st.logs());
     assert_eq!(r["expected_seen"], json!(true), "{r}\n{}", st.logs());
+}
+
+#[test]
+fn an_incompatible_peer_is_reported_once_with_topic_and_policy() {
+    let mut st = Stack::new("rclpy_qos_warn", 153);
+    let plan = st.plan(&["controller"], &[("seed", "2"), ("policy", "fixed")]);
+    st.launch(&plan);
+    wait_for_text(
+        &st,
+        "controller.err",
+        "loopback only",
+        Duration::from_secs(20),
+    );
+    st.spawn("peer", st.py_cmd("qos_peer.py", &["--hold", "6"]));
+    let reliability = "New publisher discovered on topic '/robot/outcome', offering incompatible QoS. \
+                       No messages will be received from it. Last incompatible policy: RELIABILITY";
+    let durability = "New subscription discovered on topic '/robot/cmd_move', requesting incompatible QoS. \
+                      No messages will be sent to it. Last incompatible policy: DURABILITY";
+    wait_for_text(&st, "controller.err", reliability, Duration::from_secs(15));
+    wait_for_text(&st, "controller.err", durability, Duration::from_secs(15));
+    // Several more polls of discovery pass while the peer stays.
+    let status = st.wait("peer", Duration::from_secs(20));
+    assert!(status.success(), "qos_peer.py: {status}\n{}", st.logs());
+    let err = std::fs::read_to_string(st.dir.join("controller.err")).unwrap();
+    assert_eq!(err.matches(reliability).count(), 1, "{err}");
+    assert_eq!(err.matches(durability).count(), 1, "{err}");
+    assert!(err.contains("warn: /controller: New publisher"), "{err}");
 }

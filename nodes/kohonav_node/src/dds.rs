@@ -9,8 +9,9 @@ use ros2_client::{
     Context, MessageTypeName, Name, Node, NodeName, NodeOptions, ParameterValue, Publisher,
     QosProfile, Subscription,
 };
-use rustdds::DomainParticipantBuilder;
+use rustdds::{DomainParticipantBuilder, TopicDescription};
 
+use crate::qos_watch::{Kind, QosWatch};
 use crate::{Error, Result};
 
 /// Highest ROS 2 domain id (the DDS port formula leaves 0..=232 on Linux).
@@ -219,6 +220,7 @@ pub struct RosNode {
     ctx: Context,
     namespace: Namespace,
     name: String,
+    qos_watch: QosWatch,
 }
 
 impl RosNode {
@@ -239,6 +241,7 @@ impl RosNode {
             reason: e.to_string(),
         })?;
         let spinner = tokio::spawn(node.spinner()?.spin());
+        let qos_watch = QosWatch::start(ctx.domain_participant(), name.clone());
         if config.open_network {
             log::warn!("{name}: DDS is open to every network interface (--network)");
         }
@@ -257,6 +260,7 @@ impl RosNode {
             ctx,
             namespace: config.namespace.clone(),
             name,
+            qos_watch,
         })
     }
 
@@ -299,6 +303,7 @@ impl RosNode {
         qos: QosProfile,
     ) -> Result<Publisher<T>> {
         let topic = self.topic::<T>(path, &qos)?;
+        self.qos_watch.add(&topic.name(), Kind::Writer, &qos);
         Ok(self.node.create_publisher(&topic, Some(qos))?)
     }
 
@@ -309,19 +314,22 @@ impl RosNode {
         qos: QosProfile,
     ) -> Result<Subscription<T>> {
         let topic = self.topic::<T>(path, &qos)?;
+        self.qos_watch.add(&topic.name(), Kind::Reader, &qos);
         Ok(self.node.create_subscription(&topic, Some(qos))?)
     }
 
-    /// Drops the node, waits up to `timeout` for the spinner, drops the context. Drop the
-    /// node's publishers and subscriptions before calling it.
+    /// Stops the QoS watch, drops the node, waits up to `timeout` for the spinner, drops the
+    /// context. Drop the node's publishers and subscriptions before calling it.
     pub async fn shutdown(self, timeout: Duration) {
         let RosNode {
             node,
             spinner,
             ctx,
             name,
+            qos_watch,
             ..
         } = self;
+        qos_watch.stop().await;
         drop(node);
         match tokio::time::timeout(timeout, spinner).await {
             Ok(Ok(Ok(()))) => {}

@@ -16,6 +16,7 @@
 //! * [`logging`]: a tiny stderr logger for the `log` records of the nodes, ros2-client and
 //!   rustdds.
 //! * [`beacons`]: the two beacon readers (latched history, any reliable writer) as one stream.
+//! * [`qos_watch`]: a warning, like rclpy's, for a peer whose QoS cannot match the node's.
 //! * [`fsutil::atomic_write`]: write-fsync-rename-fsync for state and summary files
 //!   (kohonav_bag's, re-exported).
 //! * [`shell`]: what every node does around its own loop (start-up, signals, exit status,
@@ -28,6 +29,7 @@ mod error;
 pub mod fsutil;
 pub mod logging;
 pub mod qos;
+pub mod qos_watch;
 mod renewing;
 pub mod shell;
 pub mod shutdown;
