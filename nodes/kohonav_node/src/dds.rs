@@ -12,6 +12,7 @@ use ros2_client::{
 use rustdds::{DomainParticipantBuilder, TopicDescription};
 
 use crate::qos_watch::{Kind, QosWatch};
+use crate::rosout::Rosout;
 use crate::{Error, Result};
 
 /// Highest ROS 2 domain id (the DDS port formula leaves 0..=232 on Linux).
@@ -220,6 +221,7 @@ pub struct RosNode {
     ctx: Context,
     namespace: Namespace,
     name: String,
+    rosout: Rosout,
     qos_watch: QosWatch,
 }
 
@@ -236,11 +238,14 @@ impl RosNode {
                 }
             })?;
         let name = node_name.fully_qualified_name();
+        // ros2-client's /rosout writer keeps 1 line, rcl's 1000: crate::rosout replaces it.
+        let options = options.enable_rosout(false);
         let mut node = ctx.new_node(node_name, options).map_err(|e| Error::Node {
             name: name.clone(),
             reason: e.to_string(),
         })?;
         let spinner = tokio::spawn(node.spinner()?.spin());
+        let rosout = Rosout::start(&ctx, &mut node, &name)?;
         let qos_watch = QosWatch::start(ctx.domain_participant(), name.clone());
         if config.open_network {
             log::warn!("{name}: DDS is open to every network interface (--network)");
@@ -260,6 +265,7 @@ impl RosNode {
             ctx,
             namespace: config.namespace.clone(),
             name,
+            rosout,
             qos_watch,
         })
     }
@@ -318,18 +324,21 @@ impl RosNode {
         Ok(self.node.create_subscription(&topic, Some(qos))?)
     }
 
-    /// Stops the QoS watch, drops the node, waits up to `timeout` for the spinner, drops the
-    /// context. Drop the node's publishers and subscriptions before calling it.
+    /// Publishes the queued `/rosout` lines, drops the node, waits up to `timeout` for the
+    /// spinner, drops the context. Drop the node's publishers and subscriptions before
+    /// calling it.
     pub async fn shutdown(self, timeout: Duration) {
         let RosNode {
             node,
             spinner,
             ctx,
             name,
+            rosout,
             qos_watch,
             ..
         } = self;
         qos_watch.stop().await;
+        rosout.stop(timeout).await;
         drop(node);
         match tokio::time::timeout(timeout, spinner).await {
             Ok(Ok(Ok(()))) => {}

@@ -14,7 +14,7 @@
 //! * [`shutdown`]: SIGINT / SIGTERM as a future.
 //! * [`convert`]: sim_world values ⇄ kohonav_msgs messages (from [`kohonav_protocol`]).
 //! * [`logging`]: a tiny stderr logger for the `log` records of the nodes, ros2-client and
-//!   rustdds.
+//!   rustdds; [`rosout`]: the nodes' own records on `/rosout`, as rcl publishes them.
 //! * [`beacons`]: the two beacon readers (latched history, any reliable writer) as one stream.
 //! * [`qos_watch`]: a warning, like rclpy's, for a peer whose QoS cannot match the node's.
 //! * [`fsutil::atomic_write`]: write-fsync-rename-fsync for state and summary files
@@ -31,6 +31,7 @@ pub mod logging;
 pub mod qos;
 pub mod qos_watch;
 mod renewing;
+pub mod rosout;
 pub mod shell;
 pub mod shutdown;
 pub mod steps;

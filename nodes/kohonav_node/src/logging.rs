@@ -5,6 +5,8 @@
 //! * `KOHONAV_DDS_LOG` (default `error`): the level of everything else, i.e. ros2-client and
 //!   rustdds, whose warnings at start-up and shutdown are harmless noise (oversized discovery
 //!   datagrams, broken pipes).
+//!
+//! kohonav's own records also go to `/rosout` while a node is up ([`crate::rosout`]).
 
 use std::io::Write;
 use std::time::Instant;
@@ -39,7 +41,11 @@ impl Log for StderrLogger {
         }
         let t = self.start.elapsed().as_secs_f64();
         let level = r.level().as_str().to_ascii_lowercase();
-        let line = if r.target().starts_with("kohonav") {
+        let own = r.target().starts_with("kohonav");
+        if own {
+            crate::rosout::forward(r);
+        }
+        let line = if own {
             format!("{} {t:8.3} {level}: {}\n", self.node, r.args())
         } else {
             format!(

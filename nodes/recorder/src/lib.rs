@@ -517,6 +517,8 @@ impl Dds<'_> {
     ) -> anyhow::Result<String> {
         let config = self.config;
         let (ctx, mut node) = open_node(config)?;
+        let name = node.fully_qualified_name();
+        let rosout = kohonav_node::rosout::Rosout::start(&ctx, &mut node, &name)?;
         let dp = ctx.domain_participant();
         let subs = subscribe(&mut node, self.topics)?;
         let spinner = tokio::spawn(
@@ -562,6 +564,7 @@ impl Dds<'_> {
             let _ = t.await;
         }
         drop(dp);
+        rosout.stop(Duration::from_secs(2)).await;
         drop(node);
         let _ = tokio::time::timeout(Duration::from_secs(2), spinner).await;
         drop(ctx);
@@ -610,7 +613,8 @@ fn open_node(config: &Config) -> anyhow::Result<(ros2_client::Context, ros2_clie
                 kohonav_node::topics::NODE_RECORDER,
             )
             .map_err(|e| anyhow!("node name: {e:?}"))?,
-            NodeOptions::new(),
+            // kohonav_node::rosout publishes the log lines, with rcl's QoS.
+            NodeOptions::new().enable_rosout(false),
         )
         .map_err(|e| anyhow!("cannot create the node: {e:?}"))?;
     Ok((ctx, node))
