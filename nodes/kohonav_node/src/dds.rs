@@ -9,8 +9,10 @@ use ros2_client::{
     Context, MessageTypeName, Name, Node, NodeName, NodeOptions, ParameterValue, Publisher,
     QosProfile, Subscription,
 };
-use rustdds::DomainParticipantBuilder;
+use rustdds::{DomainParticipantBuilder, TopicDescription};
 
+use crate::qos_watch::{Kind, QosWatch};
+use crate::rosout::Rosout;
 use crate::{Error, Result};
 
 /// Highest ROS 2 domain id (the DDS port formula leaves 0..=232 on Linux).
@@ -219,6 +221,8 @@ pub struct RosNode {
     ctx: Context,
     namespace: Namespace,
     name: String,
+    rosout: Rosout,
+    qos_watch: QosWatch,
 }
 
 impl RosNode {
@@ -234,11 +238,15 @@ impl RosNode {
                 }
             })?;
         let name = node_name.fully_qualified_name();
+        // ros2-client's /rosout writer keeps 1 line, rcl's 1000: crate::rosout replaces it.
+        let options = options.enable_rosout(false);
         let mut node = ctx.new_node(node_name, options).map_err(|e| Error::Node {
             name: name.clone(),
             reason: e.to_string(),
         })?;
         let spinner = tokio::spawn(node.spinner()?.spin());
+        let rosout = Rosout::start(&ctx, &mut node, &name)?;
+        let qos_watch = QosWatch::start(ctx.domain_participant(), name.clone());
         if config.open_network {
             log::warn!("{name}: DDS is open to every network interface (--network)");
         }
@@ -257,6 +265,8 @@ impl RosNode {
             ctx,
             namespace: config.namespace.clone(),
             name,
+            rosout,
+            qos_watch,
         })
     }
 
@@ -299,6 +309,7 @@ impl RosNode {
         qos: QosProfile,
     ) -> Result<Publisher<T>> {
         let topic = self.topic::<T>(path, &qos)?;
+        self.qos_watch.add(&topic.name(), Kind::Writer, &qos);
         Ok(self.node.create_publisher(&topic, Some(qos))?)
     }
 
@@ -309,19 +320,25 @@ impl RosNode {
         qos: QosProfile,
     ) -> Result<Subscription<T>> {
         let topic = self.topic::<T>(path, &qos)?;
+        self.qos_watch.add(&topic.name(), Kind::Reader, &qos);
         Ok(self.node.create_subscription(&topic, Some(qos))?)
     }
 
-    /// Drops the node, waits up to `timeout` for the spinner, drops the context. Drop the
-    /// node's publishers and subscriptions before calling it.
+    /// Publishes the queued `/rosout` lines, drops the node, waits up to `timeout` for the
+    /// spinner, drops the context. Drop the node's publishers and subscriptions before
+    /// calling it.
     pub async fn shutdown(self, timeout: Duration) {
         let RosNode {
             node,
             spinner,
             ctx,
             name,
+            rosout,
+            qos_watch,
             ..
         } = self;
+        qos_watch.stop().await;
+        rosout.stop(timeout).await;
         drop(node);
         match tokio::time::timeout(timeout, spinner).await {
             Ok(Ok(Ok(()))) => {}
