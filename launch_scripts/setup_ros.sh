@@ -34,6 +34,8 @@ PINS=(
     ros-std-msgs==5.5.1
     ros-geometry-msgs==5.5.1
     ros-nav-msgs==5.5.1
+    ros-sensor-msgs==5.5.1
+    ros-visualization-msgs==5.5.1
     ros-rmw-fastrtps-cpp==9.3.3
     ros-rmw-implementation==3.0.4
     ros-ament-cmake==2.7.3
@@ -165,6 +167,7 @@ import rclpy, rclpy.serialization, mcap, mcap_ros2.writer, mcap_ros2.reader
 from std_msgs.msg import Header
 from geometry_msgs.msg import PoseArray
 from nav_msgs.msg import OccupancyGrid
+from visualization_msgs.msg import MarkerArray
 from kohonav_msgs.msg import SensorReading
 assert rclpy.serialization.serialize_message(SensorReading())[:4] == b"\x00\x01\x00\x00"
 ') || die "the venv does not import rclpy / messages / mcap_ros2"

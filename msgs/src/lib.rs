@@ -107,6 +107,23 @@ pub mod builtin_interfaces {
             i64::from(self.sec) * 1_000_000_000 + i64::from(self.nanosec)
         }
     }
+
+    /// `builtin_interfaces/msg/Duration`: a signed span of ROS time.
+    #[derive(
+        Debug, Clone, Copy, Default, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize,
+    )]
+    pub struct Duration {
+        /// Seconds, valid over all `i32` values.
+        pub sec: i32,
+        /// Nanoseconds in `[0, 1e9)`, added to `sec`.
+        pub nanosec: u32,
+    }
+    ros_message!(
+        Duration,
+        "builtin_interfaces",
+        "Duration",
+        "../ros_std/builtin_interfaces/msg/Duration.msg"
+    );
 }
 
 /// `std_msgs` (ROS 2 Kilted).
@@ -133,6 +150,27 @@ pub mod std_msgs {
                 stamp,
                 frame_id: frame_id.into(),
             }
+        }
+    }
+
+    /// `std_msgs/msg/ColorRGBA`: each channel in `[0, 1]`.
+    #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+    pub struct ColorRGBA {
+        pub r: f32,
+        pub g: f32,
+        pub b: f32,
+        pub a: f32,
+    }
+    ros_message!(
+        ColorRGBA,
+        "std_msgs",
+        "ColorRGBA",
+        "../ros_std/std_msgs/msg/ColorRGBA.msg"
+    );
+
+    impl ColorRGBA {
+        pub const fn new(r: f32, g: f32, b: f32, a: f32) -> Self {
+            Self { r, g, b, a }
         }
     }
 }
@@ -236,6 +274,20 @@ pub mod geometry_msgs {
         "PoseArray",
         "../ros_std/geometry_msgs/msg/PoseArray.msg"
     );
+
+    /// `geometry_msgs/msg/Vector3`.
+    #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+    pub struct Vector3 {
+        pub x: f64,
+        pub y: f64,
+        pub z: f64,
+    }
+    ros_message!(
+        Vector3,
+        "geometry_msgs",
+        "Vector3",
+        "../ros_std/geometry_msgs/msg/Vector3.msg"
+    );
 }
 
 /// `nav_msgs` (ROS 2 Kilted), the types the kohonav stack uses.
@@ -279,6 +331,131 @@ pub mod nav_msgs {
         "nav_msgs",
         "OccupancyGrid",
         "../ros_std/nav_msgs/msg/OccupancyGrid.msg"
+    );
+}
+
+/// `sensor_msgs` (ROS 2 Kilted): only what `visualization_msgs/Marker` contains.
+pub mod sensor_msgs {
+    use super::*;
+    use crate::std_msgs::Header;
+
+    /// `sensor_msgs/msg/CompressedImage` (a marker's embedded texture).
+    #[derive(Debug, Clone, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+    pub struct CompressedImage {
+        pub header: Header,
+        /// e.g. `png`, `rgb8; jpeg compressed bgr8`.
+        pub format: String,
+        pub data: Vec<u8>,
+    }
+    ros_message!(
+        CompressedImage,
+        "sensor_msgs",
+        "CompressedImage",
+        "../ros_std/sensor_msgs/msg/CompressedImage.msg"
+    );
+}
+
+/// `visualization_msgs` (ROS 2 Kilted): markers for RViz and Foxglove.
+pub mod visualization_msgs {
+    use super::*;
+    use crate::builtin_interfaces::Duration;
+    use crate::geometry_msgs::{Point, Pose, Vector3};
+    use crate::sensor_msgs::CompressedImage;
+    use crate::std_msgs::{ColorRGBA, Header};
+
+    /// `visualization_msgs/msg/UVCoordinate`: a texture coordinate in `[0, 1]`.
+    #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+    pub struct UVCoordinate {
+        pub u: f32,
+        pub v: f32,
+    }
+    ros_message!(
+        UVCoordinate,
+        "visualization_msgs",
+        "UVCoordinate",
+        "../ros_std/visualization_msgs/msg/UVCoordinate.msg"
+    );
+
+    /// `visualization_msgs/msg/MeshFile`: a mesh sent inside the message.
+    #[derive(Debug, Clone, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+    pub struct MeshFile {
+        pub filename: String,
+        pub data: Vec<u8>,
+    }
+    ros_message!(
+        MeshFile,
+        "visualization_msgs",
+        "MeshFile",
+        "../ros_std/visualization_msgs/msg/MeshFile.msg"
+    );
+
+    /// `visualization_msgs/msg/Marker`, every field of the Kilted definition in its order
+    /// (the texture and mesh fields included, empty when unused).
+    #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+    pub struct Marker {
+        pub header: Header,
+        /// With `id`, names the object across messages.
+        pub ns: String,
+        pub id: i32,
+        /// [`Self::ARROW`] ... [`Self::ARROW_STRIP`].
+        pub r#type: i32,
+        /// [`Self::ADD`], [`Self::DELETE`] or [`Self::DELETEALL`].
+        pub action: i32,
+        pub pose: Pose,
+        pub scale: Vector3,
+        pub color: ColorRGBA,
+        /// Zero: forever.
+        pub lifetime: Duration,
+        pub frame_locked: bool,
+        pub points: Vec<Point>,
+        /// Empty, or one per point.
+        pub colors: Vec<ColorRGBA>,
+        pub texture_resource: String,
+        pub texture: CompressedImage,
+        pub uv_coordinates: Vec<UVCoordinate>,
+        pub text: String,
+        pub mesh_resource: String,
+        pub mesh_file: MeshFile,
+        pub mesh_use_embedded_materials: bool,
+    }
+    ros_message!(
+        Marker,
+        "visualization_msgs",
+        "Marker",
+        "../ros_std/visualization_msgs/msg/Marker.msg"
+    );
+
+    impl Marker {
+        pub const ARROW: i32 = 0;
+        pub const CUBE: i32 = 1;
+        pub const SPHERE: i32 = 2;
+        pub const CYLINDER: i32 = 3;
+        pub const LINE_STRIP: i32 = 4;
+        pub const LINE_LIST: i32 = 5;
+        pub const CUBE_LIST: i32 = 6;
+        pub const SPHERE_LIST: i32 = 7;
+        pub const POINTS: i32 = 8;
+        pub const TEXT_VIEW_FACING: i32 = 9;
+        pub const MESH_RESOURCE: i32 = 10;
+        pub const TRIANGLE_LIST: i32 = 11;
+        pub const ARROW_STRIP: i32 = 12;
+
+        pub const ADD: i32 = 0;
+        pub const MODIFY: i32 = 0;
+        pub const DELETE: i32 = 2;
+        pub const DELETEALL: i32 = 3;
+    }
+
+    /// `visualization_msgs/msg/MarkerArray`.
+    #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+    pub struct MarkerArray {
+        pub markers: Vec<Marker>,
+    }
+    ros_message!(
+        MarkerArray,
+        "visualization_msgs",
+        "MarkerArray",
+        "../ros_std/visualization_msgs/msg/MarkerArray.msg"
     );
 }
 

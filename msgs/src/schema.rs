@@ -17,10 +17,12 @@
 use std::collections::{BTreeSet, HashSet};
 
 use crate::RosMessage;
-use crate::builtin_interfaces::Time;
-use crate::geometry_msgs::{Point, Pose, PoseArray, PoseStamped, Quaternion};
+use crate::builtin_interfaces::{Duration, Time};
+use crate::geometry_msgs::{Point, Pose, PoseArray, PoseStamped, Quaternion, Vector3};
 use crate::nav_msgs::{MapMetaData, OccupancyGrid};
-use crate::std_msgs::Header;
+use crate::sensor_msgs::CompressedImage;
+use crate::std_msgs::{ColorRGBA, Header};
+use crate::visualization_msgs::{Marker, MarkerArray, MeshFile, UVCoordinate};
 use crate::{Beacon, Move, Outcome, SensorReading};
 
 /// The separator line rosbag2 writes before each dependency (80 `=`).
@@ -51,16 +53,24 @@ const fn entry<T: RosMessage>() -> Entry {
 }
 
 /// Every definition this crate bundles.
-const BUNDLED: [Entry; 13] = [
+const BUNDLED: [Entry; 21] = [
     entry::<Time>(),
+    entry::<Duration>(),
     entry::<Header>(),
+    entry::<ColorRGBA>(),
     entry::<Point>(),
     entry::<Quaternion>(),
     entry::<Pose>(),
+    entry::<Vector3>(),
     entry::<PoseStamped>(),
     entry::<PoseArray>(),
     entry::<MapMetaData>(),
     entry::<OccupancyGrid>(),
+    entry::<CompressedImage>(),
+    entry::<UVCoordinate>(),
+    entry::<MeshFile>(),
+    entry::<Marker>(),
+    entry::<MarkerArray>(),
     entry::<SensorReading>(),
     entry::<Move>(),
     entry::<Outcome>(),

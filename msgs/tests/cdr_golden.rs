@@ -5,10 +5,12 @@ use std::collections::BTreeSet;
 use std::fmt::Debug;
 use std::path::{Path, PathBuf};
 
-use kohonav_msgs::builtin_interfaces::Time;
-use kohonav_msgs::geometry_msgs::{Point, Pose, PoseArray, PoseStamped, Quaternion};
+use kohonav_msgs::builtin_interfaces::{Duration, Time};
+use kohonav_msgs::geometry_msgs::{Point, Pose, PoseArray, PoseStamped, Quaternion, Vector3};
 use kohonav_msgs::nav_msgs::{MapMetaData, OccupancyGrid};
-use kohonav_msgs::std_msgs::Header;
+use kohonav_msgs::sensor_msgs::CompressedImage;
+use kohonav_msgs::std_msgs::{ColorRGBA, Header};
+use kohonav_msgs::visualization_msgs::{Marker, MarkerArray, MeshFile, UVCoordinate};
 use kohonav_msgs::{Beacon, Move, Outcome, RosMessage, SensorReading, decode, encode};
 
 fn golden_dir() -> PathBuf {
@@ -48,6 +50,55 @@ fn reading(h: Header, step: u64, kind: u8, distance: f32, max_range: f32) -> Sen
         kind,
         distance,
         max_range,
+    }
+}
+
+fn point(x: f64, y: f64, z: f64) -> Point {
+    Point { x, y, z }
+}
+
+/// make_golden.py's `line_list_marker()`: every field set.
+fn line_list_marker() -> Marker {
+    Marker {
+        header: header(7, 8, "map"),
+        ns: "sensor_rays".into(),
+        id: 2,
+        r#type: Marker::LINE_LIST,
+        action: Marker::ADD,
+        pose: pose(0.0, 0.0, 0.0, 1.0),
+        scale: Vector3 {
+            x: 0.15,
+            y: 0.0,
+            z: 0.0,
+        },
+        color: ColorRGBA::new(1.0, 0.25, 0.0, 0.75),
+        lifetime: Duration {
+            sec: 1,
+            nanosec: 500_000_000,
+        },
+        frame_locked: true,
+        points: vec![point(0.5, 0.5, 0.0), point(3.5, -2.5, 0.25)],
+        colors: vec![
+            ColorRGBA::new(0.0, 1.0, 0.0, 1.0),
+            ColorRGBA::new(0.5, 0.5, 0.5, 0.5),
+        ],
+        texture_resource: "embedded://tex".into(),
+        texture: CompressedImage {
+            header: header(1, 2, "cam"),
+            format: "png".into(),
+            data: vec![137, 80, 78],
+        },
+        uv_coordinates: vec![
+            UVCoordinate { u: 0.0, v: 1.0 },
+            UVCoordinate { u: 0.25, v: 0.5 },
+        ],
+        text: "ray".into(),
+        mesh_resource: "embedded://mesh".into(),
+        mesh_file: MeshFile {
+            filename: "m.stl".into(),
+            data: vec![1, 2, 3, 4, 5],
+        },
+        mesh_use_embedded_materials: true,
     }
 }
 
@@ -242,6 +293,69 @@ fn rust_bytes_equal_rclpy_bytes() {
             Beacon::FAULT,
             "capteur gauche: pas de données — ü ✓",
         ),
+        c,
+    );
+    check(
+        "duration",
+        Duration {
+            sec: -3,
+            nanosec: 999_999_999,
+        },
+        c,
+    );
+    check("color_rgba", ColorRGBA::new(0.0, 0.5, 1.0, 0.25), c);
+    check(
+        "vector3",
+        Vector3 {
+            x: 0.6,
+            y: -0.6,
+            z: 1e10,
+        },
+        c,
+    );
+    check("uv_coordinate", UVCoordinate { u: 0.125, v: 0.875 }, c);
+    check(
+        "mesh_file",
+        MeshFile {
+            filename: "robot.dae".into(),
+            data: vec![0, 255, 7],
+        },
+        c,
+    );
+    check(
+        "compressed_image",
+        CompressedImage {
+            header: header(9, 10, "camera"),
+            format: "jpeg".into(),
+            data: vec![255, 216, 255],
+        },
+        c,
+    );
+    check("marker_default", Marker::default(), c);
+    check("marker_line_list", line_list_marker(), c);
+    check("marker_array_empty", MarkerArray::default(), c);
+    check(
+        "marker_array_two",
+        MarkerArray {
+            markers: vec![
+                line_list_marker(),
+                Marker {
+                    header: header(7, 8, "map"),
+                    ns: "targets".into(),
+                    r#type: Marker::CUBE_LIST,
+                    action: Marker::DELETEALL,
+                    pose: pose(0.0, 0.0, 0.0, 1.0),
+                    scale: Vector3 {
+                        x: 0.6,
+                        y: 0.6,
+                        z: 0.6,
+                    },
+                    color: ColorRGBA::new(0.125, 0.75, 0.125, 1.0),
+                    points: vec![point(2.5, 0.5, 0.0)],
+                    ..Marker::default()
+                },
+            ],
+        },
         c,
     );
 

@@ -5,11 +5,13 @@
 
 use std::path::Path;
 
-use kohonav_msgs::builtin_interfaces::Time;
-use kohonav_msgs::geometry_msgs::{Point, Pose, PoseArray, PoseStamped, Quaternion};
+use kohonav_msgs::builtin_interfaces::{Duration, Time};
+use kohonav_msgs::geometry_msgs::{Point, Pose, PoseArray, PoseStamped, Quaternion, Vector3};
 use kohonav_msgs::nav_msgs::{MapMetaData, OccupancyGrid};
 use kohonav_msgs::schema::{self, SEPARATOR};
-use kohonav_msgs::std_msgs::Header;
+use kohonav_msgs::sensor_msgs::CompressedImage;
+use kohonav_msgs::std_msgs::{ColorRGBA, Header};
+use kohonav_msgs::visualization_msgs::{Marker, MarkerArray, MeshFile, UVCoordinate};
 use kohonav_msgs::{Beacon, Move, Outcome, RosMessage, SensorReading};
 
 fn golden_schema<T: RosMessage>() -> String {
@@ -88,6 +90,30 @@ fn schemas_match_rosbag2() {
     check::<Move>(&HEADER);
     check::<Outcome>(&HEADER);
     check::<Beacon>(&HEADER);
+
+    check::<Duration>(&[]);
+    check::<ColorRGBA>(&[]);
+    check::<Vector3>(&[]);
+    check::<UVCoordinate>(&[]);
+    check::<MeshFile>(&[]);
+    check::<CompressedImage>(&HEADER);
+    // Marker's own fields in sorted order (builtin_interfaces < geometry_msgs <
+    // sensor_msgs < std_msgs < visualization_msgs), each expanded depth first.
+    let marker = [
+        "builtin_interfaces/Duration",
+        "geometry_msgs/Point",
+        "geometry_msgs/Pose",
+        "geometry_msgs/Quaternion",
+        "geometry_msgs/Vector3",
+        "sensor_msgs/CompressedImage",
+        "std_msgs/Header",
+        "builtin_interfaces/Time",
+        "std_msgs/ColorRGBA",
+        "visualization_msgs/MeshFile",
+        "visualization_msgs/UVCoordinate",
+    ];
+    check::<Marker>(&marker);
+    check::<MarkerArray>(&[["visualization_msgs/Marker"].as_slice(), &marker].concat());
 }
 
 #[test]

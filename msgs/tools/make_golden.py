@@ -37,8 +37,8 @@ import sys
 from pathlib import Path
 
 from ament_index_python.packages import get_package_share_directory
-from builtin_interfaces.msg import Time
-from geometry_msgs.msg import Point, Pose, PoseArray, PoseStamped, Quaternion
+from builtin_interfaces.msg import Duration, Time
+from geometry_msgs.msg import Point, Pose, PoseArray, PoseStamped, Quaternion, Vector3
 from mcap_ros2._dynamic import generate_dynamic, serialize_dynamic
 from mcap_ros2.reader import read_ros2_messages
 from mcap_ros2.writer import Writer as McapRos2Writer
@@ -52,7 +52,9 @@ from rosidl_parser.definition import (
     BasicType,
     NamespacedType,
 )
-from std_msgs.msg import Header
+from sensor_msgs.msg import CompressedImage
+from std_msgs.msg import ColorRGBA, Header
+from visualization_msgs.msg import Marker, MarkerArray, MeshFile, UVCoordinate
 
 from kohonav_msgs.msg import Beacon, Move, Outcome, SensorReading
 
@@ -77,6 +79,31 @@ def pose(x: float, y: float, qz: float, qw: float) -> Pose:
 def reading(h: Header, step: int, kind: int, distance: float, max_range: float):
     return SensorReading(
         header=h, step=step, kind=kind, distance=distance, max_range=max_range
+    )
+
+
+def line_list_marker() -> Marker:
+    """A marker with every field set (the texture and mesh fields included)."""
+    return Marker(
+        header=header(7, 8, "map"),
+        ns="sensor_rays",
+        id=2,
+        type=Marker.LINE_LIST,
+        action=Marker.ADD,
+        pose=pose(0.0, 0.0, 0.0, 1.0),
+        scale=Vector3(x=0.15, y=0.0, z=0.0),
+        color=ColorRGBA(r=1.0, g=0.25, b=0.0, a=0.75),
+        lifetime=Duration(sec=1, nanosec=500_000_000),
+        frame_locked=True,
+        points=[Point(x=0.5, y=0.5, z=0.0), Point(x=3.5, y=-2.5, z=0.25)],
+        colors=[ColorRGBA(r=0.0, g=1.0, b=0.0, a=1.0), ColorRGBA(r=0.5, g=0.5, b=0.5, a=0.5)],
+        texture_resource="embedded://tex",
+        texture=CompressedImage(header=header(1, 2, "cam"), format="png", data=[137, 80, 78]),
+        uv_coordinates=[UVCoordinate(u=0.0, v=1.0), UVCoordinate(u=0.25, v=0.5)],
+        text="ray",
+        mesh_resource="embedded://mesh",
+        mesh_file=MeshFile(filename="m.stl", data=[1, 2, 3, 4, 5]),
+        mesh_use_embedded_materials=True,
     )
 
 
@@ -151,6 +178,33 @@ SAMPLES = {
         step=3,
         reason=Beacon.FAULT,
         detail="capteur gauche: pas de données — ü ✓",
+    ),
+    "duration": Duration(sec=-3, nanosec=999_999_999),
+    "color_rgba": ColorRGBA(r=0.0, g=0.5, b=1.0, a=0.25),
+    "vector3": Vector3(x=0.6, y=-0.6, z=1e10),
+    "uv_coordinate": UVCoordinate(u=0.125, v=0.875),
+    "mesh_file": MeshFile(filename="robot.dae", data=[0, 255, 7]),
+    "compressed_image": CompressedImage(
+        header=header(9, 10, "camera"), format="jpeg", data=[255, 216, 255]
+    ),
+    "marker_default": Marker(),
+    "marker_line_list": line_list_marker(),
+    "marker_array_empty": MarkerArray(),
+    "marker_array_two": MarkerArray(
+        markers=[
+            line_list_marker(),
+            Marker(
+                header=header(7, 8, "map"),
+                ns="targets",
+                id=0,
+                type=Marker.CUBE_LIST,
+                action=Marker.DELETEALL,
+                pose=pose(0.0, 0.0, 0.0, 1.0),
+                scale=Vector3(x=0.6, y=0.6, z=0.6),
+                color=ColorRGBA(r=0.125, g=0.75, b=0.125, a=1.0),
+                points=[Point(x=2.5, y=0.5, z=0.0)],
+            ),
+        ]
     ),
 }
 
@@ -277,7 +331,8 @@ def plain(obj):
         return {k: plain(getattr(obj, k)) for k in obj.get_fields_and_field_types()}
     if hasattr(obj, "__slots__") and not isinstance(obj, (str, bytes)):
         return {k: plain(getattr(obj, k)) for k in obj.__slots__}
-    if isinstance(obj, (list, tuple)) or type(obj).__name__ in ("array", "ndarray"):
+    # uint8[]: rclpy gives array('B'), mcap_ros2 bytes.
+    if isinstance(obj, (list, tuple, bytes)) or type(obj).__name__ in ("array", "ndarray"):
         return [plain(e) for e in obj]
     if isinstance(obj, float) and math.isnan(obj):
         return "NaN"
