@@ -1,9 +1,10 @@
 //! The topics of docs/protocol.md, before a namespace is applied, and the node names: the one
 //! table the nodes, the recorder, the replay, the tools and `kohonav bag` read.
 
+use kohonav_msgs::builtin_interfaces::Time;
 use kohonav_msgs::geometry_msgs::{PoseArray, PoseStamped};
 use kohonav_msgs::nav_msgs::OccupancyGrid;
-use kohonav_msgs::std_msgs::Header;
+use kohonav_msgs::visualization_msgs::MarkerArray;
 use kohonav_msgs::{Beacon, Move, Outcome, RosMessage, SensorReading};
 
 pub const SENSOR_LEFT: &str = "/robot/sensors/left";
@@ -18,6 +19,9 @@ pub const BEACON: &str = "/robot/beacon";
 pub const POSE: &str = "/robot/pose";
 pub const MAP: &str = "/world/map";
 pub const TARGETS: &str = "/world/targets";
+/// Markers for viewers (RViz, Foxglove): the three lines of sight and the targets, once per
+/// step after the pose.
+pub const SENSOR_RAYS: &str = "/robot/sensor_rays";
 
 /// Node names (in the namespace).
 pub const NODE_SIMULATOR: &str = "simulator";
@@ -28,7 +32,8 @@ pub const NODE_REPLAY: &str = "replay";
 /// The two QoS profiles of the protocol (the nodes map them to DDS profiles).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum QosClass {
-    /// Sensors, outcome, cmd_move, pose: reliable, volatile, keep last [`STEP_DEPTH`].
+    /// Sensors, outcome, cmd_move, pose, sensor_rays: reliable, volatile, keep last
+    /// [`STEP_DEPTH`].
     Step,
     /// Beacon, map, targets: reliable, transient local, keep last 1, so a late joiner gets
     /// the last sample.
@@ -57,7 +62,7 @@ pub struct TopicSpec {
     /// The ros2msg schema text (rosbag2 style, dependencies appended).
     pub schema: fn() -> &'static str,
     /// Decodes a serialized message (encapsulation header included) completely and returns
-    /// its `header.stamp` in nanoseconds (every protocol message has a header).
+    /// its `header.stamp` in nanoseconds (a MarkerArray: its first marker's; 0 if it has none).
     pub decode_stamp: fn(&[u8]) -> Result<i64, kohonav_msgs::Error>,
 }
 
@@ -82,14 +87,14 @@ impl TopicSpec {
 }
 
 trait Stamped: RosMessage {
-    fn header(&self) -> &Header;
+    fn stamp(&self) -> Time;
 }
 
 macro_rules! stamped {
     ($($t:ty),*) => {$(
         impl Stamped for $t {
-            fn header(&self) -> &Header {
-                &self.header
+            fn stamp(&self) -> Time {
+                self.header.stamp
             }
         }
     )*};
@@ -104,8 +109,17 @@ stamped!(
     PoseStamped
 );
 
+/// A MarkerArray has no header of its own; the simulator stamps all its markers alike.
+impl Stamped for MarkerArray {
+    fn stamp(&self) -> Time {
+        self.markers
+            .first()
+            .map_or(Time::default(), |m| m.header.stamp)
+    }
+}
+
 fn decode_stamp<T: Stamped>(bytes: &[u8]) -> Result<i64, kohonav_msgs::Error> {
-    kohonav_msgs::decode::<T>(bytes).map(|m| m.header().stamp.as_nanos())
+    kohonav_msgs::decode::<T>(bytes).map(|m| m.stamp().as_nanos())
 }
 
 const H_SENSOR: &str = "RIHS01_6faeb5ad90d18a93fe59cae2017c6060d4836276825392badf9c12e5e3e06d5a";
@@ -117,11 +131,13 @@ const H_POSE_ARRAY: &str =
     "RIHS01_af0cc36d190e104d546d168d6b39df04fa4b4ccecf59cb4c9ed328d3d5004aa0";
 const H_POSE_STAMPED: &str =
     "RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8";
+const H_MARKER_ARRAY: &str =
+    "RIHS01_86cb8800b6fb05b5eff1abd7a56f62a5641d3ae9a1c29e78e67e704f1d067dcf";
 
 use QosClass::{Latched, Step};
 
 /// Every topic of the protocol, in the order the recorder lists them.
-pub const ALL: [TopicSpec; 9] = [
+pub const ALL: [TopicSpec; 10] = [
     TopicSpec::of::<SensorReading>(SENSOR_LEFT, Step, H_SENSOR),
     TopicSpec::of::<SensorReading>(SENSOR_AHEAD, Step, H_SENSOR),
     TopicSpec::of::<SensorReading>(SENSOR_RIGHT, Step, H_SENSOR),
@@ -131,6 +147,7 @@ pub const ALL: [TopicSpec; 9] = [
     TopicSpec::of::<OccupancyGrid>(MAP, Latched, H_GRID),
     TopicSpec::of::<PoseArray>(TARGETS, Latched, H_POSE_ARRAY),
     TopicSpec::of::<PoseStamped>(POSE, Step, H_POSE_STAMPED),
+    TopicSpec::of::<MarkerArray>(SENSOR_RAYS, Step, H_MARKER_ARRAY),
 ];
 
 /// The spec of a topic named without namespace (`/robot/pose` or `robot/pose`).
@@ -166,5 +183,15 @@ mod tests {
         let t = find(CMD_MOVE).unwrap();
         assert_eq!((t.decode_stamp)(&bytes).unwrap(), 3_000_000_005);
         assert!((t.decode_stamp)(&bytes[..6]).is_err());
+
+        let rays = find(SENSOR_RAYS).unwrap();
+        let empty = kohonav_msgs::encode(&MarkerArray::default());
+        assert_eq!((rays.decode_stamp)(&empty).unwrap(), 0);
+        let mut a = MarkerArray {
+            markers: vec![Default::default(); 2],
+        };
+        a.markers[0].header.stamp = kohonav_msgs::builtin_interfaces::Time::new(2, 1);
+        let bytes = kohonav_msgs::encode(&a);
+        assert_eq!((rays.decode_stamp)(&bytes).unwrap(), 2_000_000_001);
     }
 }

@@ -20,7 +20,8 @@ Checks, every one a failure if it does not hold:
   channel; statistics counts equal to what was read; the `rosbag2` metadata record's
   serialized_metadata equal (as YAML) to metadata.yaml's content.
 * Messages: every message decodes with mcap_ros2 and rclpy, except the ones --expect lists
-  as undecodable (those must fail in both); publish_time = header stamp where positive.
+  as undecodable (those must fail in both); publish_time = header stamp where positive (a
+  MarkerArray: its first marker's).
   Without --expect, any message that does not decode is a failure (named by topic and count).
 * --expect: `{"published": {topic: n}, "undecodable": {topic: n}}` (what
   kohonav_recorder_selftest_pub prints): per-topic counts equal `published`, topics not
@@ -74,6 +75,15 @@ def installed_type_hash(type_name):
         if h["type_name"] == type_name:
             return h["hash_string"]
     return None
+
+
+def stamp_of(m):
+    """header.stamp in ns; a MarkerArray (no header) has its first marker's, or 0."""
+    if not hasattr(m, "header"):
+        if not m.markers:
+            return 0
+        m = m.markers[0]
+    return m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
 
 
 def rclpy_type(type_name):
@@ -187,11 +197,8 @@ def main():
                 undecodable[topic] += 1
                 check(message.publish_time == message.log_time, f"{topic}: undecodable publish_time")
                 continue
-            stamp = decoded.header.stamp.sec * 10**9 + decoded.header.stamp.nanosec
-            check(
-                stamp == msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec,
-                f"{topic}: stamps of the two decoders differ",
-            )
+            stamp = stamp_of(decoded)
+            check(stamp == stamp_of(msg), f"{topic}: stamps of the two decoders differ")
             if stamp > 0:
                 check(message.publish_time == stamp, f"{topic}: publish_time {message.publish_time} != stamp {stamp}")
         stats = summary.statistics

@@ -448,7 +448,7 @@ mod tests {
         assert_eq!(s.duration_ns, 1000);
         let data = fs::read(dir.join("mybag_0.mcap")).unwrap();
         let summary = mcap::Summary::read(&data).unwrap().unwrap();
-        assert_eq!(summary.channels.len(), 9);
+        assert_eq!(summary.channels.len(), topics::ALL.len());
         assert_eq!(summary.stats.as_ref().unwrap().message_count, 6);
         let msgs: Vec<_> = mcap::MessageStream::new(&data)
             .unwrap()
@@ -475,7 +475,7 @@ mod tests {
             .unwrap()
             .rosbag2_bagfile_information;
         assert_eq!(read.message_count, 6);
-        assert_eq!(read.topics_with_message_count.len(), 9);
+        assert_eq!(read.topics_with_message_count.len(), topics::ALL.len());
         // A bag directory that is not empty is refused.
         let err = BagWriter::create(&dir, vec![], BagOptions::default())
             .err()

@@ -19,6 +19,7 @@ use futures::StreamExt;
 use kohonav_bag::{Bag, Record};
 use kohonav_msgs::geometry_msgs::{PoseArray, PoseStamped};
 use kohonav_msgs::nav_msgs::OccupancyGrid;
+use kohonav_msgs::visualization_msgs::MarkerArray;
 use kohonav_msgs::{Beacon, Move, Outcome, RosMessage, SensorReading, decode};
 use kohonav_node::driver::{StepDriver, StepDue};
 use kohonav_node::shell::{self, secs};
@@ -155,6 +156,7 @@ enum AnyPublisher {
     Pose(Publisher<PoseStamped>),
     Map(Publisher<OccupancyGrid>),
     Targets(Publisher<PoseArray>),
+    Markers(Publisher<MarkerArray>),
 }
 
 fn typed<T: RosMessage>(data: &[u8]) -> Result<T, String> {
@@ -211,6 +213,7 @@ impl AnyPublisher {
             PoseStamped::TYPE_NAME => AnyPublisher::Pose(node.publisher(spec.path, q)?),
             OccupancyGrid::TYPE_NAME => AnyPublisher::Map(node.publisher(spec.path, q)?),
             PoseArray::TYPE_NAME => AnyPublisher::Targets(node.publisher(spec.path, q)?),
+            MarkerArray::TYPE_NAME => AnyPublisher::Markers(node.publisher(spec.path, q)?),
             other => bail!("no publisher for type {other}"),
         })
     }
@@ -224,6 +227,7 @@ impl AnyPublisher {
             AnyPublisher::Pose(p) => p.get_subscription_count(node),
             AnyPublisher::Map(p) => p.get_subscription_count(node),
             AnyPublisher::Targets(p) => p.get_subscription_count(node),
+            AnyPublisher::Markers(p) => p.get_subscription_count(node),
         }
     }
 
@@ -239,6 +243,7 @@ impl AnyPublisher {
             AnyPublisher::Pose(p) => p.publish(typed(data)?).map_err(|e| e.to_string()),
             AnyPublisher::Map(p) => p.publish(typed(data)?).map_err(|e| e.to_string()),
             AnyPublisher::Targets(p) => p.publish(typed(data)?).map_err(|e| e.to_string()),
+            AnyPublisher::Markers(p) => p.publish(typed(data)?).map_err(|e| e.to_string()),
         }
     }
 }
