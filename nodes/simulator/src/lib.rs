@@ -3,9 +3,10 @@
 //! the step protocol of docs/protocol.md.
 //!
 //! Per step `k`: `Outcome{k-1}` (not for k = 0), then the three `SensorReading{k}`, then
-//! `/robot/pose`; `/world/map` and `/world/targets` are latched, the targets republished after
-//! every capture. Clocks: lockstep (wait for `Move{k}`) or real time (`--rate HZ`: a step every
-//! 1/HZ s; no move by then = stand still, outcome NOTHING; a later move is stale).
+//! `/robot/pose` and the viewer markers `/robot/sensor_rays` ([`rays`]); `/world/map` and
+//! `/world/targets` are latched, the targets republished after every capture. Clocks:
+//! lockstep (wait for `Move{k}`) or real time (`--rate HZ`: a step every 1/HZ s; no move by
+//! then = stand still, outcome NOTHING; a later move is stale).
 //!
 //! Every step-protocol decision (re-send, stale and early moves, the real-time pending move,
 //! the finish timeout, `--max-steps`, halting beacons) is made by [`core::Core`], whose rules
@@ -35,6 +36,7 @@ use sim_world::rng::rng_from_seed;
 use sim_world::{RunSeeds, SensorNoise, World, WorldConfig};
 
 pub mod core;
+pub mod rays;
 
 use crate::core::{Core, Decision, Rules};
 
@@ -285,6 +287,7 @@ struct Pubs {
     outcome: RenewingPublisher<kohonav_msgs::Outcome>,
     pose: RenewingPublisher<kohonav_msgs::geometry_msgs::PoseStamped>,
     targets: RenewingPublisher<kohonav_msgs::geometry_msgs::PoseArray>,
+    rays: RenewingPublisher<kohonav_msgs::visualization_msgs::MarkerArray>,
 }
 
 impl Pubs {
@@ -297,12 +300,14 @@ impl Pubs {
                 RenewingPublisher::new(node, topics::SENSOR_RIGHT, step_qos.clone())?,
             ],
             outcome: RenewingPublisher::new(node, topics::OUTCOME, step_qos.clone())?,
-            pose: RenewingPublisher::new(node, topics::POSE, step_qos)?,
+            pose: RenewingPublisher::new(node, topics::POSE, step_qos.clone())?,
             targets: RenewingPublisher::new(node, topics::TARGETS, qos::latched())?,
+            rays: RenewingPublisher::new(node, topics::SENSOR_RAYS, step_qos)?,
         })
     }
 
-    /// `Outcome{k-1}` (if any), the readings of the step out, and (unless a re-send) the pose.
+    /// `Outcome{k-1}` (if any), the readings of the step out, and (unless a re-send) the pose
+    /// and the viewer markers.
     fn step(&mut self, node: &mut RosNode, core: &mut Core, with_pose: bool) {
         let stamp = kohonav_node::now();
         self.publish_outcome(node, core, stamp);
@@ -314,6 +319,8 @@ impl Pubs {
         if with_pose {
             let msg = pose_msg(core.world(), stamp);
             self.pose.publish(node, msg, &mut core.warnings);
+            let msg = rays::sensor_rays(core.world(), core.readings(), stamp);
+            self.rays.publish(node, msg, &mut core.warnings);
         }
     }
 
