@@ -12,7 +12,9 @@ Checks, every one a failure if it does not hold:
   relative file path `<bagname>_0.mcap` (= files[0].path), message counts (total, per topic,
   per file) equal to the MCAP's, per topic serialization_format cdr, offered_qos_profiles a
   list of rosbag2 QoS maps, type_description_hash equal to the RIHS01 hash in the installed
-  `share/<pkg>/msg/<Name>.json`, compression fields, custom_data, ros_distro.
+  `share/<pkg>/msg/<Name>.json`, compression fields, custom_data, ros_distro; a topic with 0
+  messages is listed only with a publisher's offered QoS (rosbag2 adds a topic when it sees a
+  publisher of it).
 * MCAP: profile ros2; summary with statistics, chunk indexes (all zstd), message indexes
   for every channel that has messages;
   schemas ros2msg equal to the golden rosbag2 schemas of msgs/tests/golden/schema; channels
@@ -223,6 +225,14 @@ def main():
         if check(ch is not None, f"{tm['name']}: no MCAP channel"):
             check(summary.schemas[ch.schema_id].name == tm["type"], f"{tm['name']}: type")
     check(set(meta_topics) == set(channels), "metadata topics == MCAP channels")
+    # As rosbag2: a topic enters the bag when a publisher of it is seen, so a topic without
+    # messages is there only with that publisher's offer.
+    for t in meta["topics_with_message_count"]:
+        tm = t["topic_metadata"]
+        check(
+            t["message_count"] > 0 or len(tm["offered_qos_profiles"]) > 0,
+            f"{tm['name']}: listed with 0 messages and no publisher's offered QoS",
+        )
     for topic, n in meta_topics.items():
         check(n == counts[topic], f"{topic}: metadata count {n} != MCAP count {counts[topic]}")
 

@@ -429,3 +429,71 @@ fn records_a_lockstep_mission_until_mission_complete() {
         "{r}"
     );
 }
+
+/// As rosbag2 does, a topic enters the bag when a publisher of it is seen: a replay of poses
+/// from the middle of the real-time sample, with a map publisher that sends nothing (the
+/// sample's one map is before the offset), gives a bag of two topics, the map with 0 messages
+/// and its publisher's offer (reliable, transient local); the other seven are not there.
+#[test]
+fn a_topic_enters_the_bag_when_a_publisher_of_it_is_seen() {
+    require_loopback_only();
+    let dir = scratch_dir("bags_publisher_seen");
+    let bag = dir.join("seen");
+    let rec = Proc::spawn("recorder", &mut recorder(161, &bag, &[]));
+    std::thread::sleep(Duration::from_millis(800));
+    let sample = repo_root().join("bags/samples/fixed-seed1-rate100/bag");
+    let mut replay = Proc::spawn(
+        "replay",
+        Command::new(bin("kohonav_replay"))
+            .arg(&sample)
+            .args([
+                "--domain",
+                "161",
+                "--rate",
+                "5",
+                "--topics",
+                "/robot/pose,/world/map",
+                "--start-offset",
+                "0.5",
+            ])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null()),
+    );
+    let status = replay.wait_timeout(Duration::from_secs(60));
+    assert!(status.is_some_and(|s| s.success()), "replay: {status:?}");
+    std::thread::sleep(Duration::from_millis(500));
+    signal(&rec, "INT");
+    let (status, err) = finish_recorder(rec, Duration::from_secs(15));
+    assert!(
+        status.is_some_and(|s| s.success()),
+        "recorder: {status:?}\n{err}"
+    );
+    let r = read_bag(&bag, None, true);
+    let meta = kohonav_bag::metadata::MetadataFile::read(&bag)
+        .unwrap()
+        .rosbag2_bagfile_information;
+    let listed: Vec<&str> = meta
+        .topics_with_message_count
+        .iter()
+        .map(|t| t.topic_metadata.name.as_str())
+        .collect();
+    assert_eq!(listed, ["/world/map", "/robot/pose"], "{r}");
+    let map = &meta.topics_with_message_count[0];
+    assert_eq!(map.message_count, 0);
+    let offers = &map.topic_metadata.offered_qos_profiles;
+    assert_eq!(offers.len(), 1, "{offers:?}");
+    assert_eq!(
+        (
+            offers[0].reliability.as_str(),
+            offers[0].durability.as_str()
+        ),
+        ("reliable", "transient_local")
+    );
+    let poses = meta.topics_with_message_count[1].message_count;
+    assert!(poses > 0 && r["counts"]["/robot/pose"] == poses, "{r}");
+    // The stderr report names the same two topics.
+    assert!(
+        err.contains("/world/map") && !err.contains("/robot/outcome"),
+        "{err}"
+    );
+}

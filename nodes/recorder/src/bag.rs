@@ -68,13 +68,15 @@ struct TopicState {
     undecodable: u64,
 }
 
-/// Per-topic result of a finished bag.
+/// Per-topic result of a finished bag (every subscribed topic, listed in the bag or not).
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct TopicCount {
     pub name: String,
     pub type_name: String,
     pub count: u64,
     pub undecodable: u64,
+    /// In the bag's metadata and channels: a publisher of it was seen or it got a message.
+    pub listed: bool,
 }
 
 #[derive(Clone, Debug)]
@@ -303,11 +305,12 @@ impl BagWriter {
         custom_data: &[(String, String)],
     ) -> anyhow::Result<BagSummary> {
         let path = self.mcap_path();
-        // Topics that got no message still get a channel, as rosbag2 creates one per
-        // subscribed topic: the bag lists everything that was recorded.
+        // A topic whose publisher was seen but sent nothing still gets its channel, with the
+        // publisher's offer: rosbag2 creates a topic when it discovers a publisher of it (not
+        // for every topic it would record), so a topic nobody published is not in the bag.
         for i in 0..self.topics.len() {
-            if self.topics[i].channel.is_none() {
-                let o = offered.get(i).cloned().unwrap_or_default();
+            let o = offered.get(i).cloned().unwrap_or_default();
+            if self.topics[i].channel.is_none() && !o.is_empty() {
                 self.channel(i, &o).context("cannot add an MCAP channel")?;
             }
         }
@@ -350,6 +353,7 @@ impl BagWriter {
                     type_name: t.topic.spec.type_name.into(),
                     count: t.count,
                     undecodable: t.undecodable,
+                    listed: t.channel.is_some(),
                 })
                 .collect(),
             message_count: self.total,
@@ -360,7 +364,8 @@ impl BagWriter {
         })
     }
 
-    /// rosbag2_storage's `BagMetadata` (version 9) of what was recorded.
+    /// rosbag2_storage's `BagMetadata` (version 9) of what was recorded: the topics with a
+    /// channel (see [`BagWriter::finish`]).
     fn metadata(
         &self,
         offered: &[Vec<OfferedQos>],
@@ -370,6 +375,7 @@ impl BagWriter {
             .topics
             .iter()
             .enumerate()
+            .filter(|(_, t)| t.channel.is_some())
             .map(|(i, t)| TopicWithCount {
                 topic_metadata: TopicMetadata {
                     name: t.topic.name.clone(),
@@ -443,12 +449,42 @@ mod tests {
             w.write(mv, 2000, &[0, 1, 0, 0, 1], Vec::new).unwrap(),
             Decoded::Undecodable(_)
         ));
-        let s = w.finish(&[], &[("k".into(), "0".into())]).unwrap();
+        // The map's publisher was seen but sent nothing; no other publisher was seen.
+        let map = topics::ALL
+            .iter()
+            .position(|t| t.path == topics::MAP)
+            .unwrap();
+        let latched = crate::qos::OfferedQos {
+            history: "unknown",
+            depth: 0,
+            reliability: "reliable",
+            durability: "transient_local",
+            deadline: crate::qos::INFINITE,
+            lifespan: crate::qos::INFINITE,
+            liveliness: "automatic",
+            liveliness_lease_duration: crate::qos::INFINITE,
+        };
+        let mut offered = vec![Vec::new(); topics::ALL.len()];
+        offered[map] = vec![latched.clone()];
+        let s = w.finish(&offered, &[("k".into(), "0".into())]).unwrap();
         assert_eq!(s.message_count, 6);
+        let listed: Vec<&str> = s
+            .topics
+            .iter()
+            .filter(|t| t.listed)
+            .map(|t| t.name.as_str())
+            .collect();
+        assert_eq!(listed, [topics::CMD_MOVE, topics::MAP]);
         assert_eq!(s.duration_ns, 1000);
         let data = fs::read(dir.join("mybag_0.mcap")).unwrap();
         let summary = mcap::Summary::read(&data).unwrap().unwrap();
-        assert_eq!(summary.channels.len(), 9);
+        let mut channels: Vec<&str> = summary
+            .channels
+            .values()
+            .map(|c| c.topic.as_str())
+            .collect();
+        channels.sort_unstable();
+        assert_eq!(channels, [topics::CMD_MOVE, topics::MAP]);
         assert_eq!(summary.stats.as_ref().unwrap().message_count, 6);
         let msgs: Vec<_> = mcap::MessageStream::new(&data)
             .unwrap()
@@ -475,7 +511,22 @@ mod tests {
             .unwrap()
             .rosbag2_bagfile_information;
         assert_eq!(read.message_count, 6);
-        assert_eq!(read.topics_with_message_count.len(), 9);
+        let counts: Vec<(&str, u64, usize)> = read
+            .topics_with_message_count
+            .iter()
+            .map(|t| {
+                let m = &t.topic_metadata;
+                (
+                    m.name.as_str(),
+                    t.message_count,
+                    m.offered_qos_profiles.len(),
+                )
+            })
+            .collect();
+        // Protocol order; the map with 0 messages and its publisher's offer.
+        assert_eq!(counts, [(topics::CMD_MOVE, 6, 0), (topics::MAP, 0, 1)]);
+        let map_meta = &read.topics_with_message_count[1].topic_metadata;
+        assert_eq!(map_meta.offered_qos_profiles[0], latched.to_profile());
         // A bag directory that is not empty is refused.
         let err = BagWriter::create(&dir, vec![], BagOptions::default())
             .err()

@@ -379,10 +379,13 @@ fn finish(
         bag_topics,
     );
     let summary = bag.finish(&offered, &custom)?;
+    // The bag's topics, and any other that lost messages (none can: a message that reached
+    // the recorder came from a publisher discovery knew).
     let topics = summary
         .topics
         .iter()
         .zip(&lost_per_topic)
+        .filter(|(t, (q, m, r))| t.listed || q + m + r > 0)
         .map(|(t, &(q, m, r))| TopicReport {
             name: t.name.clone(),
             type_name: t.type_name.clone(),
