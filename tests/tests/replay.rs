@@ -1,6 +1,9 @@
 //! Bags replayed onto DDS (`kohonav_replay`), against live controllers and recorders, beside the
 //! offline replay (`kohonav bag evaluate`). Uses the committed sample bags in bags/samples/.
-//! Domains 51..=59.
+//! Domains 51..=59, and 160 (rclpy listeners).
+
+#[path = "rclpy_support/mod.rs"]
+mod support;
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -257,6 +260,16 @@ fn topic_filter_offset_and_loop() {
         "only the filtered topic went out"
     );
     assert_eq!(recorded.records.len() as u64, poses + later_poses);
+    // As rosbag2 does, the recorder lists the topics it saw a publisher of, not every one.
+    let meta = kohonav_bag::metadata::MetadataFile::read(&out)
+        .unwrap()
+        .rosbag2_bagfile_information;
+    let listed: Vec<(&str, u64)> = meta
+        .topics_with_message_count
+        .iter()
+        .map(|t| (t.topic_metadata.name.as_str(), t.message_count))
+        .collect();
+    assert_eq!(listed, [("/robot/pose", poses + later_poses)]);
     let bag = sample("fixed");
 
     // --loop runs until interrupted, counting its passes.
@@ -315,4 +328,67 @@ fn bad_replay_arguments_are_refused_before_dds() {
     assert!(
         !out.status.success() && String::from_utf8_lossy(&out.stderr).contains("does not exist")
     );
+}
+
+/// listen.py's name of each topic a replay publishes.
+const LISTENED: [(&str, &str); 9] = [
+    ("sensors/left", "/robot/sensors/left"),
+    ("sensors/ahead", "/robot/sensors/ahead"),
+    ("sensors/right", "/robot/sensors/right"),
+    ("outcome", "/robot/outcome"),
+    ("cmd_move", "/robot/cmd_move"),
+    ("beacon", "/robot/beacon"),
+    ("map", "/world/map"),
+    ("targets", "/world/targets"),
+    ("pose", "/robot/pose"),
+];
+
+/// Two rclpy listeners, the second matched a second after the first: with
+/// `--wait-for-subscribers 2` the replay waits for both, and each gets every message of the
+/// bag on every topic.
+#[test]
+fn two_listeners_matched_a_second_apart_both_get_the_whole_replay() {
+    let mut st = support::Stack::new("replay-two-listeners", 160);
+    let bag = realtime_sample();
+    let recorded = Bag::open(&bag).unwrap();
+    let summary = st.dir.join("replay.json");
+    let mut replay = Command::new(bin("kohonav_replay"));
+    replay
+        .arg(&bag)
+        .args(["--domain", "160", "--wait-for-subscribers", "2"])
+        .arg("--summary")
+        .arg(&summary);
+    st.spawn("replay", replay);
+    let listener = |st: &support::Stack| st.py_cmd("replay_listen.py", &["--idle", "3"]);
+    st.spawn("first", listener(&st));
+    let out = st.dir.join("first.out");
+    let ready = std::time::Instant::now();
+    while !std::fs::read_to_string(&out)
+        .unwrap_or_default()
+        .contains("LISTENING")
+    {
+        assert!(
+            ready.elapsed() < Duration::from_secs(30),
+            "the first listener did not start\n{}",
+            st.logs()
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    std::thread::sleep(Duration::from_secs(1));
+    st.spawn("second", listener(&st));
+    let status = st.wait("replay", Duration::from_secs(60));
+    assert!(status.success(), "replay: {status}\n{}", st.logs());
+    let s: Value = serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+    for name in ["first", "second"] {
+        let status = st.wait(name, Duration::from_secs(60));
+        assert!(status.success(), "{name}: {status}\n{}", st.logs());
+        let r = st.result(name);
+        for (short, topic) in LISTENED {
+            let n = recorded.on(topic).count() as u64;
+            assert!(n > 0, "the sample has no {topic}");
+            assert_eq!(s["published"][topic], n, "{topic}: {s}");
+            assert_eq!(r["counts"][short], n, "{name} on {topic}: {r}");
+        }
+        assert_eq!(r["n_violations"], 0, "{name}: {r}");
+    }
 }

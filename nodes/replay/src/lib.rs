@@ -1,6 +1,9 @@
 //! `kohonav_replay`: publishes a recorded bag's messages on their topics with the protocol's
 //! QoS (the QoS the recorder saw them offered with), at the recorded pace, `--rate` times it, or
-//! as fast as possible; with a topic filter, `--loop` and a start offset.
+//! as fast as possible; with a topic filter, `--loop` and a start offset. It starts once its
+//! readers have matched (`--wait-for-subscribers N` on every topic, so several late listeners
+//! all get the whole bag; `--start-delay`), and its writers stay a moment after the last
+//! message so that message is delivered.
 //!
 //! With `--compare` it replays only what a driver publishes (sensors, outcome, pose, map,
 //! targets), listens to the moves a live controller computes from them, and reports how often
@@ -76,9 +79,29 @@ pub struct Args {
     /// With --lockstep: give up on a step's move after SECS (counted as missing).
     #[arg(long, value_name = "SECS", default_value_t = 5.0)]
     pub move_timeout: f64,
+    /// Before publishing, wait until every replayed topic has at least N matched
+    /// subscribers (default: wait until each has one, or 0.3 s after the first match, at
+    /// most 1.5 s).
+    #[arg(long, value_name = "N")]
+    pub wait_for_subscribers: Option<usize>,
+    /// With --wait-for-subscribers: give up after SECS (an error, exit status 1).
+    #[arg(long, value_name = "SECS", default_value_t = 30.0)]
+    pub wait_timeout: f64,
+    /// Wait SECS more after the subscribers' wait before the first message.
+    #[arg(long, value_name = "SECS", default_value_t = 0.0)]
+    pub start_delay: f64,
     /// Also write the summary as JSON to this file.
     #[arg(long, value_name = "FILE")]
     pub summary: Option<PathBuf>,
+}
+
+/// The subscribers a replay waits for before its first message.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ReaderWait {
+    /// Every topic's first subscriber, or 0.3 s after the first match, at most 1.5 s.
+    FirstMatches,
+    /// `n` matched subscribers on every topic, an error after `timeout`.
+    AtLeast { n: usize, timeout: Duration },
 }
 
 #[derive(Debug, Clone)]
@@ -93,6 +116,8 @@ pub struct Config {
     pub compare: bool,
     pub lockstep: bool,
     pub move_timeout: Duration,
+    pub wait: ReaderWait,
+    pub start_delay: Duration,
     pub summary: Option<PathBuf>,
 }
 
@@ -124,6 +149,15 @@ impl Config {
         if args.repeat && args.compare {
             bail!("--loop and --compare do not go together: a comparison runs once");
         }
+        let wait_timeout = secs("wait-timeout", args.wait_timeout)?;
+        let wait = match args.wait_for_subscribers {
+            None => ReaderWait::FirstMatches,
+            Some(0) => bail!("--wait-for-subscribers must be at least 1"),
+            Some(n) => ReaderWait::AtLeast {
+                n,
+                timeout: wait_timeout,
+            },
+        };
         Ok(Config {
             dds: args.dds.resolve()?,
             bag_path: args.bag,
@@ -134,6 +168,8 @@ impl Config {
             compare: args.compare,
             lockstep: args.lockstep,
             move_timeout,
+            wait,
+            start_delay: secs("start-delay", args.start_delay)?,
             summary: args.summary,
         })
     }
@@ -303,7 +339,7 @@ fn wanted(config: &Config, spec: &TopicSpec) -> bool {
     !(config.compare && (spec.path == topics::CMD_MOVE || spec.path == topics::BEACON))
 }
 
-async fn replay(config: &Config, bag: &Bag, shutdown: Shutdown) -> anyhow::Result<Summary> {
+async fn replay(config: &Config, bag: &Bag, mut shutdown: Shutdown) -> anyhow::Result<Summary> {
     let mut node = RosNode::new(
         &config.dds,
         topics::NODE_REPLAY,
@@ -332,7 +368,7 @@ async fn replay(config: &Config, bag: &Bag, shutdown: Shutdown) -> anyhow::Resul
         ..Summary::default()
     };
     let records = records_to_play(config, bag, &publishers)?;
-    wait_for_readers(&node, &publishers).await;
+    let ready = ready_to_start(config, &node, &publishers, &mut shutdown).await;
 
     let mut r = Replay {
         config,
@@ -342,15 +378,39 @@ async fn replay(config: &Config, bag: &Bag, shutdown: Shutdown) -> anyhow::Resul
         warnings: Warnings::new("replay"),
         summary,
     };
-    match &moves_sub {
-        Some(moves) if config.lockstep => r.lockstep(moves).await,
-        moves => r.paced(&records, moves.as_ref()).await,
+    match (&ready, &moves_sub) {
+        (Ok(Some(signal)), _) => r.summary.stopped_by = signal.to_string(),
+        (Err(_), _) => {}
+        (Ok(None), Some(moves)) if config.lockstep => r.lockstep(moves).await,
+        (Ok(None), moves) => r.paced(&records, moves.as_ref()).await,
     }
     r.summary.warnings = r.warnings.totals();
+    if !r.summary.published.is_empty() {
+        tokio::time::sleep(END_LINGER).await;
+    }
     drop(r.publishers);
     drop(moves_sub);
     node.shutdown(Duration::from_secs(2)).await;
+    ready?;
     Ok(r.summary)
+}
+
+/// The subscribers' wait, then `--start-delay`; the signal that cut it short, if one did.
+async fn ready_to_start(
+    config: &Config,
+    node: &RosNode,
+    publishers: &BTreeMap<&'static str, AnyPublisher>,
+    shutdown: &mut Shutdown,
+) -> anyhow::Result<Option<&'static str>> {
+    let waits = async {
+        wait_for_readers(node, publishers, config.wait).await?;
+        tokio::time::sleep(config.start_delay).await;
+        anyhow::Ok(())
+    };
+    tokio::select! {
+        waited = waits => waited.map(|()| None),
+        signal = shutdown.recv() => Ok(Some(signal)),
+    }
 }
 
 /// Recorded messages to publish, in log-time order, from the start offset on.
@@ -381,27 +441,84 @@ fn records_to_play<'a>(
     Ok(records)
 }
 
+/// How long a reader our writer has just matched may still take to match our writer: the
+/// two sides of discovery are independent (each learns the other's endpoint from the other's
+/// announcement), and until the reader knows our writer it drops what we send, so what went
+/// out before comes only by repair, after a heartbeat, if at all. The writer side has no sign
+/// of the reader's match (ros2-client's `Publisher` exposes no acknowledgement state), so the
+/// first message waits this long after the last new match.
+const MATCH_SETTLE: Duration = Duration::from_millis(500);
+
+/// How long the writers stay after the last message. rustdds sends a written sample from its
+/// event-loop thread, and a writer dropped at once can take its last sample with it: CI's
+/// recorder missed the last pose of a replay (206 of 207; reproduced here, always the last
+/// one). The time also covers a repair round (rustdds heartbeats every 100 ms while a reader
+/// is behind).
+const END_LINGER: Duration = Duration::from_millis(500);
+
 /// Lets discovery match the readers first: a sample written before a volatile reader has
-/// matched never reaches it. Waits until every topic has a reader, or until 0.3 s after the
-/// first one matched, or 1.5 s.
-async fn wait_for_readers(node: &RosNode, publishers: &BTreeMap<&'static str, AnyPublisher>) {
+/// matched never reaches it. [`ReaderWait::FirstMatches`] waits until every topic has a
+/// reader, or until 0.3 s after the first one matched, or 1.5 s; [`ReaderWait::AtLeast`]
+/// until every topic has `n`, or fails after its timeout. Then [`MATCH_SETTLE`] after the last
+/// new match.
+async fn wait_for_readers(
+    node: &RosNode,
+    publishers: &BTreeMap<&'static str, AnyPublisher>,
+    wait: ReaderWait,
+) -> anyhow::Result<()> {
     let begun = Instant::now();
     let mut first_match: Option<Instant> = None;
+    let mut last_new_match: Option<Instant> = None;
+    let mut counts: Vec<usize> = vec![0; publishers.len()];
     loop {
-        let matched = publishers
+        let now: Vec<usize> = publishers
             .values()
-            .filter(|p| p.subscribers(node.node()) > 0)
-            .count();
-        if matched > 0 {
+            .map(|p| p.subscribers(node.node()))
+            .collect();
+        if now.iter().zip(&counts).any(|(n, c)| n > c) {
+            last_new_match = Some(Instant::now());
+        }
+        counts = now;
+        if counts.iter().any(|&c| c > 0) {
             first_match.get_or_insert_with(Instant::now);
         }
-        let settled = first_match.is_some_and(|t| t.elapsed() >= Duration::from_millis(300));
-        if matched == publishers.len() || settled || begun.elapsed() >= Duration::from_millis(1500)
-        {
+        let done = match wait {
+            ReaderWait::FirstMatches => {
+                let settled =
+                    first_match.is_some_and(|t| t.elapsed() >= Duration::from_millis(300));
+                counts.iter().all(|&c| c > 0)
+                    || settled
+                    || begun.elapsed() >= Duration::from_millis(1500)
+            }
+            ReaderWait::AtLeast { n, timeout } => {
+                if counts.iter().all(|&c| c >= n) {
+                    true
+                } else if begun.elapsed() >= timeout {
+                    let short: Vec<String> = publishers
+                        .keys()
+                        .zip(&counts)
+                        .filter(|&(_, &c)| c < n)
+                        .map(|(path, c)| format!("{path} has {c}"))
+                        .collect();
+                    bail!(
+                        "--wait-for-subscribers {n}: after {:.1} s {} (--wait-timeout SECS waits longer)",
+                        timeout.as_secs_f64(),
+                        short.join(", ")
+                    );
+                } else {
+                    false
+                }
+            }
+        };
+        if done {
             break;
         }
         tokio::time::sleep(Duration::from_millis(20)).await;
     }
+    if let Some(t) = last_new_match {
+        tokio::time::sleep_until((t + MATCH_SETTLE).into()).await;
+    }
+    Ok(())
 }
 
 /// A replay under way: what it publishes with and what it counts into.
