@@ -1,17 +1,15 @@
 //! The DDS side of a node: participant, domain id, namespace, node + spinner, teardown.
 
 use std::fmt;
-use std::net::{IpAddr, Ipv4Addr};
 use std::time::Duration;
 
+use crate::discovery::Discovery;
+use crate::{Error, Result};
 use kohonav_msgs::RosMessage;
 use ros2_client::{
     Context, MessageTypeName, Name, Node, NodeName, NodeOptions, ParameterValue, Publisher,
     QosProfile, Subscription,
 };
-use rustdds::DomainParticipantBuilder;
-
-use crate::{Error, Result};
 
 /// Highest ROS 2 domain id (the DDS port formula leaves 0..=232 on Linux).
 pub const MAX_DOMAIN: u16 = 232;
@@ -122,15 +120,18 @@ pub struct DdsArgs {
 }
 
 impl DdsArgs {
-    /// The options with the defaults filled in (reads `ROS_DOMAIN_ID`).
+    /// The options with the defaults filled in (reads `ROS_DOMAIN_ID`; checks
+    /// `ROS_AUTOMATIC_DISCOVERY_RANGE` and `ROS_STATIC_PEERS`, and SUBNET or SYSTEM_DEFAULT
+    /// open the network as `--network` does, see [`crate::discovery`]).
     pub fn resolve(&self) -> Result<DdsConfig> {
+        let discovery = Discovery::from_env()?;
         Ok(DdsConfig {
             domain: match self.domain {
                 Some(d) => d,
                 None => default_domain()?,
             },
             namespace: self.namespace.clone().unwrap_or_default(),
-            open_network: self.network,
+            open_network: self.network || discovery.range.opens_network(),
         })
     }
 }
@@ -167,17 +168,13 @@ impl DdsConfig {
 /// only processes on this machine discover it. (Its unicast sockets still bind 0.0.0.0; for a
 /// hard guarantee run it in a loopback-only network namespace, see launch_scripts/netns.sh.)
 /// With `open_network` it uses every interface, as any ROS 2 node does.
+/// `ROS_AUTOMATIC_DISCOVERY_RANGE` and `ROS_STATIC_PEERS` apply ([`crate::discovery`]).
 pub fn loopback_context(domain: u16, open_network: bool) -> Result<Context> {
     if domain > MAX_DOMAIN {
         return Err(Error::InvalidDomain(domain.to_string()));
     }
-    let mut builder = DomainParticipantBuilder::new(domain);
-    if !open_network {
-        builder = builder
-            .with_only_networks([IpAddr::V4(Ipv4Addr::LOCALHOST)])
-            .same_host_loopback(true);
-    }
-    let participant = builder
+    let participant = Discovery::from_env()?
+        .builder(domain, open_network)
         .build()
         .map_err(|e| Error::Dds(ros2_client::CreateError::from(e)))?;
     Ok(Context::from_domain_participant(participant)?)

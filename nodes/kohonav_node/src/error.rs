@@ -9,6 +9,8 @@ pub enum Error {
         "ROS_DOMAIN_ID={0:?} is not a valid ROS domain id (an integer in 0..=232); fix it or pass --domain"
     )]
     InvalidDomainEnv(String),
+    #[error(transparent)]
+    Discovery(#[from] crate::discovery::DiscoveryError),
     #[error("invalid namespace {ns:?}: {why}")]
     InvalidNamespace { ns: String, why: &'static str },
     #[error("invalid ROS name {name:?}: {reason}")]

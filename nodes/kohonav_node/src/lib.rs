@@ -3,6 +3,7 @@
 //! * [`dds`]: the DDS context (loopback-only unless `--network`), the domain id and namespace
 //!   options ([`DdsArgs`] → [`DdsConfig`]), a node with its spinner ([`RosNode`]) and its clean
 //!   teardown, typed publishers and subscriptions for [`kohonav_msgs::RosMessage`] types.
+//! * [`discovery`]: `ROS_AUTOMATIC_DISCOVERY_RANGE` and `ROS_STATIC_PEERS`, as rcl reads them.
 //! * [`topics`]: the protocol's topic table (from [`kohonav_protocol`]).
 //! * [`qos`]: the two QoS profiles (step topics, latched topics) as DDS profiles.
 //! * [`steps`]: the step window (stale / far-future) every node applies to incoming messages.
@@ -21,6 +22,7 @@
 //!   stop reasons, the summary, read-only parameters, the shared option checks).
 
 pub mod dds;
+pub mod discovery;
 pub mod driver;
 mod error;
 pub mod fsutil;

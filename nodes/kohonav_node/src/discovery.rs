@@ -1,0 +1,232 @@
+//! ROS 2's discovery environment, read as rcl (Kilted) reads it: `ROS_AUTOMATIC_DISCOVERY_RANGE`
+//! and `ROS_STATIC_PEERS` (`ROS_DOMAIN_ID` is [`crate::dds::default_domain`]), applied to the
+//! rustdds participant.
+//!
+//! | `ROS_AUTOMATIC_DISCOVERY_RANGE` | rcl + rmw (Fast DDS, Cyclone DDS) | a kohonav participant (rustdds 0.15.1) |
+//! |---|---|---|
+//! | unset or empty | LOCALHOST | LOCALHOST (the project's default) |
+//! | `LOCALHOST` | this host only | announces and multicasts on 127.0.0.1 only, SPDP also to 127.0.0.1's well-known ports |
+//! | `SUBNET` | multicast on the network | every interface, as `--network` |
+//! | `SYSTEM_DEFAULT` | the DDS's own default, static peers ignored | rustdds's defaults: every interface; static peers ignored |
+//! | `OFF` | no discovery, static peers ignored | announces no address, joins no multicast group, sends SPDP nowhere; static peers ignored |
+//! | anything else | a warning, then LOCALHOST | an error |
+//!
+//! `ROS_STATIC_PEERS` is a `;`-separated list of addresses or host names. rustdds 0.15.1 has
+//! no initial-peers list (`DomainParticipantBuilder` offers only `with_only_networks` and
+//! `same_host_loopback`), so a kohonav participant can honour exactly the peers on this host
+//! (127.0.0.0/8, `localhost`, names that resolve only to those): LOCALHOST and SUBNET already
+//! send SPDP to 127.0.0.1's ports. Any other peer is an error, not a silent no-op.
+//!
+//! What OFF cannot do with rustdds 0.15.1: refuse a peer that contacts it. Its unicast sockets
+//! still bind 0.0.0.0, and an SPDP announcement that reaches them (a LOCALHOST peer probing
+//! 127.0.0.1's ports) is answered, as rustdds answers every new participant; rmw_fastrtps
+//! limits such a participant to itself (`allocation().participants.maximum = 1`).
+
+use std::net::{IpAddr, ToSocketAddrs};
+
+use rustdds::DomainParticipantBuilder;
+use thiserror::Error;
+
+pub const RANGE_VAR: &str = "ROS_AUTOMATIC_DISCOVERY_RANGE";
+pub const PEERS_VAR: &str = "ROS_STATIC_PEERS";
+
+/// rcl's `RMW_DISCOVERY_OPTIONS_STATIC_PEERS_MAX_LENGTH` less the terminating NUL.
+const MAX_PEER_LEN: usize = 255;
+
+/// rmw's automatic discovery range.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Range {
+    Off,
+    Localhost,
+    Subnet,
+    SystemDefault,
+}
+
+impl Range {
+    /// rcl's names; `None` (unset) and `""` are LOCALHOST.
+    pub fn parse(value: Option<&str>) -> Result<Range, DiscoveryError> {
+        match value.unwrap_or("") {
+            "" | "LOCALHOST" => Ok(Range::Localhost),
+            "OFF" => Ok(Range::Off),
+            "SUBNET" => Ok(Range::Subnet),
+            "SYSTEM_DEFAULT" => Ok(Range::SystemDefault),
+            other => Err(DiscoveryError::InvalidRange(other.to_string())),
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Range::Off => "OFF",
+            Range::Localhost => "LOCALHOST",
+            Range::Subnet => "SUBNET",
+            Range::SystemDefault => "SYSTEM_DEFAULT",
+        }
+    }
+
+    /// Whether the participant uses every network interface.
+    pub fn opens_network(self) -> bool {
+        matches!(self, Range::Subnet | Range::SystemDefault)
+    }
+}
+
+#[derive(Debug, Error, PartialEq, Eq)]
+pub enum DiscoveryError {
+    #[error(
+        "{RANGE_VAR}={0:?} is not a discovery range: use SUBNET, LOCALHOST, OFF or SYSTEM_DEFAULT (unset: LOCALHOST)"
+    )]
+    InvalidRange(String),
+    #[error("{PEERS_VAR}: {peer:?} {why}")]
+    InvalidPeer { peer: String, why: String },
+    #[error(
+        "{PEERS_VAR}: {0:?} is not on this host, and kohonav's DDS (rustdds 0.15.1) has no initial-peers setting to reach it; list only peers on this machine (127.0.0.1, localhost) or unset it"
+    )]
+    RemotePeer(String),
+}
+
+/// The discovery environment of a process.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Discovery {
+    pub range: Range,
+    /// The static peers as given (all on this host).
+    pub static_peers: Vec<String>,
+}
+
+impl Discovery {
+    /// From `ROS_AUTOMATIC_DISCOVERY_RANGE` and `ROS_STATIC_PEERS`.
+    pub fn from_env() -> Result<Discovery, DiscoveryError> {
+        let range = std::env::var(RANGE_VAR).ok();
+        let peers = std::env::var(PEERS_VAR).ok();
+        Discovery::parse(range.as_deref(), peers.as_deref())
+    }
+
+    /// From the two variables' values (`None`: unset).
+    pub fn parse(range: Option<&str>, peers: Option<&str>) -> Result<Discovery, DiscoveryError> {
+        let range = Range::parse(range)?;
+        let mut static_peers = Vec::new();
+        // rcutils_split drops empty tokens.
+        for peer in peers.unwrap_or("").split(';').filter(|p| !p.is_empty()) {
+            check_peer(peer)?;
+            static_peers.push(peer.to_string());
+        }
+        Ok(Discovery {
+            range,
+            static_peers,
+        })
+    }
+
+    /// The participant builder for `domain`: `open_network` (`--network`) uses every
+    /// interface whatever the range says.
+    pub fn builder(&self, domain: u16, open_network: bool) -> DomainParticipantBuilder {
+        let builder = DomainParticipantBuilder::new(domain);
+        if !self.static_peers.is_empty() && matches!(self.range, Range::Off | Range::SystemDefault)
+        {
+            log::warn!(
+                "{PEERS_VAR} is ignored with {RANGE_VAR}={} (as rcl ignores it)",
+                self.range.name()
+            );
+        }
+        if open_network || self.range.opens_network() {
+            return builder;
+        }
+        match self.range {
+            Range::Off => {
+                log::info!(
+                    "{RANGE_VAR}=OFF: this participant announces no address and sends no discovery; it finds no peer"
+                );
+                builder
+                    .with_only_networks(std::iter::empty::<IpAddr>())
+                    .same_host_loopback(false)
+            }
+            _ => builder
+                .with_only_networks([IpAddr::V4(std::net::Ipv4Addr::LOCALHOST)])
+                .same_host_loopback(true),
+        }
+    }
+}
+
+/// A static peer kohonav can honour: an address or name of this host.
+fn check_peer(peer: &str) -> Result<(), DiscoveryError> {
+    let invalid = |why: &str| {
+        Err(DiscoveryError::InvalidPeer {
+            peer: peer.to_string(),
+            why: why.to_string(),
+        })
+    };
+    if peer.len() > MAX_PEER_LEN {
+        return invalid("is longer than 255 characters");
+    }
+    if peer.trim() != peer || peer.contains(char::is_whitespace) {
+        return invalid("contains white space (entries are separated by ';')");
+    }
+    let addrs: Vec<IpAddr> = match peer.parse::<IpAddr>() {
+        Ok(ip) => vec![ip],
+        Err(_) if peer.eq_ignore_ascii_case("localhost") => return Ok(()),
+        Err(_) => match (peer, 0).to_socket_addrs() {
+            Ok(a) => a.map(|s| s.ip()).collect(),
+            Err(e) => return invalid(&format!("is neither an IP address nor a known host ({e})")),
+        },
+    };
+    // rustdds' unicast transport is IPv4 only: ::1 is not reachable either.
+    let on_this_host = |ip: &IpAddr| matches!(ip, IpAddr::V4(v4) if v4.is_loopback());
+    if addrs.is_empty() || !addrs.iter().all(on_this_host) {
+        return Err(DiscoveryError::RemotePeer(peer.to_string()));
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ranges_as_rcl_names_them() {
+        for (v, r) in [
+            (None, Range::Localhost),
+            (Some(""), Range::Localhost),
+            (Some("LOCALHOST"), Range::Localhost),
+            (Some("OFF"), Range::Off),
+            (Some("SUBNET"), Range::Subnet),
+            (Some("SYSTEM_DEFAULT"), Range::SystemDefault),
+        ] {
+            assert_eq!(Range::parse(v).unwrap(), r, "{v:?}");
+        }
+        // rcl compares exactly: a lower-case or padded name is not a range.
+        for bad in ["localhost", "subnet ", "ON", "1"] {
+            let e = Range::parse(Some(bad)).unwrap_err();
+            assert_eq!(e, DiscoveryError::InvalidRange(bad.into()));
+            assert!(
+                e.to_string()
+                    .contains("SUBNET, LOCALHOST, OFF or SYSTEM_DEFAULT")
+            );
+        }
+        assert!(Range::Subnet.opens_network() && Range::SystemDefault.opens_network());
+        assert!(!Range::Localhost.opens_network() && !Range::Off.opens_network());
+    }
+
+    #[test]
+    fn static_peers_on_this_host_only() {
+        let d = Discovery::parse(Some("OFF"), Some("127.0.0.1;;localhost;127.0.0.2;")).unwrap();
+        assert_eq!(d.range, Range::Off);
+        assert_eq!(d.static_peers, ["127.0.0.1", "localhost", "127.0.0.2"]);
+        assert!(
+            Discovery::parse(None, None)
+                .unwrap()
+                .static_peers
+                .is_empty()
+        );
+        for remote in ["10.1.2.3", "192.168.0.7", "::1", "0.0.0.0"] {
+            let e = Discovery::parse(None, Some(remote)).unwrap_err();
+            assert_eq!(e, DiscoveryError::RemotePeer(remote.into()), "{remote}");
+            assert!(e.to_string().contains("rustdds 0.15.1"), "{e}");
+        }
+        for bad in ["127.0.0.1 ", "a b", &"x".repeat(300)] {
+            assert!(
+                matches!(
+                    Discovery::parse(None, Some(bad)),
+                    Err(DiscoveryError::InvalidPeer { .. })
+                ),
+                "{bad}"
+            );
+        }
+    }
+}
