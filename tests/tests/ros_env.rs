@@ -256,3 +256,53 @@ fn invalid_values_are_refused() {
     }
 }
 
+/// `launch_scripts/setup_ros.sh` writes `.venv-ros/ros_env.sh`; sourced in an otherwise empty
+/// environment it gives what ROS 2's tools look up: the ament index with kohonav_msgs in the
+/// venv (`ros2 pkg list`, `ros2 interface show`), rclpy and the messages, the distro, the
+/// RMW and the tests' Fast DDS profile. No DDS.
+#[test]
+fn the_env_file_gives_ros_tools_their_environment() {
+    let venv = repo_root().join(".venv-ros");
+    let env_file = venv.join("ros_env.sh");
+    assert!(
+        env_file.exists(),
+        "{} missing: run launch_scripts/setup_ros.sh",
+        env_file.display()
+    );
+    let check = r#"
+import os
+from ament_index_python.packages import get_package_share_directory, get_packages_with_prefixes, get_resource
+import rclpy
+from kohonav_msgs.msg import SensorReading
+assert "kohonav_msgs" in get_packages_with_prefixes()
+share = get_package_share_directory("kohonav_msgs")
+text = open(os.path.join(share, "msg", "SensorReading.msg")).read()
+assert "uint8 TARGET=2" in text, text
+interfaces = get_resource("rosidl_interfaces", "kohonav_msgs")[0].split()
+assert "msg/SensorReading.msg" in interfaces, interfaces
+print(share)
+print(os.environ["ROS_DISTRO"], os.environ["RMW_IMPLEMENTATION"])
+print(os.environ["FASTDDS_DEFAULT_PROFILES_FILE"])
+"#;
+    let out = Command::new("env")
+        .args(["-i", "HOME=/tmp", "PATH=/usr/bin:/bin", "bash", "-c"])
+        .arg(r#"source "$1" && cd / && python -c "$2""#)
+        .arg("_")
+        .arg(&env_file)
+        .arg(check)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let lines: Vec<&str> = stdout.lines().collect();
+    assert_eq!(
+        lines[0],
+        venv.join("share/kohonav_msgs").display().to_string()
+    );
+    assert_eq!(lines[1], "kilted rmw_fastrtps_cpp");
+    assert_eq!(lines[2], support::fastdds_profile().display().to_string());
+}
