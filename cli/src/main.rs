@@ -1016,9 +1016,13 @@ fn restore_sigpipe() {
     }
 }
 
-fn main() -> anyhow::Result<()> {
+fn main() -> std::process::ExitCode {
     restore_sigpipe();
-    match Cli::parse().command {
+    kohonav_protocol::exit::status(run(Cli::parse()))
+}
+
+fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
         Command::Run {
             policy,
             seed,

@@ -5,6 +5,7 @@
 //!   the node names.
 //! * [`beacon`]: the beacon reasons, their names, and which of them halt the stack.
 //! * [`convert`]: sim_world values ⇄ kohonav_msgs messages.
+//! * [`exit`]: the one error line and exit status of every kohonav binary.
 //! * `WorldArgs` (feature `clap`): the world's command-line flags.
 //!
 //! The steps-per-target tally is [`sim_world::StepsPerTarget`] (the learners count with it
@@ -12,6 +13,7 @@
 
 pub mod beacon;
 pub mod convert;
+pub mod exit;
 pub mod topics;
 #[cfg(feature = "clap")]
 mod world_args;

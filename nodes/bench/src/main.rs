@@ -161,8 +161,11 @@ fn runtime() -> Result<tokio::runtime::Runtime> {
     Ok(kohonav_node::runtime()?)
 }
 
-fn main() -> Result<()> {
-    let cli = Cli::parse();
+fn main() -> std::process::ExitCode {
+    kohonav_protocol::exit::status(run(Cli::parse()))
+}
+
+fn run(cli: Cli) -> Result<()> {
     // Every subcommand opens DDS.
     ensure_loopback_namespace()?;
     match cli.command {

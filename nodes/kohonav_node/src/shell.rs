@@ -32,7 +32,7 @@ use crate::{fsutil, logging, read_only_parameters};
 /// not lost) and runs `run(config, shutdown)` to its end.
 ///
 /// Exit status: 0 when `run` returns `Ok`; 1 when `config` or `run` is an error, printed as
-/// `name: error: ...` with its causes.
+/// `error: ...` with its causes (see [`failed`]).
 pub fn main<C, T, F>(
     name: &'static str,
     config: anyhow::Result<C>,
@@ -44,7 +44,7 @@ where
     logging::init(name);
     match start(config, run) {
         Ok(_) => ExitCode::SUCCESS,
-        Err(e) => failed(name, &e),
+        Err(e) => failed(e),
     }
 }
 
@@ -63,18 +63,9 @@ where
     })
 }
 
-/// Prints `name: error: ...` (with the causes) and gives exit status 1.
-pub fn failed(name: &str, e: &anyhow::Error) -> ExitCode {
-    eprintln!("{name}: error: {e:#}");
-    ExitCode::FAILURE
-}
-
-/// Prints `name: error: ...` and gives exit status 2, clap's status for a bad option (the
-/// recorder's status for options it checks itself).
-pub fn bad_arguments(name: &str, e: &anyhow::Error) -> ExitCode {
-    eprintln!("{name}: error: {e:#}");
-    ExitCode::from(2)
-}
+/// The error line of every kohonav binary, `error: msg: cause` on stderr, never a backtrace:
+/// [`failed`] gives exit status 1, [`bad_arguments`] (a command line that does not parse) 2.
+pub use kohonav_protocol::exit::{bad_arguments, failed};
 
 /// Why a node's run ended, as its summary names it (`stop_reason`, snake case).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]

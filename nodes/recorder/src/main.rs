@@ -5,8 +5,8 @@
 //! `kohonav bag recover BAG` (both call `kohonav_bag::recover`).
 //!
 //! Exit status: 0 when the bag was finished (dropped messages are reported, not an error),
-//! 1 on an error (bag not creatable or writable, DDS set-up failed), 2 on bad arguments,
-//! 130 on a second signal while finishing.
+//! 1 on an error (an option's value refused, bag not creatable or writable, DDS set-up
+//! failed), 2 on a command line that does not parse, 130 on a second signal while finishing.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -45,10 +45,7 @@ fn recover(args: impl Iterator<Item = std::ffi::OsString>) -> ExitCode {
             }
             ExitCode::SUCCESS
         }
-        Err(e) => {
-            eprintln!("kohonav_recorder recover: error: {e:#}");
-            ExitCode::FAILURE
-        }
+        Err(e) => shell::failed(e),
     }
 }
 
@@ -59,9 +56,9 @@ fn main() -> ExitCode {
         argv.next();
         return recover(argv);
     }
-    let config = match Config::from_args(Args::parse()) {
-        Ok(c) => c,
-        Err(e) => return shell::bad_arguments(BINARY, &e),
-    };
-    shell::main(BINARY, Ok(config), kohonav_recorder::run)
+    shell::main(
+        BINARY,
+        Config::from_args(Args::parse()),
+        kohonav_recorder::run,
+    )
 }

@@ -876,9 +876,12 @@ async fn flood(
     live
 }
 
-fn main() -> anyhow::Result<()> {
+fn main() -> std::process::ExitCode {
     logging::init("kohonav_hostile");
-    let cli = Cli::parse();
+    kohonav_protocol::exit::status(run(Cli::parse()))
+}
+
+fn run(cli: Cli) -> anyhow::Result<()> {
     let rt = kohonav_node::runtime().context("starting the tokio runtime")?;
     let report = rt.block_on(attack(cli))?;
     println!("{}", report.json());

@@ -228,9 +228,12 @@ async fn watch(
     Ok(())
 }
 
-fn main() -> anyhow::Result<()> {
+fn main() -> std::process::ExitCode {
     logging::init("kohonav_inject");
-    let cli = Cli::parse();
+    kohonav_protocol::exit::status(run(Cli::parse()))
+}
+
+fn run(cli: Cli) -> anyhow::Result<()> {
     let dds = cli.dds.resolve()?;
     let rt = kohonav_node::runtime().context("starting the tokio runtime")?;
     match cli.command {

@@ -17,6 +17,7 @@ use std::collections::BTreeMap;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
+use anyhow::Context as _;
 use clap::Parser;
 use kohonav_msgs::builtin_interfaces::Time;
 use kohonav_msgs::geometry_msgs::{Point, Pose, PoseArray, PoseStamped, Quaternion};
@@ -364,22 +365,18 @@ async fn run(args: Args) -> anyhow::Result<serde_json::Value> {
     Ok(summary)
 }
 
-fn main() -> ExitCode {
-    let args = Args::parse();
-    kohonav_node::logging::init("selftest_pub");
+fn start(args: Args) -> anyhow::Result<()> {
     let rt = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()
         .build()
-        .expect("tokio runtime");
-    match rt.block_on(run(args)) {
-        Ok(summary) => {
-            println!("{summary}");
-            ExitCode::SUCCESS
-        }
-        Err(e) => {
-            eprintln!("kohonav_recorder_selftest_pub: error: {e:#}");
-            ExitCode::FAILURE
-        }
-    }
+        .context("starting the tokio runtime")?;
+    println!("{}", rt.block_on(run(args))?);
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    let args = Args::parse();
+    kohonav_node::logging::init("selftest_pub");
+    kohonav_protocol::exit::status(start(args))
 }
