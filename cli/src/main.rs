@@ -14,6 +14,9 @@ use learners::{PolicyKind, PolicySpec, RuleSet};
 use sim_world::rng::rng_from_seed;
 use sim_world::{RunSeeds, SensorNoise, World};
 
+/// Every subcommand that takes a number has `allow_negative_numbers` (clap's setting of a
+/// command, for all its options and their flattened groups): without it `--linger -1` is
+/// "unexpected argument '-1'" instead of the option's own range message.
 #[derive(Parser)]
 #[command(
     name = "kohonav",
@@ -28,12 +31,14 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Figure 5: N training runs per policy, mean steps per target beside the paper's numbers.
+    #[command(allow_negative_numbers = true)]
     Experiment(ExperimentArgs),
     /// The experiment's paired runs under unreliable sensors: all-40 and last-target steps per
     /// target for each policy in each cell of a σ × miss × swap grid.
     ///
     /// Run `r` of every policy in every cell sees the world of `RunSeeds::new(seed, r)` and
     /// draws its noise from that world seed's noise stream (the same numbers in every cell).
+    #[command(allow_negative_numbers = true)]
     Robustness(RobustnessArgs),
     /// The experiment's paired runs, instrumented: why a policy needs the steps it needs.
     ///
@@ -50,6 +55,7 @@ enum Command {
     /// (target: a component > 0; wall: none > 0, one < 0; empty: all 0; and the left-only /
     /// right-only target states) the distinct winners (mean over runs with such a step) and
     /// the share of the class's steps won by each run's most used neuron (pooled).
+    #[command(allow_negative_numbers = true)]
     Diagnose(DiagnoseArgs),
     /// The reproduction study: the Kohonen learner under the readings the paper admits.
     Study {
@@ -62,6 +68,7 @@ enum Command {
         what: SweepCommand,
     },
     /// One training run offline (run 0 of the seed), optionally saving the learned state.
+    #[command(allow_negative_numbers = true)]
     Run {
         /// A policy name (kohonen, kohonen-dither, kohonen-gate, kohonen-2d, lion, fixed) or
         /// rules:FILE.
@@ -93,6 +100,7 @@ enum Command {
         what: NetworkCommand,
     },
     /// Draw the world of a seed (run 0) as text, or as SVG with --svg.
+    #[command(allow_negative_numbers = true)]
     World {
         #[arg(long, default_value_t = 1)]
         seed: u64,
@@ -103,6 +111,7 @@ enum Command {
     },
     /// Start a node graph from a launch file in ROS 2's YAML format (launch/train.launch.yaml),
     /// wait for its end, stop the nodes in reverse order and report each node's exit.
+    #[command(allow_negative_numbers = true)]
     Launch(LaunchArgs),
 }
 
@@ -117,6 +126,7 @@ enum BagCommand {
     },
     /// Run a learner over the bag's sensor and outcome stream, without DDS, and compare its
     /// moves with the recorded ones.
+    #[command(allow_negative_numbers = true)]
     Evaluate {
         bag: PathBuf,
         /// A policy name (kohonen, kohonen-dither, kohonen-gate, kohonen-2d, lion, fixed) or
@@ -167,6 +177,7 @@ enum NetworkCommand {
     /// wall / target near, mid or far; each rule with the move it prefers, that move's
     /// probability and the rule's support (neurons, share of wins). The file runs as a policy:
     /// --policy rules:FILE.
+    #[command(allow_negative_numbers = true)]
     Rules {
         /// A learner state file (controller --state, or kohonav run --state-out).
         state: PathBuf,
@@ -178,11 +189,11 @@ enum NetworkCommand {
         json: bool,
         /// A group of neurons (same term per sensor) with less than this percentage of the
         /// network's wins and of its neurons goes to the otherwise rule.
-        #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+        #[arg(long, default_value_t = 1.0)]
         min_support: f64,
         /// Groups merge into a rule that omits a sensor only if each one's move probabilities
         /// are within this of the merged ones (1: whenever they prefer the same move).
-        #[arg(long, default_value_t = 0.15, allow_negative_numbers = true)]
+        #[arg(long, default_value_t = 0.15)]
         merge_tolerance: f64,
     },
 }
@@ -319,24 +330,24 @@ struct ReadingArgs {
     #[arg(long)]
     decay_clock: Option<DecayClock>,
     /// Half-life of the Kohonen learning rate α, in ticks of the decay clock.
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long)]
     alpha_half_life: Option<f32>,
     /// Half-life of the Kohonen neighbourhood radius r, in ticks of the decay clock.
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long)]
     radius_half_life: Option<f32>,
     /// Dithering penalty strength (a collision's is 1); turns the penalty on for any Kohonen
     /// policy (kohonen-dither: 0.25).
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long)]
     dither_strength: Option<f32>,
     /// Steps over which the dithering penalty ramps up from 0 (kohonen-dither: 1000).
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long)]
     dither_warmup: Option<f32>,
     /// Masking of walls beside a target: imposed (the paper's), unmasked or learned
     /// (kohonen-gate).
     #[arg(long, value_enum)]
     masking: Option<MaskingChoice>,
     /// Learning rate of the learned masking gates (kohonen-gate: 0.05).
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long)]
     gate_rate: Option<f32>,
 }
 
@@ -399,7 +410,7 @@ struct RunsArgs {
     #[arg(long, value_parser = parse_policies, default_value = "all")]
     policy: PolicyList,
     /// Independent training runs per policy.
-    #[arg(long, default_value_t = 10, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 10)]
     runs: u32,
     #[arg(long, default_value_t = 1)]
     seed: u64,
@@ -456,28 +467,13 @@ struct RobustnessArgs {
     #[arg(long, default_value_t = DEFAULT_STEP_CAP)]
     step_cap: u64,
     /// Distance noise's standard deviations, in cells.
-    #[arg(
-        long,
-        value_delimiter = ',',
-        default_value = "0,1,3",
-        allow_negative_numbers = true
-    )]
+    #[arg(long, value_delimiter = ',', default_value = "0,1,3")]
     sigma: Vec<f32>,
     /// Probabilities of a missed detection.
-    #[arg(
-        long,
-        value_delimiter = ',',
-        default_value = "0,0.1,0.3",
-        allow_negative_numbers = true
-    )]
+    #[arg(long, value_delimiter = ',', default_value = "0,0.1,0.3")]
     miss: Vec<f32>,
     /// Probabilities of a wall/target swap.
-    #[arg(
-        long,
-        value_delimiter = ',',
-        default_value = "0",
-        allow_negative_numbers = true
-    )]
+    #[arg(long, value_delimiter = ',', default_value = "0")]
     swap: Vec<f32>,
     #[command(flatten)]
     reading: ReadingArgs,
@@ -505,6 +501,7 @@ enum StudyCommand {
     /// Every combination of the given switch values, each a full experiment on paired worlds
     /// (search seed), ordered by fit to the paper's Kohonen column; the best `--top` cells are
     /// rerun on `--confirm-seed`. A switch not listed keeps the `--reading` preset's value.
+    #[command(allow_negative_numbers = true)]
     Readings(StudyArgs),
 }
 
@@ -540,9 +537,9 @@ struct StudyArgs {
     conscience: Vec<ConscienceTiming>,
     #[arg(long, value_delimiter = ',')]
     decay_clock: Vec<DecayClock>,
-    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
+    #[arg(long, value_delimiter = ',')]
     alpha_half_life: Vec<f32>,
-    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
+    #[arg(long, value_delimiter = ',')]
     radius_half_life: Vec<f32>,
     /// Print every cell as JSON instead of the tables.
     #[arg(long)]
@@ -605,6 +602,7 @@ fn study(what: StudyCommand) -> anyhow::Result<()> {
 #[derive(Subcommand)]
 enum SweepCommand {
     /// Wall count × length range, scored by the fixed behaviour against the paper's column.
+    #[command(allow_negative_numbers = true)]
     Walls {
         #[arg(long, default_value_t = 1000)]
         runs: u32,
@@ -617,6 +615,7 @@ enum SweepCommand {
         lengths: Vec<String>,
     },
     /// Half-lives of α and r, scored by the Kohonen learner's all-40 mean.
+    #[command(allow_negative_numbers = true)]
     Decay {
         /// The reading whose half-lives are swept.
         #[arg(long, default_value = "corrected")]
@@ -1081,6 +1080,12 @@ struct LaunchArgs {
 /// to be killed), 130 after Ctrl-C.
 fn launch(a: LaunchArgs) -> anyhow::Result<()> {
     use kohonav::launch::{Launch, LaunchFile, Options, catch_interrupts, parse_override};
+    if !(a.linger.is_finite() && a.linger >= 0.0) {
+        anyhow::bail!(
+            "--linger must be a number of seconds >= 0, got {}",
+            a.linger
+        );
+    }
     let file = LaunchFile::read(&a.file)?;
     let overrides = a
         .args
@@ -1108,9 +1113,6 @@ fn launch(a: LaunchArgs) -> anyhow::Result<()> {
         }
         return Ok(());
     }
-    if !(a.linger.is_finite() && a.linger >= 0.0) {
-        anyhow::bail!("--linger must be a number of seconds >= 0");
-    }
     let mut options = Options::new(bin_dir);
     options.log_dir = a.log_dir;
     options.linger = std::time::Duration::from_secs_f64(a.linger);
@@ -1125,4 +1127,47 @@ fn launch(a: LaunchArgs) -> anyhow::Result<()> {
         std::process::exit(1);
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use std::any::TypeId;
+
+    use clap::CommandFactory;
+
+    use super::Cli;
+
+    /// Every option that takes a number reads `-1` as its value (its range check then refuses
+    /// it with its own message), in every subcommand.
+    #[test]
+    fn numeric_options_take_negative_numbers() {
+        let numeric = [
+            TypeId::of::<u16>(),
+            TypeId::of::<u32>(),
+            TypeId::of::<u64>(),
+            TypeId::of::<usize>(),
+            TypeId::of::<f32>(),
+            TypeId::of::<f64>(),
+        ];
+        let mut cmd = Cli::command();
+        cmd.build();
+        let mut todo = vec![cmd];
+        let mut checked = 0;
+        while let Some(c) = todo.pop() {
+            for a in c.get_arguments() {
+                let id = a.get_value_parser().type_id();
+                if numeric.iter().any(|t| id == *t) {
+                    assert!(
+                        a.is_allow_negative_numbers_set(),
+                        "kohonav {}: --{} would take -1 for a flag",
+                        c.get_name(),
+                        a.get_id()
+                    );
+                    checked += 1;
+                }
+            }
+            todo.extend(c.get_subcommands().cloned());
+        }
+        assert!(checked > 30, "only {checked} numeric options found");
+    }
 }

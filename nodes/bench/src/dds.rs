@@ -73,6 +73,13 @@ pub struct DdsArgs {
     bin_dir: Option<PathBuf>,
 }
 
+impl DdsArgs {
+    /// What is refused before the namespace and any DDS.
+    pub fn check(&self) -> Result<()> {
+        crate::check_bin_dir(&self.bin_dir)
+    }
+}
+
 /// A child that is killed if still running when dropped.
 struct Kid {
     name: String,

@@ -42,12 +42,14 @@ struct Cli {
 #[derive(Subcommand)]
 enum Cmd {
     /// Steps/s over DDS (Rust and rclpy controllers), the ping-pong floor, recorder loss.
+    #[command(allow_negative_numbers = true)]
     Dds(dds::DdsArgs),
     /// A long lockstep run (simulator + controller + recorder): RSS, step-rate trend, loss.
+    #[command(allow_negative_numbers = true)]
     Soak(soak::SoakArgs),
     /// Peer process: answers /bench/cmd with `fan` replies, or with `--step` a Move on
     /// /robot/cmd_move with a step's messages (started by `dds`).
-    #[command(hide = true)]
+    #[command(hide = true, allow_negative_numbers = true)]
     PongServer {
         #[arg(long)]
         domain: u16,
@@ -58,7 +60,7 @@ enum Cmd {
     },
     /// Peer process: an instrumented Rust controller (fixed behaviour) for the lockstep loop,
     /// prints `RESULT {json}` with where a step's time goes.
-    #[command(hide = true)]
+    #[command(hide = true, allow_negative_numbers = true)]
     ProbeController {
         #[arg(long)]
         domain: u16,
@@ -69,7 +71,7 @@ enum Cmd {
         idle: f64,
     },
     /// Peer process: times round trips against `pong-server`, prints `RESULT {json}`.
-    #[command(hide = true)]
+    #[command(hide = true, allow_negative_numbers = true)]
     PingClient {
         #[arg(long)]
         domain: u16,
@@ -127,6 +129,17 @@ pub fn work_and_bins(
     Ok((work, bins))
 }
 
+/// `--bin-dir`, when given, must be a directory (checked before the namespace: a mistake in
+/// the arguments is reported as it is, without a re-execution).
+pub fn check_bin_dir(bin_dir: &Option<PathBuf>) -> Result<()> {
+    if let Some(d) = bin_dir
+        && !d.is_dir()
+    {
+        bail!("--bin-dir {}: no such directory", d.display());
+    }
+    Ok(())
+}
+
 /// Re-executes this command inside `launch_scripts/netns.sh` unless already loopback-only.
 fn ensure_loopback_namespace() -> Result<()> {
     if loopback_only() {
@@ -166,6 +179,11 @@ fn main() -> std::process::ExitCode {
 }
 
 fn run(cli: Cli) -> Result<()> {
+    match &cli.command {
+        Cmd::Dds(args) => args.check()?,
+        Cmd::Soak(args) => args.check()?,
+        Cmd::PongServer { .. } | Cmd::ProbeController { .. } | Cmd::PingClient { .. } => {}
+    }
     // Every subcommand opens DDS.
     ensure_loopback_namespace()?;
     match cli.command {

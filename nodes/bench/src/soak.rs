@@ -272,9 +272,17 @@ fn duration_s(args: &SoakArgs) -> Result<f64> {
         (Some(_), Some(_)) => unreachable!("clap: conflicting"),
     };
     if !(secs.is_finite() && secs > 0.0) {
-        bail!("the soak's duration must be positive");
+        bail!("the soak's duration (--minutes, --seconds) must be positive, got {secs} s");
     }
     Ok(secs)
+}
+
+impl SoakArgs {
+    /// What is refused before the namespace and any DDS.
+    pub fn check(&self) -> Result<()> {
+        duration_s(self)?;
+        crate::check_bin_dir(&self.bin_dir)
+    }
 }
 
 /// The three nodes of the soak.

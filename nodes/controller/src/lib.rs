@@ -53,6 +53,7 @@ fn parse_reading(s: &str) -> Result<ReadingPreset, String> {
 #[command(
     name = "kohonav_controller",
     version,
+    allow_negative_numbers = true,
     about = "The learning controller of the kohonav node stack (docs/protocol.md)"
 )]
 pub struct Args {

@@ -65,7 +65,12 @@ pub struct Config {
 
 /// The recorder's command line (`kohonav_recorder recover` is parsed apart, in main.rs).
 #[derive(Parser, Debug)]
-#[command(name = "kohonav_recorder", version, about)]
+#[command(
+    name = "kohonav_recorder",
+    version,
+    about,
+    allow_negative_numbers = true
+)]
 pub struct Args {
     #[command(flatten)]
     pub dds: DdsArgs,

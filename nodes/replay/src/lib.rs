@@ -35,6 +35,7 @@ pub const BINARY: &str = "kohonav_replay";
 #[command(
     name = "kohonav_replay",
     version,
+    allow_negative_numbers = true,
     about = "Replay a kohonav bag onto DDS"
 )]
 pub struct Args {

@@ -47,6 +47,7 @@ pub const BINARY: &str = "kohonav_simulator";
 #[command(
     name = "kohonav_simulator",
     version,
+    allow_negative_numbers = true,
     about = "The simulated robot of the kohonav node stack (the driver side of docs/protocol.md)"
 )]
 pub struct Args {

@@ -102,7 +102,8 @@ enum Handshake {
 #[derive(Parser)]
 #[command(
     name = "kohonav_hostile",
-    about = "Flood the robot's topics with invalid, stale, far-future and undecodable messages"
+    about = "Flood the robot's topics with invalid, stale, far-future and undecodable messages",
+    allow_negative_numbers = true
 )]
 struct Cli {
     #[command(flatten)]
@@ -747,7 +748,7 @@ async fn attack(cli: Cli) -> anyhow::Result<Report> {
     let duration = cli.duration.unwrap_or(0.0);
     anyhow::ensure!(
         duration.is_finite() && duration >= 0.0,
-        "--duration must be >= 0"
+        "--duration must be >= 0, got {duration}"
     );
     let rounds_per_s = cli.step_rate * cli.rate_multiplier;
     anyhow::ensure!(

@@ -20,7 +20,7 @@ use anyhow::{Context, bail};
 use clap::{Parser, Subcommand};
 use futures::StreamExt;
 use kohonav_msgs::{Beacon, Move};
-use kohonav_node::{DdsArgs, RosNode, logging, qos, topics};
+use kohonav_node::{DdsArgs, RosNode, logging, qos, shell, topics};
 use kohonav_protocol::beacon::{self, Reason};
 use ros2_client::{MessageTypeName, Name, NodeOptions};
 use serde::Serialize;
@@ -28,7 +28,8 @@ use serde::Serialize;
 #[derive(Parser)]
 #[command(
     name = "kohonav_inject",
-    about = "Publish beacons and (also malformed) moves; watch beacons"
+    about = "Publish beacons and (also malformed) moves; watch beacons",
+    allow_negative_numbers = true
 )]
 struct Cli {
     #[command(flatten)]
@@ -40,6 +41,7 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Publish ITEMs in order: beacon:REASON[:DETAIL], move:STEP:CODE, garbage.
+    #[command(allow_negative_numbers = true)]
     Send {
         #[arg(required = true)]
         items: Vec<String>,
@@ -51,6 +53,7 @@ enum Command {
         linger: f64,
     },
     /// Print each beacon received (the latched last one included).
+    #[command(allow_negative_numbers = true)]
     WatchBeacons {
         /// Exit after this many beacons.
         #[arg(long)]
@@ -233,6 +236,7 @@ fn main() -> std::process::ExitCode {
     kohonav_protocol::exit::status(run(Cli::parse()))
 }
 
+/// Checks everything before DDS, then sends or watches.
 fn run(cli: Cli) -> anyhow::Result<()> {
     let dds = cli.dds.resolve()?;
     let rt = kohonav_node::runtime().context("starting the tokio runtime")?;
@@ -242,12 +246,19 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             wait,
             linger,
         } => {
+            shell::secs("wait", wait)?;
+            shell::secs("linger", linger)?;
             let items = items
                 .iter()
                 .map(|s| parse_item(s))
                 .collect::<anyhow::Result<Vec<_>>>()?;
             rt.block_on(send(&dds, items, wait, linger))
         }
-        Command::WatchBeacons { count, timeout } => rt.block_on(watch(&dds, count, timeout)),
+        Command::WatchBeacons { count, timeout } => {
+            if let Some(t) = timeout {
+                shell::secs("timeout", t)?;
+            }
+            rt.block_on(watch(&dds, count, timeout))
+        }
     }
 }

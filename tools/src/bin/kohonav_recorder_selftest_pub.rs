@@ -11,7 +11,9 @@
 //! 4. Lingers (`--linger` seconds, for reliable repair), prints a JSON summary on stdout:
 //!    `{"published": {topic: count}, "undecodable": {topic: count}, "flood": {...}}`.
 //!
-//! Exit status 0, or 1 when no subscriber showed up within `--wait-timeout` seconds.
+//! Exit status 0; 1 when an option's value is refused (before any DDS traffic) or no
+//! subscriber showed up within `--wait-timeout` seconds; 2 when the command line does not
+//! parse.
 
 use std::collections::BTreeMap;
 use std::process::ExitCode;
@@ -24,12 +26,14 @@ use kohonav_msgs::geometry_msgs::{Point, Pose, PoseArray, PoseStamped, Quaternio
 use kohonav_msgs::nav_msgs::{MapMetaData, OccupancyGrid};
 use kohonav_msgs::std_msgs::Header;
 use kohonav_msgs::{Beacon, Move, Outcome, RosMessage, SensorReading};
+use kohonav_node::shell;
 use kohonav_protocol::beacon::Reason;
 use kohonav_protocol::topics;
 use ros2_client::{MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher};
 use serde::{Serialize, Serializer, ser::SerializeTuple};
 
 #[derive(Parser, Debug)]
+#[command(name = "kohonav_recorder_selftest_pub", allow_negative_numbers = true)]
 struct Args {
     #[arg(long)]
     domain: u16,
@@ -365,7 +369,30 @@ async fn run(args: Args) -> anyhow::Result<serde_json::Value> {
     Ok(summary)
 }
 
+/// The options' values, before DDS.
+fn check(args: &Args) -> anyhow::Result<()> {
+    if !(args.rate.is_finite() && args.rate >= 0.0) {
+        anyhow::bail!(
+            "--rate must be a number of rounds per second >= 0, got {}",
+            args.rate
+        );
+    }
+    if let Some(r) = args.flood_rate
+        && !(r.is_finite() && r > 0.0)
+    {
+        anyhow::bail!("--flood-rate must be a positive number of messages per second, got {r}");
+    }
+    shell::secs("flood-seconds", args.flood_seconds)?;
+    shell::secs("wait-timeout", args.wait_timeout)?;
+    shell::secs("linger", args.linger)?;
+    if let Some(h) = &args.halt {
+        halting_reason(h).context("--halt")?;
+    }
+    Ok(())
+}
+
 fn start(args: Args) -> anyhow::Result<()> {
+    check(&args)?;
     let rt = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()
