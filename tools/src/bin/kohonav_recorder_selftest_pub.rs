@@ -11,24 +11,29 @@
 //! 4. Lingers (`--linger` seconds, for reliable repair), prints a JSON summary on stdout:
 //!    `{"published": {topic: count}, "undecodable": {topic: count}, "flood": {...}}`.
 //!
-//! Exit status 0, or 1 when no subscriber showed up within `--wait-timeout` seconds.
+//! Exit status 0; 1 when an option's value is refused (before any DDS traffic) or no
+//! subscriber showed up within `--wait-timeout` seconds; 2 when the command line does not
+//! parse.
 
 use std::collections::BTreeMap;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
+use anyhow::Context as _;
 use clap::Parser;
 use kohonav_msgs::builtin_interfaces::Time;
 use kohonav_msgs::geometry_msgs::{Point, Pose, PoseArray, PoseStamped, Quaternion};
 use kohonav_msgs::nav_msgs::{MapMetaData, OccupancyGrid};
 use kohonav_msgs::std_msgs::Header;
 use kohonav_msgs::{Beacon, Move, Outcome, RosMessage, SensorReading};
+use kohonav_node::shell;
 use kohonav_protocol::beacon::Reason;
 use kohonav_protocol::topics;
 use ros2_client::{MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher};
 use serde::{Serialize, Serializer, ser::SerializeTuple};
 
 #[derive(Parser, Debug)]
+#[command(name = "kohonav_recorder_selftest_pub", allow_negative_numbers = true)]
 struct Args {
     #[arg(long)]
     domain: u16,
@@ -364,22 +369,41 @@ async fn run(args: Args) -> anyhow::Result<serde_json::Value> {
     Ok(summary)
 }
 
-fn main() -> ExitCode {
-    let args = Args::parse();
-    kohonav_node::logging::init("selftest_pub");
+/// The options' values, before DDS.
+fn check(args: &Args) -> anyhow::Result<()> {
+    if !(args.rate.is_finite() && args.rate >= 0.0) {
+        anyhow::bail!(
+            "--rate must be a number of rounds per second >= 0, got {}",
+            args.rate
+        );
+    }
+    if let Some(r) = args.flood_rate
+        && !(r.is_finite() && r > 0.0)
+    {
+        anyhow::bail!("--flood-rate must be a positive number of messages per second, got {r}");
+    }
+    shell::secs("flood-seconds", args.flood_seconds)?;
+    shell::secs("wait-timeout", args.wait_timeout)?;
+    shell::secs("linger", args.linger)?;
+    if let Some(h) = &args.halt {
+        halting_reason(h).context("--halt")?;
+    }
+    Ok(())
+}
+
+fn start(args: Args) -> anyhow::Result<()> {
+    check(&args)?;
     let rt = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()
         .build()
-        .expect("tokio runtime");
-    match rt.block_on(run(args)) {
-        Ok(summary) => {
-            println!("{summary}");
-            ExitCode::SUCCESS
-        }
-        Err(e) => {
-            eprintln!("kohonav_recorder_selftest_pub: error: {e:#}");
-            ExitCode::FAILURE
-        }
-    }
+        .context("starting the tokio runtime")?;
+    println!("{}", rt.block_on(run(args))?);
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    let args = Args::parse();
+    kohonav_node::logging::init("selftest_pub");
+    kohonav_protocol::exit::status(start(args))
 }
