@@ -64,6 +64,8 @@ pub const DEFAULT_WALL_COUNT: u32 = 9;
 pub const DEFAULT_WALL_MIN_LEN: u32 = 4;
 pub const DEFAULT_WALL_MAX_LEN: u32 = 12;
 
+/// The smallest side a grid may have.
+pub const MIN_SIDE: u32 = 3;
 /// Upper bound on a side, so that a typo cannot ask for a grid that does not fit in memory.
 pub const MAX_SIDE: u32 = 4096;
 
@@ -75,9 +77,10 @@ impl WorldConfig {
     /// Checks every field; called by [`crate::World::generate`] before any work.
     pub fn validate(&self) -> Result<()> {
         let bad = |m: String| Err(Error::InvalidConfig(m));
-        if !(3..=MAX_SIDE).contains(&self.width) || !(3..=MAX_SIDE).contains(&self.height) {
+        let side = MIN_SIDE..=MAX_SIDE;
+        if !side.contains(&self.width) || !side.contains(&self.height) {
             return bad(format!(
-                "grid is {}x{}; each side must be 3..={MAX_SIDE}",
+                "grid is {}x{}; each side must be {MIN_SIDE}..={MAX_SIDE}",
                 self.width, self.height
             ));
         }

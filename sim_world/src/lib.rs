@@ -14,7 +14,7 @@ mod sensors;
 mod tally;
 mod world;
 
-pub use config::{Orientations, WallConfig, WorldConfig};
+pub use config::{MAX_SIDE, MIN_SIDE, Orientations, WallConfig, WorldConfig};
 pub use error::{Error, Result};
 pub use geometry::{Heading, Pose};
 pub use noise::{NoisySensors, SensorNoise, noise_stream_seed};

@@ -27,7 +27,7 @@ use kohonav_msgs::{Move, Outcome, SensorReading};
 use kohonav_node::convert::{move_msg, outcome_msg, pose_msg, reading_msg};
 use kohonav_node::shutdown::Shutdown;
 use kohonav_node::{DdsConfig, RenewingPublisher, RosNode, Warnings, qos, topics};
-use ros2_client::{NodeOptions, Subscription};
+use ros2_client::Subscription;
 use sim_world::{Readings, World, WorldConfig};
 
 pub const STOP: u64 = u64::MAX;
@@ -65,15 +65,13 @@ fn reply_topic(i: usize) -> String {
     format!("/bench/reply{i}")
 }
 
-/// The nodes' options (rosout on, as [`kohonav_node::read_only_parameters`] sets it), with
-/// no parameters.
-fn node_options() -> NodeOptions {
-    kohonav_node::read_only_parameters("bench peer", vec![])
-}
-
 fn ros_node(domain: u16, name: &str) -> Result<RosNode> {
-    RosNode::new(&DdsConfig::local(domain), name, node_options())
-        .with_context(|| format!("creating the {name} node"))
+    RosNode::new(
+        &DdsConfig::local(domain),
+        name,
+        kohonav_node::Parameters::none("bench peer"),
+    )
+    .with_context(|| format!("creating the {name} node"))
 }
 
 /// The server's answer to one `Move`.

@@ -57,7 +57,7 @@ impl Endpoints {
         let mut node = RosNode::new(
             &DdsConfig::local(domain),
             topics::NODE_CONTROLLER,
-            kohonav_node::read_only_parameters("probe controller", vec![]),
+            kohonav_node::Parameters::none("probe controller"),
         )
         .context("creating the probe controller node")?;
         let q = qos::step();

@@ -10,19 +10,21 @@ use std::pin::pin;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
+use clap::CommandFactory;
 use clap::Parser;
 use futures::StreamExt;
 use kohonav_msgs::{Beacon, Move as MoveMsg, Outcome as OutcomeMsg, SensorReading};
 use kohonav_node::convert::move_msg;
-use kohonav_node::shell::{self, Parameters, StopReason, secs};
+use kohonav_node::params::{COUNT, POSITIVE_SECS, SECS};
+use kohonav_node::shell::{self, StopReason, secs};
 use kohonav_node::shutdown::Shutdown;
 use kohonav_node::{
-    DdsArgs, DdsConfig, RenewingPublisher, RosNode, WarnTotals, fsutil, qos, topics,
+    DdsArgs, DdsConfig, Parameters, RenewingPublisher, RosNode, WarnTotals, fsutil, qos, topics,
 };
 use kohonav_protocol::beacon::{self, Reason};
 use learners::kohonen::ReadingPreset;
 use learners::{AnyPolicy, KohonenParams, PolicyKind, PolicyParams, PolicySpec, RuleSet};
-use ros2_client::{MessageInfo, NodeOptions, Publisher, ReadResult, Subscription};
+use ros2_client::{MessageInfo, Publisher, ReadResult, Subscription};
 use serde::Serialize;
 use sim_world::{Move, RunSeeds};
 
@@ -161,14 +163,14 @@ impl Config {
     pub fn validate(&self) -> anyhow::Result<AnyPolicy> {
         self.dds.validate()?;
         shell::check_seed(self.seed)?;
-        if self.sensor_timeout.is_zero() {
+        if !POSITIVE_SECS.contains(self.sensor_timeout.as_secs_f64()) {
             bail!("--sensor-timeout must be more than 0 s");
         }
         for (name, v) in [
             ("stuck-steps", self.stuck_steps),
             ("save-every", self.save_every),
         ] {
-            if i64::try_from(v).is_err() {
+            if !COUNT.contains(v) {
                 bail!("--{name} is too large");
             }
         }
@@ -193,22 +195,25 @@ impl Config {
         )?)
     }
 
-    fn parameters(&self, kind: PolicyKind, reading: &str) -> NodeOptions {
-        let state = self
-            .state
-            .as_ref()
-            .map(|p| p.display().to_string())
-            .unwrap_or_default();
-        Parameters::new(NODE)
-            .int("seed", self.seed)
-            .string("policy", kind.name())
-            .string("reading", reading)
-            .int("stuck_steps", self.stuck_steps)
-            .double("sensor_timeout", self.sensor_timeout.as_secs_f64())
-            .int("save_every", self.save_every)
-            .string("state", state)
+    /// Every option as a read-only ROS parameter; `policy` and `reading` are the ones the run
+    /// uses (a resumed state's, if any).
+    pub fn parameters(&self, policy: &str, reading: &str) -> Parameters {
+        Parameters::new(NODE, Args::command())
+            .dds(&self.dds)
+            .int("seed", self.seed, COUNT)
+            .string("policy", policy.to_string())
+            .string("reading", reading.to_string())
+            .int("stuck_steps", self.stuck_steps, COUNT)
+            .double(
+                "sensor_timeout",
+                self.sensor_timeout.as_secs_f64(),
+                POSITIVE_SECS,
+            )
+            .int("save_every", self.save_every, COUNT)
+            .path("state", self.state.as_deref())
             .boolean("resume", self.resume)
-            .options()
+            .path("summary", self.summary.as_deref())
+            .double("linger", self.linger.as_secs_f64(), SECS)
     }
 }
 
@@ -441,7 +446,7 @@ struct Subs {
 }
 
 fn open(config: &Config, kind: PolicyKind, reading: &str) -> anyhow::Result<(Pubs, Subs)> {
-    let mut node = RosNode::new(&config.dds, NODE, config.parameters(kind, reading))
+    let mut node = RosNode::new(&config.dds, NODE, config.parameters(kind.name(), reading))
         .context("creating the controller node")?;
     let step_qos = qos::step();
     let moves = RenewingPublisher::<MoveMsg>::new(&mut node, topics::CMD_MOVE, step_qos.clone())?;
@@ -696,6 +701,20 @@ mod tests {
     fn config(args: &[&str]) -> anyhow::Result<Config> {
         let argv = std::iter::once(BINARY).chain(args.iter().copied());
         Config::from_args(Args::try_parse_from(argv)?)
+    }
+
+    #[test]
+    fn every_option_is_a_described_parameter() {
+        let p = config(&["--domain", "0"])
+            .unwrap()
+            .parameters("kohonen", "corrected");
+        assert_eq!(p.mismatches(), Vec::<String>::new());
+        p.check_documented().unwrap();
+        // Test-only options are not parameters.
+        assert!(p.value("test_pause_before_rename").is_none());
+        let d = p.descriptor("sensor_timeout").unwrap();
+        assert!(d.read_only);
+        assert_eq!(d.floating_point_range[0].to_value, 1e6);
     }
 
     #[test]

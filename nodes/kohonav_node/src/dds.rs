@@ -6,11 +6,12 @@ use std::time::Duration;
 
 use kohonav_msgs::RosMessage;
 use ros2_client::{
-    Context, MessageTypeName, Name, Node, NodeName, NodeOptions, ParameterValue, Publisher,
-    QosProfile, Subscription,
+    Context, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile,
+    Subscription,
 };
 use rustdds::DomainParticipantBuilder;
 
+use crate::params::{self, Parameters};
 use crate::{Error, Result};
 
 /// Highest ROS 2 domain id (the DDS port formula leaves 0..=232 on Linux).
@@ -21,7 +22,7 @@ pub fn parse_domain(s: &str) -> Result<u16> {
     s.trim()
         .parse::<u16>()
         .ok()
-        .filter(|d| *d <= MAX_DOMAIN)
+        .filter(|d| params::DOMAIN.contains(u64::from(*d)))
         .ok_or_else(|| Error::InvalidDomain(s.to_string()))
 }
 
@@ -183,47 +184,24 @@ pub fn loopback_context(domain: u16, open_network: bool) -> Result<Context> {
     Ok(Context::from_domain_participant(participant)?)
 }
 
-/// Node options declaring `params` as ROS parameters (rclpy's parameter client lists and reads
-/// them) that are fixed for the run: a set request with another value is rejected with a
-/// reason. (ros2-client runs the validator on the declared values too; those pass.)
-pub fn read_only_parameters(
-    node: &'static str,
-    params: Vec<(&str, ParameterValue)>,
-) -> NodeOptions {
-    let initial: Vec<(String, ParameterValue)> = params
-        .iter()
-        .map(|(n, v)| (n.to_string(), v.clone()))
-        .collect();
-    let mut options = NodeOptions::new().enable_rosout(true);
-    for (name, value) in params {
-        options = options.declare_parameter(name, value);
-    }
-    options.parameter_validator(Box::new(move |name, value| {
-        match initial.iter().find(|(n, _)| n == name) {
-            Some((_, v)) if v == value => Ok(()),
-            Some(_) => Err(format!(
-                "{name} is fixed for the run; restart the {node} to change it"
-            )),
-            None => Err(format!("{name} is not a parameter of the {node}")),
-        }
-    }))
-}
-
-/// A node with its spinner running (discovery, ROS graph, parameter services), and the
-/// teardown of the spike: drop every publisher and subscription first, then call
-/// [`RosNode::shutdown`], which drops the node (that stops the spinner), waits for the
-/// spinner with a bound and drops the context (the participant tells its peers it is gone).
+/// A node with its spinner running (discovery, ROS graph) and its parameter services
+/// ([`params`]), and the teardown of the spike: drop every publisher and subscription first,
+/// then call [`RosNode::shutdown`], which stops the parameter services, drops the node (that
+/// stops the spinner), waits for the spinner with a bound and drops the context (the
+/// participant tells its peers it is gone).
 pub struct RosNode {
     node: Node,
     spinner: tokio::task::JoinHandle<ros2_client::CreateResult<()>>,
+    parameters: params::Services,
     ctx: Context,
     namespace: Namespace,
     name: String,
 }
 
 impl RosNode {
-    /// Creates node `base_name` in the configured namespace. Must run inside a tokio runtime.
-    pub fn new(config: &DdsConfig, base_name: &str, options: NodeOptions) -> Result<RosNode> {
+    /// Creates node `base_name` in the configured namespace, serving `parameters`. Must run
+    /// inside a tokio runtime.
+    pub fn new(config: &DdsConfig, base_name: &str, parameters: Parameters) -> Result<RosNode> {
         config.validate()?;
         let ctx = loopback_context(config.domain, config.open_network)?;
         let node_name =
@@ -234,11 +212,16 @@ impl RosNode {
                 }
             })?;
         let name = node_name.fully_qualified_name();
+        // Its own parameter services instead of ros2-client's (see `params`).
+        let options = NodeOptions::new()
+            .enable_rosout(true)
+            .start_parameter_services(false);
         let mut node = ctx.new_node(node_name, options).map_err(|e| Error::Node {
             name: name.clone(),
             reason: e.to_string(),
         })?;
         let spinner = tokio::spawn(node.spinner()?.spin());
+        let parameters = params::serve(&mut node, parameters)?;
         if config.open_network {
             log::warn!("{name}: DDS is open to every network interface (--network)");
         }
@@ -254,6 +237,7 @@ impl RosNode {
         Ok(RosNode {
             node,
             spinner,
+            parameters,
             ctx,
             namespace: config.namespace.clone(),
             name,
@@ -318,10 +302,12 @@ impl RosNode {
         let RosNode {
             node,
             spinner,
+            parameters,
             ctx,
             name,
             ..
         } = self;
+        parameters.stop().await;
         drop(node);
         match tokio::time::timeout(timeout, spinner).await {
             Ok(Ok(Ok(()))) => {}

@@ -17,14 +17,17 @@
 //!   rustdds.
 //! * [`fsutil::atomic_write`]: write-fsync-rename-fsync for state and summary files
 //!   (kohonav_bag's, re-exported).
+//! * [`params`]: every option of a node as a described, read-only ROS parameter, and the
+//!   parameter services that serve them.
 //! * [`shell`]: what every node does around its own loop (start-up, signals, exit status,
-//!   stop reasons, the summary, read-only parameters, the shared option checks).
+//!   stop reasons, the summary, the shared option checks).
 
 pub mod dds;
 pub mod driver;
 mod error;
 pub mod fsutil;
 pub mod logging;
+pub mod params;
 pub mod qos;
 mod renewing;
 pub mod shell;
@@ -35,10 +38,9 @@ mod warnings;
 
 pub use kohonav_protocol::convert;
 
-pub use dds::{
-    DdsArgs, DdsConfig, Namespace, RosNode, loopback_context, parse_domain, read_only_parameters,
-};
+pub use dds::{DdsArgs, DdsConfig, Namespace, RosNode, loopback_context, parse_domain};
 pub use error::{Error, Result};
+pub use params::Parameters;
 pub use renewing::RenewingPublisher;
 pub use warnings::{WarnTotals, Warnings};
 

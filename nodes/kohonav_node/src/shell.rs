@@ -1,8 +1,8 @@
 //! What every kohonav node does around its own loop, written once: the process's start and
 //! end ([`main`]: logging, the tokio runtime, the SIGINT / SIGTERM handlers, the exit status),
-//! why a run stopped ([`StopReason`]), the summary at the end ([`report`]), the read-only ROS
-//! parameters ([`Parameters`]) and the checks of the options every node shares ([`secs`],
-//! [`check_seed`]).
+//! why a run stopped ([`StopReason`]), the summary at the end ([`report`]) and the checks of
+//! the options every node shares ([`secs`], [`check_seed`]; their ranges are the parameters'
+//! ranges of [`crate::params`]).
 //!
 //! A node's `main.rs` parses its clap `Args` (whose `default_value`s are the only place the
 //! defaults are written), builds its `Config` from them and hands both to [`main`]:
@@ -21,11 +21,11 @@ use std::time::Duration;
 
 use anyhow::Context as _;
 use kohonav_protocol::beacon::Reason;
-use ros2_client::{NodeOptions, ParameterValue};
 use serde::Serialize;
 
+use crate::params::{COUNT, SECS};
 use crate::shutdown::Shutdown;
-use crate::{fsutil, logging, read_only_parameters};
+use crate::{fsutil, logging};
 
 /// Runs a node: installs the logger (every line starts with `name`), starts the tokio runtime,
 /// installs the SIGINT / SIGTERM handlers (before `run` starts, so a signal during start-up is
@@ -150,56 +150,10 @@ pub fn report(summary: &impl Summary, json: Option<&Path>) -> anyhow::Result<()>
     Ok(())
 }
 
-/// A node's configuration as ROS parameters, fixed for the run (see
-/// [`read_only_parameters`]): rclpy's parameter client lists and reads them.
-pub struct Parameters {
-    node: &'static str,
-    values: Vec<(&'static str, ParameterValue)>,
-}
-
-impl Parameters {
-    /// `node` names the node in the refusal of a set request.
-    pub fn new(node: &'static str) -> Parameters {
-        Parameters {
-            node,
-            values: Vec::new(),
-        }
-    }
-
-    /// An integer parameter. Values above `i64::MAX` are refused before DDS (see
-    /// [`check_seed`]); should one get here it is declared as `i64::MAX`.
-    pub fn int(mut self, name: &'static str, value: u64) -> Parameters {
-        let v = i64::try_from(value).unwrap_or(i64::MAX);
-        self.values.push((name, ParameterValue::Integer(v)));
-        self
-    }
-
-    pub fn double(mut self, name: &'static str, value: f64) -> Parameters {
-        self.values.push((name, ParameterValue::Double(value)));
-        self
-    }
-
-    pub fn string(mut self, name: &'static str, value: impl Into<String>) -> Parameters {
-        self.values
-            .push((name, ParameterValue::String(value.into())));
-        self
-    }
-
-    pub fn boolean(mut self, name: &'static str, value: bool) -> Parameters {
-        self.values.push((name, ParameterValue::Boolean(value)));
-        self
-    }
-
-    /// The node options declaring them.
-    pub fn options(self) -> NodeOptions {
-        read_only_parameters(self.node, self.values)
-    }
-}
-
 /// A `--NAME SECS` option as a duration: finite and in `0..=1e6`, else a clear message naming
 /// the option (`name` without the dashes).
 pub fn secs(name: &str, v: f64) -> anyhow::Result<Duration> {
-    if !(0.0..=1e6).contains(&v) {
+    if !SECS.contains(v) {
         anyhow::bail!("--{name} must be a number of seconds in 0..=1e6, got {v}");
     }
     Ok(Duration::from_secs_f64(v))
@@ -207,7 +161,7 @@ pub fn secs(name: &str, v: f64) -> anyhow::Result<Duration> {
 
 /// `--seed` is declared as a ROS integer parameter, so it must fit an `i64`.
 pub fn check_seed(seed: u64) -> anyhow::Result<()> {
-    if i64::try_from(seed).is_err() {
+    if !COUNT.contains(seed) {
         anyhow::bail!(
             "--seed {seed} is too large: it must fit a ROS integer parameter (at most {})",
             i64::MAX

@@ -27,15 +27,16 @@ use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use anyhow::{Context as _, anyhow};
-use clap::{ArgAction, Parser};
+use clap::{ArgAction, CommandFactory, Parser};
 use futures::StreamExt;
 use ros2_client::qos::History;
-use ros2_client::{MessageInfo, MessageTypeName, Name, NodeName, NodeOptions, Subscription};
+use ros2_client::{MessageInfo, MessageTypeName, Name, Subscription};
 use tokio::sync::mpsc as tmpsc;
 
+use kohonav_node::params::{COUNT, SECS, U32};
 use kohonav_node::shell::secs;
 use kohonav_node::shutdown::Shutdown;
-use kohonav_node::{DdsArgs, DdsConfig, Warnings};
+use kohonav_node::{DdsArgs, DdsConfig, Parameters, RosNode, Warnings};
 
 use crate::bag::{BagOptions, BagSummary, BagTopic, BagWriter, Decoded};
 use crate::qos::QosBook;
@@ -102,6 +103,15 @@ pub struct Args {
 impl Config {
     /// The configuration the command line gives (its defaults are clap's).
     pub fn from_args(args: Args) -> anyhow::Result<Config> {
+        for (name, v) in [
+            ("chunk-size", args.chunk_size),
+            ("queue-messages", args.queue_messages as u64),
+            ("queue-mib", args.queue_mib as u64),
+        ] {
+            if !COUNT.contains(v) {
+                anyhow::bail!("--{name} is too large");
+            }
+        }
         Ok(Config {
             dds: args.dds.resolve()?,
             out: args.out,
@@ -117,6 +127,27 @@ impl Config {
                 ..BagOptions::default()
             },
         })
+    }
+}
+
+impl Config {
+    /// Every option as a read-only ROS parameter (`topics` not set: every topic).
+    pub fn parameters(&self) -> Parameters {
+        Parameters::new("recorder", Args::command())
+            .dds(&self.dds)
+            .path("out", Some(&self.out))
+            .strings("topics", self.topics.clone())
+            .boolean("stop_on_halt", self.stop_on_halt)
+            .double("halt_drain", self.halt_drain.as_secs_f64(), SECS)
+            .int("chunk_size", self.bag.chunk_size, COUNT)
+            .double(
+                "flush_interval",
+                self.bag.flush_interval.as_secs_f64(),
+                SECS,
+            )
+            .int("zstd_level", u64::from(self.bag.compression_level), U32)
+            .int("queue_messages", self.queue_messages as u64, COUNT)
+            .int("queue_mib", (self.queue_bytes >> 20) as u64, COUNT)
     }
 }
 
@@ -515,14 +546,19 @@ impl Dds<'_> {
         mut shutdown: Shutdown,
     ) -> anyhow::Result<String> {
         let config = self.config;
-        let (ctx, mut node) = open_node(config)?;
-        let dp = ctx.domain_participant();
-        let subs = subscribe(&mut node, self.topics)?;
-        let spinner = tokio::spawn(
-            node.spinner()
-                .map_err(|e| anyhow!("cannot start the node spinner: {e:?}"))?
-                .spin(),
-        );
+        let mut node = RosNode::new(
+            &config.dds,
+            kohonav_node::topics::NODE_RECORDER,
+            config.parameters(),
+        )
+        .with_context(|| {
+            format!(
+                "cannot create the recorder node on domain {}",
+                config.dds.domain
+            )
+        })?;
+        let dp = node.context().domain_participant();
+        let subs = subscribe(node.node_mut(), self.topics)?;
         let tasks = self.spawn_receivers(subs, &dp);
         let Dds {
             ns,
@@ -561,9 +597,7 @@ impl Dds<'_> {
             let _ = t.await;
         }
         drop(dp);
-        drop(node);
-        let _ = tokio::time::timeout(Duration::from_secs(2), spinner).await;
-        drop(ctx);
+        node.shutdown(Duration::from_secs(2)).await;
         Ok(reason)
     }
 
@@ -591,28 +625,6 @@ impl Dds<'_> {
         }
         tasks
     }
-}
-
-/// The recorder's DDS participant (loopback only unless `--open-network`) and its node.
-fn open_node(config: &Config) -> anyhow::Result<(ros2_client::Context, ros2_client::Node)> {
-    let ctx = kohonav_node::loopback_context(config.dds.domain, config.dds.open_network)
-        .with_context(|| {
-            format!(
-                "cannot create the DDS participant on domain {}",
-                config.dds.domain
-            )
-        })?;
-    let node = ctx
-        .new_node(
-            NodeName::new(
-                config.dds.namespace.node_namespace(),
-                kohonav_node::topics::NODE_RECORDER,
-            )
-            .map_err(|e| anyhow!("node name: {e:?}"))?,
-            NodeOptions::new(),
-        )
-        .map_err(|e| anyhow!("cannot create the node: {e:?}"))?;
-    Ok((ctx, node))
 }
 
 /// A raw subscription per topic, with the protocol's QoS (a deeper history on the volatile
@@ -899,6 +911,25 @@ mod tests {
         assert_eq!(c.bag.flush_interval, Duration::from_secs(1));
         assert_eq!(c.bag.compression_level, 0);
         assert_eq!(select_topics(&c.topics).unwrap().len(), topics::ALL.len());
+    }
+
+    #[test]
+    fn every_option_is_a_described_parameter() {
+        let p = config(&["--domain", "0"]).unwrap().parameters();
+        assert_eq!(p.mismatches(), Vec::<String>::new());
+        p.check_documented().unwrap();
+        assert_eq!(
+            p.value("queue_mib"),
+            Some(&ros2_client::ParameterValue::Integer(256))
+        );
+        assert_eq!(
+            p.value("out"),
+            Some(&ros2_client::ParameterValue::String("bag".into()))
+        );
+        assert_eq!(
+            p.value("topics"),
+            Some(&ros2_client::ParameterValue::NotSet)
+        );
     }
 
     #[test]

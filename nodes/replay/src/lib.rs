@@ -21,15 +21,19 @@ use kohonav_msgs::geometry_msgs::{PoseArray, PoseStamped};
 use kohonav_msgs::nav_msgs::OccupancyGrid;
 use kohonav_msgs::{Beacon, Move, Outcome, RosMessage, SensorReading, decode};
 use kohonav_node::driver::{StepDriver, StepDue};
+use kohonav_node::params::{FloatRange, POSITIVE_SECS, SECS};
 use kohonav_node::shell::{self, secs};
 use kohonav_node::topics::{self, TopicSpec};
-use kohonav_node::{DdsArgs, DdsConfig, RosNode, Warnings, shutdown::Shutdown};
+use kohonav_node::{DdsArgs, DdsConfig, Parameters, RosNode, Warnings, shutdown::Shutdown};
 use ros2_client::qos::{Durability, History, WhenFull};
 use ros2_client::{MessageInfo, Publisher, QosProfile, Subscription};
 use serde::Serialize;
 
 /// The binary's name: the start of its log and error lines.
 pub const BINARY: &str = "kohonav_replay";
+
+/// `--rate`: any positive pace.
+pub const RATE: FloatRange = FloatRange::above(0.0, f64::MAX);
 
 #[derive(Debug, clap::Parser)]
 #[command(
@@ -103,14 +107,14 @@ impl Config {
         let rate = if args.fast {
             None
         } else {
-            if !(args.rate.is_finite() && args.rate > 0.0) {
+            if !RATE.contains(args.rate) {
                 bail!("--rate must be a positive number, got {}", args.rate);
             }
             Some(args.rate)
         };
         let start_offset = secs("start-offset", args.start_offset)?;
         let move_timeout = secs("move-timeout", args.move_timeout)?;
-        if move_timeout.is_zero() {
+        if !POSITIVE_SECS.contains(args.move_timeout) {
             bail!("--move-timeout must be positive, got {}", args.move_timeout);
         }
         for t in &args.topics {
@@ -136,6 +140,33 @@ impl Config {
             move_timeout,
             summary: args.summary,
         })
+    }
+}
+
+impl Config {
+    /// Every option as a read-only ROS parameter (`rate` not set with `--fast`, `topics` not
+    /// set: every topic).
+    pub fn parameters(&self) -> Parameters {
+        use clap::CommandFactory;
+        Parameters::new("replay", Args::command())
+            .path("bag", Some(&self.bag_path))
+            .dds(&self.dds)
+            .double("rate", self.rate, RATE)
+            .boolean("fast", self.rate.is_none())
+            .strings(
+                "topics",
+                (!self.topics.is_empty()).then(|| self.topics.clone()),
+            )
+            .boolean("loop", self.repeat)
+            .double("start_offset", self.start_offset.as_secs_f64(), SECS)
+            .boolean("compare", self.compare)
+            .boolean("lockstep", self.lockstep)
+            .double(
+                "move_timeout",
+                self.move_timeout.as_secs_f64(),
+                POSITIVE_SECS,
+            )
+            .path("summary", self.summary.as_deref())
     }
 }
 
@@ -304,12 +335,8 @@ fn wanted(config: &Config, spec: &TopicSpec) -> bool {
 }
 
 async fn replay(config: &Config, bag: &Bag, shutdown: Shutdown) -> anyhow::Result<Summary> {
-    let mut node = RosNode::new(
-        &config.dds,
-        topics::NODE_REPLAY,
-        ros2_client::NodeOptions::new().enable_rosout(true),
-    )
-    .context("creating the replay node")?;
+    let mut node = RosNode::new(&config.dds, topics::NODE_REPLAY, config.parameters())
+        .context("creating the replay node")?;
     let mut publishers: BTreeMap<&'static str, AnyPublisher> = BTreeMap::new();
     for spec in topics::ALL.iter().filter(|s| wanted(config, s)) {
         publishers.insert(
@@ -791,6 +818,36 @@ mod tests {
             records: Vec::new(),
             offered_qos: [(topic.to_string(), yaml.to_string())].into(),
         }
+    }
+
+    #[test]
+    fn every_option_is_a_described_parameter() {
+        use clap::Parser;
+        let parameters = |args: &[&str]| {
+            let argv = [BINARY, "BAG", "--domain", "0"].iter().chain(args);
+            Config::from_args(Args::try_parse_from(argv).unwrap())
+                .unwrap()
+                .parameters()
+        };
+        let p = parameters(&[]);
+        assert_eq!(p.mismatches(), Vec::<String>::new());
+        p.check_documented().unwrap();
+        assert_eq!(
+            p.descriptor("rate").unwrap().additional_constraints,
+            "in (0, 1.7976931348623157e308]: more than 0"
+        );
+        let p = parameters(&["--fast", "--topics", "/robot/pose"]);
+        assert_eq!(p.value("rate"), Some(&ros2_client::ParameterValue::NotSet));
+        assert_eq!(
+            p.value("fast"),
+            Some(&ros2_client::ParameterValue::Boolean(true))
+        );
+        assert_eq!(
+            p.value("topics"),
+            Some(&ros2_client::ParameterValue::StringArray(vec![
+                "/robot/pose".into()
+            ]))
+        );
     }
 
     #[test]

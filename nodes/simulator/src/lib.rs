@@ -17,19 +17,20 @@ use std::pin::pin;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
+use clap::CommandFactory;
 use clap::Parser;
 use futures::StreamExt;
 use kohonav_msgs::builtin_interfaces::Time;
 use kohonav_msgs::{Beacon, Move as MoveMsg, SensorReading};
 use kohonav_node::convert::{map_msg, outcome_msg, pose_msg, reading_msg, targets_msg};
+use kohonav_node::params::{COUNT, FloatRange, IntRange, SECS, U32};
 pub use kohonav_node::shell::StopReason;
-use kohonav_node::shell::{self, Parameters, secs};
+use kohonav_node::shell::{self, secs};
 use kohonav_node::shutdown::Shutdown;
 use kohonav_node::{
-    DdsArgs, DdsConfig, RenewingPublisher, RosNode, WarnTotals, fsutil, qos, topics,
+    DdsArgs, DdsConfig, Parameters, RenewingPublisher, RosNode, WarnTotals, fsutil, qos, topics,
 };
 pub use kohonav_protocol::WorldArgs;
-use ros2_client::NodeOptions;
 use serde::Serialize;
 use sim_world::rng::rng_from_seed;
 use sim_world::{RunSeeds, SensorNoise, World, WorldConfig};
@@ -39,6 +40,15 @@ pub mod core;
 use crate::core::{Core, Decision, Rules};
 
 const NODE: &str = "simulator";
+
+/// `--rate`, in Hz.
+pub const RATE: FloatRange = FloatRange::above(0.0, 100_000.0);
+/// `--max-steps`.
+pub const MAX_STEPS: IntRange = IntRange::new(1, i64::MAX);
+/// `--size`: sim_world's bounds on a side.
+pub const SIZE: IntRange = IntRange::new(sim_world::MIN_SIDE as i64, sim_world::MAX_SIDE as i64);
+/// `--targets` (also fewer than the grid's cells, which sim_world checks).
+pub const TARGETS: IntRange = IntRange::new(1, u32::MAX as i64);
 
 /// The binary's name: the start of its log and error lines.
 pub const BINARY: &str = "kohonav_simulator";
@@ -144,15 +154,18 @@ impl Config {
         self.dds.validate()?;
         shell::check_seed(self.seed)?;
         if let Clock::RealTime { rate_hz } = self.clock
-            && !(rate_hz.is_finite() && rate_hz > 0.0 && rate_hz <= 100_000.0)
+            && !RATE.contains(rate_hz)
         {
-            bail!("--rate must be in (0, 100000] Hz, got {rate_hz}");
+            bail!("--rate must be in {RATE} Hz, got {rate_hz}");
         }
         if self.max_steps == Some(0) {
             bail!("--max-steps must be at least 1");
         }
-        if self.max_steps.is_some_and(|m| i64::try_from(m).is_err()) {
+        if self.max_steps.is_some_and(|m| !MAX_STEPS.contains(m)) {
             bail!("--max-steps is too large");
+        }
+        if !COUNT.contains(self.progress_every) {
+            bail!("--progress-every is too large");
         }
         if let Some(p) = &self.summary {
             fsutil::check_writable_location(p).context("--summary")?;
@@ -176,26 +189,35 @@ impl Config {
         }
     }
 
-    fn parameters(&self) -> NodeOptions {
+    /// Every option as a read-only ROS parameter, with the values the run uses (`lockstep`
+    /// true unless `--rate`; the world's, where an option was not given).
+    pub fn parameters(&self) -> Parameters {
         let w = &self.world;
-        let rate_hz = match self.clock {
-            Clock::Lockstep => 0.0,
-            Clock::RealTime { rate_hz } => rate_hz,
+        let rate = match self.clock {
+            Clock::Lockstep => None,
+            Clock::RealTime { rate_hz } => Some(rate_hz),
         };
-        Parameters::new(NODE)
-            .int("seed", self.seed)
+        Parameters::new(NODE, Args::command())
+            .dds(&self.dds)
+            .int("seed", self.seed, COUNT)
             .boolean("lockstep", self.clock == Clock::Lockstep)
-            .double("rate_hz", rate_hz)
-            .int("max_steps", self.max_steps.unwrap_or(0))
-            .int("width", w.width.into())
-            .int("height", w.height.into())
-            .int("targets", w.targets.into())
-            .int("sensor_range", w.sensor_range.into())
-            .int("walls", w.walls.count.into())
-            .int("wall_min", w.walls.min_len.into())
-            .int("wall_max", w.walls.max_len.into())
+            .double("rate", rate, RATE)
+            .int("max_steps", self.max_steps, MAX_STEPS)
+            .int("walls", u64::from(w.walls.count), U32)
+            .int("wall_min", u64::from(w.walls.min_len), U32)
+            .int("wall_max", u64::from(w.walls.max_len), U32)
+            .int("size", u64::from(w.width), SIZE)
+            .int("targets", u64::from(w.targets), TARGETS)
             .string("sensor_noise", self.sensor_noise.to_string())
-            .options()
+            .path("summary", self.summary.as_deref())
+            .int("progress_every", self.progress_every, COUNT)
+            .double(
+                "progress_interval",
+                self.progress_interval.as_secs_f64(),
+                SECS,
+            )
+            .double("resend_after", self.resend_after.as_secs_f64(), SECS)
+            .double("finish_timeout", self.finish_timeout.as_secs_f64(), SECS)
     }
 }
 
@@ -616,6 +638,29 @@ mod tests {
             .into_iter()
             .chain(args.iter().copied());
         Config::from_args(Args::try_parse_from(argv).unwrap()).unwrap()
+    }
+
+    #[test]
+    fn every_option_is_a_described_parameter() {
+        let p = config(&[]).parameters();
+        assert_eq!(p.mismatches(), Vec::<String>::new());
+        p.check_documented().unwrap();
+        assert_eq!(
+            p.value("lockstep"),
+            Some(&ros2_client::ParameterValue::Boolean(true))
+        );
+        assert_eq!(p.value("rate"), Some(&ros2_client::ParameterValue::NotSet));
+        let p = config(&["--rate", "4", "--size", "30"]).parameters();
+        assert_eq!(
+            p.value("rate"),
+            Some(&ros2_client::ParameterValue::Double(4.0))
+        );
+        assert_eq!(
+            p.value("size"),
+            Some(&ros2_client::ParameterValue::Integer(30))
+        );
+        let r = &p.descriptor("rate").unwrap().floating_point_range[0];
+        assert_eq!((r.from_value, r.to_value), (0.0f64.next_up(), 100_000.0));
     }
 
     /// A lockstep core on `config`'s world, and a way to play a move in it.

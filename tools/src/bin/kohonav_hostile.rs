@@ -56,8 +56,8 @@ use futures::{Stream, StreamExt};
 use kohonav_msgs::builtin_interfaces::Time;
 use kohonav_msgs::std_msgs::Header;
 use kohonav_msgs::{Beacon, Move, Outcome, SensorReading};
-use kohonav_node::{DdsArgs, RosNode, logging, qos, topics};
-use ros2_client::{MessageInfo, MessageTypeName, Name, NodeOptions, Publisher, ReadResult};
+use kohonav_node::{DdsArgs, Parameters, RosNode, logging, qos, topics};
+use ros2_client::{MessageInfo, MessageTypeName, Name, Publisher, ReadResult};
 use serde::ser::SerializeTuple;
 use serde::{Serialize, Serializer};
 use sim_world::rng::{KohonavRng, below, rng_from_seed};
@@ -768,7 +768,7 @@ async fn attack(cli: Cli) -> anyhow::Result<Report> {
             other => anyhow::bail!("unknown --topics entry {other:?}"),
         }
     }
-    let mut node = RosNode::new(&dds, "hostile", NodeOptions::new())?;
+    let mut node = RosNode::new(&dds, "hostile", Parameters::none("hostile"))?;
     let mut pubs: Vec<(Target, Publisher<Raw>)> = Vec::new();
     for &t in &targets {
         let topic = node.node().create_topic(

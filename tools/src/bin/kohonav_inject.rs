@@ -20,9 +20,9 @@ use anyhow::{Context, bail};
 use clap::{Parser, Subcommand};
 use futures::StreamExt;
 use kohonav_msgs::{Beacon, Move};
-use kohonav_node::{DdsArgs, RosNode, logging, qos, topics};
+use kohonav_node::{DdsArgs, Parameters, RosNode, logging, qos, topics};
 use kohonav_protocol::beacon::{self, Reason};
-use ros2_client::{MessageTypeName, Name, NodeOptions};
+use ros2_client::{MessageTypeName, Name};
 use serde::Serialize;
 
 #[derive(Parser)]
@@ -112,7 +112,7 @@ async fn send(
     wait: f64,
     linger: f64,
 ) -> anyhow::Result<()> {
-    let mut node = RosNode::new(dds, "inject", NodeOptions::new())?;
+    let mut node = RosNode::new(dds, "inject", Parameters::none("inject"))?;
     let beacons = node.publisher::<Beacon>(topics::BEACON, qos::latched())?;
     let moves = node.publisher::<Move>(topics::CMD_MOVE, qos::step())?;
     let garbage_topic = node.node().create_topic(
@@ -196,7 +196,7 @@ async fn watch(
     count: Option<u64>,
     timeout: Option<f64>,
 ) -> anyhow::Result<()> {
-    let mut node = RosNode::new(dds, "beacon_watch", NodeOptions::new())?;
+    let mut node = RosNode::new(dds, "beacon_watch", Parameters::none("beacon_watch"))?;
     let sub = node.subscription::<Beacon>(topics::BEACON, qos::latched())?;
     let mut shutdown = kohonav_node::shutdown::Shutdown::install()?;
     {
