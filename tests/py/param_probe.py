@@ -4,14 +4,21 @@
                    [--raw-get NAME ...] [--set NAME=JSON ...]
 
 For each node: `AsyncParameterClient.wait_for_services`, `list_parameters`, then
-`get_parameters` and `describe_parameters` for every listed name. With --raw-get it also calls
-the node's `get_parameters` service directly (rcl_interfaces/srv/GetParameters), without the
-client class. With --set it then asks the node to set NAME to the JSON value (typed as rclpy
-infers it, e.g. 99 an integer) with `set_parameters`, reports each result, and reads the names
-again. Prints one RESULT line:
+`get_parameters`, `get_parameter_types` and `describe_parameters` for every listed name. With
+--raw-get it also calls the node's `get_parameters` service directly
+(rcl_interfaces/srv/GetParameters), without the client class. With --set it then asks the node
+to set NAME to the JSON value (typed as rclpy infers it, e.g. 99 an integer) with
+`set_parameters`, reports each result, asks for all of them at once with
+`set_parameters_atomically`, and reads the names again. Prints one RESULT line:
     {"/simulator": {"names": [...], "values": {name: value}, "types": {name: type code},
+                    "value_types": {name: type code of the value},
+                    "descriptors": {name: {"type": code, "description": str, "read_only": bool,
+                                           "additional_constraints": str,
+                                           "integer_range": [[from, to, step]],
+                                           "floating_point_range": [[from, to, step]]}},
                     "raw": {name: value},
                     "set": {name: {"successful": bool, "reason": str}},
+                    "set_atomically": {"successful": bool, "reason": str},
                     "after_set": {name: value}, "error": null}, ...}
 """
 
@@ -61,8 +68,8 @@ def wait(ex, future, deadline):
 
 
 def probe(node, ex, fq, deadline, raw_names, sets):
-    out = {"names": [], "values": {}, "types": {}, "raw": {}, "set": {}, "after_set": {},
-           "error": None}
+    out = {"names": [], "values": {}, "types": {}, "value_types": {}, "descriptors": {},
+           "raw": {}, "set": {}, "set_atomically": None, "after_set": {}, "error": None}
     client = AsyncParameterClient(node, fq)
     try:
         if not client.wait_for_services(timeout_sec=max(0.1, deadline - time.monotonic())):
@@ -73,6 +80,21 @@ def probe(node, ex, fq, deadline, raw_names, sets):
         out["values"] = {n: value_of(v) for n, v in zip(names, got)}
         desc = wait(ex, client.describe_parameters(names), deadline).descriptors
         out["types"] = {d.name: d.type for d in desc}
+        out["descriptors"] = {
+            d.name: {
+                "type": d.type,
+                "description": d.description,
+                "read_only": d.read_only,
+                "additional_constraints": d.additional_constraints,
+                "integer_range": [[r.from_value, r.to_value, r.step] for r in d.integer_range],
+                "floating_point_range": [
+                    [r.from_value, r.to_value, r.step] for r in d.floating_point_range
+                ],
+            }
+            for d in desc
+        }
+        types = wait(ex, client.get_parameter_types(names), deadline).types
+        out["value_types"] = dict(zip(names, types))
         if raw_names:
             cli = node.create_client(GetParameters, f"{fq}/get_parameters")
             if not cli.wait_for_service(timeout_sec=max(0.1, deadline - time.monotonic())):
@@ -86,6 +108,8 @@ def probe(node, ex, fq, deadline, raw_names, sets):
                 p.name: {"successful": r.successful, "reason": r.reason}
                 for p, r in zip(params, res)
             }
+            res = wait(ex, client.set_parameters_atomically(params), deadline).result
+            out["set_atomically"] = {"successful": res.successful, "reason": res.reason}
             names = [n for n, _ in sets]
             got = wait(ex, client.get_parameters(names), deadline).values
             out["after_set"] = {n: value_of(v) for n, v in zip(names, got)}

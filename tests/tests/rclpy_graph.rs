@@ -159,11 +159,13 @@ fn rclpy_sees_the_three_nodes_their_topics_and_types() {
                 "{n} publishes {t}, which the contract does not give it"
             );
         }
-        // The parameter services ros2-client's spinner serves.
+        // The parameter services every node serves (kohonav_node::params).
         for svc in [
             "get_parameters",
+            "get_parameter_types",
             "list_parameters",
             "set_parameters",
+            "set_parameters_atomically",
             "describe_parameters",
         ] {
             let name = format!("{n}/{svc}");
