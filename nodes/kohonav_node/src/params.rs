@@ -456,11 +456,6 @@ impl Parameters {
         ))
     }
 
-    /// The declared names, sorted.
-    pub fn names(&self) -> impl Iterator<Item = &str> {
-        self.declared.keys().map(String::as_str)
-    }
-
     /// `name`'s descriptor.
     pub fn descriptor(&self, name: &str) -> Option<&raw::ParameterDescriptor> {
         self.declared.get(name).map(|d| &d.descriptor)
