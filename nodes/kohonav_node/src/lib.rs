@@ -20,8 +20,10 @@
 //! * [`qos_watch`]: a warning, like rclpy's, for a peer whose QoS cannot match the node's.
 //! * [`fsutil::atomic_write`]: write-fsync-rename-fsync for state and summary files
 //!   (kohonav_bag's, re-exported).
+//! * [`params`]: every option of a node as a described, read-only ROS parameter, and the
+//!   parameter services that serve them.
 //! * [`shell`]: what every node does around its own loop (start-up, signals, exit status,
-//!   stop reasons, the summary, read-only parameters, the shared option checks).
+//!   stop reasons, the summary, the shared option checks).
 
 pub mod beacons;
 pub mod dds;
@@ -30,6 +32,7 @@ pub mod driver;
 mod error;
 pub mod fsutil;
 pub mod logging;
+pub mod params;
 pub mod qos;
 pub mod qos_watch;
 mod renewing;
@@ -42,10 +45,9 @@ mod warnings;
 
 pub use kohonav_protocol::convert;
 
-pub use dds::{
-    DdsArgs, DdsConfig, Namespace, RosNode, loopback_context, parse_domain, read_only_parameters,
-};
+pub use dds::{DdsArgs, DdsConfig, Namespace, RosNode, loopback_context, parse_domain};
 pub use error::{Error, Result};
+pub use params::Parameters;
 pub use renewing::RenewingPublisher;
 pub use warnings::{WarnTotals, Warnings};
 

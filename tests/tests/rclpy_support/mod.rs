@@ -34,7 +34,7 @@ impl Stack {
         require_loopback_only();
         assert!(
             (31..=49).contains(&domain) || (100..=199).contains(&domain),
-            "rclpy tests use ROS domains 31..49 and 100..199"
+            "rclpy tests use ROS domains 31..=49 and 100..=199"
         );
         Stack {
             domain,

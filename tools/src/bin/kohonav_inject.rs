@@ -20,9 +20,9 @@ use anyhow::{Context, bail};
 use clap::{Parser, Subcommand};
 use futures::StreamExt;
 use kohonav_msgs::{Beacon, Move};
-use kohonav_node::{DdsArgs, RosNode, logging, qos, shell, topics};
+use kohonav_node::{DdsArgs, Parameters, RosNode, logging, qos, shell, topics};
 use kohonav_protocol::beacon::{self, Reason};
-use ros2_client::{MessageTypeName, Name, NodeOptions};
+use ros2_client::{MessageTypeName, Name};
 use serde::Serialize;
 
 #[derive(Parser)]
@@ -115,7 +115,7 @@ async fn send(
     wait: f64,
     linger: f64,
 ) -> anyhow::Result<()> {
-    let mut node = RosNode::new(dds, "inject", NodeOptions::new())?;
+    let mut node = RosNode::new(dds, "inject", Parameters::none("inject"))?;
     let beacons = node.publisher::<Beacon>(topics::BEACON, qos::latched())?;
     let moves = node.publisher::<Move>(topics::CMD_MOVE, qos::step())?;
     let garbage_topic = node.node().create_topic(
@@ -199,7 +199,7 @@ async fn watch(
     count: Option<u64>,
     timeout: Option<f64>,
 ) -> anyhow::Result<()> {
-    let mut node = RosNode::new(dds, "beacon_watch", NodeOptions::new())?;
+    let mut node = RosNode::new(dds, "beacon_watch", Parameters::none("beacon_watch"))?;
     // The latched history and any reliable writer, as the nodes listen.
     let sub = kohonav_node::beacons::BeaconReaders::new(&mut node)?;
     let mut shutdown = kohonav_node::shutdown::Shutdown::install()?;
