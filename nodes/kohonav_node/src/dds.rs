@@ -11,6 +11,7 @@ use ros2_client::{
 };
 use rustdds::DomainParticipantBuilder;
 
+use crate::ros_args::{self, Remap, RosSettings};
 use crate::{Error, Result};
 
 /// Highest ROS 2 domain id (the DDS port formula leaves 0..=232 on Linux).
@@ -119,18 +120,31 @@ pub struct DdsArgs {
     /// to processes on this machine alone.
     #[arg(long)]
     pub network: bool,
+    /// What `--ros-args` set (node name, `__ns`, remaps, enclave, log level); filled by
+    /// [`crate::shell::parse`].
+    #[arg(skip)]
+    pub ros: RosSettings,
 }
 
 impl DdsArgs {
-    /// The options with the defaults filled in (reads `ROS_DOMAIN_ID`).
+    /// The options with the defaults filled in (reads `ROS_DOMAIN_ID`). A `-r __ns:=` of
+    /// `--ros-args` wins over `--namespace`.
     pub fn resolve(&self) -> Result<DdsConfig> {
         Ok(DdsConfig {
             domain: match self.domain {
                 Some(d) => d,
                 None => default_domain()?,
             },
-            namespace: self.namespace.clone().unwrap_or_default(),
+            namespace: self
+                .ros
+                .namespace
+                .clone()
+                .or_else(|| self.namespace.clone())
+                .unwrap_or_default(),
             open_network: self.network,
+            node_name: self.ros.node_name.clone(),
+            remaps: self.ros.remaps.clone(),
+            enclave: self.ros.enclave.clone(),
         })
     }
 }
@@ -142,6 +156,12 @@ pub struct DdsConfig {
     pub namespace: Namespace,
     /// Every interface instead of loopback only.
     pub open_network: bool,
+    /// The node's name from `-r __node:=` (else the node's own).
+    pub node_name: Option<String>,
+    /// The topic remaps of `--ros-args` (`-r from:=to`), in order.
+    pub remaps: Vec<Remap>,
+    /// `--enclave`: checked and kept for DDS security, which is not set up yet.
+    pub enclave: Option<String>,
 }
 
 impl DdsConfig {
@@ -151,7 +171,21 @@ impl DdsConfig {
             domain,
             namespace: Namespace::root(),
             open_network: false,
+            node_name: None,
+            remaps: Vec::new(),
+            enclave: None,
         }
+    }
+
+    /// The node's name: `-r __node:=` if given, else `base_name`.
+    pub fn node_name<'a>(&'a self, base_name: &'a str) -> &'a str {
+        self.node_name.as_deref().unwrap_or(base_name)
+    }
+
+    /// The DDS topic name of protocol topic `path` for node `node` (its final name): under
+    /// the namespace, then remapped (see [`ros_args::resolve_topic`]).
+    pub fn topic_name(&self, node: &str, path: &str) -> String {
+        ros_args::resolve_topic(&self.remaps, &self.namespace, node, path)
     }
 
     pub fn validate(&self) -> Result<()> {
@@ -219,12 +253,17 @@ pub struct RosNode {
     ctx: Context,
     namespace: Namespace,
     name: String,
+    /// The node's own name (`__node` applied) and the topic remaps, for [`RosNode::topic`].
+    base_name: String,
+    remaps: Vec<Remap>,
 }
 
 impl RosNode {
-    /// Creates node `base_name` in the configured namespace. Must run inside a tokio runtime.
+    /// Creates node `base_name` (or the `__node` name of `--ros-args`) in the configured
+    /// namespace. Must run inside a tokio runtime.
     pub fn new(config: &DdsConfig, base_name: &str, options: NodeOptions) -> Result<RosNode> {
         config.validate()?;
+        let base_name = config.node_name(base_name);
         let ctx = loopback_context(config.domain, config.open_network)?;
         let node_name =
             NodeName::new(config.namespace.node_namespace(), base_name).map_err(|e| {
@@ -251,12 +290,17 @@ impl RosNode {
                 "loopback only"
             }
         );
+        if let Some(enclave) = &config.enclave {
+            log::info!("{name}: enclave {enclave} (DDS security is not set up: it has no effect)");
+        }
         Ok(RosNode {
             node,
             spinner,
             ctx,
             namespace: config.namespace.clone(),
             name,
+            base_name: base_name.to_string(),
+            remaps: config.remaps.clone(),
         })
     }
 
@@ -282,7 +326,7 @@ impl RosNode {
     }
 
     fn topic<T: RosMessage>(&self, path: &str, qos: &QosProfile) -> Result<rustdds::Topic> {
-        let full = self.namespace.topic(path);
+        let full = ros_args::resolve_topic(&self.remaps, &self.namespace, &self.base_name, path);
         let name = Name::parse(&full).map_err(|e| Error::Name {
             name: full.clone(),
             reason: e.to_string(),
@@ -292,7 +336,7 @@ impl RosNode {
             .create_topic(&name, MessageTypeName::new(T::PACKAGE, T::NAME), qos)?)
     }
 
-    /// A publisher on protocol topic `path` (namespace applied) with exactly `qos`.
+    /// A publisher on protocol topic `path` (namespace and remaps applied) with exactly `qos`.
     pub fn publisher<T: RosMessage>(
         &mut self,
         path: &str,
@@ -302,7 +346,7 @@ impl RosNode {
         Ok(self.node.create_publisher(&topic, Some(qos))?)
     }
 
-    /// A subscription on protocol topic `path` (namespace applied) with exactly `qos`.
+    /// A subscription on protocol topic `path` (namespace and remaps applied) with exactly `qos`.
     pub fn subscription<T: RosMessage + 'static>(
         &mut self,
         path: &str,

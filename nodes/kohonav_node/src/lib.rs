@@ -17,8 +17,11 @@
 //!   rustdds.
 //! * [`fsutil::atomic_write`]: write-fsync-rename-fsync for state and summary files
 //!   (kohonav_bag's, re-exported).
-//! * [`shell`]: what every node does around its own loop (start-up, signals, exit status,
-//!   stop reasons, the summary, read-only parameters, the shared option checks).
+//! * [`shell`]: what every node does around its own loop (the command line with its
+//!   `--ros-args`, start-up, signals, exit status, stop reasons, the summary, read-only
+//!   parameters, the shared option checks).
+//! * [`ros_args`]: `--ros-args` as rcl reads them (remaps, parameters, parameter files, log
+//!   level, enclave), pure.
 
 pub mod dds;
 pub mod driver;
@@ -27,6 +30,7 @@ pub mod fsutil;
 pub mod logging;
 pub mod qos;
 mod renewing;
+pub mod ros_args;
 pub mod shell;
 pub mod shutdown;
 pub mod steps;

@@ -5,8 +5,11 @@
 //! * `KOHONAV_DDS_LOG` (default `error`): the level of everything else, i.e. ros2-client and
 //!   rustdds, whose warnings at start-up and shutdown are harmless noise (oversized discovery
 //!   datagrams, broken pipes).
+//! * `--ros-args --log-level LEVEL` ([`set_level`]) sets the level of kohonav's own records
+//!   instead of `KOHONAV_LOG`.
 
 use std::io::Write;
+use std::sync::OnceLock;
 use std::time::Instant;
 
 use log::{LevelFilter, Log, Metadata, Record};
@@ -63,9 +66,20 @@ fn level_from_env(var: &str, default: LevelFilter) -> LevelFilter {
         .unwrap_or(default)
 }
 
+static LEVEL: OnceLock<LevelFilter> = OnceLock::new();
+
+/// The level of kohonav's own records, from `--log-level` (it wins over `KOHONAV_LOG`). Call it
+/// before [`init`]; the first call counts.
+pub fn set_level(level: LevelFilter) {
+    let _ = LEVEL.set(level);
+}
+
 /// Installs the logger once per process (later calls do nothing); every line starts with `node`.
 pub fn init(node: &'static str) {
-    let own = level_from_env("KOHONAV_LOG", LevelFilter::Info);
+    let own = LEVEL
+        .get()
+        .copied()
+        .unwrap_or_else(|| level_from_env("KOHONAV_LOG", LevelFilter::Info));
     let others = level_from_env("KOHONAV_DDS_LOG", LevelFilter::Error);
     let logger = Box::leak(Box::new(StderrLogger {
         node,

@@ -1,31 +1,250 @@
-//! What every kohonav node does around its own loop, written once: the process's start and
-//! end ([`main`]: logging, the tokio runtime, the SIGINT / SIGTERM handlers, the exit status),
+//! What every kohonav node does around its own loop, written once: its command line with the
+//! `--ros-args` ([`parse`]), the process's start and end ([`main`]: logging, the tokio runtime, the SIGINT / SIGTERM handlers, the exit status),
 //! why a run stopped ([`StopReason`]), the summary at the end ([`report`]), the read-only ROS
 //! parameters ([`Parameters`]) and the checks of the options every node shares ([`secs`],
 //! [`check_seed`]).
 //!
 //! A node's `main.rs` parses its clap `Args` (whose `default_value`s are the only place the
-//! defaults are written), builds its `Config` from them and hands both to [`main`]:
+//! defaults are written) with [`parse`], builds its `Config` from them and hands both to
+//! [`main`]:
 //!
 //! ```text
 //! fn main() -> std::process::ExitCode {
-//!     let config = Config::from_args(Args::parse());
+//!     let config = Config::from_args(kohonav_node::shell::parse::<Args>("controller"));
 //!     kohonav_node::shell::main("kohonav_controller", config, kohonav_controller::run)
 //! }
 //! ```
 
+use std::ffi::OsString;
 use std::future::Future;
 use std::path::Path;
 use std::process::ExitCode;
 use std::time::Duration;
 
 use anyhow::Context as _;
+use clap::parser::ValueSource;
+use clap::{ArgAction, Command};
 use kohonav_protocol::beacon::Reason;
 use ros2_client::{NodeOptions, ParameterValue};
 use serde::Serialize;
 
+use crate::ros_args::{self, ParamValue, RosArgs, RosSettings};
 use crate::shutdown::Shutdown;
-use crate::{fsutil, logging, read_only_parameters};
+use crate::{DdsArgs, Namespace, fsutil, logging, read_only_parameters};
+
+/// A node's clap arguments, as [`parse`] needs them: where its [`DdsArgs`] are.
+pub trait NodeArgs: clap::Parser {
+    fn dds_mut(&mut self) -> &mut DdsArgs;
+}
+
+/// What `--help` says of the ROS arguments.
+const ROS_ARGS_HELP: &str = "\
+ROS arguments (as rcl reads them; docs/protocol.md):
+  --ros-args [-r [node:]from:=to] [-r __ns:=/NS] [-r __node:=NAME] [-p name:=value]
+             [--params-file FILE] [--log-level [logger:=]LEVEL] [-e ENCLAVE] [--]
+  Parameter `x_y` is option `--x-y` (a ROS value wins over the same option on the command
+  line); `use_sim_time:=false` is accepted.";
+
+/// Why [`try_parse_from`] refused a command line.
+#[derive(Debug, thiserror::Error)]
+pub enum ParseError {
+    /// clap's own: a usage error, or `--help` / `--version` (printed by [`clap::Error::exit`]).
+    #[error(transparent)]
+    Clap(#[from] clap::Error),
+    #[error(transparent)]
+    Ros(#[from] ros_args::Error),
+    #[error("{0}")]
+    Param(String),
+}
+
+/// The node's arguments from the process's command line, `--ros-args` included (see
+/// [`try_parse_from`]); `node` is the node's own ROS name. On a bad command line it prints
+/// the error (or the help) and exits: status 2 for a usage error, as clap does, before any
+/// DDS traffic. `--log-level` takes effect here (before [`main`] installs the logger).
+pub fn parse<A: NodeArgs>(node: &str) -> A {
+    match try_parse_from::<A>(node, std::env::args_os()) {
+        Ok(mut args) => {
+            if let Some(level) = args.dds_mut().ros.log_level {
+                logging::set_level(level);
+            }
+            args
+        }
+        Err(ParseError::Clap(e)) => e.exit(),
+        Err(e) => {
+            eprintln!("{}: error: {e}", A::command().get_name());
+            std::process::exit(2)
+        }
+    }
+}
+
+/// The node's arguments from `argv` (program name first). The ROS arguments are split off
+/// ([`ros_args::split`]) and parsed; the parameters for this node (parameter files, then
+/// `-p`, matched against its name after `__ns` / `__node`) become its options (a parameter
+/// the node does not have is an error, unless it comes from a wildcard key like `/**`): parameter
+/// `x_y` is `--x-y=VALUE`, for a switch `true` is `--x-y` and `false` turns off a `--x-y` of
+/// the command line. A ROS value wins over the command line's (`args_override_self`), except
+/// for a list option given both ways (refused). `use_sim_time:=false` is accepted (the nodes
+/// run on the system clock). Name, namespace, remaps, enclave and log level go to
+/// [`DdsArgs::ros`].
+pub fn try_parse_from<A: NodeArgs>(
+    node: &str,
+    argv: impl IntoIterator<Item = impl Into<OsString>>,
+) -> Result<A, ParseError> {
+    let mut argv = argv.into_iter().map(Into::into);
+    let program = argv.next().unwrap_or_else(|| node.into());
+    let (own, ros) = ros_args::split(argv)?;
+    let ros = RosArgs::parse(&ros)?;
+
+    let mut cmd = A::command().args_override_self(true);
+    let help = match cmd.get_after_help() {
+        Some(h) => format!("{h}\n\n{ROS_ARGS_HELP}"),
+        None => ROS_ARGS_HELP.to_string(),
+    };
+    cmd = cmd.after_help(help);
+    let with_program = |rest: &[OsString]| std::iter::once(program.clone()).chain(rest.to_vec());
+    // The command line read leniently (a required option may come from a parameter): which
+    // options it gives, and its --namespace for matching the parameter files.
+    let given = cmd
+        .clone()
+        .ignore_errors(true)
+        .try_get_matches_from(with_program(&own))
+        .ok();
+    let on_command_line = |id: &str| {
+        given
+            .as_ref()
+            .is_some_and(|m| m.value_source(id) == Some(ValueSource::CommandLine))
+    };
+
+    let name = ros.node_name(node);
+    let namespace = ros.namespace(node).or_else(|| {
+        given
+            .as_ref()
+            .and_then(|m| m.try_get_one::<Namespace>("namespace").ok().flatten())
+            .cloned()
+    });
+    let fqn = format!(
+        "{}/{name}",
+        namespace.as_ref().map_or("", Namespace::as_str)
+    );
+
+    let mut extra: Vec<OsString> = Vec::new();
+    let mut switched_off = Vec::new();
+    for ros_args::Param {
+        name: param,
+        value,
+        shared,
+    } in ros.parameters(&fqn)?
+    {
+        if param == "use_sim_time" {
+            match value {
+                ParamValue::Bool(false) => continue,
+                ParamValue::Bool(true) => {
+                    return Err(ParseError::Param(
+                        "use_sim_time:=true is not supported: kohonav nodes run on the system clock"
+                            .into(),
+                    ));
+                }
+                v => {
+                    return Err(ParseError::Param(format!(
+                        "use_sim_time must be true or false, not {}",
+                        v.text()
+                    )));
+                }
+            }
+        }
+        let Some(arg) = parameter_arg(&cmd, &param) else {
+            if shared {
+                continue;
+            }
+            return Err(ParseError::Param(format!(
+                "'{param}' is not a parameter of {fqn} (its parameters: {})",
+                parameter_names(&cmd).join(", ")
+            )));
+        };
+        let long = arg.get_long().unwrap_or_default();
+        let id = arg.get_id().as_str().to_string();
+        let text = value.text();
+        let bad = |why: &str| ParseError::Param(format!("parameter {param}:={text}: {why}"));
+        match arg.get_action() {
+            ArgAction::SetTrue => match value {
+                ParamValue::Bool(true) => extra.push(format!("--{long}").into()),
+                ParamValue::Bool(false) if on_command_line(&id) => {
+                    extra.push(format!("--{long}=false").into());
+                    switched_off.push(id);
+                }
+                ParamValue::Bool(false) => {}
+                _ => return Err(bad("it is a switch: true or false")),
+            },
+            ArgAction::Set => match value {
+                ParamValue::Array(_) => return Err(bad("it takes one value, not a list")),
+                v => extra.push(format!("--{long}={}", v.text()).into()),
+            },
+            ArgAction::Append => {
+                if on_command_line(&id) {
+                    return Err(bad(&format!(
+                        "--{long} is on the command line too; give the list once"
+                    )));
+                }
+                let items = match value {
+                    ParamValue::Array(items) => items,
+                    v => vec![v],
+                };
+                for v in items {
+                    extra.push(format!("--{long}={}", v.text()).into());
+                }
+            }
+            _ => return Err(bad("this option cannot be set as a parameter")),
+        }
+    }
+    // A switch the command line gives and a parameter turns off takes `--x=false`.
+    for id in switched_off {
+        cmd = cmd.mut_arg(id, |a| {
+            a.num_args(0..=1)
+                .require_equals(true)
+                .default_missing_value("true")
+        });
+    }
+    let mut full = own;
+    full.extend(extra);
+    let mut matches = cmd.clone().try_get_matches_from(with_program(&full))?;
+    let mut args = A::from_arg_matches_mut(&mut matches).map_err(|e| e.format(&mut cmd))?;
+    args.dds_mut().ros = RosSettings {
+        node_name: (name != node).then(|| name.clone()),
+        namespace: ros.namespace(node),
+        remaps: ros.topic_remaps(),
+        enclave: ros.enclave.clone(),
+        log_level: ros.log_level_for(&ros_args::logger_name(&fqn)),
+    };
+    Ok(args)
+}
+
+/// The option parameter `param` names: `--x-y` for `x_y` (not positionals, hidden options,
+/// help, version or `--namespace`, which is `-r __ns:=`).
+fn parameter_arg<'a>(cmd: &'a Command, param: &str) -> Option<&'a clap::Arg> {
+    let long = param.replace('_', "-");
+    cmd.get_arguments()
+        .filter(|a| is_parameter(a))
+        .find(|a| a.get_long() == Some(long.as_str()))
+}
+
+fn is_parameter(a: &clap::Arg) -> bool {
+    a.get_long().is_some()
+        && !a.is_hide_set()
+        && !matches!(a.get_id().as_str(), "help" | "version" | "namespace")
+        && !matches!(a.get_action(), ArgAction::Help | ArgAction::Version)
+}
+
+/// Every parameter the node takes, for the refusal of an unknown one.
+fn parameter_names(cmd: &Command) -> Vec<String> {
+    let mut names: Vec<String> = cmd
+        .get_arguments()
+        .filter(|a| is_parameter(a))
+        .filter_map(|a| a.get_long())
+        .map(|l| l.replace('-', "_"))
+        .collect();
+    names.push("use_sim_time".into());
+    names
+}
 
 /// Runs a node: installs the logger (every line starts with `name`), starts the tokio runtime,
 /// installs the SIGINT / SIGTERM handlers (before `run` starts, so a signal during start-up is
@@ -264,6 +483,200 @@ mod tests {
             e.contains("--seed 18446744073709551615 is too large"),
             "{e}"
         );
+    }
+
+    #[derive(Debug, clap::Parser)]
+    #[command(name = "kohonav_test_node")]
+    struct TestArgs {
+        #[command(flatten)]
+        dds: DdsArgs,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        #[arg(long)]
+        lockstep: bool,
+        #[arg(long)]
+        out: std::path::PathBuf,
+        #[arg(long, value_delimiter = ',')]
+        topics: Vec<String>,
+        #[arg(long, default_value_t = 2.0)]
+        sensor_timeout: f64,
+        #[arg(long, hide = true)]
+        secret: Option<u32>,
+    }
+
+    impl NodeArgs for TestArgs {
+        fn dds_mut(&mut self) -> &mut DdsArgs {
+            &mut self.dds
+        }
+    }
+
+    fn parse_args(argv: &[&str]) -> Result<TestArgs, ParseError> {
+        try_parse_from::<TestArgs>(
+            "ctl",
+            std::iter::once("kohonav_test_node").chain(argv.iter().copied()),
+        )
+    }
+
+    #[test]
+    fn ros_parameters_become_the_options_and_win() {
+        let a = parse_args(&[
+            "--seed",
+            "5",
+            "--out",
+            "o",
+            "--ros-args",
+            "-p",
+            "seed:=3",
+            "-p",
+            "sensor_timeout:=0.5",
+        ])
+        .unwrap();
+        assert_eq!((a.seed, a.sensor_timeout), (3, 0.5), "the ROS value wins");
+        // A required option from a parameter; a list; switches on and off.
+        let a = parse_args(&[
+            "--ros-args",
+            "-p",
+            "out:=/b",
+            "-p",
+            "topics:=[/robot/pose, /world/map]",
+            "-p",
+            "lockstep:=true",
+        ])
+        .unwrap();
+        assert_eq!(a.out, std::path::PathBuf::from("/b"));
+        assert_eq!(a.topics, ["/robot/pose", "/world/map"]);
+        assert!(a.lockstep);
+        let a = parse_args(&[
+            "--lockstep",
+            "--out",
+            "o",
+            "--ros-args",
+            "-p",
+            "lockstep:=false",
+            "-p",
+            "use_sim_time:=false",
+        ])
+        .unwrap();
+        assert!(!a.lockstep, "false turns off the command line's switch");
+        let a = parse_args(&["--out", "o", "--ros-args", "-p", "lockstep:=off"]).unwrap();
+        assert!(!a.lockstep);
+        assert_eq!(a.dds.ros, RosSettings::default());
+    }
+
+    #[test]
+    fn parameter_files_match_the_name_after_ns_and_node() {
+        let dir = std::env::temp_dir().join(format!("kohonav_shell_params_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let f = dir.join("p.yaml");
+        std::fs::write(&f, "/**:\n  ros__parameters:\n    sensor_timeout: 3.5\n    not_mine: 1\n/r1/ctl2:\n  ros__parameters:\n    seed: 8\n/r2/ctl2:\n  ros__parameters:\n    seed: 9\n").unwrap();
+        let f = f.to_str().unwrap();
+        let a = parse_args(&[
+            "--out",
+            "o",
+            "--ros-args",
+            "-r",
+            "__ns:=/r1",
+            "-r",
+            "__node:=ctl2",
+            "--params-file",
+            f,
+            "-r",
+            "robot/cmd_move:=cmd",
+            "--log-level",
+            "r1.ctl2:=debug",
+            "-e",
+            "/e",
+        ])
+        .unwrap();
+        assert_eq!((a.seed, a.sensor_timeout), (8, 3.5));
+        let ros = &a.dds.ros;
+        assert_eq!(ros.node_name.as_deref(), Some("ctl2"));
+        assert_eq!(ros.namespace.as_ref().unwrap().as_str(), "/r1");
+        assert_eq!(ros.remaps.len(), 1);
+        assert_eq!(ros.log_level, Some(log::LevelFilter::Debug));
+        assert_eq!(ros.enclave.as_deref(), Some("/e"));
+        let config = a.dds.resolve().unwrap();
+        assert_eq!(config.namespace.as_str(), "/r1");
+        assert_eq!(config.node_name("ctl"), "ctl2");
+        assert_eq!(
+            config.topic_name("ctl2", crate::topics::CMD_MOVE),
+            "/r1/cmd"
+        );
+        // --namespace counts when no __ns is given; __ns wins over it.
+        let a = parse_args(&[
+            "--namespace",
+            "r2",
+            "--out",
+            "o",
+            "--ros-args",
+            "-r",
+            "__node:=ctl2",
+            "--params-file",
+            f,
+        ])
+        .unwrap();
+        assert_eq!(a.seed, 9);
+        let a = parse_args(&[
+            "--namespace",
+            "r2",
+            "--out",
+            "o",
+            "--ros-args",
+            "-r",
+            "__ns:=/r1",
+            "-r",
+            "__node:=ctl2",
+            "--params-file",
+            f,
+        ])
+        .unwrap();
+        assert_eq!(a.seed, 8);
+        assert_eq!(a.dds.resolve().unwrap().namespace.as_str(), "/r1");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn bad_parameters_are_refused_with_the_list() {
+        let e = |argv: &[&str]| parse_args(argv).unwrap_err().to_string();
+        let m = e(&["--out", "o", "--ros-args", "-p", "sede:=3"]);
+        assert!(m.contains("'sede' is not a parameter of /ctl"), "{m}");
+        assert!(
+            m.contains("seed, lockstep, out, topics, sensor_timeout, use_sim_time"),
+            "{m}"
+        );
+        assert!(!m.contains("secret") && !m.contains("namespace"), "{m}");
+        let m = e(&["--out", "o", "--ros-args", "-p", "use_sim_time:=true"]);
+        assert!(m.contains("use_sim_time:=true is not supported"), "{m}");
+        let m = e(&["--out", "o", "--ros-args", "-p", "lockstep:=3"]);
+        assert!(m.contains("it is a switch"), "{m}");
+        let m = e(&["--out", "o", "--ros-args", "-p", "seed:=[1, 2]"]);
+        assert!(m.contains("not a list"), "{m}");
+        let m = e(&[
+            "--out",
+            "o",
+            "--topics",
+            "a",
+            "--ros-args",
+            "-p",
+            "topics:=b",
+        ]);
+        assert!(m.contains("give the list once"), "{m}");
+        let m = e(&["--out", "o", "--ros-args", "--frobnicate"]);
+        assert!(m.contains("unknown ROS argument '--frobnicate'"), "{m}");
+        let m = e(&["--out", "o", "--ros-args", "-p", "seed:=abc"]);
+        assert!(
+            m.contains("invalid value 'abc'"),
+            "clap checks the value: {m}"
+        );
+        assert!(
+            matches!(
+                parse_args(&["--ros-args", "-p", "seed:=2"]),
+                Err(ParseError::Clap(_))
+            ),
+            "--out is still required"
+        );
+        let help = parse_args(&["--help"]).unwrap_err().to_string();
+        assert!(help.contains("--ros-args"), "{help}");
     }
 
     #[derive(Serialize)]
