@@ -98,6 +98,12 @@ pub struct Args {
     pub test_pause_before_rename: Option<f64>,
 }
 
+impl kohonav_node::shell::NodeArgs for Args {
+    fn dds_mut(&mut self) -> &mut DdsArgs {
+        &mut self.dds
+    }
+}
+
 /// Everything a controller run needs.
 #[derive(Debug, Clone)]
 pub struct Config {

@@ -99,6 +99,12 @@ pub struct Args {
     pub queue_mib: usize,
 }
 
+impl kohonav_node::shell::NodeArgs for Args {
+    fn dds_mut(&mut self) -> &mut DdsArgs {
+        &mut self.dds
+    }
+}
+
 impl Config {
     /// The configuration the command line gives (its defaults are clap's).
     pub fn from_args(args: Args) -> anyhow::Result<Config> {
@@ -277,10 +283,12 @@ pub async fn run(config: Config, shutdown: Shutdown) -> anyhow::Result<Report> {
     config.dds.validate()?;
     let ns = config.dds.namespace.as_str().to_owned();
     let specs = select_topics(&config.topics)?;
+    let node = config.dds.node_name(kohonav_node::topics::NODE_RECORDER);
     let bag_topics: Vec<BagTopic> = specs
         .iter()
         .map(|s| BagTopic {
-            name: format!("{ns}{}", s.path),
+            // Namespace and --ros-args remaps applied: recorded under the name on DDS.
+            name: config.dds.topic_name(node, s.path),
             spec: *s,
         })
         .collect();
@@ -606,7 +614,7 @@ fn open_node(config: &Config) -> anyhow::Result<(ros2_client::Context, ros2_clie
         .new_node(
             NodeName::new(
                 config.dds.namespace.node_namespace(),
-                kohonav_node::topics::NODE_RECORDER,
+                config.dds.node_name(kohonav_node::topics::NODE_RECORDER),
             )
             .map_err(|e| anyhow!("node name: {e:?}"))?,
             NodeOptions::new(),

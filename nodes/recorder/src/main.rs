@@ -59,7 +59,8 @@ fn main() -> ExitCode {
         argv.next();
         return recover(argv);
     }
-    let config = match Config::from_args(Args::parse()) {
+    let args = shell::parse::<Args>(kohonav_node::topics::NODE_RECORDER);
+    let config = match Config::from_args(args) {
         Ok(c) => c,
         Err(e) => return shell::bad_arguments(BINARY, &e),
     };

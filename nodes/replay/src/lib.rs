@@ -81,6 +81,12 @@ pub struct Args {
     pub summary: Option<PathBuf>,
 }
 
+impl kohonav_node::shell::NodeArgs for Args {
+    fn dds_mut(&mut self) -> &mut DdsArgs {
+        &mut self.dds
+    }
+}
+
 #[derive(Debug, Clone)]
 pub struct Config {
     pub dds: DdsConfig,

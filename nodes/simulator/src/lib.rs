@@ -88,6 +88,12 @@ pub struct Args {
     pub finish_timeout: f64,
 }
 
+impl kohonav_node::shell::NodeArgs for Args {
+    fn dds_mut(&mut self) -> &mut DdsArgs {
+        &mut self.dds
+    }
+}
+
 /// How steps are paced.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Clock {
