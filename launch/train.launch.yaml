@@ -14,16 +14,14 @@
 # moves exactly as that experiment. All three nodes join ROS domain `domain`, set for every
 # node with ROS_DOMAIN_ID (our nodes read it when no --domain is given).
 #
-# How a `param:` reaches our nodes: today they read command-line flags, not ROS parameters
-# (those come with --ros-args in a later issue). So `kohonav launch` turns each
-# `{name: max_steps, value: 500}` into `--max-steps 500` (the name with `_` as `-`); a YAML
-# boolean is a switch (true: `--name` alone, false: nothing); a value that is empty after
-# substitution gives nothing, so the node keeps its own default (stated once, in its --help).
-# `ros2 launch` would hand the same entries to the nodes as ROS parameters (--ros-args
-# --params-file), which they do not accept yet. `name` is the node's ROS name, which each node
-# sets itself (it is the label of the node's log and exit report here); `namespace` becomes
-# `--namespace`; the nodes take no remappings yet, so there is no `remap:` and `kohonav launch`
-# refuses one.
+# How the nodes are configured: as `ros2 launch` configures ROS 2 nodes, through their
+# `--ros-args` (docs/protocol.md, "Node options and --ros-args"). `kohonav launch` gives each
+# node `--ros-args -r __node:=NAME [-r __ns:=/NS] -p name:=value ... [-r from:=to ...]`: `name`
+# is the node's ROS name, `namespace` its namespace (and that of its topics), each `param:`
+# entry a parameter, which the node reads as its option of that name (`max_steps` is
+# `--max-steps`), each `remap:` entry ({from: robot/cmd_move, to: ...}) a topic remap. A
+# parameter whose value is empty after substitution is left out, so the node keeps its own
+# default (stated once, in its --help).
 #
 # The end: the simulator is `on_exit: shutdown`, the launch ends when it exits (after
 # MISSION_COMPLETE, STUCK, --max-steps ...), when any node fails, or on Ctrl-C. The nodes still

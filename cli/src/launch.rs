@@ -5,16 +5,17 @@
 //! - `- arg: {name, default?, description?}`: an argument, set on the command line as
 //!   `name:=value`; one without `default` must be set.
 //! - `- set_env: {name, value}`: an environment variable of every node after it.
-//! - `- node: {pkg, exec, name, namespace?, param?, on_exit?, sigterm_timeout?,
+//! - `- node: {pkg, exec, name, namespace?, param?, remap?, on_exit?, sigterm_timeout?,
 //!   sigkill_timeout?}`, where `exec` is found in the launcher's binary directory (the cargo
 //!   target dir of the running `kohonav`) and `pkg` names the cargo package that builds it.
 //! - `$(var NAME)` substitutions in any value.
 //!
-//! Our nodes take command-line flags, not ROS parameters (yet), so a `param:` entry becomes a
-//! flag: `{name: max_steps, value: 500}` → `--max-steps 500`; a YAML boolean is a switch (true:
-//! `--name`, false: nothing); a value that is empty after substitution gives nothing, so the node
-//! keeps its own default. `namespace` becomes `--namespace NS`. `remap` is part of the format but
-//! the nodes take no remappings, so it is refused rather than ignored.
+//! A node is configured as `ros2 launch` configures a ROS 2 node, through its `--ros-args`
+//! (nodes/kohonav_node/src/ros_args.rs reads them): `name` is `-r __node:=NAME`, `namespace`
+//! `-r __ns:=/NS`, each `param:` entry `{name: max_steps, value: 500}` is `-p max_steps:=500`
+//! (a YAML boolean `-p name:=true|false`), each `remap:` entry `{from, to}` is `-r from:=to`.
+//! A parameter whose value is empty after substitution is left out, so the node keeps its own
+//! default. Flags a caller adds ([`NodePlan::args`]) come before `--ros-args`.
 //!
 //! The rules of a run ([`Launch`]): the nodes start in the file's order. The launch ends when a
 //! node marked `on_exit: shutdown` exits (as in ROS launch), when any node fails (exits non-zero
@@ -218,6 +219,11 @@ impl LaunchFile {
                 Action::Node(n) => {
                     texts.extend(n.namespace.as_deref());
                     texts.extend(n.param.iter().filter_map(|p| p.value.as_str()));
+                    texts.extend(
+                        n.remap
+                            .iter()
+                            .flat_map(|r| [r.from.as_str(), r.to.as_str()]),
+                    );
                 }
             }
         }
@@ -270,10 +276,13 @@ impl LaunchFile {
 /// The checks of a node that need no argument values.
 fn check_node(n: &NodeDecl) -> Result<()> {
     let bad = |why: String| Err(Error::Invalid(format!("node {}: {why}", n.name)));
-    if !n.remap.is_empty() {
-        let r = &n.remap[0];
+    if let Some(r) = n
+        .remap
+        .iter()
+        .find(|r| r.from.is_empty() || r.to.is_empty())
+    {
         return bad(format!(
-            "remap {} → {}: kohonav's nodes take no remappings yet",
+            "remap '{}' → '{}': both names must be given",
             r.from, r.to
         ));
     }
@@ -353,9 +362,9 @@ pub fn parse_override(s: &str) -> Result<(String, String)> {
 /// A parameter's value once substituted.
 #[derive(Debug, Clone, PartialEq)]
 pub enum ParamValue {
-    /// `--name VALUE`; nothing when empty.
+    /// `-p name:=VALUE` (the node types it as YAML); nothing when empty.
     Text(String),
-    /// `--name` when true, nothing when false.
+    /// `-p name:=true` or `-p name:=false`.
     Switch(bool),
 }
 
@@ -368,7 +377,9 @@ pub struct NodePlan {
     pub namespace: String,
     pub env: Vec<(String, String)>,
     pub params: Vec<(String, ParamValue)>,
-    /// Flags after those of the params (for callers that need one the file does not have).
+    /// `remap:` entries, `(from, to)`, substituted.
+    pub remaps: Vec<(String, String)>,
+    /// Flags before `--ros-args` (for callers that need one the file does not have).
     pub extra_args: Vec<String>,
     pub shutdown_on_exit: bool,
     pub sigterm_timeout: Duration,
@@ -395,6 +406,10 @@ impl NodePlan {
             };
             params.push((p.name.clone(), value));
         }
+        let mut remaps = Vec::new();
+        for r in &n.remap {
+            remaps.push((substitute(&r.from, vars)?, substitute(&r.to, vars)?));
+        }
         let secs = |t: Option<f64>, d: f64| Duration::from_secs_f64(t.unwrap_or(d));
         Ok(NodePlan {
             name: n.name.clone(),
@@ -403,6 +418,7 @@ impl NodePlan {
             namespace: substitute(n.namespace.as_deref().unwrap_or(""), vars)?,
             env: env.to_vec(),
             params,
+            remaps,
             extra_args: Vec::new(),
             shutdown_on_exit: n.on_exit.is_some(),
             sigterm_timeout: secs(n.sigterm_timeout, SIGTERM_TIMEOUT_S),
@@ -426,28 +442,34 @@ impl NodePlan {
         self
     }
 
-    /// Appends command-line flags after the params'.
+    /// Appends command-line flags (before `--ros-args`; a parameter of the same option wins).
     pub fn args<S: AsRef<str>>(&mut self, args: &[S]) -> &mut NodePlan {
         self.extra_args
             .extend(args.iter().map(|a| a.as_ref().to_string()));
         self
     }
 
-    /// The node's command line, without the executable.
+    /// The node's command line, without the executable: the extra flags, then `--ros-args`
+    /// with the name, namespace (made absolute, as launch_ros does), parameters and remaps.
     pub fn argv(&self) -> Vec<String> {
-        let mut argv = Vec::new();
+        let mut argv = self.extra_args.clone();
+        argv.push("--ros-args".into());
+        let mut ros = |flag: &str, arg: String| argv.extend([flag.to_string(), arg]);
+        ros("-r", format!("__node:={}", self.name));
         if !self.namespace.is_empty() {
-            argv.extend(["--namespace".to_string(), self.namespace.clone()]);
+            let ns = self.namespace.trim_start_matches('/');
+            ros("-r", format!("__ns:=/{ns}"));
         }
         for (name, value) in &self.params {
-            let flag = format!("--{}", name.replace('_', "-"));
             match value {
-                ParamValue::Switch(true) => argv.push(flag),
-                ParamValue::Text(v) if !v.is_empty() => argv.extend([flag, v.clone()]),
-                _ => {}
+                ParamValue::Switch(b) => ros("-p", format!("{name}:={b}")),
+                ParamValue::Text(v) if !v.is_empty() => ros("-p", format!("{name}:={v}")),
+                ParamValue::Text(_) => {}
             }
         }
-        argv.extend(self.extra_args.iter().cloned());
+        for (from, to) in &self.remaps {
+            ros("-r", format!("{from}:={to}"));
+        }
         argv
     }
 
@@ -917,7 +939,15 @@ mod tests {
         let sim = plan.node("simulator").unwrap();
         assert_eq!(
             sim.argv(),
-            ["--seed", "7", "--summary", "/r/simulator.json"],
+            [
+                "--ros-args",
+                "-r",
+                "__node:=simulator",
+                "-p",
+                "seed:=7",
+                "-p",
+                "summary:=/r/simulator.json"
+            ],
             "empty args leave the node's defaults"
         );
         assert!(sim.shutdown_on_exit);
@@ -925,17 +955,23 @@ mod tests {
         assert_eq!(
             ctl.argv(),
             [
-                "--seed",
-                "7",
-                "--policy",
-                "kohonen",
-                "--state",
-                "/r/learner.state",
-                "--summary",
-                "/r/controller.json"
+                "--ros-args",
+                "-r",
+                "__node:=controller",
+                "-p",
+                "seed:=7",
+                "-p",
+                "policy:=kohonen",
+                "-p",
+                "state:=/r/learner.state",
+                "-p",
+                "summary:=/r/controller.json"
             ]
         );
-        assert_eq!(plan.node("recorder").unwrap().argv(), ["--out", "/r/bag"]);
+        assert_eq!(
+            plan.node("recorder").unwrap().argv(),
+            ["--ros-args", "-r", "__node:=recorder", "-p", "out:=/r/bag"]
+        );
         assert_eq!(plan.node("recorder").unwrap().sigterm_timeout.as_secs(), 20);
         for n in &plan.nodes {
             assert_eq!(n.env, [("ROS_DOMAIN_ID".to_string(), "42".to_string())]);
@@ -955,16 +991,19 @@ mod tests {
         assert_eq!(
             sim.argv(),
             [
-                "--namespace",
-                "robot1",
-                "--seed",
-                "1",
-                "--rate",
-                "50",
-                "--max-steps",
-                "500",
-                "--summary",
-                "r/simulator.json"
+                "--ros-args",
+                "-r",
+                "__node:=simulator",
+                "-r",
+                "__ns:=/robot1",
+                "-p",
+                "seed:=1",
+                "-p",
+                "rate:=50",
+                "-p",
+                "max_steps:=500",
+                "-p",
+                "summary:=r/simulator.json"
             ]
         );
     }
@@ -990,13 +1029,13 @@ mod tests {
     }
 
     #[test]
-    fn unknown_keys_remaps_and_substitutions_are_refused() {
+    fn unknown_keys_empty_remaps_and_substitutions_are_refused() {
         let node =
             |extra: &str| format!("launch:\n  - node: {{pkg: p, exec: e, name: n{extra}}}\n");
         let e = LaunchFile::parse(&node(", respawn: true")).unwrap_err();
         assert!(e.to_string().contains("unknown field `respawn`"), "{e}");
-        let e = LaunchFile::parse(&node(", remap: [{from: a, to: b}]")).unwrap_err();
-        assert!(e.to_string().contains("no remappings"), "{e}");
+        let e = LaunchFile::parse(&node(", remap: [{from: a, to: ''}]")).unwrap_err();
+        assert!(e.to_string().contains("both names"), "{e}");
         let e = LaunchFile::parse(&node(", on_exit: restart")).unwrap_err();
         assert!(e.to_string().contains("on_exit"), "{e}");
         let e = LaunchFile::parse(&node(", param: [{name: x, value: $(env HOME)}]")).unwrap_err();
@@ -1011,23 +1050,46 @@ mod tests {
 
     #[test]
     fn switches_numbers_and_per_node_changes() {
-        let text = "launch:\n  - node:\n      {pkg: p, exec: e, name: n, param: \
+        let text = "launch:\n  - node:\n      {pkg: p, exec: e, name: n, namespace: /a/b, param: \
                     [{name: lockstep, value: true}, {name: quiet, value: false}, \
-                    {name: rate_hz, value: 2.5}, {name: n, value: 3}]}\n";
+                    {name: rate_hz, value: 2.5}, {name: n, value: 3}], \
+                    remap: [{from: robot/cmd_move, to: /cmd}]}\n";
         let mut plan = LaunchFile::parse(text).unwrap().plan(&[]).unwrap();
+        let ros = |rest: &[&'static str]| {
+            let mut v = vec!["--ros-args", "-r", "__node:=n", "-r", "__ns:=/a/b"];
+            v.extend(rest);
+            v.push("-r");
+            v.push("robot/cmd_move:=/cmd");
+            v
+        };
         assert_eq!(
             plan.node("n").unwrap().argv(),
-            ["--lockstep", "--rate-hz", "2.5", "--n", "3"]
+            ros(&[
+                "-p",
+                "lockstep:=true",
+                "-p",
+                "quiet:=false",
+                "-p",
+                "rate_hz:=2.5",
+                "-p",
+                "n:=3"
+            ])
         );
         plan.node_mut("n")
             .unwrap()
             .set_param("n", "4")
             .remove_param("lockstep")
             .args(&["--extra"]);
-        assert_eq!(
-            plan.node("n").unwrap().argv(),
-            ["--rate-hz", "2.5", "--n", "4", "--extra"]
-        );
+        let mut want = vec!["--extra"];
+        want.extend(ros(&[
+            "-p",
+            "quiet:=false",
+            "-p",
+            "rate_hz:=2.5",
+            "-p",
+            "n:=4",
+        ]));
+        assert_eq!(plan.node("n").unwrap().argv(), want);
         assert!(plan.clone().only(&["nope"]).is_err());
         let e = plan
             .check_executables(Path::new("/nonexistent"))
