@@ -33,8 +33,8 @@ impl Stack {
     pub fn new(test: &str, domain: u16) -> Stack {
         require_loopback_only();
         assert!(
-            (31..=49).contains(&domain),
-            "rclpy tests use ROS domains 31..49"
+            (31..=49).contains(&domain) || (120..=129).contains(&domain),
+            "rclpy tests use ROS domains 31..49 and 120..129"
         );
         Stack {
             domain,
