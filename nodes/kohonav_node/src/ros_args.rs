@@ -219,6 +219,9 @@ impl ParamValue {
 pub struct Param {
     pub name: String,
     pub value: ParamValue,
+    /// What an option with a value gets: the value's text, but a boolean word as written
+    /// (`sensor_noise:=off` is `--sensor-noise=off`, not `false`).
+    pub text: String,
     /// From a file key with a wildcard (`/**`, `/*/sim`): meant for many nodes, so a node
     /// without this parameter skips it (as rclcpp ignores overrides it does not declare).
     pub shared: bool,
@@ -268,7 +271,7 @@ pub struct RosArgs {
     /// Every `-r` rule in order (`__node`, `__ns` and topic rules); the first match wins.
     pub remaps: Vec<Remap>,
     /// `-p` in order; a later one wins.
-    pub params: Vec<(String, ParamValue)>,
+    pub params: Vec<Param>,
     /// `--params-file` in order, applied before every `-p`.
     pub params_files: Vec<PathBuf>,
     /// `--log-level LEVEL`.
@@ -394,8 +397,8 @@ fn parse_remap(arg: &str) -> Result<Remap> {
     Ok(rule)
 }
 
-fn parse_param(arg: &str) -> Result<(String, ParamValue)> {
-    let (name, value) = arg
+fn parse_param(arg: &str) -> Result<Param> {
+    let (name, value_text) = arg
         .split_once(":=")
         .ok_or_else(|| malformed("-p", arg, "expected name:=value"))?;
     if name.is_empty()
@@ -409,8 +412,18 @@ fn parse_param(arg: &str) -> Result<(String, ParamValue)> {
             format!("'{name}' is not a parameter name"),
         ));
     }
-    let value = ParamValue::from_arg(value).map_err(|why| malformed("-p", arg, why))?;
-    Ok((name.to_string(), value))
+    let value = ParamValue::from_arg(value_text).map_err(|why| malformed("-p", arg, why))?;
+    let written = value_text.trim();
+    let text = match value {
+        ParamValue::Bool(_) if bool_word(written).is_some() => written.to_string(),
+        ref v => v.text(),
+    };
+    Ok(Param {
+        name: name.to_string(),
+        value,
+        text,
+        shared: false,
+    })
 }
 
 impl RosArgs {
@@ -505,11 +518,7 @@ impl RosArgs {
                 std::fs::read_to_string(path).map_err(|e| params_file(path, e.to_string()))?;
             all.extend(params_for(&text, fqn).map_err(|why| params_file(path, why))?);
         }
-        all.extend(self.params.iter().map(|(name, value)| Param {
-            name: name.clone(),
-            value: value.clone(),
-            shared: false,
-        }));
+        all.extend(self.params.iter().cloned());
         let mut out: Vec<Param> = Vec::new();
         for p in all {
             out.retain(|q| q.name != p.name);
@@ -620,9 +629,14 @@ fn params(
             params(v, &name, node, out)?;
         } else {
             let value = ParamValue::from_yaml(v).map_err(|why| format!("{node}: {name}: {why}"))?;
+            let text = match v {
+                Value::String(s) => s.clone(),
+                _ => value.text(),
+            };
             out.push(Param {
                 name,
                 value,
+                text,
                 shared: node.contains('*'),
             });
         }
@@ -739,13 +753,24 @@ mod tests {
                 }
             ]
         );
+        let p: Vec<(&str, &ParamValue, &str)> = a
+            .params
+            .iter()
+            .map(|p| (p.name.as_str(), &p.value, p.text.as_str()))
+            .collect();
         assert_eq!(
-            a.params,
+            p,
             [
-                ("seed".to_string(), ParamValue::Int(3)),
-                ("policy".to_string(), ParamValue::String("lion".into()))
+                ("seed", &ParamValue::Int(3), "3"),
+                ("policy", &ParamValue::String("lion".into()), "lion")
             ]
         );
+        let off = &ros(&["-p", "noise:=off", "-p", "n:=0x10"]).unwrap().params;
+        assert_eq!(
+            (&off[0].value, off[0].text.as_str()),
+            (&ParamValue::Bool(false), "off")
+        );
+        assert_eq!(off[1].text, "16");
         assert_eq!(a.params_files, [PathBuf::from("f.yaml")]);
         assert_eq!(a.log_level_for("r1.ctl"), Some(LevelFilter::Warn));
         assert_eq!(a.log_level_for("other"), Some(LevelFilter::Debug));

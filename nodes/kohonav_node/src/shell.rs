@@ -132,6 +132,7 @@ pub fn try_parse_from<A: NodeArgs>(
     for ros_args::Param {
         name: param,
         value,
+        text,
         shared,
     } in ros.parameters(&fqn)?
     {
@@ -163,7 +164,6 @@ pub fn try_parse_from<A: NodeArgs>(
         };
         let long = arg.get_long().unwrap_or_default();
         let id = arg.get_id().as_str().to_string();
-        let text = value.text();
         let bad = |why: &str| ParseError::Param(format!("parameter {param}:={text}: {why}"));
         match arg.get_action() {
             ArgAction::SetTrue => match value {
@@ -177,7 +177,7 @@ pub fn try_parse_from<A: NodeArgs>(
             },
             ArgAction::Set => match value {
                 ParamValue::Array(_) => return Err(bad("it takes one value, not a list")),
-                v => extra.push(format!("--{long}={}", v.text()).into()),
+                _ => extra.push(format!("--{long}={text}").into()),
             },
             ArgAction::Append => {
                 if on_command_line(&id) {
@@ -186,11 +186,11 @@ pub fn try_parse_from<A: NodeArgs>(
                     )));
                 }
                 let items = match value {
-                    ParamValue::Array(items) => items,
-                    v => vec![v],
+                    ParamValue::Array(items) => items.iter().map(ParamValue::text).collect(),
+                    _ => vec![text.clone()],
                 };
-                for v in items {
-                    extra.push(format!("--{long}={}", v.text()).into());
+                for item in items {
+                    extra.push(format!("--{long}={item}").into());
                 }
             }
             _ => return Err(bad("this option cannot be set as a parameter")),
@@ -560,6 +560,9 @@ mod tests {
         assert!(!a.lockstep, "false turns off the command line's switch");
         let a = parse_args(&["--out", "o", "--ros-args", "-p", "lockstep:=off"]).unwrap();
         assert!(!a.lockstep);
+        // A value option gets a boolean word as written, a number as rcl reads it.
+        let a = parse_args(&["--ros-args", "-p", "out:=off", "-p", "seed:=0x10"]).unwrap();
+        assert_eq!((a.out.to_str(), a.seed), (Some("off"), 16));
         assert_eq!(a.dds.ros, RosSettings::default());
     }
 
