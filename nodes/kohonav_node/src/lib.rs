@@ -22,8 +22,11 @@
 //!   (kohonav_bag's, re-exported).
 //! * [`params`]: every option of a node as a described, read-only ROS parameter, and the
 //!   parameter services that serve them.
-//! * [`shell`]: what every node does around its own loop (start-up, signals, exit status,
-//!   stop reasons, the summary, the shared option checks).
+//! * [`shell`]: what every node does around its own loop (the command line with its
+//!   `--ros-args`, start-up, signals, exit status, stop reasons, the summary, the shared
+//!   option checks).
+//! * [`ros_args`]: `--ros-args` as rcl reads them (remaps, parameters, parameter files, log
+//!   level, enclave), pure.
 
 pub mod beacons;
 pub mod dds;
@@ -36,6 +39,7 @@ pub mod params;
 pub mod qos;
 pub mod qos_watch;
 mod renewing;
+pub mod ros_args;
 pub mod rosout;
 pub mod shell;
 pub mod shutdown;

@@ -106,6 +106,12 @@ pub struct Args {
     pub queue_mib: usize,
 }
 
+impl kohonav_node::shell::NodeArgs for Args {
+    fn dds_mut(&mut self) -> &mut DdsArgs {
+        &mut self.dds
+    }
+}
+
 impl Config {
     /// The configuration the command line gives (its defaults are clap's).
     pub fn from_args(args: Args) -> anyhow::Result<Config> {
@@ -314,10 +320,12 @@ pub async fn run(config: Config, shutdown: Shutdown) -> anyhow::Result<Report> {
     config.dds.validate()?;
     let ns = config.dds.namespace.as_str().to_owned();
     let specs = select_topics(&config.topics)?;
+    let node = config.dds.node_name(kohonav_node::topics::NODE_RECORDER);
     let bag_topics: Vec<BagTopic> = specs
         .iter()
         .map(|s| BagTopic {
-            name: format!("{ns}{}", s.path),
+            // Namespace and --ros-args remaps applied: recorded under the name on DDS.
+            name: config.dds.topic_name(node, s.path),
             spec: *s,
         })
         .collect();

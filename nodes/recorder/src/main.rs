@@ -58,7 +58,7 @@ fn main() -> ExitCode {
     }
     shell::main(
         BINARY,
-        Config::from_args(Args::parse()),
+        Config::from_args(shell::parse::<Args>(kohonav_node::topics::NODE_RECORDER)),
         kohonav_recorder::run,
     )
 }

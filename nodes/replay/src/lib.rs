@@ -110,6 +110,12 @@ pub enum ReaderWait {
     AtLeast { n: usize, timeout: Duration },
 }
 
+impl kohonav_node::shell::NodeArgs for Args {
+    fn dds_mut(&mut self) -> &mut DdsArgs {
+        &mut self.dds
+    }
+}
+
 #[derive(Debug, Clone)]
 pub struct Config {
     pub dds: DdsConfig,
