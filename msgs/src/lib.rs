@@ -39,6 +39,10 @@ pub trait RosMessage: Serialize + DeserializeOwned {
     /// The type's own `.msg` text, byte for byte as installed in
     /// `share/<package>/msg/<Name>.msg`.
     const DEFINITION: &'static str;
+    /// The REP-2011 type hash (`RIHS01_` and 64 hex digits) as ROS 2 Kilted computes it: the
+    /// `type_hashes` entry of `share/<package>/msg/<Name>.json`. Every endpoint of the type
+    /// announces it in discovery, as rmw does, and rosbag2 writes it into a bag's metadata.
+    const TYPE_HASH: &'static str;
 
     /// The complete `ros2msg` schema: [`Self::DEFINITION`] followed by every
     /// type it depends on, as rosbag2 writes it into an MCAP schema record.
@@ -46,12 +50,13 @@ pub trait RosMessage: Serialize + DeserializeOwned {
 }
 
 macro_rules! ros_message {
-    ($ty:ty, $pkg:literal, $name:literal, $file:literal) => {
+    ($ty:ty, $pkg:literal, $name:literal, $file:literal, $hash:literal) => {
         impl $crate::RosMessage for $ty {
             const PACKAGE: &'static str = $pkg;
             const NAME: &'static str = $name;
             const TYPE_NAME: &'static str = concat!($pkg, "/msg/", $name);
             const DEFINITION: &'static str = include_str!($file);
+            const TYPE_HASH: &'static str = $hash;
 
             fn schema_text() -> &'static str {
                 static TEXT: std::sync::OnceLock<String> = std::sync::OnceLock::new();
@@ -82,7 +87,8 @@ pub mod builtin_interfaces {
         Time,
         "builtin_interfaces",
         "Time",
-        "../ros_std/builtin_interfaces/msg/Time.msg"
+        "../ros_std/builtin_interfaces/msg/Time.msg",
+        "RIHS01_b106235e25a4c5ed35098aa0a61a3ee9c9b18d197f398b0e4206cea9acf9c197"
     );
 
     impl Time {
@@ -124,7 +130,8 @@ pub mod std_msgs {
         Header,
         "std_msgs",
         "Header",
-        "../ros_std/std_msgs/msg/Header.msg"
+        "../ros_std/std_msgs/msg/Header.msg",
+        "RIHS01_f49fb3ae2cf070f793645ff749683ac6b06203e41c891e17701b1cb597ce6a01"
     );
 
     impl Header {
@@ -153,7 +160,8 @@ pub mod geometry_msgs {
         Point,
         "geometry_msgs",
         "Point",
-        "../ros_std/geometry_msgs/msg/Point.msg"
+        "../ros_std/geometry_msgs/msg/Point.msg",
+        "RIHS01_6963084842a9b04494d6b2941d11444708d892da2f4b09843b9c43f42a7f6881"
     );
 
     /// `geometry_msgs/msg/Quaternion`. The default is the identity rotation
@@ -169,7 +177,8 @@ pub mod geometry_msgs {
         Quaternion,
         "geometry_msgs",
         "Quaternion",
-        "../ros_std/geometry_msgs/msg/Quaternion.msg"
+        "../ros_std/geometry_msgs/msg/Quaternion.msg",
+        "RIHS01_8a765f66778c8ff7c8ab94afcc590a2ed5325a1d9a076ffff38fbce36f458684"
     );
 
     impl Default for Quaternion {
@@ -208,7 +217,8 @@ pub mod geometry_msgs {
         Pose,
         "geometry_msgs",
         "Pose",
-        "../ros_std/geometry_msgs/msg/Pose.msg"
+        "../ros_std/geometry_msgs/msg/Pose.msg",
+        "RIHS01_d501954e9476cea2996984e812054b68026ae0bfae789d9a10b23daf35cc90fa"
     );
 
     /// `geometry_msgs/msg/PoseStamped`.
@@ -221,7 +231,8 @@ pub mod geometry_msgs {
         PoseStamped,
         "geometry_msgs",
         "PoseStamped",
-        "../ros_std/geometry_msgs/msg/PoseStamped.msg"
+        "../ros_std/geometry_msgs/msg/PoseStamped.msg",
+        "RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8"
     );
 
     /// `geometry_msgs/msg/PoseArray`.
@@ -234,7 +245,8 @@ pub mod geometry_msgs {
         PoseArray,
         "geometry_msgs",
         "PoseArray",
-        "../ros_std/geometry_msgs/msg/PoseArray.msg"
+        "../ros_std/geometry_msgs/msg/PoseArray.msg",
+        "RIHS01_af0cc36d190e104d546d168d6b39df04fa4b4ccecf59cb4c9ed328d3d5004aa0"
     );
 }
 
@@ -262,7 +274,8 @@ pub mod nav_msgs {
         MapMetaData,
         "nav_msgs",
         "MapMetaData",
-        "../ros_std/nav_msgs/msg/MapMetaData.msg"
+        "../ros_std/nav_msgs/msg/MapMetaData.msg",
+        "RIHS01_2772d4b2000ef2b35dbaeb80fd3946c1369f817fb4f75677d916d27c17d763c8"
     );
 
     /// `nav_msgs/msg/OccupancyGrid`.
@@ -278,7 +291,8 @@ pub mod nav_msgs {
         OccupancyGrid,
         "nav_msgs",
         "OccupancyGrid",
-        "../ros_std/nav_msgs/msg/OccupancyGrid.msg"
+        "../ros_std/nav_msgs/msg/OccupancyGrid.msg",
+        "RIHS01_8d348150c12913a31ee0ec170fbf25089e4745d17035792a1ba94d6f0bc0cfc7"
     );
 }
 
@@ -305,7 +319,8 @@ ros_message!(
     SensorReading,
     "kohonav_msgs",
     "SensorReading",
-    "../msg/SensorReading.msg"
+    "../msg/SensorReading.msg",
+    "RIHS01_6faeb5ad90d18a93fe59cae2017c6060d4836276825392badf9c12e5e3e06d5a"
 );
 
 impl SensorReading {
@@ -362,7 +377,13 @@ pub struct Move {
     /// [`Self::LEFT`], [`Self::AHEAD`] or [`Self::RIGHT`].
     pub r#move: u8,
 }
-ros_message!(Move, "kohonav_msgs", "Move", "../msg/Move.msg");
+ros_message!(
+    Move,
+    "kohonav_msgs",
+    "Move",
+    "../msg/Move.msg",
+    "RIHS01_7173af349d702328d7fe2fc31e05e4cfa94e9a42a48f8647f44e5768008d8ea5"
+);
 
 impl Move {
     /// Turn 45° to the left, in place.
@@ -385,7 +406,13 @@ pub struct Outcome {
     /// cannot know.
     pub targets_remaining: i32,
 }
-ros_message!(Outcome, "kohonav_msgs", "Outcome", "../msg/Outcome.msg");
+ros_message!(
+    Outcome,
+    "kohonav_msgs",
+    "Outcome",
+    "../msg/Outcome.msg",
+    "RIHS01_415ce19fa645bc6bfa8ab8f4f164486068679071d5ad270365cccd5d04c2f652"
+);
 
 impl Outcome {
     pub const NOTHING: u8 = 0;
@@ -406,7 +433,13 @@ pub struct Beacon {
     /// Human-readable explanation; may be empty.
     pub detail: String,
 }
-ros_message!(Beacon, "kohonav_msgs", "Beacon", "../msg/Beacon.msg");
+ros_message!(
+    Beacon,
+    "kohonav_msgs",
+    "Beacon",
+    "../msg/Beacon.msg",
+    "RIHS01_80d24ba68ba47a7b70bb9d7d50b463ef780edaa098d040927ed3b1932f8bdc81"
+);
 
 impl Beacon {
     pub const MISSION_COMPLETE: u8 = 0;

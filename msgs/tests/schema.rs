@@ -35,6 +35,14 @@ fn check<T: RosMessage>(deps: &[&str]) {
     assert_eq!(text, schema::full_text(T::TYPE_NAME).unwrap());
     assert!(text.starts_with(T::DEFINITION), "{}", T::TYPE_NAME);
     assert_eq!(dependencies(text), deps, "{}", T::TYPE_NAME);
+    // A REP-2011 hash: "RIHS01_" and 64 lowercase hex digits (rmw_dds_common parses no other).
+    let hex = T::TYPE_HASH.strip_prefix("RIHS01_").unwrap_or_default();
+    assert!(
+        hex.len() == 64 && hex.bytes().all(|b| matches!(b, b'0'..=b'9' | b'a'..=b'f')),
+        "{}: {}",
+        T::TYPE_NAME,
+        T::TYPE_HASH
+    );
 
     // Each dependency appears once, after "\n" + 80 '=' + "\n", named
     // pkg/Name (no /msg/), and followed by its own definition verbatim.

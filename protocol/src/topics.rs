@@ -50,9 +50,9 @@ pub struct TopicSpec {
     /// Full ROS type name, e.g. `kohonav_msgs/msg/SensorReading`.
     pub type_name: &'static str,
     pub qos: QosClass,
-    /// REP-2011 type description hash (RIHS01) of the type as ROS 2 Kilted builds it. The
-    /// values are those of `share/<pkg>/msg/<Name>.json` in the ROS venv; tests/py/read_bag.py
-    /// checks them against those files.
+    /// REP-2011 type description hash (RIHS01) of the type as ROS 2 Kilted builds it
+    /// ([`RosMessage::TYPE_HASH`]). The values are those of `share/<pkg>/msg/<Name>.json` in
+    /// the ROS venv; tests/py/read_bag.py checks them against those files.
     pub type_hash: &'static str,
     /// The ros2msg schema text (rosbag2 style, dependencies appended).
     pub schema: fn() -> &'static str,
@@ -62,14 +62,14 @@ pub struct TopicSpec {
 }
 
 impl TopicSpec {
-    const fn of<T: Stamped>(path: &'static str, qos: QosClass, type_hash: &'static str) -> Self {
+    const fn of<T: Stamped>(path: &'static str, qos: QosClass) -> Self {
         TopicSpec {
             path,
             package: T::PACKAGE,
             name: T::NAME,
             type_name: T::TYPE_NAME,
             qos,
-            type_hash,
+            type_hash: T::TYPE_HASH,
             schema: T::schema_text,
             decode_stamp: decode_stamp::<T>,
         }
@@ -108,29 +108,19 @@ fn decode_stamp<T: Stamped>(bytes: &[u8]) -> Result<i64, kohonav_msgs::Error> {
     kohonav_msgs::decode::<T>(bytes).map(|m| m.header().stamp.as_nanos())
 }
 
-const H_SENSOR: &str = "RIHS01_6faeb5ad90d18a93fe59cae2017c6060d4836276825392badf9c12e5e3e06d5a";
-const H_OUTCOME: &str = "RIHS01_415ce19fa645bc6bfa8ab8f4f164486068679071d5ad270365cccd5d04c2f652";
-const H_MOVE: &str = "RIHS01_7173af349d702328d7fe2fc31e05e4cfa94e9a42a48f8647f44e5768008d8ea5";
-const H_BEACON: &str = "RIHS01_80d24ba68ba47a7b70bb9d7d50b463ef780edaa098d040927ed3b1932f8bdc81";
-const H_GRID: &str = "RIHS01_8d348150c12913a31ee0ec170fbf25089e4745d17035792a1ba94d6f0bc0cfc7";
-const H_POSE_ARRAY: &str =
-    "RIHS01_af0cc36d190e104d546d168d6b39df04fa4b4ccecf59cb4c9ed328d3d5004aa0";
-const H_POSE_STAMPED: &str =
-    "RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8";
-
 use QosClass::{Latched, Step};
 
 /// Every topic of the protocol, in the order the recorder lists them.
 pub const ALL: [TopicSpec; 9] = [
-    TopicSpec::of::<SensorReading>(SENSOR_LEFT, Step, H_SENSOR),
-    TopicSpec::of::<SensorReading>(SENSOR_AHEAD, Step, H_SENSOR),
-    TopicSpec::of::<SensorReading>(SENSOR_RIGHT, Step, H_SENSOR),
-    TopicSpec::of::<Outcome>(OUTCOME, Step, H_OUTCOME),
-    TopicSpec::of::<Move>(CMD_MOVE, Step, H_MOVE),
-    TopicSpec::of::<Beacon>(BEACON, Latched, H_BEACON),
-    TopicSpec::of::<OccupancyGrid>(MAP, Latched, H_GRID),
-    TopicSpec::of::<PoseArray>(TARGETS, Latched, H_POSE_ARRAY),
-    TopicSpec::of::<PoseStamped>(POSE, Step, H_POSE_STAMPED),
+    TopicSpec::of::<SensorReading>(SENSOR_LEFT, Step),
+    TopicSpec::of::<SensorReading>(SENSOR_AHEAD, Step),
+    TopicSpec::of::<SensorReading>(SENSOR_RIGHT, Step),
+    TopicSpec::of::<Outcome>(OUTCOME, Step),
+    TopicSpec::of::<Move>(CMD_MOVE, Step),
+    TopicSpec::of::<Beacon>(BEACON, Latched),
+    TopicSpec::of::<OccupancyGrid>(MAP, Latched),
+    TopicSpec::of::<PoseArray>(TARGETS, Latched),
+    TopicSpec::of::<PoseStamped>(POSE, Step),
 ];
 
 /// The spec of a topic named without namespace (`/robot/pose` or `robot/pose`).
