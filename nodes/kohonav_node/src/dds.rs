@@ -209,6 +209,13 @@ pub fn read_only_parameters(
     }))
 }
 
+/// `T`'s ROS type with its REP-2011 hash: every publisher and subscription of a topic made
+/// with it announces `typehash=<hash>;` in its discovery USER_DATA, as rmw does, so ROS 2's
+/// endpoint info (`ros2 topic info -v`, rclpy's `get_publishers_info_by_topic`) shows the hash.
+pub fn type_name<T: RosMessage>() -> MessageTypeName {
+    MessageTypeName::new(T::PACKAGE, T::NAME).with_type_hash(T::TYPE_HASH)
+}
+
 /// A node with its spinner running (discovery, ROS graph, parameter services), and the
 /// teardown of the spike: drop every publisher and subscription first, then call
 /// [`RosNode::shutdown`], which drops the node (that stops the spinner), waits for the
@@ -287,9 +294,7 @@ impl RosNode {
             name: full.clone(),
             reason: e.to_string(),
         })?;
-        Ok(self
-            .node
-            .create_topic(&name, MessageTypeName::new(T::PACKAGE, T::NAME), qos)?)
+        Ok(self.node.create_topic(&name, type_name::<T>(), qos)?)
     }
 
     /// A publisher on protocol topic `path` (namespace applied) with exactly `qos`.

@@ -635,7 +635,12 @@ fn subscribe(
         };
         let name = Name::parse(&t.name).map_err(|e| anyhow!("topic name {}: {e:?}", t.name))?;
         let topic = node
-            .create_topic(&name, MessageTypeName::new(spec.package, spec.name), &qos)
+            .create_topic(
+                &name,
+                // With the hash, as every kohonav endpoint announces it in discovery.
+                MessageTypeName::new(spec.package, spec.name).with_type_hash(spec.type_hash),
+                &qos,
+            )
             .map_err(|e| anyhow!("cannot create topic {}: {e:?}", t.name))?;
         subs.push(
             node.create_subscription::<RawSample>(&topic, Some(qos))

@@ -25,7 +25,7 @@ use kohonav_msgs::std_msgs::Header;
 use kohonav_msgs::{Beacon, Move, Outcome, RosMessage, SensorReading};
 use kohonav_protocol::beacon::Reason;
 use kohonav_protocol::topics;
-use ros2_client::{MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher};
+use ros2_client::{Name, Node, NodeName, NodeOptions, Publisher};
 use serde::{Serialize, Serializer, ser::SerializeTuple};
 
 #[derive(Parser, Debug)]
@@ -111,7 +111,7 @@ impl Pubs {
         let name = Name::parse(&full).map_err(|e| anyhow::anyhow!("{full}: {e:?}"))?;
         let t = self
             .node
-            .create_topic(&name, MessageTypeName::new(T::PACKAGE, T::NAME), &qos)
+            .create_topic(&name, kohonav_node::dds::type_name::<T>(), &qos)
             .map_err(|e| anyhow::anyhow!("topic {full}: {e:?}"))?;
         self.node
             .create_publisher::<M>(&t, Some(qos))
