@@ -1,6 +1,8 @@
 //! rclpy sees the three Rust nodes in the ROS graph: by name, with every contract topic and its
 //! type (docs/protocol.md, "Names"), per node as publisher or subscriber, and with their
 //! parameter services. What `ros2 node list` / `ros2 node info` / `ros2 topic list -t` show.
+//! And what `ros2 topic info -v` shows: every endpoint with the type hash rclpy gives its own
+//! endpoint of that type, under its node's name, and no `/clock` reader.
 
 #[path = "rclpy_support/mod.rs"]
 mod support;
@@ -181,6 +183,8 @@ fn rclpy_sees_the_three_nodes_their_topics_and_types() {
     }
     assert_eq!(obs["satisfied"], json!(true));
 
+    check_type_hashes_and_owners(&mut st);
+
     // The nodes shut down cleanly on SIGINT (so they leave the graph at once).
     for n in ["controller", "simulator", "recorder"] {
         let status = st
@@ -191,5 +195,126 @@ fn rclpy_sees_the_three_nodes_their_topics_and_types() {
             "{n} exited with {status} on SIGINT\n{}",
             st.logs()
         );
+    }
+}
+
+/// `ros2 topic info -v`: rclpy's endpoint info gives every endpoint of the three nodes the
+/// RIHS01 hash rclpy gives its own endpoint of the type (read from the discovery USER_DATA, as
+/// rmw_fastrtps announces it), which is also the hash of kohonav's topic table (the bags'); the
+/// ros2-client endpoints (/rosout, /parameter_events) carry theirs too. Every endpoint of the
+/// graph belongs to a named node, and without use_sim_time nothing subscribes to /clock.
+fn check_type_hashes_and_owners(st: &mut Stack) {
+    let mut expected = Vec::new();
+    for (node, publishes, subscribes) in expectations() {
+        for (kind, endpoints) in [("publisher", publishes), ("subscription", subscribes)] {
+            for (topic, ty) in endpoints {
+                expected.push(json!({"topic": topic, "type": ty, "kind": kind, "node": node}));
+            }
+        }
+    }
+    let (status, obs) = st.run_py(
+        "hash_probe",
+        "hash_probe.py",
+        &[
+            "--expect",
+            &Value::Array(expected).to_string(),
+            "--timeout",
+            "20",
+        ],
+        Duration::from_secs(40),
+    );
+    assert!(
+        status.success(),
+        "hash_probe failed: {status}\n{}",
+        st.logs()
+    );
+    assert_eq!(obs["satisfied"], json!(true), "{obs}");
+
+    let own = |ty: &str| -> String {
+        let mine = &obs["own"][ty];
+        let h = mine["publisher"].as_str().unwrap_or_default().to_string();
+        assert!(h.starts_with("RIHS01_"), "rclpy's own {ty} hash: {mine}");
+        if let Some(sub) = mine.get("subscription") {
+            assert_eq!(sub.as_str(), Some(h.as_str()), "{ty}: {mine}");
+        }
+        h
+    };
+    let ours = ["/simulator", "/controller", "/recorder"];
+    let endpoints_of = |topic: &str| -> Vec<Value> {
+        obs["endpoints"][topic]
+            .as_array()
+            .cloned()
+            .unwrap_or_default()
+            .into_iter()
+            .filter(|e| ours.contains(&e["node"].as_str().unwrap_or_default()))
+            .collect()
+    };
+
+    let mut checked = 0;
+    for spec in &kohonav_protocol::topics::ALL {
+        let want = own(spec.type_name);
+        assert_eq!(
+            want, spec.type_hash,
+            "rclpy and the topic table, {}",
+            spec.type_name
+        );
+        let seen = endpoints_of(spec.path);
+        assert!(
+            !seen.is_empty(),
+            "no kohonav endpoint on {}: {obs}",
+            spec.path
+        );
+        for e in seen {
+            assert_eq!(e["type"], json!(spec.type_name), "{}: {e}", spec.path);
+            assert_eq!(e["hash"], json!(want), "type hash of {}: {e}", spec.path);
+            checked += 1;
+        }
+    }
+    // At least the contract's (satisfied above); a node may also raise a beacon.
+    let wanted: usize = expectations()
+        .iter()
+        .map(|(_, p, s)| p.len() + s.len())
+        .sum();
+    assert!(
+        checked >= wanted,
+        "{checked} endpoints checked, want {wanted}"
+    );
+
+    // ros2-client's own topics: every node publishes /rosout and /parameter_events.
+    for (topic, ty) in [
+        ("/rosout", "rcl_interfaces/msg/Log"),
+        ("/parameter_events", "rcl_interfaces/msg/ParameterEvent"),
+    ] {
+        let want = own(ty);
+        let publishers: Vec<Value> = endpoints_of(topic)
+            .into_iter()
+            .filter(|e| e["kind"] == "publisher")
+            .collect();
+        assert_eq!(publishers.len(), ours.len(), "{topic}: {publishers:?}");
+        for e in publishers {
+            assert_eq!(e["hash"], json!(want), "type hash on {topic}: {e}");
+        }
+    }
+
+    // A clean graph: no nameless node, no endpoint without a node, no /clock reader.
+    let nodes = obs["nodes"].as_array().unwrap();
+    assert!(
+        !nodes
+            .iter()
+            .any(|n| n.as_str().unwrap().contains("_NODE_NAME_UNKNOWN_")),
+        "{nodes:?}"
+    );
+    for (topic, endpoints) in obs["endpoints"].as_object().unwrap() {
+        for e in endpoints.as_array().unwrap() {
+            let node = e["node"].as_str().unwrap();
+            assert!(
+                !node.contains("_NODE_NAME_UNKNOWN_"),
+                "{topic}: an endpoint of no node: {e}"
+            );
+            assert!(
+                !(topic == "/clock" || e["type"] == "builtin_interfaces/msg/Time"),
+                "{topic}: {e}"
+            );
+        }
     }
 }
