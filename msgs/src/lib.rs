@@ -39,6 +39,10 @@ pub trait RosMessage: Serialize + DeserializeOwned {
     /// The type's own `.msg` text, byte for byte as installed in
     /// `share/<package>/msg/<Name>.msg`.
     const DEFINITION: &'static str;
+    /// The REP-2011 type hash (`RIHS01_` and 64 hex digits) as ROS 2 Kilted computes it: the
+    /// `type_hashes` entry of `share/<package>/msg/<Name>.json`. Every endpoint of the type
+    /// announces it in discovery, as rmw does, and rosbag2 writes it into a bag's metadata.
+    const TYPE_HASH: &'static str;
 
     /// The complete `ros2msg` schema: [`Self::DEFINITION`] followed by every
     /// type it depends on, as rosbag2 writes it into an MCAP schema record.
@@ -46,12 +50,13 @@ pub trait RosMessage: Serialize + DeserializeOwned {
 }
 
 macro_rules! ros_message {
-    ($ty:ty, $pkg:literal, $name:literal, $file:literal) => {
+    ($ty:ty, $pkg:literal, $name:literal, $file:literal, $hash:literal) => {
         impl $crate::RosMessage for $ty {
             const PACKAGE: &'static str = $pkg;
             const NAME: &'static str = $name;
             const TYPE_NAME: &'static str = concat!($pkg, "/msg/", $name);
             const DEFINITION: &'static str = include_str!($file);
+            const TYPE_HASH: &'static str = $hash;
 
             fn schema_text() -> &'static str {
                 static TEXT: std::sync::OnceLock<String> = std::sync::OnceLock::new();
@@ -82,7 +87,8 @@ pub mod builtin_interfaces {
         Time,
         "builtin_interfaces",
         "Time",
-        "../ros_std/builtin_interfaces/msg/Time.msg"
+        "../ros_std/builtin_interfaces/msg/Time.msg",
+        "RIHS01_b106235e25a4c5ed35098aa0a61a3ee9c9b18d197f398b0e4206cea9acf9c197"
     );
 
     impl Time {
@@ -122,7 +128,8 @@ pub mod builtin_interfaces {
         Duration,
         "builtin_interfaces",
         "Duration",
-        "../ros_std/builtin_interfaces/msg/Duration.msg"
+        "../ros_std/builtin_interfaces/msg/Duration.msg",
+        "RIHS01_e8d009f659816f758b75334ee1a9ca5b5c0b859843261f14c7f937349599d93b"
     );
 }
 
@@ -141,7 +148,8 @@ pub mod std_msgs {
         Header,
         "std_msgs",
         "Header",
-        "../ros_std/std_msgs/msg/Header.msg"
+        "../ros_std/std_msgs/msg/Header.msg",
+        "RIHS01_f49fb3ae2cf070f793645ff749683ac6b06203e41c891e17701b1cb597ce6a01"
     );
 
     impl Header {
@@ -165,7 +173,8 @@ pub mod std_msgs {
         ColorRGBA,
         "std_msgs",
         "ColorRGBA",
-        "../ros_std/std_msgs/msg/ColorRGBA.msg"
+        "../ros_std/std_msgs/msg/ColorRGBA.msg",
+        "RIHS01_77a7a5b9ae477306097665106e0413ba74440245b1f3d0c6d6405fe5c7813fe8"
     );
 
     impl ColorRGBA {
@@ -191,7 +200,8 @@ pub mod geometry_msgs {
         Point,
         "geometry_msgs",
         "Point",
-        "../ros_std/geometry_msgs/msg/Point.msg"
+        "../ros_std/geometry_msgs/msg/Point.msg",
+        "RIHS01_6963084842a9b04494d6b2941d11444708d892da2f4b09843b9c43f42a7f6881"
     );
 
     /// `geometry_msgs/msg/Quaternion`. The default is the identity rotation
@@ -207,7 +217,8 @@ pub mod geometry_msgs {
         Quaternion,
         "geometry_msgs",
         "Quaternion",
-        "../ros_std/geometry_msgs/msg/Quaternion.msg"
+        "../ros_std/geometry_msgs/msg/Quaternion.msg",
+        "RIHS01_8a765f66778c8ff7c8ab94afcc590a2ed5325a1d9a076ffff38fbce36f458684"
     );
 
     impl Default for Quaternion {
@@ -246,7 +257,8 @@ pub mod geometry_msgs {
         Pose,
         "geometry_msgs",
         "Pose",
-        "../ros_std/geometry_msgs/msg/Pose.msg"
+        "../ros_std/geometry_msgs/msg/Pose.msg",
+        "RIHS01_d501954e9476cea2996984e812054b68026ae0bfae789d9a10b23daf35cc90fa"
     );
 
     /// `geometry_msgs/msg/PoseStamped`.
@@ -259,7 +271,8 @@ pub mod geometry_msgs {
         PoseStamped,
         "geometry_msgs",
         "PoseStamped",
-        "../ros_std/geometry_msgs/msg/PoseStamped.msg"
+        "../ros_std/geometry_msgs/msg/PoseStamped.msg",
+        "RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8"
     );
 
     /// `geometry_msgs/msg/PoseArray`.
@@ -272,7 +285,8 @@ pub mod geometry_msgs {
         PoseArray,
         "geometry_msgs",
         "PoseArray",
-        "../ros_std/geometry_msgs/msg/PoseArray.msg"
+        "../ros_std/geometry_msgs/msg/PoseArray.msg",
+        "RIHS01_af0cc36d190e104d546d168d6b39df04fa4b4ccecf59cb4c9ed328d3d5004aa0"
     );
 
     /// `geometry_msgs/msg/Vector3`.
@@ -286,7 +300,8 @@ pub mod geometry_msgs {
         Vector3,
         "geometry_msgs",
         "Vector3",
-        "../ros_std/geometry_msgs/msg/Vector3.msg"
+        "../ros_std/geometry_msgs/msg/Vector3.msg",
+        "RIHS01_cc12fe83e4c02719f1ce8070bfd14aecd40f75a96696a67a2a1f37f7dbb0765d"
     );
 }
 
@@ -314,7 +329,8 @@ pub mod nav_msgs {
         MapMetaData,
         "nav_msgs",
         "MapMetaData",
-        "../ros_std/nav_msgs/msg/MapMetaData.msg"
+        "../ros_std/nav_msgs/msg/MapMetaData.msg",
+        "RIHS01_2772d4b2000ef2b35dbaeb80fd3946c1369f817fb4f75677d916d27c17d763c8"
     );
 
     /// `nav_msgs/msg/OccupancyGrid`.
@@ -330,7 +346,8 @@ pub mod nav_msgs {
         OccupancyGrid,
         "nav_msgs",
         "OccupancyGrid",
-        "../ros_std/nav_msgs/msg/OccupancyGrid.msg"
+        "../ros_std/nav_msgs/msg/OccupancyGrid.msg",
+        "RIHS01_8d348150c12913a31ee0ec170fbf25089e4745d17035792a1ba94d6f0bc0cfc7"
     );
 }
 
@@ -351,7 +368,8 @@ pub mod sensor_msgs {
         CompressedImage,
         "sensor_msgs",
         "CompressedImage",
-        "../ros_std/sensor_msgs/msg/CompressedImage.msg"
+        "../ros_std/sensor_msgs/msg/CompressedImage.msg",
+        "RIHS01_15640771531571185e2efc8a100baf923961a4d15d5569652e6cb6691e8e371a"
     );
 }
 
@@ -373,7 +391,8 @@ pub mod visualization_msgs {
         UVCoordinate,
         "visualization_msgs",
         "UVCoordinate",
-        "../ros_std/visualization_msgs/msg/UVCoordinate.msg"
+        "../ros_std/visualization_msgs/msg/UVCoordinate.msg",
+        "RIHS01_f27f7ed21fe360c6066944f856b801a0c0d1e94e815b6886444b42d90b196a26"
     );
 
     /// `visualization_msgs/msg/MeshFile`: a mesh sent inside the message.
@@ -386,7 +405,8 @@ pub mod visualization_msgs {
         MeshFile,
         "visualization_msgs",
         "MeshFile",
-        "../ros_std/visualization_msgs/msg/MeshFile.msg"
+        "../ros_std/visualization_msgs/msg/MeshFile.msg",
+        "RIHS01_7710ece15a148fb7c9b546364cfb215bb06098087bd6394fe5b73a493508f8c4"
     );
 
     /// `visualization_msgs/msg/Marker`, every field of the Kilted definition in its order
@@ -422,7 +442,8 @@ pub mod visualization_msgs {
         Marker,
         "visualization_msgs",
         "Marker",
-        "../ros_std/visualization_msgs/msg/Marker.msg"
+        "../ros_std/visualization_msgs/msg/Marker.msg",
+        "RIHS01_45b13ccf791f225962bf74e746f9644518855d783a6f42ba0cc14fde2b4f3ce0"
     );
 
     impl Marker {
@@ -455,7 +476,8 @@ pub mod visualization_msgs {
         MarkerArray,
         "visualization_msgs",
         "MarkerArray",
-        "../ros_std/visualization_msgs/msg/MarkerArray.msg"
+        "../ros_std/visualization_msgs/msg/MarkerArray.msg",
+        "RIHS01_86cb8800b6fb05b5eff1abd7a56f62a5641d3ae9a1c29e78e67e704f1d067dcf"
     );
 }
 
@@ -482,7 +504,8 @@ ros_message!(
     SensorReading,
     "kohonav_msgs",
     "SensorReading",
-    "../msg/SensorReading.msg"
+    "../msg/SensorReading.msg",
+    "RIHS01_6faeb5ad90d18a93fe59cae2017c6060d4836276825392badf9c12e5e3e06d5a"
 );
 
 impl SensorReading {
@@ -539,7 +562,13 @@ pub struct Move {
     /// [`Self::LEFT`], [`Self::AHEAD`] or [`Self::RIGHT`].
     pub r#move: u8,
 }
-ros_message!(Move, "kohonav_msgs", "Move", "../msg/Move.msg");
+ros_message!(
+    Move,
+    "kohonav_msgs",
+    "Move",
+    "../msg/Move.msg",
+    "RIHS01_7173af349d702328d7fe2fc31e05e4cfa94e9a42a48f8647f44e5768008d8ea5"
+);
 
 impl Move {
     /// Turn 45° to the left, in place.
@@ -562,7 +591,13 @@ pub struct Outcome {
     /// cannot know.
     pub targets_remaining: i32,
 }
-ros_message!(Outcome, "kohonav_msgs", "Outcome", "../msg/Outcome.msg");
+ros_message!(
+    Outcome,
+    "kohonav_msgs",
+    "Outcome",
+    "../msg/Outcome.msg",
+    "RIHS01_415ce19fa645bc6bfa8ab8f4f164486068679071d5ad270365cccd5d04c2f652"
+);
 
 impl Outcome {
     pub const NOTHING: u8 = 0;
@@ -583,7 +618,13 @@ pub struct Beacon {
     /// Human-readable explanation; may be empty.
     pub detail: String,
 }
-ros_message!(Beacon, "kohonav_msgs", "Beacon", "../msg/Beacon.msg");
+ros_message!(
+    Beacon,
+    "kohonav_msgs",
+    "Beacon",
+    "../msg/Beacon.msg",
+    "RIHS01_80d24ba68ba47a7b70bb9d7d50b463ef780edaa098d040927ed3b1932f8bdc81"
+);
 
 impl Beacon {
     pub const MISSION_COMPLETE: u8 = 0;
