@@ -12,10 +12,10 @@ use ros2_client::{
 };
 use rustdds::TopicDescription;
 
-use crate::qos_watch::{Kind, QosWatch};
-use crate::rosout::Rosout;
 use crate::params::{self, Parameters};
+use crate::qos_watch::{Kind, QosWatch};
 use crate::ros_args::{self, Remap, RosSettings};
+use crate::rosout::Rosout;
 
 /// Highest ROS 2 domain id (the DDS port formula leaves 0..=232 on Linux).
 pub const MAX_DOMAIN: u16 = 232;
