@@ -17,6 +17,7 @@ const BEACON: &str = "kohonav_msgs/msg/Beacon";
 const POSE: &str = "geometry_msgs/msg/PoseStamped";
 const MAP: &str = "nav_msgs/msg/OccupancyGrid";
 const TARGETS: &str = "geometry_msgs/msg/PoseArray";
+const MARKERS: &str = "visualization_msgs/msg/MarkerArray";
 
 fn sensors() -> Endpoints {
     vec![
@@ -36,6 +37,7 @@ fn contract() -> Endpoints {
         ("/robot/pose", POSE),
         ("/world/map", MAP),
         ("/world/targets", TARGETS),
+        ("/robot/sensor_rays", MARKERS),
     ]);
     all
 }
@@ -60,6 +62,7 @@ fn expectations() -> Vec<(&'static str, Endpoints, Endpoints)> {
         ("/robot/pose", POSE),
         ("/world/map", MAP),
         ("/world/targets", TARGETS),
+        ("/robot/sensor_rays", MARKERS),
     ]);
     let sim_sub = vec![("/robot/cmd_move", MOVE), ("/robot/beacon", BEACON)];
     let ctl_pub = vec![("/robot/cmd_move", MOVE), ("/robot/beacon", BEACON)];
