@@ -3,7 +3,8 @@
 //! (tests/py/bag_markers.py: mcap_ros2 from the bag's schema and rclpy with the installed
 //! visualization_msgs), checked against the bag's own sensor, pose and target messages and, for
 //! step 0, against the markers of the world the simulator draws; `kohonav bag info` lists the
-//! topic. And the Foxglove layout of docs/foxglove, which must name only protocol topics.
+//! topic. The table's type hashes against rclpy's endpoints. And the Foxglove layout of
+//! docs/foxglove, which must name only protocol topics.
 //!
 //! Domain ids 170..179. The DDS test checks first that it runs in a loopback-only network
 //! namespace (launch_scripts/netns.sh).
@@ -155,6 +156,33 @@ fn a_recorded_mission_has_decodable_markers_of_every_step() {
         .unwrap_or_else(|| panic!("bag info does not list {}: {info}", topics::SENSOR_RAYS));
     assert_eq!(listed["type_name"], "visualization_msgs/msg/MarkerArray");
     assert_eq!(listed["count"].as_u64(), Some(count));
+}
+
+/// The hashes of the topic table (MarkerArray's among them) are those rclpy's own endpoints
+/// carry in discovery.
+#[test]
+fn rclpy_reports_the_type_hashes_of_the_topic_table() {
+    kohonav_tests::require_loopback_only();
+    let types: BTreeSet<&str> = topics::ALL.iter().map(|t| t.type_name).collect();
+    let out = Command::new(venv_python())
+        .arg(repo_root().join("tests/py/type_hash.py"))
+        .arg("171")
+        .args(&types)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let line = stdout
+        .lines()
+        .find_map(|l| l.strip_prefix("RESULT "))
+        .unwrap_or_else(|| panic!("{stdout}\n{}", String::from_utf8_lossy(&out.stderr)));
+    let hashes: Value = serde_json::from_str(line).unwrap();
+    for t in &topics::ALL {
+        assert_eq!(
+            hashes[t.type_name], t.type_hash,
+            "{} ({})",
+            t.path, t.type_name
+        );
+    }
 }
 
 /// The topic a Foxglove message path names (`/robot/outcome.step` -> `/robot/outcome`).
