@@ -25,7 +25,7 @@ use kohonav_msgs::nav_msgs::OccupancyGrid;
 use kohonav_msgs::visualization_msgs::MarkerArray;
 use kohonav_msgs::{Beacon, Move, Outcome, RosMessage, SensorReading, decode};
 use kohonav_node::driver::{StepDriver, StepDue};
-use kohonav_node::params::{FloatRange, POSITIVE_SECS, SECS};
+use kohonav_node::params::{FloatRange, IntRange, POSITIVE_SECS, SECS};
 use kohonav_node::shell::{self, secs};
 use kohonav_node::topics::{self, TopicSpec};
 use kohonav_node::{DdsArgs, DdsConfig, Parameters, RosNode, Warnings, shutdown::Shutdown};
@@ -129,6 +129,8 @@ pub struct Config {
     pub lockstep: bool,
     pub move_timeout: Duration,
     pub wait: ReaderWait,
+    /// `--wait-timeout` as given (used by [`ReaderWait::AtLeast`]).
+    pub wait_timeout: Duration,
     pub start_delay: Duration,
     pub summary: Option<PathBuf>,
 }
@@ -181,6 +183,7 @@ impl Config {
             lockstep: args.lockstep,
             move_timeout,
             wait,
+            wait_timeout,
             start_delay: secs("start-delay", args.start_delay)?,
             summary: args.summary,
         })
@@ -210,6 +213,16 @@ impl Config {
                 self.move_timeout.as_secs_f64(),
                 POSITIVE_SECS,
             )
+            .int(
+                "wait_for_subscribers",
+                match self.wait {
+                    ReaderWait::AtLeast { n, .. } => Some(n as u64),
+                    ReaderWait::FirstMatches => None,
+                },
+                IntRange::new(1, i64::MAX),
+            )
+            .double("wait_timeout", self.wait_timeout.as_secs_f64(), SECS)
+            .double("start_delay", self.start_delay.as_secs_f64(), SECS)
             .path("summary", self.summary.as_deref())
     }
 }
@@ -370,8 +383,13 @@ pub async fn run(config: Config, shutdown: Shutdown) -> anyhow::Result<Summary> 
     Ok(summary)
 }
 
-/// The recorded topics this replay publishes.
-fn wanted(config: &Config, spec: &TopicSpec) -> bool {
+/// The recorded topics this replay publishes: those the bag has (a message, or a publisher
+/// the recorder saw), so a bag made before a topic existed does not advertise it.
+fn wanted(config: &Config, bag: &Bag, spec: &TopicSpec) -> bool {
+    let in_bag = |t: &String| spec_of(t).is_some_and(|s| s.path == spec.path);
+    if !bag.offered_qos.keys().any(in_bag) && !bag.records.iter().any(|r| in_bag(&r.topic)) {
+        return false;
+    }
     if !config.topics.is_empty() {
         return config
             .topics
@@ -386,7 +404,7 @@ async fn replay(config: &Config, bag: &Bag, mut shutdown: Shutdown) -> anyhow::R
     let mut node = RosNode::new(&config.dds, topics::NODE_REPLAY, config.parameters())
         .context("creating the replay node")?;
     let mut publishers: BTreeMap<&'static str, AnyPublisher> = BTreeMap::new();
-    for spec in topics::ALL.iter().filter(|s| wanted(config, s)) {
+    for spec in topics::ALL.iter().filter(|s| wanted(config, bag, s)) {
         publishers.insert(
             spec.path,
             AnyPublisher::new(&mut node, spec, recorded_qos(bag, spec))?,
