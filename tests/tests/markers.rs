@@ -55,7 +55,8 @@ fn a_recorded_mission_has_decodable_markers_of_every_step() {
     let mut rest = plan.only(&["controller", "simulator"]).unwrap();
     rest.node_mut("simulator")
         .unwrap()
-        .args(&["--progress-interval", "0"]);
+        // Every step's markers (the default publishes at most 30 a second).
+        .args(&["--progress-interval", "0", "--rays-rate", "0"]);
     run.launch(&rest);
     run.expect_exit_ok(run.node("simulator"), Duration::from_secs(120));
     run.expect_exit_ok(rec, Duration::from_secs(20));

@@ -97,6 +97,11 @@ pub struct Args {
     /// Lockstep: publish the current step again after SECS without its move.
     #[arg(long, value_name = "SECS", default_value_t = 0.2)]
     pub resend_after: f64,
+    /// Publish the viewer markers (/robot/sensor_rays) at most HZ times a second of wall
+    /// time (0: every step). A viewer needs no more, and at lockstep speed every step's
+    /// markers cost the simulator about 150 MiB of DDS history.
+    #[arg(long, value_name = "HZ", default_value_t = 30.0)]
+    pub rays_rate: f64,
     /// After the last capture, wait up to SECS for the MISSION_COMPLETE beacon.
     #[arg(long, value_name = "SECS", default_value_t = 5.0)]
     pub finish_timeout: f64,
@@ -134,6 +139,10 @@ pub struct Config {
     /// Zero: never re-send.
     pub resend_after: Duration,
     pub finish_timeout: Duration,
+    /// Markers at most once per this wall time; zero: every step.
+    pub rays_every: Duration,
+    /// `--rays-rate` as given.
+    pub rays_rate: f64,
 }
 
 impl Config {
@@ -156,6 +165,8 @@ impl Config {
             progress_interval: secs("progress-interval", args.progress_interval)?,
             resend_after: secs("resend-after", args.resend_after)?,
             finish_timeout: secs("finish-timeout", args.finish_timeout)?,
+            rays_every: rays_every(args.rays_rate)?,
+            rays_rate: args.rays_rate,
         })
     }
 
@@ -228,7 +239,22 @@ impl Config {
             )
             .double("resend_after", self.resend_after.as_secs_f64(), SECS)
             .double("finish_timeout", self.finish_timeout.as_secs_f64(), SECS)
+            .double("rays_rate", self.rays_rate, RAYS_RATE)
     }
+}
+
+/// `--rays-rate`: 0 (every step) or a rate up to the simulator's own limit.
+pub const RAYS_RATE: FloatRange = FloatRange::closed(0.0, 100_000.0);
+
+fn rays_every(hz: f64) -> anyhow::Result<Duration> {
+    if !RAYS_RATE.contains(hz) {
+        bail!("--rays-rate must be in {RAYS_RATE} Hz (0: every step), got {hz}");
+    }
+    Ok(if hz == 0.0 {
+        Duration::ZERO
+    } else {
+        Duration::from_secs_f64(1.0 / hz)
+    })
 }
 
 /// What a run did (printed at exit, written by `--summary`).
@@ -318,10 +344,12 @@ struct Pubs {
     pose: RenewingPublisher<kohonav_msgs::geometry_msgs::PoseStamped>,
     targets: RenewingPublisher<kohonav_msgs::geometry_msgs::PoseArray>,
     rays: RenewingPublisher<kohonav_msgs::visualization_msgs::MarkerArray>,
+    rays_every: Duration,
+    rays_last: Option<std::time::Instant>,
 }
 
 impl Pubs {
-    fn new(node: &mut RosNode) -> kohonav_node::Result<Pubs> {
+    fn new(node: &mut RosNode, rays_every: Duration) -> kohonav_node::Result<Pubs> {
         let step_qos = qos::step();
         Ok(Pubs {
             sensors: [
@@ -333,6 +361,8 @@ impl Pubs {
             pose: RenewingPublisher::new(node, topics::POSE, step_qos.clone())?,
             targets: RenewingPublisher::new(node, topics::TARGETS, qos::latched())?,
             rays: RenewingPublisher::new(node, topics::SENSOR_RAYS, step_qos)?,
+            rays_every,
+            rays_last: None,
         })
     }
 
@@ -349,8 +379,15 @@ impl Pubs {
         if with_pose {
             let msg = pose_msg(core.world(), stamp);
             self.pose.publish(node, msg, &mut core.warnings);
-            let msg = rays::sensor_rays(core.world(), core.readings(), stamp);
-            self.rays.publish(node, msg, &mut core.warnings);
+            let now = std::time::Instant::now();
+            if self
+                .rays_last
+                .is_none_or(|t| now.duration_since(t) >= self.rays_every)
+            {
+                self.rays_last = Some(now);
+                let msg = rays::sensor_rays(core.world(), core.readings(), stamp);
+                self.rays.publish(node, msg, &mut core.warnings);
+            }
         }
     }
 
@@ -388,7 +425,7 @@ impl Dds {
         let mut node = RosNode::new(&config.dds, NODE, config.parameters())
             .context("creating the simulator node")?;
         Ok(Dds {
-            pubs: Pubs::new(&mut node)?,
+            pubs: Pubs::new(&mut node, config.rays_every)?,
             map: node.publisher(topics::MAP, qos::latched())?,
             moves: node.subscription(topics::CMD_MOVE, qos::step())?,
             beacons: BeaconReaders::new(&mut node)?,
