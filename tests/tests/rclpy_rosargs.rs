@@ -230,7 +230,7 @@ fn unknown_ros_arguments_and_parameters_are_usage_errors() {
             "{binary}: {e}"
         );
         assert!(
-            e.starts_with(&format!("{binary}: error: ")),
+            e.starts_with("error: ") && e.lines().count() == 1,
             "{binary}: {e}"
         );
         let e = refused(binary, &["--ros-args", "-p", "no_such_param:=1"]);

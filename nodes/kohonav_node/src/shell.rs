@@ -71,7 +71,8 @@ pub fn parse<A: NodeArgs>(node: &str) -> A {
         }
         Err(ParseError::Clap(e)) => e.exit(),
         Err(e) => {
-            eprintln!("{}: error: {e}", A::command().get_name());
+            // The one error line of every binary (`error: ...`), status 2 as clap's.
+            bad_arguments(e);
             std::process::exit(2)
         }
     }
