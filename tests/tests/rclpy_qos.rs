@@ -127,14 +127,19 @@ fn a_latched_beacon_reaches_a_node_and_a_probe_that_join_later() {
 #[test]
 fn an_incompatible_peer_is_reported_once_with_topic_and_policy() {
     let mut st = Stack::new("rclpy_qos_warn", 153);
-    let plan = st.plan(&["controller"], &[("seed", "2"), ("policy", "fixed")]);
-    st.launch(&plan);
-    wait_for_text(
-        &st,
-        "controller.err",
-        "loopback only",
-        Duration::from_secs(20),
+    let plan = st.plan(
+        &["recorder", "controller"],
+        &[("seed", "2"), ("policy", "fixed")],
     );
+    st.launch(&plan);
+    for node in ["recorder", "controller"] {
+        wait_for_text(
+            &st,
+            &format!("{node}.err"),
+            "loopback only",
+            Duration::from_secs(20),
+        );
+    }
     st.spawn("peer", st.py_cmd("qos_peer.py", &["--hold", "6"]));
     let reliability = "New publisher discovered on topic '/robot/outcome', offering incompatible QoS. \
                        No messages will be received from it. Last incompatible policy: RELIABILITY";
@@ -149,4 +154,9 @@ fn an_incompatible_peer_is_reported_once_with_topic_and_policy() {
     assert_eq!(err.matches(reliability).count(), 1, "{err}");
     assert_eq!(err.matches(durability).count(), 1, "{err}");
     assert!(err.contains("warn: /controller: New publisher"), "{err}");
+    // The recorder's own raw readers are watched too: its reliable outcome reader cannot take
+    // the best-effort writer's samples.
+    let rec = std::fs::read_to_string(st.dir.join("recorder.err")).unwrap();
+    assert_eq!(rec.matches(reliability).count(), 1, "{rec}");
+    assert!(rec.contains("warn: /recorder: New publisher"), "{rec}");
 }

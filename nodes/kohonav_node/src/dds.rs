@@ -355,6 +355,12 @@ impl RosNode {
         Ok(self.node.create_subscription(&topic, Some(qos))?)
     }
 
+    /// Watches a reader the node made itself (not through [`RosNode::subscription`], e.g. the
+    /// recorder's raw readers) for peers whose QoS cannot match it.
+    pub fn watch_reader(&self, topic: &rustdds::Topic, qos: &QosProfile) {
+        self.qos_watch.add(&topic.name(), Kind::Reader, qos);
+    }
+
     /// Publishes the queued `/rosout` lines, drops the node, waits up to `timeout` for the
     /// spinner, drops the context. Drop the node's publishers and subscriptions before
     /// calling it.

@@ -575,7 +575,7 @@ impl Dds<'_> {
             )
         })?;
         let dp = node.context().domain_participant();
-        let subs = subscribe(node.node_mut(), self.topics)?;
+        let subs = subscribe(&mut node, self.topics)?;
         let tasks = self.spawn_receivers(subs, &dp);
         let Dds {
             ns,
@@ -648,7 +648,7 @@ impl Dds<'_> {
 /// volatile topics); the beacon gets a second, volatile reader so that a volatile writer's
 /// beacons (`ros2 topic pub`'s default) are recorded too.
 fn subscribe(
-    node: &mut ros2_client::Node,
+    node: &mut RosNode,
     bag_topics: &[BagTopic],
 ) -> anyhow::Result<Vec<Vec<Subscription<RawSample>>>> {
     let mut subs = Vec::new();
@@ -665,6 +665,7 @@ fn subscribe(
         };
         let name = Name::parse(&t.name).map_err(|e| anyhow!("topic name {}: {e:?}", t.name))?;
         let topic = node
+            .node()
             .create_topic(
                 &name,
                 // With the hash, as every kohonav endpoint announces it in discovery.
@@ -678,8 +679,11 @@ fn subscribe(
         }
         let mut readers = Vec::new();
         for qos in profiles {
+            // A peer whose QoS cannot match it is warned about, as the other nodes do.
+            node.watch_reader(&topic, &qos);
             readers.push(
-                node.create_subscription::<RawSample>(&topic, Some(qos))
+                node.node_mut()
+                    .create_subscription::<RawSample>(&topic, Some(qos))
                     .map_err(|e| anyhow!("cannot subscribe to {}: {e:?}", t.name))?,
             );
         }
