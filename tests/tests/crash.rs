@@ -177,12 +177,17 @@ fn killed_controller_resumes_from_its_last_save_and_the_run_completes() {
     let every = SAVE_EVERY.to_string();
     let sim = spawn_long_run(&mut run, CRASH_RUN_STEPS);
     let resume = |run: &mut Run, name: &str, extra: &[&str]| {
+        // --stuck-steps 0: the run must reach --max-steps; a learner that goes 20,000 steps
+        // without a capture (possible for some kill moments, it failed one CI run at step
+        // 29516) would end it with STUCK, which is not what this test is about.
         let mut args = vec![
             "--resume",
             "--state",
             &state_s,
             "--save-every",
             every.as_str(),
+            "--stuck-steps",
+            "0",
         ];
         args.extend_from_slice(extra);
         run.spawn(name, "kohonav_controller", &args)
@@ -199,6 +204,8 @@ fn killed_controller_resumes_from_its_last_save_and_the_run_completes() {
             &state_s,
             "--save-every",
             &every,
+            "--stuck-steps",
+            "0",
         ],
     );
 
