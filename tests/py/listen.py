@@ -35,6 +35,7 @@ class Listener:
     def __init__(self, node, ns):
         self.node = node
         self.violations = []
+        self.move_gaps = 0
         self.n_violations = 0
         self.counts = {}
         self.readings = {}  # step -> {frame: msg}
@@ -123,6 +124,14 @@ class Listener:
 
     def on_move(self, m):
         self.count("cmd_move", m)
+        # In real time the controller answers the newest step: when a step's readings come in
+        # late (a reading of step k after one of k+1), it skips step k (a stale reading,
+        # counted by the controller) and the robot stands still. So moves must rise, by one as
+        # a rule; a skipped step is counted, not a violation.
+        last = self.last_step.get("cmd_move")
+        if last is not None and m.step > last + 1:
+            self.move_gaps += 1
+            self.last_step["cmd_move"] = m.step - 1
         self.sequence("cmd_move", m.step)
         if m.move not in (Move.LEFT, Move.AHEAD, Move.RIGHT):
             self.bad(f"cmd_move step {m.step}: move {m.move}")
@@ -217,6 +226,7 @@ def main():
         "violations": li.violations,
         "n_violations": li.n_violations,
         "repeats": li.repeats,
+        "move_gaps": li.move_gaps,
         "samples": li.samples,
         "beacons": li.beacons,
         "kinds_seen": sorted({m.kind for r in li.readings.values() for m in r.values()}),

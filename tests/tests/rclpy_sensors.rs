@@ -41,6 +41,13 @@ fn rclpy_decodes_sensors_outcome_and_moves_from_the_rust_nodes() {
         st.logs()
     );
     assert_eq!(u(&r, "n_violations"), 0);
+    // A real-time controller may skip a step whose readings came in late (counted by it as a
+    // stale reading); at 50 Hz on an idle machine it skips none, under CI load a few.
+    assert!(
+        u(&r, "move_gaps") <= 3,
+        "{} moves skipped: {r}",
+        r["move_gaps"]
+    );
     assert!(
         u(&r, "complete_steps") >= 60,
         "only {} complete steps: {r}\n{}",
