@@ -24,6 +24,7 @@ use ros2_client::{Context, Node, Publisher, QosProfile};
 use tokio::sync::mpsc;
 
 use crate::Result;
+pub use crate::ros_args::logger_name;
 
 /// Lines waiting for the publisher; more are dropped (and counted) rather than blocking the
 /// thread that logs.
@@ -37,12 +38,6 @@ pub fn qos() -> QosProfile {
         .durability(Durability::TransientLocal)
         .history(History::KeepLast { depth: 1000 })
         .lifespan(Some(Duration::from_secs(10)))
-}
-
-/// rcl's logger name of a node: its fully qualified name without the leading `/`, with `.`
-/// for `/` (`/controller` -> `controller`, `/r1/ctl` -> `r1.ctl`).
-pub fn logger_name(fully_qualified: &str) -> String {
-    fully_qualified.trim_start_matches('/').replace('/', ".")
 }
 
 /// rcl's severity byte of a `log` level (`trace` is DEBUG: rcl has nothing finer).
