@@ -153,7 +153,7 @@ fn type_name(t: u8) -> &'static str {
 
 /// The parameter name of a command-line argument: its long name (its id for a positional
 /// one) with `_` for `-`.
-fn parameter_name(arg: &clap::Arg) -> String {
+pub(crate) fn parameter_name(arg: &clap::Arg) -> String {
     arg.get_long()
         .unwrap_or(arg.get_id().as_str())
         .replace('-', "_")
@@ -161,7 +161,7 @@ fn parameter_name(arg: &clap::Arg) -> String {
 
 /// Whether an argument is one of the node's options (not `--help` / `--version`, not a
 /// hidden test-only option).
-fn is_option(arg: &clap::Arg) -> bool {
+pub(crate) fn is_option(arg: &clap::Arg) -> bool {
     !arg.is_hide_set()
         && !matches!(
             arg.get_action(),

@@ -27,7 +27,7 @@ use clap::{ArgAction, Command};
 use kohonav_protocol::beacon::Reason;
 use serde::Serialize;
 
-use crate::params::{COUNT, SECS};
+use crate::params::{self, COUNT, SECS};
 use crate::ros_args::{self, ParamValue, RosArgs, RosSettings};
 use crate::shutdown::Shutdown;
 use crate::{DdsArgs, Namespace, fsutil, logging};
@@ -228,11 +228,10 @@ fn parameter_arg<'a>(cmd: &'a Command, param: &str) -> Option<&'a clap::Arg> {
         .find(|a| a.get_long() == Some(long.as_str()))
 }
 
+/// A declared parameter ([`params::is_option`]) that `-p` can set: it has a long name, and it
+/// is not `--namespace` (`-r __ns:=` sets that).
 fn is_parameter(a: &clap::Arg) -> bool {
-    a.get_long().is_some()
-        && !a.is_hide_set()
-        && !matches!(a.get_id().as_str(), "help" | "version" | "namespace")
-        && !matches!(a.get_action(), ArgAction::Help | ArgAction::Version)
+    params::is_option(a) && a.get_long().is_some() && a.get_id() != "namespace"
 }
 
 /// Every parameter the node takes, for the refusal of an unknown one.
@@ -240,8 +239,7 @@ fn parameter_names(cmd: &Command) -> Vec<String> {
     let mut names: Vec<String> = cmd
         .get_arguments()
         .filter(|a| is_parameter(a))
-        .filter_map(|a| a.get_long())
-        .map(|l| l.replace('-', "_"))
+        .map(params::parameter_name)
         .collect();
     names.push("use_sim_time".into());
     names
