@@ -5,6 +5,12 @@
 #                           [--reading corrected|spec]
 #                           [--lockstep | --rate HZ] [--bag-dir DIR] [--domain D]
 #                           [--targets N] [--max-steps N] [--sensor-noise SPEC]
+#                           [--secure [--keystore DIR]]
+#
+# --secure runs every node with DDS Security, as rcl does (ROS_SECURITY_ENABLE=true,
+# ROS_SECURITY_STRATEGY=Enforce, ROS_SECURITY_KEYSTORE): each node joins with its enclave
+# /kohonav/<node> of the keystore DIR, else of a new keystore made in the run directory
+# (keystore/, by `kohonav security create-keystore` and `create-enclave`). README, "Security".
 #
 # --sensor-noise sigma=CELLS,miss=P,swap=Q (any subset, or off) gives the simulator unreliable
 # sensors (kohonav_simulator --help); `kohonav experiment --sensor-noise` with the same seed and
@@ -33,7 +39,7 @@ ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 SELF="$ROOT/launch_scripts/$(basename "${BASH_SOURCE[0]}")"
 BIN="${CARGO_TARGET_DIR:-$ROOT/target}/release"
 
-usage() { sed -n '2,10p' "$SELF" | sed 's/^# \{0,1\}//' >&2; }
+usage() { sed -n '2,17p' "$SELF" | sed 's/^# \{0,1\}//' >&2; }
 die() { echo "train.sh: error: $*" >&2; exit 1; }
 bad_args() { echo "train.sh: $*" >&2; usage; exit 2; }
 
@@ -45,6 +51,8 @@ bag_dir="$ROOT/bags"
 domain=""
 sensor_noise=off
 world=()
+secure=0
+keystore=""
 orig_args=("$@")
 while [[ $# -gt 0 ]]; do
     case "$1" in
@@ -59,6 +67,8 @@ while [[ $# -gt 0 ]]; do
         --targets|--max-steps)
             [[ $# -ge 2 && "$2" =~ ^[0-9]+$ ]] || bad_args "$1 needs a whole number"
             world+=("$1" "$2"); shift 2 ;;
+        --secure) secure=1; shift ;;
+        --keystore) [[ $# -ge 2 ]] || bad_args "--keystore needs a value"; keystore="$2"; shift 2 ;;
         -h|--help) usage; exit 0 ;;
         *) bad_args "unknown option $1" ;;
     esac
@@ -80,6 +90,11 @@ esac
 case "$reading" in corrected|spec) ;; *) bad_args "--reading must be corrected or spec, got '$reading'" ;; esac
 if [[ "${clock[0]}" == --rate ]]; then
     [[ "${clock[1]}" =~ ^[0-9]*\.?[0-9]+$ ]] || bad_args "--rate must be a number of Hz, got '${clock[1]}'"
+fi
+if [[ -n "$keystore" ]]; then
+    (( secure )) || bad_args "--keystore needs --secure"
+    [[ -d "$keystore/enclaves" ]] || bad_args "--keystore $keystore: not a keystore (no enclaves/ in it)"
+    keystore="$(cd "$keystore" && pwd)"
 fi
 if [[ -n "$domain" ]]; then
     [[ "$domain" =~ ^[0-9]+$ ]] && (( domain <= 232 )) || bad_args "--domain must be in 0..=232, got '$domain'"
@@ -137,6 +152,21 @@ run_dir="$(cd "$run_dir" && pwd)"
 logs="$run_dir/logs"
 echo "train.sh: policy $policy, seed $seed, ${clock[*]}, sensor noise $sensor_noise, ROS domain $domain (loopback only)" >&2
 echo "train.sh: run directory $run_dir" >&2
+
+if (( secure )); then
+    if [[ -z "$keystore" ]]; then
+        keystore="$run_dir/keystore"
+        "$BIN/kohonav" security create-keystore "$keystore" > "$logs/keystore.log" 2>&1 \
+            || die "kohonav security create-keystore failed (log: $logs/keystore.log)"
+        for node in simulator controller recorder; do
+            "$BIN/kohonav" security create-enclave "$keystore" "/kohonav/$node" >> "$logs/keystore.log" 2>&1 \
+                || die "kohonav security create-enclave /kohonav/$node failed (log: $logs/keystore.log)"
+        done
+    fi
+    export ROS_SECURITY_ENABLE=true ROS_SECURITY_STRATEGY=Enforce ROS_SECURITY_KEYSTORE="$keystore"
+    unset ROS_SECURITY_ENCLAVE_OVERRIDE
+    echo "train.sh: DDS Security on (enforce), keystore $keystore, enclaves /kohonav/<node>" >&2
+fi
 
 # The node graph (which nodes, their shared seed and domain, start and stop order) is
 # launch/train.launch.yaml; `kohonav launch` starts it, waits for the simulator (or a failing

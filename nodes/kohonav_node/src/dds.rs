@@ -16,6 +16,7 @@ use crate::params::{self, Parameters};
 use crate::qos_watch::{Kind, QosWatch};
 use crate::ros_args::{self, Remap, RosSettings};
 use crate::rosout::Rosout;
+use crate::security::{self, SecureEnclave};
 
 /// Highest ROS 2 domain id (the DDS port formula leaves 0..=232 on Linux).
 pub const MAX_DOMAIN: u16 = 232;
@@ -166,7 +167,8 @@ pub struct DdsConfig {
     pub node_name: Option<String>,
     /// The topic remaps of `--ros-args` (`-r from:=to`), in order.
     pub remaps: Vec<Remap>,
-    /// `--enclave`: checked and kept for DDS security, which is not set up yet.
+    /// `--enclave`: the DDS Security enclave when `ROS_SECURITY_ENABLE=true` (see
+    /// [`security::resolve`]; `ROS_SECURITY_ENCLAVE_OVERRIDE` wins over it).
     pub enclave: Option<String>,
 }
 
@@ -209,11 +211,30 @@ impl DdsConfig {
 /// With `open_network` it uses every interface, as any ROS 2 node does.
 /// `ROS_AUTOMATIC_DISCOVERY_RANGE` and `ROS_STATIC_PEERS` apply ([`crate::discovery`]).
 pub fn loopback_context(domain: u16, open_network: bool) -> Result<Context> {
+    secured_context(domain, open_network, None)
+}
+
+/// [`loopback_context`] with DDS Security when `enclave` is given (rustdds's builtin
+/// plugins: PKI-DH authentication, permissions, AES-GCM; the files of [`security`]).
+pub fn secured_context(
+    domain: u16,
+    open_network: bool,
+    enclave: Option<&SecureEnclave>,
+) -> Result<Context> {
     if domain > MAX_DOMAIN {
         return Err(Error::InvalidDomain(domain.to_string()));
     }
-    let participant = Discovery::from_env()?
-        .builder(domain, open_network)
+    let mut builder = Discovery::from_env()?.builder(domain, open_network);
+    if let Some(enclave) = enclave {
+        // SROS2's file names; kohonav's keys are not encrypted (as SROS2's).
+        builder = builder.builtin_security(
+            rustdds::DomainParticipantSecurityConfigFiles::with_ros_default_names(
+                &enclave.dir,
+                String::new(),
+            ),
+        );
+    }
+    let participant = builder
         .build()
         .map_err(|e| Error::Dds(ros2_client::CreateError::from(e)))?;
     Ok(Context::from_domain_participant(participant)?)
@@ -252,7 +273,13 @@ impl RosNode {
     pub fn new(config: &DdsConfig, base_name: &str, parameters: Parameters) -> Result<RosNode> {
         config.validate()?;
         let base_name = config.node_name(base_name);
-        let ctx = loopback_context(config.domain, config.open_network)?;
+        let enclave = security::resolve(
+            |v| std::env::var(v).ok(),
+            config.enclave.as_deref(),
+            base_name,
+        )
+        .map_err(Error::Security)?;
+        let ctx = secured_context(config.domain, config.open_network, enclave.as_ref())?;
         let node_name =
             NodeName::new(config.namespace.node_namespace(), base_name).map_err(|e| {
                 Error::Name {
@@ -286,8 +313,14 @@ impl RosNode {
                 "loopback only"
             }
         );
-        if let Some(enclave) = &config.enclave {
-            log::info!("{name}: enclave {enclave} (DDS security is not set up: it has no effect)");
+        match &enclave {
+            Some(e) => log::info!(
+                "{name}: security: enclave {} ({}), {}",
+                e.name,
+                e.strategy.name(),
+                e.dir.display()
+            ),
+            None => log::info!("{name}: security: off"),
         }
         Ok(RosNode {
             node,

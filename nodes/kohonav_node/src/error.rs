@@ -15,6 +15,8 @@ pub enum Error {
     InvalidNamespace { ns: String, why: &'static str },
     #[error("invalid ROS name {name:?}: {reason}")]
     Name { name: String, reason: String },
+    #[error("DDS security: {0}")]
+    Security(#[from] crate::security::SecurityError),
     #[error("DDS: {0}")]
     Dds(#[from] ros2_client::CreateError),
     #[error("creating ROS node {name}: {reason}")]

@@ -41,6 +41,7 @@ pub mod qos_watch;
 mod renewing;
 pub mod ros_args;
 pub mod rosout;
+pub mod security;
 pub mod shell;
 pub mod shutdown;
 pub mod steps;
@@ -49,7 +50,9 @@ mod warnings;
 
 pub use kohonav_protocol::convert;
 
-pub use dds::{DdsArgs, DdsConfig, Namespace, RosNode, loopback_context, parse_domain};
+pub use dds::{
+    DdsArgs, DdsConfig, Namespace, RosNode, loopback_context, parse_domain, secured_context,
+};
 pub use error::{Error, Result};
 pub use params::Parameters;
 pub use renewing::RenewingPublisher;
