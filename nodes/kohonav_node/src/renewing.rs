@@ -12,11 +12,18 @@
 //!
 //! [`RenewingPublisher`] answers a timed-out write by replacing its DDS writer with a new one
 //! on the same topic and QoS and writing the sample again. The new writer starts with an empty
-//! window, live readers match it as a new writer (reliable repair covers the discovery race),
-//! and the dead reader can hold it up for another 8192 samples at most, until its lease ends.
+//! window, live readers match it a moment later (what it writes before then can be lost to
+//! them, see below; a lockstep driver re-sends an unanswered step), and the dead reader can
+//! hold it up for another 8192 samples at most, until its lease ends.
 //! A live reader that is merely slow loses the old writer's unacknowledged samples, which is
 //! what keep-last history means for it anyway. Each renewal is a counted, rate-limited
 //! `publisher_renewed` warning.
+//!
+//! A caller that can pause (`kohonav_replay`) uses [`RenewingPublisher::write`] and
+//! [`RenewingPublisher::renew`] instead and writes the held-up sample only once the live
+//! readers have matched the new writer: until then they drop what it sends, and repair does
+//! not bring a reader that matched late the writer's first samples (measured: a live recorder
+//! lost the rewritten sample at each renewal).
 
 use kohonav_msgs::RosMessage;
 use ros2_client::error::WriteError;
@@ -41,17 +48,48 @@ impl<T: RosMessage> RenewingPublisher<T> {
         })
     }
 
-    /// Publishes `msg`. A write that times out renews the writer and is written again; what
-    /// still fails is a `publish_failed` warning (the message is then lost, and counted).
-    pub fn publish(&mut self, node: &mut RosNode, msg: T, warnings: &mut Warnings) {
-        let msg = match self.inner.publish(msg) {
-            Ok(()) => return,
-            Err(WriteError::WouldBlock { data }) => data,
+    /// Publishes `msg`; whether it was written. A write that times out renews the writer and
+    /// is written again; what still fails is a `publish_failed` warning (the message is then
+    /// lost, and counted).
+    pub fn publish(&mut self, node: &mut RosNode, msg: T, warnings: &mut Warnings) -> bool {
+        let msg = match self.write(msg, warnings) {
+            Ok(written) => return written,
+            Err(held_up) => held_up,
+        };
+        if !self.renew(node, warnings) {
+            return false;
+        }
+        match self.write(msg, warnings) {
+            Ok(written) => written,
+            Err(_) => {
+                warnings.warn(
+                    "publish_failed",
+                    format_args!("{}: the new writer is held up too", self.path),
+                );
+                false
+            }
+        }
+    }
+
+    /// Writes `msg` with the current writer: whether it was written (a failure is a
+    /// `publish_failed` warning), or, when the write timed out because a matched reader holds
+    /// the writer up, `msg` back unwritten, for [`RenewingPublisher::renew`].
+    pub fn write(&mut self, msg: T, warnings: &mut Warnings) -> Result<bool, T> {
+        match self.inner.publish(msg) {
+            Ok(()) => Ok(true),
+            Err(WriteError::WouldBlock { data }) => Err(data),
             Err(e) => {
                 warnings.warn("publish_failed", format_args!("{}: {e}", self.path));
-                return;
+                Ok(false)
             }
-        };
+        }
+    }
+
+    /// Replaces the writer with a new one on the same topic and QoS, a `publisher_renewed`
+    /// warning; false if that failed (a `publish_failed` warning; the old writer stays). The
+    /// live readers match the new writer a moment later, through discovery; what it writes
+    /// before then reaches them only by repair, if at all.
+    pub fn renew(&mut self, node: &mut RosNode, warnings: &mut Warnings) -> bool {
         match node.publisher(&self.path, self.qos.clone()) {
             Ok(p) => {
                 // The old writer goes here (rustdds disposes of it without blocking).
@@ -63,17 +101,20 @@ impl<T: RosMessage> RenewingPublisher<T> {
                         self.path
                     ),
                 );
+                true
             }
             Err(e) => {
                 warnings.warn(
                     "publish_failed",
                     format_args!("{}: renewing: {e}", self.path),
                 );
-                return;
+                false
             }
         }
-        if let Err(e) = self.inner.publish(msg) {
-            warnings.warn("publish_failed", format_args!("{}: {e}", self.path));
-        }
+    }
+
+    /// The readers matched with the current writer.
+    pub fn subscription_count(&self, node: &RosNode) -> usize {
+        self.inner.get_subscription_count(node.node())
     }
 }
