@@ -1,6 +1,6 @@
 //! README claims that had no test of their own: what a node announces on the network, the full
 //! seed-1 run of `train.sh` replayed move for move, `train.sh`'s exit status when a node fails,
-//! `kohonav_replay`'s count of writes that fail against a dead reader, and bad state files
+//! `kohonav_replay`'s renewal of a writer a dead reader holds up, and bad state files
 //! refused before any DDS traffic.
 //!
 //! What the nodes announce is read off the wire: `tests/py/spdp_listen.py` joins the domain's
@@ -448,13 +448,14 @@ fn train_sh_exits_non_zero_when_a_node_fails() {
     );
 }
 
-/// README: "`kohonav_replay` does not renew: with a dead reader its writes fail after 100 ms
-/// each (counted) instead of hanging." A controller reads the replayed left readings and is
-/// killed with SIGKILL: it stays matched for its lease and never acknowledges again, so once
-/// the writer's window is full every write fails. The replay keeps going, logs the failures,
-/// counts them in its summary (`warnings.not_published`) and stops on SIGINT at once.
+/// README: "`kohonav_replay` renews its writers too (`writer_renewals` in its summary)". A
+/// controller reads the replayed left readings and is killed with SIGKILL: it stays matched
+/// for its lease and never acknowledges again, so the writer's window fills. The replay renews
+/// the writer instead of losing writes, logs and counts the renewals (`publisher_renewed`,
+/// `writer_renewals` in its summary), and stops on SIGINT at once.
+/// (`tests/tests/replay_renew.rs` checks that a live reader gets every message meanwhile.)
 #[test]
-fn replay_counts_failed_writes_to_a_dead_reader() {
+fn replay_renews_a_writer_a_dead_reader_holds_up() {
     let mut run = Run::new("claims-replay-dead-reader", 86);
     let bag = repo_root().join("bags/samples/fixed-seed1-targets10/bag");
     let controller = run.spawn("controller", "kohonav_controller", &["--policy", "fixed"]);
@@ -480,8 +481,8 @@ fn replay_counts_failed_writes_to_a_dead_reader() {
     );
     run.kill9(controller);
     let killed = Instant::now();
-    run.wait_for_log("replay", "not_published", Duration::from_secs(30));
-    let first_failure_s = killed.elapsed().as_secs_f64();
+    run.wait_for_log("replay", "publisher_renewed", Duration::from_secs(30));
+    let first_renewal_s = killed.elapsed().as_secs_f64();
     let status = run.procs[replay].interrupt(Duration::from_secs(10));
     assert!(
         status.is_some_and(|s| s.success()),
@@ -489,17 +490,21 @@ fn replay_counts_failed_writes_to_a_dead_reader() {
         run.logs()
     );
     let s = run.json("replay.json");
-    let failed = s["warnings"]["not_published"].as_u64().unwrap_or(0);
-    assert!(failed > 0, "no failed write counted: {s:#}");
+    let renewals = s["writer_renewals"].as_u64().unwrap_or(0);
+    assert!(renewals > 0, "no renewal counted: {s:#}");
+    assert_eq!(s["warnings"]["publisher_renewed"], json!(renewals), "{s:#}");
+    for lost in ["not_published", "publish_failed"] {
+        assert!(s["warnings"][lost].is_null(), "{lost}: {s:#}");
+    }
     assert_eq!(s["stopped_by"], json!("SIGINT"), "{s:#}");
     let log = run.log("replay");
     assert!(
         log.lines()
-            .any(|l| l.contains("not_published") && l.contains("/robot/sensors/left")),
-        "the failure line names the topic:\n{log}"
+            .any(|l| l.contains("publisher_renewed") && l.contains("/robot/sensors/left")),
+        "the renewal line names the topic:\n{log}"
     );
     eprintln!(
-        "replay: first failed write {first_failure_s:.1} s after the kill; {failed} counted, {} published",
+        "replay: first renewal {first_renewal_s:.1} s after the kill; {renewals} renewals, {} published",
         s["published"]["/robot/sensors/left"]
     );
 }

@@ -28,9 +28,11 @@ use kohonav_node::driver::{StepDriver, StepDue};
 use kohonav_node::params::{FloatRange, IntRange, POSITIVE_SECS, SECS};
 use kohonav_node::shell::{self, secs};
 use kohonav_node::topics::{self, TopicSpec};
-use kohonav_node::{DdsArgs, DdsConfig, Parameters, RosNode, Warnings, shutdown::Shutdown};
+use kohonav_node::{
+    DdsArgs, DdsConfig, Parameters, RenewingPublisher, RosNode, Warnings, shutdown::Shutdown,
+};
 use ros2_client::qos::{Durability, History, WhenFull};
-use ros2_client::{MessageInfo, Publisher, QosProfile, Subscription};
+use ros2_client::{MessageInfo, QosProfile, Subscription};
 use serde::Serialize;
 
 /// The binary's name: the start of its log and error lines.
@@ -234,16 +236,36 @@ fn spec_of(recorded: &str) -> Option<&'static TopicSpec> {
         .find(|s| recorded == s.path || recorded.ends_with(s.path))
 }
 
-/// A publisher for any protocol type; the recorded bytes are decoded and published typed.
+/// A publisher for any protocol type; the recorded bytes are decoded and published typed. Each
+/// renews its writer when a killed reader holds it up, as the simulator's and the controller's
+/// do: otherwise, from 8192 messages after such a kill until the dead reader's lease ends, every
+/// write would time out after 100 ms and its message be lost, for every reader (see
+/// [`RenewingPublisher`]).
 enum AnyPublisher {
-    Sensor(Publisher<SensorReading>),
-    Outcome(Publisher<Outcome>),
-    Move(Publisher<Move>),
-    Beacon(Publisher<Beacon>),
-    Pose(Publisher<PoseStamped>),
-    Map(Publisher<OccupancyGrid>),
-    Targets(Publisher<PoseArray>),
-    Markers(Publisher<MarkerArray>),
+    Sensor(RenewingPublisher<SensorReading>),
+    Outcome(RenewingPublisher<Outcome>),
+    Move(RenewingPublisher<Move>),
+    Beacon(RenewingPublisher<Beacon>),
+    Pose(RenewingPublisher<PoseStamped>),
+    Map(RenewingPublisher<OccupancyGrid>),
+    Targets(RenewingPublisher<PoseArray>),
+    Markers(RenewingPublisher<MarkerArray>),
+}
+
+/// `$body` with `$p` bound to the [`RenewingPublisher`] of whichever type `$any` publishes.
+macro_rules! each {
+    ($any:expr, $p:ident => $body:expr) => {
+        match $any {
+            AnyPublisher::Sensor($p) => $body,
+            AnyPublisher::Outcome($p) => $body,
+            AnyPublisher::Move($p) => $body,
+            AnyPublisher::Beacon($p) => $body,
+            AnyPublisher::Pose($p) => $body,
+            AnyPublisher::Map($p) => $body,
+            AnyPublisher::Targets($p) => $body,
+            AnyPublisher::Markers($p) => $body,
+        }
+    };
 }
 
 fn typed<T: RosMessage>(data: &[u8]) -> Result<T, String> {
@@ -292,47 +314,63 @@ pub fn recorded_qos(bag: &Bag, spec: &TopicSpec) -> QosProfile {
 
 impl AnyPublisher {
     fn new(node: &mut RosNode, spec: &TopicSpec, q: QosProfile) -> anyhow::Result<AnyPublisher> {
+        let path = spec.path;
         Ok(match spec.type_name {
-            SensorReading::TYPE_NAME => AnyPublisher::Sensor(node.publisher(spec.path, q)?),
-            Outcome::TYPE_NAME => AnyPublisher::Outcome(node.publisher(spec.path, q)?),
-            Move::TYPE_NAME => AnyPublisher::Move(node.publisher(spec.path, q)?),
-            Beacon::TYPE_NAME => AnyPublisher::Beacon(node.publisher(spec.path, q)?),
-            PoseStamped::TYPE_NAME => AnyPublisher::Pose(node.publisher(spec.path, q)?),
-            OccupancyGrid::TYPE_NAME => AnyPublisher::Map(node.publisher(spec.path, q)?),
-            PoseArray::TYPE_NAME => AnyPublisher::Targets(node.publisher(spec.path, q)?),
-            MarkerArray::TYPE_NAME => AnyPublisher::Markers(node.publisher(spec.path, q)?),
+            SensorReading::TYPE_NAME => {
+                AnyPublisher::Sensor(RenewingPublisher::new(node, path, q)?)
+            }
+            Outcome::TYPE_NAME => AnyPublisher::Outcome(RenewingPublisher::new(node, path, q)?),
+            Move::TYPE_NAME => AnyPublisher::Move(RenewingPublisher::new(node, path, q)?),
+            Beacon::TYPE_NAME => AnyPublisher::Beacon(RenewingPublisher::new(node, path, q)?),
+            PoseStamped::TYPE_NAME => AnyPublisher::Pose(RenewingPublisher::new(node, path, q)?),
+            OccupancyGrid::TYPE_NAME => AnyPublisher::Map(RenewingPublisher::new(node, path, q)?),
+            PoseArray::TYPE_NAME => AnyPublisher::Targets(RenewingPublisher::new(node, path, q)?),
+            MarkerArray::TYPE_NAME => AnyPublisher::Markers(RenewingPublisher::new(node, path, q)?),
             other => bail!("no publisher for type {other}"),
         })
     }
 
-    fn subscribers(&self, node: &ros2_client::Node) -> usize {
-        match self {
-            AnyPublisher::Sensor(p) => p.get_subscription_count(node),
-            AnyPublisher::Outcome(p) => p.get_subscription_count(node),
-            AnyPublisher::Move(p) => p.get_subscription_count(node),
-            AnyPublisher::Beacon(p) => p.get_subscription_count(node),
-            AnyPublisher::Pose(p) => p.get_subscription_count(node),
-            AnyPublisher::Map(p) => p.get_subscription_count(node),
-            AnyPublisher::Targets(p) => p.get_subscription_count(node),
-            AnyPublisher::Markers(p) => p.get_subscription_count(node),
-        }
+    fn subscribers(&self, node: &RosNode) -> usize {
+        each!(self, p => p.subscription_count(node))
     }
 
-    /// The blocking write: with a full reliable window it fails after the QoS's `WhenFull`
-    /// wait (100 ms), where rustdds' async write would wait, unwoken, for the stuck reader's
-    /// whole lease (see `kohonav_node::RenewingPublisher`).
-    async fn publish(&self, data: &[u8]) -> Result<(), String> {
-        match self {
-            AnyPublisher::Sensor(p) => p.publish(typed(data)?).map_err(|e| e.to_string()),
-            AnyPublisher::Outcome(p) => p.publish(typed(data)?).map_err(|e| e.to_string()),
-            AnyPublisher::Move(p) => p.publish(typed(data)?).map_err(|e| e.to_string()),
-            AnyPublisher::Beacon(p) => p.publish(typed(data)?).map_err(|e| e.to_string()),
-            AnyPublisher::Pose(p) => p.publish(typed(data)?).map_err(|e| e.to_string()),
-            AnyPublisher::Map(p) => p.publish(typed(data)?).map_err(|e| e.to_string()),
-            AnyPublisher::Targets(p) => p.publish(typed(data)?).map_err(|e| e.to_string()),
-            AnyPublisher::Markers(p) => p.publish(typed(data)?).map_err(|e| e.to_string()),
-        }
+    /// Decodes recorded `data` and publishes it, renewing a writer a reader holds up (what
+    /// could not be written, even by a renewed writer, is a `publish_failed` warning); whether
+    /// it was written. Bytes that do not decode as the topic's type are an error.
+    fn publish(
+        &mut self,
+        node: &mut RosNode,
+        data: &[u8],
+        warnings: &mut Warnings,
+    ) -> Result<bool, String> {
+        Ok(each!(self, p => p.publish(node, typed(data)?, warnings)))
     }
+
+    /// Decodes recorded `data` and writes it with the current writer, which a reader may hold
+    /// up (see [`RenewingPublisher::write`]).
+    fn write(&mut self, data: &[u8], warnings: &mut Warnings) -> Result<Wrote, String> {
+        let wrote = each!(self, p => p.write(typed(data)?, warnings).map_err(drop));
+        Ok(match wrote {
+            Ok(true) => Wrote::Yes,
+            Ok(false) => Wrote::No,
+            Err(()) => Wrote::HeldUp,
+        })
+    }
+
+    /// A new writer for the one a reader holds up (see [`RenewingPublisher::renew`]).
+    fn renew(&mut self, node: &mut RosNode, warnings: &mut Warnings) -> bool {
+        each!(self, p => p.renew(node, warnings))
+    }
+}
+
+/// What became of a recorded message given to a writer.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Wrote {
+    Yes,
+    /// Not written (a warning says why).
+    No,
+    /// Not written: the write timed out, a matched reader holds the writer up.
+    HeldUp,
 }
 
 /// How the controller's moves compared with the recorded ones.
@@ -363,6 +401,9 @@ pub struct Summary {
     pub passes: u64,
     pub compare: Option<Agreement>,
     pub pacing: Option<Pacing>,
+    /// Writers renewed because a matched reader stopped acknowledging (a killed peer): the
+    /// `publisher_renewed` warnings.
+    pub writer_renewals: u64,
     pub warnings: BTreeMap<&'static str, u64>,
     pub stopped_by: String,
 }
@@ -430,6 +471,7 @@ async fn replay(config: &Config, bag: &Bag, mut shutdown: Shutdown) -> anyhow::R
     let mut r = Replay {
         config,
         bag,
+        node,
         publishers,
         shutdown,
         warnings: Warnings::new("replay"),
@@ -439,15 +481,23 @@ async fn replay(config: &Config, bag: &Bag, mut shutdown: Shutdown) -> anyhow::R
         (Ok(Some(signal)), _) => r.summary.stopped_by = signal.to_string(),
         (Err(_), _) => {}
         (Ok(None), Some(moves)) if config.lockstep => r.lockstep(moves).await,
-        (Ok(None), moves) => r.paced(&records, moves.as_ref()).await,
+        (Ok(None), moves) => {
+            log::info!(
+                "replaying {} messages on {} topics",
+                records.len(),
+                r.publishers.len()
+            );
+            r.paced(&records, moves.as_ref()).await
+        }
     }
     r.summary.warnings = r.warnings.totals();
+    r.summary.writer_renewals = r.warnings.total("publisher_renewed");
     if !r.summary.published.is_empty() {
         tokio::time::sleep(END_LINGER).await;
     }
     drop(r.publishers);
     drop(moves_sub);
-    node.shutdown(Duration::from_secs(2)).await;
+    r.node.shutdown(Duration::from_secs(2)).await;
     ready?;
     Ok(r.summary)
 }
@@ -528,10 +578,7 @@ async fn wait_for_readers(
     let mut last_new_match: Option<Instant> = None;
     let mut counts: Vec<usize> = vec![0; publishers.len()];
     loop {
-        let now: Vec<usize> = publishers
-            .values()
-            .map(|p| p.subscribers(node.node()))
-            .collect();
+        let now: Vec<usize> = publishers.values().map(|p| p.subscribers(node)).collect();
         if now.iter().zip(&counts).any(|(n, c)| n > c) {
             last_new_match = Some(Instant::now());
         }
@@ -582,6 +629,8 @@ async fn wait_for_readers(
 struct Replay<'a> {
     config: &'a Config,
     bag: &'a Bag,
+    /// The node the publishers renew their writers on.
+    node: RosNode,
     publishers: BTreeMap<&'static str, AnyPublisher>,
     shutdown: Shutdown,
     warnings: Warnings,
@@ -659,10 +708,15 @@ impl Replay<'_> {
         let start = Instant::now();
         let base = records[0].0.log_time;
         let mut last: Option<(u64, Instant)> = None;
+        // How far the schedule has moved on for writer renewals.
+        let mut paused = Duration::ZERO;
         for &(record, path) in records {
-            if let Some(rate) = self.config.rate {
-                let due =
-                    start + Duration::from_secs_f64((record.log_time - base) as f64 / 1e9 / rate);
+            let due = self.config.rate.map(|rate| {
+                start
+                    + paused
+                    + Duration::from_secs_f64((record.log_time - base) as f64 / 1e9 / rate)
+            });
+            if let Some(due) = due {
                 // While waiting, collect the controller's moves and watch for a signal.
                 loop {
                     tokio::select! {
@@ -677,9 +731,24 @@ impl Replay<'_> {
                 return Some(signal);
             }
             let now = Instant::now();
-            if let Err(e) = self.publishers[path].publish(&record.data).await {
-                self.warnings
-                    .warn("not_published", format_args!("{path}: {e}"));
+            let (written, at) = match self.write(path, &record.data) {
+                Wrote::Yes => (true, now),
+                Wrote::No => (false, now),
+                Wrote::HeldUp => {
+                    let written = match self.renew_and_write(path, &record.data).await {
+                        Ok(written) => written,
+                        Err(signal) => return Some(signal),
+                    };
+                    // The recorded pace goes on from here, the pause not caught up on: that would
+                    // send what fell due meanwhile (0.6 s of the bag) in one burst.
+                    let resumed = Instant::now();
+                    if let Some(due) = due {
+                        paused += resumed.saturating_duration_since(due);
+                    }
+                    (written, resumed)
+                }
+            };
+            if !written {
                 continue;
             }
             self.count(path);
@@ -687,9 +756,63 @@ impl Replay<'_> {
                 let want = (record.log_time - t) as f64 / 1e9 / rate;
                 errors_ms.push(((now - at).as_secs_f64() - want).abs() * 1e3);
             }
-            last = Some((record.log_time, now));
+            last = Some((record.log_time, at));
         }
         None
+    }
+
+    /// Publishes recorded `data` on `path`, if the replay publishes that topic, renewing at once
+    /// a writer a reader holds up; whether it was written. Bytes that do not decode are a
+    /// `not_published` warning.
+    fn publish(&mut self, path: &str, data: &[u8]) -> bool {
+        let Some(p) = self.publishers.get_mut(path) else {
+            return false;
+        };
+        match p.publish(&mut self.node, data, &mut self.warnings) {
+            Ok(written) => written,
+            Err(e) => {
+                self.warnings
+                    .warn("not_published", format_args!("{path}: {e}"));
+                false
+            }
+        }
+    }
+
+    /// As [`Replay::publish`], but a write a reader holds up is left to the caller.
+    fn write(&mut self, path: &str, data: &[u8]) -> Wrote {
+        let Some(p) = self.publishers.get_mut(path) else {
+            return Wrote::No;
+        };
+        match p.write(data, &mut self.warnings) {
+            Ok(wrote) => wrote,
+            Err(e) => {
+                self.warnings
+                    .warn("not_published", format_args!("{path}: {e}"));
+                Wrote::No
+            }
+        }
+    }
+
+    /// After a write to `path` a reader held up: renews the writer, lets the live readers
+    /// match the new one ([`MATCH_SETTLE`], as before the first message) and writes `data` with
+    /// it; whether it was written, or the signal that cut the wait short. Until a reader has
+    /// matched the new writer it drops what that sends, and repair does not bring a reader that
+    /// matched late the writer's first samples. Measured with a live recorder and a replay of
+    /// 2500 poses a second: writing at once, it lost the held-up pose and the 267 after it
+    /// (those that fell due during the write's 100 ms timeout, sent at once); waiting, but
+    /// writing the held-up pose at once, it lost that pose at each renewal.
+    async fn renew_and_write(&mut self, path: &str, data: &[u8]) -> Result<bool, &'static str> {
+        let Some(p) = self.publishers.get_mut(path) else {
+            return Ok(false);
+        };
+        if !p.renew(&mut self.node, &mut self.warnings) {
+            return Ok(false);
+        }
+        tokio::select! {
+            _ = tokio::time::sleep(MATCH_SETTLE) => {}
+            signal = self.shutdown.recv() => return Err(signal),
+        }
+        Ok(self.publish(path, data))
     }
 
     /// One more message published on `path`.
@@ -827,9 +950,10 @@ impl Replay<'_> {
     /// move for it comes (re-sent and given up on by a [`StepDriver`]), then the mission's end.
     async fn lockstep(&mut self, moves: &Subscription<Move>) {
         // The latched world first, as a simulator would have it up before step 0.
+        let bag = self.bag;
         for path in [topics::MAP, topics::TARGETS] {
-            if let (Some(p), Some(r)) = (self.publishers.get(path), self.bag.on(path).next())
-                && p.publish(&r.data).await.is_ok()
+            if let Some(r) = bag.on(path).next()
+                && self.publish(path, &r.data)
             {
                 self.count(path);
             }
@@ -871,13 +995,13 @@ impl Replay<'_> {
         live: &mut BTreeMap<u64, u8>,
     ) -> StepEnd {
         driver.begin(s.step, Instant::now());
-        self.publish_step(s).await;
+        self.publish_step(s);
         loop {
             let resend_at = driver.resend_at().unwrap_or_else(Instant::now);
             tokio::select! {
                 _ = tokio::time::sleep_until(resend_at.into()) => match driver.due(Instant::now()) {
                     StepDue::Wait => {}
-                    StepDue::Resend => self.publish_step(s).await,
+                    StepDue::Resend => self.publish_step(s),
                     StepDue::GiveUp => {
                         self.warnings.warn(
                             "missing_move",
@@ -910,12 +1034,12 @@ impl Replay<'_> {
     }
 
     /// The outcome of step k−1 (if any) and the readings of step k.
-    async fn publish_step(&self, s: &ScriptStep<'_>) {
+    fn publish_step(&mut self, s: &ScriptStep<'_>) {
         if let Some(o) = s.outcome_before {
-            self.publishers[topics::OUTCOME].publish(o).await.ok();
+            self.publish(topics::OUTCOME, o);
         }
         for (path, data) in topics::SENSORS.iter().zip(s.readings) {
-            self.publishers[path].publish(data).await.ok();
+            self.publish(path, data);
         }
     }
 
@@ -928,11 +1052,11 @@ impl Replay<'_> {
         stopped: &'static str,
     ) -> &'static str {
         if let Some(o) = last_outcome {
-            self.publishers[topics::OUTCOME].publish(o).await.ok();
+            self.publish(topics::OUTCOME, o);
             self.count(topics::OUTCOME);
         }
         for (path, data) in topics::SENSORS.iter().zip(unanswered.into_iter().flatten()) {
-            self.publishers[path].publish(data).await.ok();
+            self.publish(path, data);
             self.count(path);
         }
         let Some(o) = last_outcome.filter(|_| stopped == "end of bag") else {
@@ -945,7 +1069,7 @@ impl Replay<'_> {
             tokio::select! {
                 _ = tokio::time::sleep_until(resend_at.into()) => {
                     if driver.due(Instant::now()) == StepDue::Resend {
-                        self.publishers[topics::OUTCOME].publish(o).await.ok();
+                        self.publish(topics::OUTCOME, o);
                     }
                 }
                 signal = self.shutdown.recv() => return signal,
