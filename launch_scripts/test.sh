@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Every test of kohonav, as CI runs it (.ci/run calls exactly this), from a fresh machine:
-#  1. the pinned ROS 2 venv with kohonav_msgs built into it (rclpy peers, MCAP readers);
+#  1. the pinned ROS 2 venv with kohonav_msgs built into it (rclpy peers, MCAP readers), and
+#     the system libraries the build links (OpenSSL, for DDS Security);
 #  2. formatting and lints;
 #  3. a release build of every crate, target and test, and of the fuzz targets (needs crates.io);
 #  4. all tests, inside a network namespace with only loopback: every DDS participant a test
@@ -12,6 +13,9 @@ step() { printf '\n== %s\n' "$*"; }
 
 step "ROS 2 venv (launch_scripts/setup_ros.sh)"
 launch_scripts/setup_ros.sh
+
+step "system libraries (launch_scripts/setup_system.sh)"
+launch_scripts/setup_system.sh
 
 step "cargo fmt --check"
 cargo fmt --all -- --check

@@ -104,6 +104,7 @@ fi
 if [[ "${_KOHONAV_TRAIN_INNER:-}" != 1 ]]; then
     trap 'echo "train.sh: interrupted" >&2; exit 130' INT TERM
     if command -v cargo > /dev/null; then
+        "$ROOT/launch_scripts/setup_system.sh" || die "system libraries missing (launch_scripts/setup_system.sh)"
         echo "train.sh: building the nodes (release)" >&2
         (cd "$ROOT" && cargo build --release --quiet \
             -p kohonav -p kohonav_simulator -p kohonav_controller -p kohonav_recorder) \
