@@ -424,6 +424,7 @@ pub async fn run(config: Config, mut shutdown: Shutdown) -> anyhow::Result<Summa
         beacons: Vec::new(),
         sensor_timeouts: 0,
         last_fresh: None,
+        last_tick: None,
         timed_out: false,
         last_resend: None,
     };
@@ -498,6 +499,8 @@ struct Steps {
     sensor_timeouts: u64,
     /// Armed by the first reading: no timeout before a driver has ever been seen.
     last_fresh: Option<Instant>,
+    /// When the sensor timeout was last checked (every tick of the loop).
+    last_tick: Option<Instant>,
     timed_out: bool,
     last_resend: Option<Instant>,
 }
@@ -617,8 +620,18 @@ impl Steps {
         }
     }
 
-    /// Raises SENSOR_TIMEOUT once the readings have stopped for `timeout`.
+    /// Raises SENSOR_TIMEOUT once the readings have stopped for `timeout`. A time in which the
+    /// controller itself did not run (a check later than `timeout` after the last one: the
+    /// process was stopped, e.g. SIGSTOP, or suspended) is not silence of the sensors: the
+    /// readings get a fresh `timeout` from then (docs/protocol.md).
     async fn check_sensor_timeout(&mut self, timeout: Duration) {
+        let now = Instant::now();
+        if self.last_tick.is_some_and(|t| now - t > timeout)
+            && let Some(fresh) = &mut self.last_fresh
+        {
+            *fresh = now;
+        }
+        self.last_tick = Some(now);
         if let Some(t) = self.last_fresh
             && !self.timed_out
             && t.elapsed() >= timeout
