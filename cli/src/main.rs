@@ -14,6 +14,8 @@ use learners::{PolicyKind, PolicySpec, RuleSet};
 use sim_world::rng::rng_from_seed;
 use sim_world::{RunSeeds, SensorNoise, World};
 
+mod security;
+
 /// Every subcommand that takes a number has `allow_negative_numbers` (clap's setting of a
 /// command, for all its options and their flattened groups): without it `--linger -1` is
 /// "unexpected argument '-1'" instead of the option's own range message.
@@ -113,6 +115,11 @@ enum Command {
     /// wait for its end, stop the nodes in reverse order and report each node's exit.
     #[command(allow_negative_numbers = true)]
     Launch(LaunchArgs),
+    /// DDS Security keystores (SROS2 layout) for the node stack: CA, governance, enclaves.
+    Security {
+        #[command(subcommand)]
+        what: security::SecurityCommand,
+    },
 }
 
 #[derive(Subcommand)]
@@ -1038,6 +1045,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Sweep { what } => sweep(what),
         Command::Study { what } => study(what),
         Command::Launch(args) => launch(args),
+        Command::Security { what } => security::run(what),
         Command::World { seed, svg, world } => {
             let mut config = sim_world::WorldConfig::default();
             world.apply(&mut config);
