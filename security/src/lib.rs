@@ -85,6 +85,8 @@ pub enum Error {
     NotYetValid { file: PathBuf, not_before: String },
     #[error("{}: {why}", file.display())]
     Grant { file: PathBuf, why: String },
+    #[error("{}: not the private key of cert.pem", .0.display())]
+    KeyMismatch(PathBuf),
 }
 
 pub type Result<T, E = Error> = std::result::Result<T, E>;
@@ -739,10 +741,7 @@ pub fn verify_enclave(dir: &Path) -> Result<Enclave> {
         .map_err(ssl("certificate key"))?
         .public_eq(&key)
     {
-        return Err(Error::Grant {
-            file: file("key.pem"),
-            why: "is not the key of cert.pem".to_owned(),
-        });
+        return Err(Error::KeyMismatch(file("key.pem")));
     }
     let now = Asn1Time::days_from_now(0).map_err(ssl("time"))?;
     let later = |t: &openssl::asn1::Asn1TimeRef| -> Result<bool> {

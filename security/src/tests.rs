@@ -122,6 +122,16 @@ fn an_enclave_from_another_ca_is_a_chain_error() {
 }
 
 #[test]
+fn another_key_is_a_key_error() {
+    let (_ks, dir) = keystore_with("/kohonav/replay", &EnclaveOptions::default());
+    let (_other, foreign) = keystore_with("/kohonav/replay", &EnclaveOptions::default());
+    fs::remove_file(dir.join("key.pem")).unwrap();
+    fs::copy(foreign.join("key.pem"), dir.join("key.pem")).unwrap();
+    let e = verify_enclave(&dir).unwrap_err();
+    assert!(matches!(e, Error::KeyMismatch(_)), "{e:?}");
+}
+
+#[test]
 fn an_expired_enclave_is_an_expiry_error() {
     let options = EnclaveOptions {
         not_after: Some(date("2020-01-01")),
