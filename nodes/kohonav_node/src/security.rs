@@ -96,6 +96,11 @@ pub fn resolve(
             dir.display()
         ));
     }
+    // The same checks rustdds makes when it builds the participant, made here so that each
+    // failure names its file and the node stops before any DDS traffic.
+    if let Err(e) = kohonav_security::verify_enclave(&dir) {
+        return fail(format!("enclave {name} ({}): {e}", dir.display()));
+    }
     Ok(Some(SecureEnclave {
         name,
         dir,
