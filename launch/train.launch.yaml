@@ -41,6 +41,7 @@ launch:
   - arg: {name: stuck_steps, default: "", description: "STUCK after this many steps without a capture, 0: never (empty: the controller's default)"}
   - arg: {name: sensor_noise, default: "", description: "sigma=S,miss=P,swap=Q or off (empty: off)"}
   - arg: {name: namespace, default: "", description: "namespace of every node and topic (empty: none)"}
+  - arg: {name: wait_for_subscribers, default: "", description: "simulator and controller wait (up to 10 s) for this many subscribers of their step topics before the first step (empty: no wait; 2 in a secured run, whose peers match late)"}
 
   - set_env: {name: ROS_DOMAIN_ID, value: $(var domain)}
 
@@ -67,6 +68,7 @@ launch:
         - {name: stuck_steps, value: $(var stuck_steps)}
         - {name: state, value: $(var run_dir)/learner.state}
         - {name: summary, value: $(var run_dir)/controller.json}
+        - {name: wait_for_subscribers, value: $(var wait_for_subscribers)}
 
   - node:
       pkg: kohonav_simulator
@@ -83,3 +85,4 @@ launch:
         - {name: max_steps, value: $(var max_steps)}
         - {name: sensor_noise, value: $(var sensor_noise)}
         - {name: summary, value: $(var run_dir)/simulator.json}
+        - {name: wait_for_subscribers, value: $(var wait_for_subscribers)}

@@ -96,6 +96,10 @@ pub struct Args {
     /// Seconds to stay up after raising a halting beacon, so that it is delivered.
     #[arg(long, value_name = "SECS", default_value_t = 1.0)]
     pub linger: f64,
+    /// Before following a driver, wait (up to 10 s) until the move topic has N matched
+    /// subscribers, e.g. 2 for a simulator and a recorder (0: do not wait).
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    pub wait_for_subscribers: u64,
     /// TEST ONLY (tests/tests/crash.rs): before each save's rename, once its `.tmp` is written
     /// and synced, log that and pause this long, so a test's kill certainly lands mid-save.
     #[arg(long, value_name = "SECS", hide = true)]
@@ -123,6 +127,7 @@ pub struct Config {
     pub resume: bool,
     pub summary: Option<PathBuf>,
     pub linger: Duration,
+    pub wait_for_subscribers: u64,
     /// Test only: a pause between each save's complete `.tmp` and its rename.
     pub test_pause_before_rename: Option<Duration>,
 }
@@ -160,6 +165,7 @@ impl Config {
             resume: args.resume,
             summary: args.summary,
             linger: secs("linger", args.linger)?,
+            wait_for_subscribers: args.wait_for_subscribers,
             test_pause_before_rename: args
                 .test_pause_before_rename
                 .map(|v| secs("test-pause-before-rename", v))
@@ -222,6 +228,7 @@ impl Config {
             .boolean("resume", self.resume)
             .path("summary", self.summary.as_deref())
             .double("linger", self.linger.as_secs_f64(), SECS)
+            .int("wait_for_subscribers", self.wait_for_subscribers, COUNT)
     }
 }
 
@@ -399,6 +406,16 @@ pub async fn run(config: Config, mut shutdown: Shutdown) -> anyhow::Result<Summa
     let kind = policy.kind();
     let reading = reading_of(&policy);
     let (pubs, subs) = open(&config, kind, reading)?;
+    if config.wait_for_subscribers > 0 {
+        let wanted = usize::try_from(config.wait_for_subscribers).unwrap_or(usize::MAX);
+        let counts = || vec![pubs.moves.subscription_count(&pubs.node)];
+        if !kohonav_node::wait_for_subscribers(wanted, counts).await {
+            log::warn!(
+                "controller: --wait-for-subscribers {wanted}: the move topic does not have them after {} s; starting anyway",
+                kohonav_node::SUBSCRIBER_WAIT.as_secs()
+            );
+        }
+    }
     log::info!(
         "{}: policy {kind}{}, stuck after {} steps, sensor timeout {:?}",
         pubs.node.name(),

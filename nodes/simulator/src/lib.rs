@@ -105,6 +105,10 @@ pub struct Args {
     /// After the last capture, wait up to SECS for the MISSION_COMPLETE beacon.
     #[arg(long, value_name = "SECS", default_value_t = 5.0)]
     pub finish_timeout: f64,
+    /// Before the first step, wait (up to 10 s) until every step topic has N matched
+    /// subscribers, e.g. 2 for a controller and a recorder (0: do not wait).
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    pub wait_for_subscribers: u64,
 }
 
 impl kohonav_node::shell::NodeArgs for Args {
@@ -139,6 +143,7 @@ pub struct Config {
     /// Zero: never re-send.
     pub resend_after: Duration,
     pub finish_timeout: Duration,
+    pub wait_for_subscribers: u64,
     /// Markers at most once per this wall time; zero: every step.
     pub rays_every: Duration,
     /// `--rays-rate` as given.
@@ -165,6 +170,7 @@ impl Config {
             progress_interval: secs("progress-interval", args.progress_interval)?,
             resend_after: secs("resend-after", args.resend_after)?,
             finish_timeout: secs("finish-timeout", args.finish_timeout)?,
+            wait_for_subscribers: args.wait_for_subscribers,
             rays_every: rays_every(args.rays_rate)?,
             rays_rate: args.rays_rate,
         })
@@ -239,6 +245,7 @@ impl Config {
             )
             .double("resend_after", self.resend_after.as_secs_f64(), SECS)
             .double("finish_timeout", self.finish_timeout.as_secs_f64(), SECS)
+            .int("wait_for_subscribers", self.wait_for_subscribers, COUNT)
             .double("rays_rate", self.rays_rate, RAYS_RATE)
     }
 }
@@ -457,6 +464,27 @@ pub async fn run(config: Config, mut shutdown: Shutdown) -> anyhow::Result<Summa
     let mut core = Core::new(world, config.rules());
     log_start(&config, targets_total);
 
+    if config.wait_for_subscribers > 0 {
+        let wanted = usize::try_from(config.wait_for_subscribers).unwrap_or(usize::MAX);
+        let pubs = &dds.pubs;
+        let node = &dds.node;
+        let counts = || {
+            let mut c: Vec<usize> = pubs
+                .sensors
+                .iter()
+                .map(|p| p.subscription_count(node))
+                .collect();
+            c.push(pubs.outcome.subscription_count(node));
+            c.push(pubs.pose.subscription_count(node));
+            c
+        };
+        if !kohonav_node::wait_for_subscribers(wanted, counts).await {
+            log::warn!(
+                "simulator: --wait-for-subscribers {wanted}: not every step topic has them after {} s; starting anyway",
+                kohonav_node::SUBSCRIBER_WAIT.as_secs()
+            );
+        }
+    }
     let start = Instant::now();
     let stop = serve(&mut dds, &mut core, &config, &mut shutdown).await;
     let elapsed = start.elapsed().as_secs_f64();
