@@ -11,6 +11,7 @@ use anyhow::{Context, Result, anyhow, bail};
 use clap::Args;
 use kohonav::launch::{LaunchFile, Plan};
 use kohonav_msgs::{Move, Outcome, SensorReading};
+use kohonav_node::security;
 use kohonav_protocol::topics;
 use serde_json::{Value, json};
 
@@ -42,9 +43,14 @@ pub struct DdsArgs {
     #[arg(long, default_value_t = 100)]
     window: u64,
     /// Run only these parts (comma-separated): pingpong (the fan-out breakdown), rust, rclpy,
-    /// recorder, probe (the instrumented Rust controller). The 1-reply ping-pong always runs.
+    /// recorder, probe (the instrumented Rust controller), secure (the ping-pong, the step
+    /// exchange and the Rust fixed lockstep loop secured, beside the unsecured ones). The
+    /// 1-reply ping-pong and the step exchange always run.
     #[arg(long, value_delimiter = ',')]
     only: Vec<String>,
+    /// Skip the secured runs.
+    #[arg(long)]
+    no_secure: bool,
     /// Skip the rclpy-controller runs.
     #[arg(long)]
     no_rclpy: bool,
@@ -129,7 +135,19 @@ struct Bench {
     busy_runs: usize,
     max_busy: f64,
     quiet_calls: usize,
+    /// The keystore of the secured runs (made once, by [`Bench::make_keystore`]).
+    keystore: Option<PathBuf>,
 }
+
+/// The enclaves of the secured runs: the nodes' defaults (`/kohonav/<node>`) and the
+/// ping-pong peers', with the roles whose grants cover the topics they use.
+const ENCLAVES: [(&str, &str); 5] = [
+    ("/kohonav/simulator", "simulator"),
+    ("/kohonav/controller", "controller"),
+    ("/kohonav/recorder", "recorder"),
+    ("/kohonav/bench_pong", "simulator"),
+    ("/kohonav/bench_ping", "controller"),
+];
 
 impl Bench {
     fn domain(&mut self) -> u16 {
@@ -198,14 +216,67 @@ impl Bench {
         Ok(c)
     }
 
+    /// A keystore in the work directory with every enclave of [`ENCLAVES`], made with
+    /// `kohonav security` (the tool the README tells users to run).
+    fn make_keystore(&mut self) -> Result<PathBuf> {
+        let dir = self.work.join("keystore");
+        let kohonav = self.bins.join("kohonav");
+        let run = |args: &[&str]| -> Result<()> {
+            let out = Command::new(&kohonav)
+                .arg("security")
+                .args(args)
+                .stdin(Stdio::null())
+                .output()
+                .with_context(|| format!("running {}", kohonav.display()))?;
+            if !out.status.success() {
+                bail!(
+                    "kohonav security {}: {}",
+                    args.join(" "),
+                    String::from_utf8_lossy(&out.stderr).trim()
+                );
+            }
+            Ok(())
+        };
+        let d = dir.display().to_string();
+        run(&["create-keystore", &d])?;
+        for (enclave, role) in ENCLAVES {
+            run(&["create-enclave", &d, enclave, "--role", role])?;
+        }
+        self.keystore = Some(dir.clone());
+        Ok(dir)
+    }
+
+    fn keystore(&self) -> Result<&Path> {
+        self.keystore
+            .as_deref()
+            .ok_or_else(|| anyhow!("no keystore: a secured run before make_keystore"))
+    }
+
+    /// `cmd` runs secured as rcl does it: enforce, the keystore, its node's default enclave
+    /// (`/kohonav/<node name>`, [`kohonav_node::security::resolve`]).
+    /// Unsecured: none of the variables, whatever this process's environment says.
+    fn security(&self, cmd: &mut Command, secure: bool) -> Result<()> {
+        cmd.env_remove(security::ENCLAVE_OVERRIDE_VAR);
+        if secure {
+            cmd.env(security::ENABLE_VAR, "true")
+                .env(security::STRATEGY_VAR, "Enforce")
+                .env(security::KEYSTORE_VAR, self.keystore()?);
+        } else {
+            cmd.env_remove(security::ENABLE_VAR)
+                .env_remove(security::STRATEGY_VAR)
+                .env_remove(security::KEYSTORE_VAR);
+        }
+        Ok(())
+    }
+
     fn own(&self, args: &[String]) -> Result<Command> {
         let mut c = Command::new(std::env::current_exe()?);
         c.args(args);
         Ok(c)
     }
 
-    /// One ping-pong run of `shape`: the client's RTT summary.
-    fn pingpong(&mut self, shape: Shape) -> Result<Value> {
+    /// One ping-pong run of `shape`, secured or not: the client's RTT summary.
+    fn pingpong(&mut self, shape: Shape, secure: bool) -> Result<Value> {
         let busy = self.quiet();
         let d = self.domain();
         let s = |v: &str| v.to_string();
@@ -213,15 +284,22 @@ impl Bench {
             Shape::Fan(fan) => vec![s("--fan"), fan.to_string()],
             Shape::Step => vec![s("--step")],
         };
+        let sec = if secure { "-sec" } else { "" };
+        let mut how = how;
+        if secure {
+            how.push(s("--secure"));
+        }
         let mut server = vec![s("pong-server"), s("--domain"), d.to_string()];
         server.extend(how.iter().cloned());
-        let server = self.own(&server)?;
-        let mut server = self.spawn(&format!("pong-{}", shape.name()), server, d)?;
+        let mut server = self.own(&server)?;
+        self.security(&mut server, secure)?;
+        let mut server = self.spawn(&format!("pong-{}{sec}", shape.name()), server, d)?;
         let mut client = vec![s("ping-client"), s("--domain"), d.to_string()];
         client.extend(how);
         client.extend([s("--n"), self.args.pings.to_string()]);
-        let client = self.own(&client)?;
-        let name = format!("ping-{}", shape.name());
+        let mut client = self.own(&client)?;
+        self.security(&mut client, secure)?;
+        let name = format!("ping-{}{sec}", shape.name());
         let mut client = self.spawn(&name, client, d)?;
         let st = client.wait(Duration::from_secs(120))?;
         let r = result_line(&self.work, self.run_no, &name)?;
@@ -231,6 +309,14 @@ impl Bench {
         let _ = server
             .wait(Duration::from_secs(3))
             .or_else(|_| server.interrupt(Duration::from_secs(3)));
+        let want = secure.then_some("/kohonav/bench_ping");
+        if r["enclave"].as_str() != want {
+            bail!(
+                "{}: enclave {} where {want:?} was wanted",
+                client.name,
+                r["enclave"]
+            );
+        }
         let mut r = r;
         r["busy_before"] = json!(busy);
         Ok(r)
@@ -295,15 +381,26 @@ impl Bench {
     }
 
     /// One lockstep run: simulator + a controller (Rust with `policy`, or the rclpy fixed
-    /// controller), optionally with the recorder. Steps/s and what was published/recorded.
-    fn lockstep(&mut self, controller: Controller, record: bool) -> Result<Value> {
+    /// controller), optionally with the recorder, optionally every node secured. Steps/s and
+    /// what was published/recorded.
+    fn lockstep(&mut self, case: Case) -> Result<Value> {
+        let Case {
+            controller,
+            record,
+            secure,
+        } = case;
         let busy = self.quiet();
         let d = self.domain();
         let steps = match controller {
             Controller::Rclpy => self.args.rclpy_steps,
             _ => self.args.steps,
         };
-        let tag = format!("{}{}", controller.tag(), if record { "-rec" } else { "" });
+        let tag = format!(
+            "{}{}{}",
+            controller.tag(),
+            if record { "-rec" } else { "" },
+            if secure { "-sec" } else { "" }
+        );
         let summary = self
             .work
             .join(format!("{:03}-{tag}-summary.json", self.run_no + 1));
@@ -313,21 +410,31 @@ impl Bench {
         let plan = self.stack(d, steps, controller.policy(), &summary, &bag)?;
 
         let mut recorder = None;
+        let mut node_logs = Vec::new();
         if record {
-            let c = plan.node("recorder")?.command(&self.bins);
+            let mut c = plan.node("recorder")?.command(&self.bins);
+            self.security(&mut c, secure)?;
             recorder = Some(self.spawn(&format!("{tag}-recorder"), c, d)?);
+            node_logs.push(("recorder", self.err_log(&format!("{tag}-recorder"))));
             // Let the recorder's readers be discovered before the run starts.
             std::thread::sleep(Duration::from_millis(1500));
         }
         let ctl_name = format!("{tag}-controller");
-        let ctl_cmd = self.controller(controller, &plan, d)?;
+        let mut ctl_cmd = self.controller(controller, &plan, d)?;
+        if secure && let Controller::Rclpy | Controller::Probe = controller {
+            bail!("only the Rust nodes run secured (rclpy's Fast DDS has no security plugins)");
+        }
+        self.security(&mut ctl_cmd, secure)?;
         let mut ctl = self.spawn(&ctl_name, ctl_cmd, d)?;
+        node_logs.push(("controller", self.err_log(&ctl_name)));
         let ctl_run_no = self.run_no;
         let t0 = Instant::now();
         let sim_name = format!("{tag}-simulator");
-        let sim_cmd = plan.node("simulator")?.command(&self.bins);
+        let mut sim_cmd = plan.node("simulator")?.command(&self.bins);
+        self.security(&mut sim_cmd, secure)?;
         let mut sim = self.spawn(&sim_name, sim_cmd, d)?;
-        let sim_err = self.work.join(format!("{:03}-{sim_name}.err", self.run_no));
+        let sim_err = self.err_log(&sim_name);
+        node_logs.push(("simulator", sim_err.clone()));
         let st = sim.wait(Duration::from_secs(300))?;
         let wall = t0.elapsed().as_secs_f64();
         if !st.success() {
@@ -350,7 +457,12 @@ impl Bench {
                 None
             }
         };
-        let mut out = json!({"summary": sum, "wall_s": wall, "controller_result": ctl_result, "busy_before": busy});
+        if secure {
+            for (node, log) in &node_logs {
+                check_secured(node, log)?;
+            }
+        }
+        let mut out = json!({"summary": sum, "wall_s": wall, "controller_result": ctl_result, "busy_before": busy, "secured": secure});
         if let Some(mut rec) = recorder {
             let st = rec.interrupt(Duration::from_secs(15))?;
             if !st.success() {
@@ -361,6 +473,26 @@ impl Bench {
         add_rates(&mut out, &sim_err, wall, &summary)?;
         Ok(out)
     }
+}
+
+impl Bench {
+    /// The stderr log of the run just spawned under `name`.
+    fn err_log(&self, name: &str) -> PathBuf {
+        self.work.join(format!("{:03}-{name}.err", self.run_no))
+    }
+}
+
+/// A secured run counts only if the node said it ran secured, with its default enclave.
+fn check_secured(node: &str, log: &Path) -> Result<()> {
+    let text = std::fs::read_to_string(log).unwrap_or_default();
+    let want = format!("security: enclave /kohonav/{node} (enforce)");
+    if !text.contains(&want) {
+        bail!(
+            "the secured run's {node} did not log '{want}' (see {}): it did not run secured",
+            log.display()
+        );
+    }
+    Ok(())
 }
 
 /// The whole run's and the steady-state steps/s of a lockstep run, into `out`.
@@ -385,6 +517,33 @@ fn add_rates(out: &mut Value, sim_err: &Path, wall: f64, summary: &Path) -> Resu
         }
     }
     Ok(())
+}
+
+/// One lockstep case: its controller, with or without the recorder, secured or not.
+#[derive(Clone, Copy)]
+struct Case {
+    controller: Controller,
+    record: bool,
+    secure: bool,
+}
+
+impl Case {
+    fn new(controller: Controller, record: bool) -> Case {
+        Case {
+            controller,
+            record,
+            secure: false,
+        }
+    }
+
+    fn label(self) -> String {
+        format!(
+            "{}{}{}",
+            self.controller.tag(),
+            if self.record { " + recorder" } else { "" },
+            if self.secure { " secured" } else { "" }
+        )
+    }
 }
 
 #[derive(Clone, Copy)]
@@ -558,30 +717,48 @@ fn us(x: f64) -> String {
     format!("{x:.0} µs")
 }
 
-/// The lockstep cases `--only`, `--no-rclpy` and `--no-recorder` leave.
-fn cases(args: &DdsArgs) -> Vec<(Controller, bool)> {
+/// The lockstep case the secured one is compared with: the Rust fixed controller, whose
+/// compute is least, so the step is most nearly DDS.
+const SECURED_BASE: Case = Case {
+    controller: Controller::Rust("fixed"),
+    record: false,
+    secure: false,
+};
+
+/// Whether `--only` and `--no-secure` leave the secured runs.
+fn secure_part(args: &DdsArgs) -> bool {
+    !args.no_secure && (args.only.is_empty() || args.only.iter().any(|o| o == "secure"))
+}
+
+/// The lockstep cases `--only`, `--no-rclpy`, `--no-recorder` and `--no-secure` leave.
+fn cases(args: &DdsArgs) -> Vec<Case> {
     let part = |p: &str| args.only.is_empty() || args.only.iter().any(|o| o == p);
-    let mut cases: Vec<(Controller, bool)> = Vec::new();
+    let mut cases: Vec<Case> = Vec::new();
     if part("rust") {
         cases.extend([
-            (Controller::Rust("fixed"), false),
-            (Controller::Rust("kohonen"), false),
+            Case::new(Controller::Rust("fixed"), false),
+            Case::new(Controller::Rust("kohonen"), false),
         ]);
     }
     if !args.no_rclpy && part("rclpy") {
-        cases.push((Controller::Rclpy, false));
+        cases.push(Case::new(Controller::Rclpy, false));
     }
     if part("probe") {
-        cases.push((Controller::Probe, false));
+        cases.push(Case::new(Controller::Probe, false));
     }
     if !args.no_recorder && part("recorder") {
-        cases.push((Controller::Rust("fixed"), true));
+        cases.push(Case::new(Controller::Rust("fixed"), true));
+    }
+    if secure_part(args) {
+        if !part("rust") {
+            cases.push(SECURED_BASE);
+        }
+        cases.push(Case {
+            secure: true,
+            ..SECURED_BASE
+        });
     }
     cases
-}
-
-fn label((c, rec): (Controller, bool)) -> String {
-    format!("{}{}", c.tag(), if rec { " + recorder" } else { "" })
 }
 
 pub fn run(args: DdsArgs) -> Result<()> {
@@ -611,7 +788,13 @@ pub fn run(args: DdsArgs) -> Result<()> {
         busy_runs: 0,
         max_busy: 0.0,
         quiet_calls: 0,
+        keystore: None,
     };
+    let secure = secure_part(&args);
+    if secure {
+        let dir = b.make_keystore()?;
+        println!("secured runs: keystore {}", dir.display());
+    }
     let mut report = json!({"reps": args.reps, "steps": args.steps, "rclpy_steps": args.rclpy_steps, "cores": cores, "sim_args": args.sim_args});
     let cases = cases(&args);
 
@@ -619,14 +802,21 @@ pub fn run(args: DdsArgs) -> Result<()> {
     // quiet spell of the machine touches all of them alike.
     let mut rtt_runs: Vec<Value> = Vec::new();
     let mut step_exchange_runs: Vec<Value> = Vec::new();
+    let mut secured_floor_runs = SecuredFloors::default();
     let mut case_runs: BTreeMap<String, Vec<Value>> = BTreeMap::new();
     for rep in 0..args.reps {
         eprintln!("rep {}/{}", rep + 1, args.reps);
-        rtt_runs.push(b.pingpong(Shape::Fan(1))?);
-        step_exchange_runs.push(b.pingpong(Shape::Step)?);
+        rtt_runs.push(b.pingpong(Shape::Fan(1), false)?);
+        step_exchange_runs.push(b.pingpong(Shape::Step, false)?);
+        if secure {
+            secured_floor_runs
+                .rtt
+                .push(b.pingpong(Shape::Fan(1), true)?);
+            secured_floor_runs.step.push(b.pingpong(Shape::Step, true)?);
+        }
         for &case in &cases {
-            let r = b.lockstep(case.0, case.1)?;
-            case_runs.entry(label(case)).or_default().push(r);
+            let r = b.lockstep(case)?;
+            case_runs.entry(case.label()).or_default().push(r);
         }
     }
     let rtt = report_rtt(&rtt_runs, &mut report);
@@ -640,11 +830,31 @@ pub fn run(args: DdsArgs) -> Result<()> {
     println!();
     let mut rates = BTreeMap::new();
     for &case in &cases {
-        let name = label(case);
+        if case.secure {
+            continue;
+        }
+        let name = case.label();
         let m = report_case(case, &case_runs[&name], (rtt, floor), &compute, &mut report);
         rates.insert(name, m);
     }
     print_summary(&b, (rtt, floor), &rates, &case_runs, &mut report);
+    if secure {
+        let unsecured = Floors {
+            rtt: &rtt_runs,
+            step: &step_exchange_runs,
+            lockstep: &case_runs[&SECURED_BASE.label()],
+        };
+        let secured = Floors {
+            rtt: &secured_floor_runs.rtt,
+            step: &secured_floor_runs.step,
+            lockstep: &case_runs[&Case {
+                secure: true,
+                ..SECURED_BASE
+            }
+            .label()],
+        };
+        report["security"] = report_security(unsecured, secured);
+    }
     if let Some(path) = &args.json {
         std::fs::write(path, serde_json::to_string_pretty(&report)?)?;
         println!("  results written to {}", path.display());
@@ -699,7 +909,7 @@ fn fan_out(b: &mut Bench, rtt: f64, report: &mut Value) -> Result<()> {
         let mut med = Vec::new();
         for _ in 0..b.args.reps.clamp(1, 3) {
             med.push(
-                b.pingpong(Shape::Fan(fan))?["median_us"]
+                b.pingpong(Shape::Fan(fan), false)?["median_us"]
                     .as_f64()
                     .unwrap_or(f64::NAN),
             );
@@ -748,20 +958,20 @@ fn compute_floors(args: &DdsArgs, report: &mut Value) -> Result<BTreeMap<String,
 
 /// One lockstep case's results, printed and into `report`; its median steady steps/s.
 fn report_case(
-    case: (Controller, bool),
+    case: Case,
     runs: &[Value],
     (rtt, floor): (f64, f64),
     compute: &BTreeMap<String, f64>,
     report: &mut Value,
 ) -> f64 {
-    let name = label(case);
+    let name = case.label();
     let of = |f: &dyn Fn(&Value) -> Option<f64>| runs.iter().filter_map(f).collect::<Vec<f64>>();
     let sps = of(&|r| r["steps_per_s"].as_f64());
     let whole = of(&|r| r["whole_run_steps_per_s"].as_f64());
     let steps = of(&|r| r["summary"]["steps"].as_f64());
     let m = median(&sps);
     let step_us = 1e6 / m;
-    let what = match case {
+    let what = match (case.controller, case.record) {
         (Controller::Rclpy, _) => "(ii)",
         (Controller::Probe, _) => "(v)",
         (_, true) => "(iv)",
@@ -776,7 +986,7 @@ fn report_case(
         median(&whole),
         median(&steps)
     );
-    if let (Controller::Rust(p), false) = case
+    if let (Controller::Rust(p), false) = (case.controller, case.record)
         && let Some(c) = compute.get(p)
     {
         println!(
@@ -784,11 +994,11 @@ fn report_case(
             us(step_us - c)
         );
     }
-    if let (Controller::Rclpy | Controller::Probe, _) = case {
-        print_step_breakdown(case.0, runs);
+    if let Controller::Rclpy | Controller::Probe = case.controller {
+        print_step_breakdown(case.controller, runs);
     }
     let mut loss = Vec::new();
-    if case.1 {
+    if case.record {
         for r in runs {
             let l = recorder_loss(r);
             println!("      recorder: {}", l["text"].as_str().unwrap_or(""));
@@ -962,4 +1172,179 @@ fn ols_slope(x: &[f64], y: &[f64]) -> f64 {
     let num: f64 = x.iter().zip(y).map(|(a, b)| (a - mx) * (b - my)).sum();
     let den: f64 = x.iter().map(|a| (a - mx) * (a - mx)).sum();
     num / den
+}
+
+/// The secured ping-pong and step-exchange runs, one of each per repetition.
+#[derive(Default)]
+struct SecuredFloors {
+    rtt: Vec<Value>,
+    step: Vec<Value>,
+}
+
+/// One side of the security comparison: its runs of the ping-pong, the step exchange and the
+/// lockstep loop.
+struct Floors<'a> {
+    rtt: &'a [Value],
+    step: &'a [Value],
+    lockstep: &'a [Value],
+}
+
+/// One side's medians: steps/s, the step's time, the two floors and the step over each.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Cost {
+    steps_per_s: f64,
+    step_us: f64,
+    rtt_us: f64,
+    step_exchange_us: f64,
+}
+
+impl Cost {
+    fn of(f: &Floors) -> Cost {
+        let med = |runs: &[Value], key: &str| {
+            median(
+                &runs
+                    .iter()
+                    .filter_map(|r| r[key].as_f64())
+                    .collect::<Vec<_>>(),
+            )
+        };
+        let steps_per_s = med(f.lockstep, "steps_per_s");
+        Cost {
+            steps_per_s,
+            step_us: 1e6 / steps_per_s,
+            rtt_us: med(f.rtt, "median_us"),
+            step_exchange_us: med(f.step, "median_us"),
+        }
+    }
+
+    fn over_rtt(self) -> f64 {
+        self.step_us / self.rtt_us
+    }
+
+    fn over_step_exchange(self) -> f64 {
+        self.step_us / self.step_exchange_us
+    }
+
+    /// The row's numbers in the table's column order.
+    fn row(self) -> [f64; 6] {
+        [
+            self.steps_per_s,
+            self.step_us,
+            self.rtt_us,
+            self.over_rtt(),
+            self.step_exchange_us,
+            self.over_step_exchange(),
+        ]
+    }
+
+    fn json(self) -> Value {
+        json!({"steps_per_s": self.steps_per_s, "step_us": self.step_us, "pingpong_rtt_us": self.rtt_us, "step_over_rtt": self.over_rtt(), "step_exchange_us": self.step_exchange_us, "step_over_step_exchange": self.over_step_exchange()})
+    }
+}
+
+/// Secured/unsecured steps/s of each repetition (the two runs of a repetition are neighbours
+/// in time, so a busy spell touches both).
+fn paired_ratios(unsecured: &[Value], secured: &[Value]) -> Vec<f64> {
+    unsecured
+        .iter()
+        .zip(secured)
+        .filter_map(|(u, s)| Some(s["steps_per_s"].as_f64()? / u["steps_per_s"].as_f64()?))
+        .collect()
+}
+
+/// The security table: the unsecured and the secured loop and floors, and their ratios.
+fn report_security(unsecured: Floors, secured: Floors) -> Value {
+    let (u, s) = (Cost::of(&unsecured), Cost::of(&secured));
+    let paired = paired_ratios(unsecured.lockstep, secured.lockstep);
+    let ratio: Vec<f64> = u.row().iter().zip(s.row()).map(|(u, s)| s / u).collect();
+    println!(
+        "\nsecurity cost: lockstep rust-fixed, ping-pong and step exchange, each unsecured and with every participant secured (DDS Security, enforce), medians of the same repetitions:"
+    );
+    println!(
+        "  {:<18} {:>9} {:>9} {:>14} {:>9} {:>14} {:>14}",
+        "", "steps/s", "step", "ping-pong RTT", "step/RTT", "step exchange", "step/exchange"
+    );
+    for (name, c) in [("unsecured", u), ("secured", s)] {
+        let [sps, step, rtt, over_rtt, ex, over_ex] = c.row();
+        println!(
+            "  {name:<18} {sps:>9.0} {:>9} {:>14} {over_rtt:>9.2} {:>14} {over_ex:>14.2}",
+            us(step),
+            us(rtt),
+            us(ex)
+        );
+    }
+    let r = |i: usize| format!("{:.2}x", ratio[i]);
+    println!(
+        "  {:<18} {:>9} {:>9} {:>14} {:>9} {:>14} {:>14}",
+        "secured/unsecured",
+        r(0),
+        r(1),
+        r(2),
+        r(3),
+        r(4),
+        r(5)
+    );
+    println!(
+        "  secured/unsecured steps/s of each repetition: {} (median {:.2}); secured runs {}",
+        join(&paired, 2),
+        median(&paired),
+        join(
+            &secured
+                .lockstep
+                .iter()
+                .filter_map(|r| r["steps_per_s"].as_f64())
+                .collect::<Vec<_>>(),
+            0
+        )
+    );
+    json!({"unsecured": u.json(), "secured": s.json(), "secured_over_unsecured": {"steps_per_s": ratio[0], "step_us": ratio[1], "pingpong_rtt_us": ratio[2], "step_over_rtt": ratio[3], "step_exchange_us": ratio[4], "step_over_step_exchange": ratio[5], "steps_per_s_paired_median": median(&paired), "steps_per_s_paired": paired}})
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn runs(key: &str, xs: &[f64]) -> Vec<Value> {
+        xs.iter().map(|x| json!({ key: x })).collect()
+    }
+
+    #[test]
+    fn cost_is_the_medians_and_the_step_over_each_floor() {
+        let lockstep = runs("steps_per_s", &[1000.0, 4000.0, 2000.0]);
+        let rtt = runs("median_us", &[100.0, 250.0, 200.0]);
+        let step = runs("median_us", &[400.0, 250.0, 300.0]);
+        let c = Cost::of(&Floors {
+            rtt: &rtt,
+            step: &step,
+            lockstep: &lockstep,
+        });
+        assert_eq!(c.steps_per_s, 2000.0);
+        assert_eq!(c.step_us, 500.0);
+        assert_eq!(c.rtt_us, 200.0);
+        assert_eq!(c.over_rtt(), 2.5);
+        assert_eq!(c.over_step_exchange(), 500.0 / 300.0);
+    }
+
+    #[test]
+    fn paired_ratios_are_per_repetition() {
+        let u = runs("steps_per_s", &[2000.0, 1000.0]);
+        let s = runs("steps_per_s", &[1000.0, 1000.0]);
+        assert_eq!(paired_ratios(&u, &s), vec![0.5, 1.0]);
+    }
+
+    #[test]
+    fn a_secured_run_without_its_enclave_line_is_refused() {
+        let dir = std::env::temp_dir().join(format!("kohonav-bench-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let log = dir.join("sim.err");
+        std::fs::write(&log, "kohonav_simulator 0.1 info: progress: step 100\n").unwrap();
+        assert!(check_secured("simulator", &log).is_err());
+        std::fs::write(
+            &log,
+            "kohonav_simulator 0.0 info: /simulator: security: enclave /kohonav/simulator (enforce), /k/enclaves/kohonav/simulator\n",
+        )
+        .unwrap();
+        check_secured("simulator", &log).unwrap();
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }

@@ -9,7 +9,10 @@
 //!    exchange with 2..5 replies per request, so the slope is what each extra message costs;
 //! 2. lockstep steps/s of `kohonav_simulator` + `kohonav_controller` (fixed and kohonen);
 //! 3. the same loop with the rclpy controller `tests/py/fixed_controller.py`;
-//! 4. the recorder recording the lockstep run: recorded vs published per topic.
+//! 4. the recorder recording the lockstep run: recorded vs published per topic;
+//! 5. the cost of DDS Security: the ping-pong, the step exchange and the Rust lockstep loop
+//!    (fixed) again with every participant secured (a keystore made with `kohonav security`
+//!    in the work directory), in the same repetitions, and the secured/unsecured ratios.
 //!
 //! `kohonav_bench soak --minutes M` (see `soak.rs`) runs the stack for M minutes and checks
 //! the nodes' resident memory, the step-rate trend and the recorder's loss.
@@ -57,6 +60,9 @@ enum Cmd {
         fan: usize,
         #[arg(long)]
         step: bool,
+        /// Secured from the environment, as a node (see pingpong.rs).
+        #[arg(long)]
+        secure: bool,
     },
     /// Peer process: an instrumented Rust controller (fixed behaviour) for the lockstep loop,
     /// prints `RESULT {json}` with where a step's time goes.
@@ -79,6 +85,9 @@ enum Cmd {
         fan: usize,
         #[arg(long)]
         step: bool,
+        /// Secured from the environment, as a node (see pingpong.rs).
+        #[arg(long)]
+        secure: bool,
         #[arg(long, default_value_t = 300)]
         warmup: usize,
         #[arg(long, default_value_t = 2000)]
@@ -189,9 +198,16 @@ fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Cmd::Dds(args) => dds::run(args),
         Cmd::Soak(args) => soak::run(args),
-        Cmd::PongServer { domain, fan, step } => {
-            runtime()?.block_on(pingpong::server(domain, pingpong::Shape::new(fan, step)?))
-        }
+        Cmd::PongServer {
+            domain,
+            fan,
+            step,
+            secure,
+        } => runtime()?.block_on(pingpong::server(
+            domain,
+            pingpong::Shape::new(fan, step)?,
+            secure,
+        )),
         Cmd::ProbeController { domain, seed, idle } => {
             let r = runtime()?.block_on(probe::controller(
                 domain,
@@ -205,15 +221,17 @@ fn run(cli: Cli) -> Result<()> {
             domain,
             fan,
             step,
+            secure,
             warmup,
             n,
         } => {
             let shape = pingpong::Shape::new(fan, step)?;
-            let rtts = runtime()?.block_on(pingpong::client(domain, shape, warmup, n))?;
+            let (rtts, enclave) =
+                runtime()?.block_on(pingpong::client(domain, shape, secure, warmup, n))?;
             let s = stats::Summary::of(&rtts);
             println!(
                 "RESULT {}",
-                serde_json::json!({"shape": shape.name(), "n": rtts.len(), "median_us": s.median, "p90_us": s.p90, "p99_us": s.p99, "min_us": s.min, "max_us": s.max, "mean_us": s.mean})
+                serde_json::json!({"shape": shape.name(), "n": rtts.len(), "median_us": s.median, "p90_us": s.p90, "p99_us": s.p99, "min_us": s.min, "max_us": s.max, "mean_us": s.mean, "enclave": enclave})
             );
             Ok(())
         }

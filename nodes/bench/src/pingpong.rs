@@ -16,6 +16,13 @@
 //! [`RosNode`] (the nodes' loopback-only context, rosout on), [`qos::step`] for every topic,
 //! the nodes' [`RenewingPublisher`] (a blocking write) on both sides, one pinned
 //! `async_stream()` per subscription, on [`kohonav_node::runtime`] (started in `main.rs`).
+//!
+//! Secured (`--secure`), both peers are secured as a node is, from the environment
+//! (`ROS_SECURITY_*`, [`kohonav_node::security`]: rustdds's builtin DDS Security with the
+//! SROS2 files of the enclaves `/kohonav/bench_ping` and `/kohonav/bench_pong`), and the fan
+//! shape moves to topics the enclaves' roles grant (the client's a controller's, the server's
+//! a simulator's): `/robot/cmd_move` for the command, the three sensor topics for replies
+//! 0..3. A topic's name costs nothing; the grant is what the keystore tool can give.
 
 use std::pin::Pin;
 use std::time::{Duration, Instant};
@@ -26,7 +33,7 @@ use kohonav_msgs::geometry_msgs::PoseStamped;
 use kohonav_msgs::{Move, Outcome, SensorReading};
 use kohonav_node::convert::{move_msg, outcome_msg, pose_msg, reading_msg};
 use kohonav_node::shutdown::Shutdown;
-use kohonav_node::{DdsConfig, RenewingPublisher, RosNode, Warnings, qos, topics};
+use kohonav_node::{DdsConfig, RenewingPublisher, RosNode, Warnings, qos, security, topics};
 use ros2_client::Subscription;
 use sim_world::{Readings, World, WorldConfig};
 
@@ -59,19 +66,58 @@ impl Shape {
     }
 }
 
-const CMD: &str = "/bench/cmd";
-
-fn reply_topic(i: usize) -> String {
-    format!("/bench/reply{i}")
+/// Where a fan shape's messages go: the bench's own topics, or (secured) the protocol's.
+#[derive(Debug, Clone, Copy)]
+struct FanTopics {
+    secured: bool,
 }
 
-fn ros_node(domain: u16, name: &str) -> Result<RosNode> {
-    RosNode::new(
+impl FanTopics {
+    fn cmd(self) -> &'static str {
+        if self.secured {
+            topics::CMD_MOVE
+        } else {
+            "/bench/cmd"
+        }
+    }
+
+    fn reply(self, i: usize) -> Result<String> {
+        if !self.secured {
+            return Ok(format!("/bench/reply{i}"));
+        }
+        match topics::SENSORS.get(i) {
+            Some(t) => Ok(t.to_string()),
+            None => bail!(
+                "a secured fan has at most {} replies (the sensor topics)",
+                topics::SENSORS.len()
+            ),
+        }
+    }
+}
+
+/// A peer's node, set up as a kohonav node's (secured or not by the environment, as a node);
+/// with `secure`, its enclave's name (and an error unless the environment enforces one).
+fn ros_node(domain: u16, name: &str, secure: bool) -> Result<(RosNode, Option<String>)> {
+    let enclave = security::resolve(|v| std::env::var(v).ok(), None, name)
+        .with_context(|| format!("{name}: security"))?;
+    let enclave = match (secure, enclave) {
+        (false, None) => None,
+        (true, Some(e)) if e.strategy == security::Strategy::Enforce => Some(e.name),
+        (true, _) => bail!(
+            "{name}: --secure needs {}=true, {}=Enforce and {}",
+            security::ENABLE_VAR,
+            security::STRATEGY_VAR,
+            security::KEYSTORE_VAR
+        ),
+        (false, Some(e)) => bail!("{name}: secured ({}) without --secure", e.name),
+    };
+    let node = RosNode::new(
         &DdsConfig::local(domain),
         name,
         kohonav_node::Parameters::none("bench peer"),
     )
-    .with_context(|| format!("creating the {name} node"))
+    .with_context(|| format!("creating the {name} node"))?;
+    Ok((node, enclave))
 }
 
 /// The server's answer to one `Move`.
@@ -91,13 +137,13 @@ struct StepReplies {
 }
 
 impl Replies {
-    fn new(node: &mut RosNode, shape: Shape) -> Result<Replies> {
+    fn new(node: &mut RosNode, shape: Shape, fan: FanTopics) -> Result<Replies> {
         let q = qos::step();
         Ok(match shape {
             Shape::Fan(n) => Replies::Fan(
                 (0..n)
-                    .map(|i| RenewingPublisher::new(node, &reply_topic(i), q.clone()))
-                    .collect::<kohonav_node::Result<_>>()?,
+                    .map(|i| Ok(RenewingPublisher::new(node, &fan.reply(i)?, q.clone())?))
+                    .collect::<Result<_>>()?,
             ),
             Shape::Step => {
                 let mut world = World::generate(
@@ -153,15 +199,16 @@ impl Replies {
 }
 
 /// Answers every command until it gets [`STOP`] or a signal.
-pub async fn server(domain: u16, shape: Shape) -> Result<()> {
+pub async fn server(domain: u16, shape: Shape, secure: bool) -> Result<()> {
     let mut shutdown = Shutdown::install()?;
-    let mut node = ros_node(domain, "bench_pong")?;
+    let fan = FanTopics { secured: secure };
+    let (mut node, _) = ros_node(domain, "bench_pong", secure)?;
     let cmd_topic = match shape {
-        Shape::Fan(_) => CMD,
+        Shape::Fan(_) => fan.cmd(),
         Shape::Step => topics::CMD_MOVE,
     };
     let cmd_sub = node.subscription::<Move>(cmd_topic, qos::step())?;
-    let mut replies = Replies::new(&mut node, shape)?;
+    let mut replies = Replies::new(&mut node, shape, fan)?;
     let mut warnings = Warnings::new("bench pong");
     {
         let mut cmds = std::pin::pin!(cmd_sub.async_stream());
@@ -220,16 +267,20 @@ struct Inputs {
 
 impl Inputs {
     /// The subscriptions of `shape` and the topic its requests go to.
-    fn subscribe(node: &mut RosNode, shape: Shape) -> Result<(&'static str, Inputs)> {
+    fn subscribe(
+        node: &mut RosNode,
+        shape: Shape,
+        fan: FanTopics,
+    ) -> Result<(&'static str, Inputs)> {
         let q = qos::step();
         Ok(match shape {
             Shape::Fan(k) => (
-                CMD,
+                fan.cmd(),
                 Inputs {
                     outcome: None,
                     readings: (0..k)
-                        .map(|i| node.subscription(&reply_topic(i), q.clone()))
-                        .collect::<kohonav_node::Result<_>>()?,
+                        .map(|i| Ok(node.subscription(&fan.reply(i)?, q.clone())?))
+                        .collect::<Result<_>>()?,
                     reading_offset: 0,
                 },
             ),
@@ -273,10 +324,17 @@ impl Requests {
     }
 }
 
-/// Round trips, sorted, in µs.
-pub async fn client(domain: u16, shape: Shape, warmup: usize, n: usize) -> Result<Vec<f64>> {
-    let mut node = ros_node(domain, "bench_ping")?;
-    let (cmd_topic, inputs) = Inputs::subscribe(&mut node, shape)?;
+/// Round trips, sorted, in µs, and the client's enclave if secured.
+pub async fn client(
+    domain: u16,
+    shape: Shape,
+    secure: bool,
+    warmup: usize,
+    n: usize,
+) -> Result<(Vec<f64>, Option<String>)> {
+    let fan = FanTopics { secured: secure };
+    let (mut node, enclave) = ros_node(domain, "bench_ping", secure)?;
+    let (cmd_topic, inputs) = Inputs::subscribe(&mut node, shape, fan)?;
     let mut requests = Requests {
         cmd: RenewingPublisher::<Move>::new(&mut node, cmd_topic, qos::step())?,
         warnings: Warnings::new("bench ping"),
@@ -298,7 +356,7 @@ pub async fn client(domain: u16, shape: Shape, warmup: usize, n: usize) -> Resul
         bail!("client: {:?}", warnings.totals());
     }
     rtts.sort_by(f64::total_cmp);
-    Ok(rtts)
+    Ok((rtts, enclave))
 }
 
 /// Publishes step 0 until every answer comes back (the first sample after a match may wait for
@@ -385,5 +443,16 @@ mod tests {
         assert!(Shape::new(0, false).is_err());
         assert_eq!(Shape::Fan(3).name(), "fan3");
         assert_eq!(Shape::Step.name(), "step");
+    }
+
+    #[test]
+    fn secured_fan_uses_granted_topics() {
+        let open = FanTopics { secured: false };
+        assert_eq!(open.cmd(), "/bench/cmd");
+        assert_eq!(open.reply(4).unwrap(), "/bench/reply4");
+        let secured = FanTopics { secured: true };
+        assert_eq!(secured.cmd(), topics::CMD_MOVE);
+        assert_eq!(secured.reply(0).unwrap(), topics::SENSORS[0]);
+        assert!(secured.reply(3).is_err());
     }
 }
