@@ -502,6 +502,11 @@ fn add_rates(out: &mut Value, sim_err: &Path, wall: f64, summary: &Path) -> Resu
     let (whole, how) = steps_per_s(&out["summary"], wall)
         .ok_or_else(|| anyhow!("no step count in {}", summary.display()))?;
     out["whole_run_steps_per_s"] = json!(whole);
+    if let Some(&(t1, s1)) = points.first() {
+        // Start-up: discovery, matching (and, secured, authentication) and the first window.
+        out["first_progress_s"] = json!(t1);
+        out["first_progress_step"] = json!(s1);
+    }
     // Steady state: from the first progress line (discovery, matching and the first
     // window are behind it) to the last.
     match (points.first(), points.last()) {
@@ -1095,6 +1100,10 @@ fn print_summary(
     report["max_busy"] = json!(b.max_busy);
 }
 
+fn join_u(v: &BTreeSet<u64>) -> String {
+    v.iter().map(u64::to_string).collect::<Vec<_>>().join("/")
+}
+
 fn join(v: &[f64], decimals: usize) -> String {
     v.iter()
         .map(|x| format!("{x:.decimals$}"))
@@ -1284,20 +1293,44 @@ fn report_security(unsecured: Floors, secured: Floors) -> Value {
         r(4),
         r(5)
     );
+    let of = |runs: &[Value], key: &str| -> Vec<f64> {
+        runs.iter().filter_map(|r| r[key].as_f64()).collect()
+    };
+    let steps_of = |runs: &[Value]| -> BTreeSet<u64> {
+        runs.iter()
+            .filter_map(|r| r["summary"]["steps"].as_u64())
+            .collect()
+    };
+    let (u_steps, s_steps) = (steps_of(unsecured.lockstep), steps_of(secured.lockstep));
+    let same_steps = u_steps == s_steps && u_steps.len() == 1;
+    let (u_start, s_start) = (
+        median(&of(unsecured.lockstep, "first_progress_s")),
+        median(&of(secured.lockstep, "first_progress_s")),
+    );
     println!(
-        "  secured/unsecured steps/s of each repetition: {} (median {:.2}); secured runs {}",
+        "  secured/unsecured steps/s of each repetition: {} (median {:.2}); steps/s of the runs: unsecured {}, secured {}",
         join(&paired, 2),
         median(&paired),
-        join(
-            &secured
-                .lockstep
-                .iter()
-                .filter_map(|r| r["steps_per_s"].as_f64())
-                .collect::<Vec<_>>(),
-            0
-        )
+        join(&of(unsecured.lockstep, "steps_per_s"), 0),
+        join(&of(secured.lockstep, "steps_per_s"), 0)
     );
-    json!({"unsecured": u.json(), "secured": s.json(), "secured_over_unsecured": {"steps_per_s": ratio[0], "step_us": ratio[1], "pingpong_rtt_us": ratio[2], "step_over_rtt": ratio[3], "step_exchange_us": ratio[4], "step_over_step_exchange": ratio[5], "steps_per_s_paired_median": median(&paired), "steps_per_s_paired": paired}})
+    println!(
+        "  start-up (the simulator's first progress line, step {}): unsecured {u_start:.2} s, secured {s_start:.2} s (authentication and key exchange with every peer); steps per run {}",
+        median(&of(secured.lockstep, "first_progress_step")),
+        if same_steps {
+            format!(
+                "the same in every run, secured or not ({})",
+                join_u(&u_steps)
+            )
+        } else {
+            format!(
+                "DIFFER: unsecured {}, secured {}",
+                join_u(&u_steps),
+                join_u(&s_steps)
+            )
+        }
+    );
+    json!({"unsecured": u.json(), "secured": s.json(), "first_progress_s": {"unsecured": u_start, "secured": s_start}, "same_steps": same_steps, "secured_over_unsecured": {"steps_per_s": ratio[0], "step_us": ratio[1], "pingpong_rtt_us": ratio[2], "step_over_rtt": ratio[3], "step_exchange_us": ratio[4], "step_over_step_exchange": ratio[5], "steps_per_s_paired_median": median(&paired), "steps_per_s_paired": paired}})
 }
 
 #[cfg(test)]
