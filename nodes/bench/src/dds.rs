@@ -137,6 +137,8 @@ struct Bench {
     quiet_calls: usize,
     /// The keystore of the secured runs (made once, by [`Bench::make_keystore`]).
     keystore: Option<PathBuf>,
+    /// The ping-pong runs that hung and were run again.
+    hung: Vec<String>,
 }
 
 /// The enclaves of the secured runs: the nodes' defaults (`/kohonav/<node>`) and the
@@ -275,8 +277,21 @@ impl Bench {
         Ok(c)
     }
 
-    /// One ping-pong run of `shape`, secured or not: the client's RTT summary.
+    /// One ping-pong run of `shape`, secured or not: the client's RTT summary. A run that
+    /// hangs (the client waits for an answer that never comes) is run again, up to twice,
+    /// and counted in [`Bench::hung`].
     fn pingpong(&mut self, shape: Shape, secure: bool) -> Result<Value> {
+        for _ in 0..2 {
+            if let Some(r) = self.pingpong_once(shape, secure)? {
+                return Ok(r);
+            }
+        }
+        self.pingpong_once(shape, secure)?
+            .ok_or_else(|| anyhow!("ping-pong {} hung three times", shape.name()))
+    }
+
+    /// One ping-pong run; `None` if the client did not finish in time.
+    fn pingpong_once(&mut self, shape: Shape, secure: bool) -> Result<Option<Value>> {
         let busy = self.quiet();
         let d = self.domain();
         let s = |v: &str| v.to_string();
@@ -301,7 +316,13 @@ impl Bench {
         self.security(&mut client, secure)?;
         let name = format!("ping-{}{sec}", shape.name());
         let mut client = self.spawn(&name, client, d)?;
-        let st = client.wait(Duration::from_secs(120))?;
+        // Start-up, matching and the pings at 5 ms each are far less.
+        let limit = Duration::from_secs(30) + Duration::from_millis(5) * self.args.pings as u32;
+        let Ok(st) = client.wait(limit) else {
+            eprintln!("{} did not finish within {limit:?}: run again", client.name);
+            self.hung.push(client.name.clone());
+            return Ok(None);
+        };
         let r = result_line(&self.work, self.run_no, &name)?;
         if !st.success() {
             bail!("{} failed: {st}", client.name);
@@ -319,7 +340,7 @@ impl Bench {
         }
         let mut r = r;
         r["busy_before"] = json!(busy);
-        Ok(r)
+        Ok(Some(r))
     }
 
     /// The nodes of launch/train.launch.yaml for one lockstep run on domain `d`, with the
@@ -794,6 +815,7 @@ pub fn run(args: DdsArgs) -> Result<()> {
         max_busy: 0.0,
         quiet_calls: 0,
         keystore: None,
+        hung: Vec::new(),
     };
     let secure = secure_part(&args);
     if secure {
@@ -1096,6 +1118,13 @@ fn print_summary(
             ""
         }
     );
+    if !b.hung.is_empty() {
+        println!(
+            "  ping-pong runs that hung (an answer never came) and were run again: {}",
+            b.hung.join(", ")
+        );
+    }
+    report["hung_pingpong_runs"] = json!(b.hung);
     report["busy_runs"] = json!(b.busy_runs);
     report["max_busy"] = json!(b.max_busy);
 }

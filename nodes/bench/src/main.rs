@@ -195,6 +195,10 @@ fn run(cli: Cli) -> Result<()> {
     }
     // Every subcommand opens DDS.
     ensure_loopback_namespace()?;
+    if let Cmd::PongServer { .. } | Cmd::PingClient { .. } = cli.command {
+        // As a node: DDS's errors (a failed handshake, a dropped message) in the peer's log.
+        kohonav_node::logging::init("kohonav_bench");
+    }
     match cli.command {
         Cmd::Dds(args) => dds::run(args),
         Cmd::Soak(args) => soak::run(args),
