@@ -8,7 +8,7 @@
 //! `/kohonav/<node>` or `--ros-args --enclave E` / `ROS_SECURITY_ENCLAVE_OVERRIDE`.
 //!
 //! Run inside the loopback-only namespace: `launch_scripts/netns.sh cargo test --release -p
-//! kohonav_tests --test security`. Domains 40..=47 (the packet capture keeps only the ports of
+//! kohonav_tests --test security`. Domains 40..=48 (the packet capture keeps only the ports of
 //! its own domain, so concurrent tests on other domains do not reach it).
 
 #[path = "rclpy_support/mod.rs"]
@@ -16,7 +16,7 @@ mod support;
 
 use std::ffi::OsStr;
 use std::path::{Path, PathBuf};
-use std::process::{Command, ExitStatus, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use kohonav::bag::Bag;
@@ -218,10 +218,50 @@ fn finish_training(st: &mut Stack, expected: &[u64]) -> (Value, Value) {
     assert_eq!(u(&ctl, "outcomes_applied"), total, "{ctl}");
     assert_eq!(u(&ctl, "syncs"), 1, "{ctl}");
     assert_eq!(ctl["beacons"], json!(["mission_complete"]), "{ctl}");
-    // No foreign, odd or repeated message reached either node.
-    assert_eq!(sim["messages"], json!({}), "{sim}");
-    assert_eq!(ctl["messages"], json!({}), "{ctl}");
+    assert_only_own_messages(&sim, &ctl);
     (sim, ctl)
+}
+
+/// No foreign or odd message reached either node: all the nodes counted is what the
+/// simulator's own re-sends of a step (`resends`) cause, a re-answered move (stale by then)
+/// and the re-sent step's readings and outcome (duplicates to the controller).
+fn assert_only_own_messages(sim: &Value, ctl: &Value) {
+    assert_no_foreign_move(sim);
+    let resends = u(sim, "resends");
+    let benign = [
+        "stale_outcome",
+        "duplicate_reading",
+        "reading_of_answered_step",
+        "move_resent",
+        "duplicate_outcome",
+    ];
+    let dup = counted(ctl, &benign);
+    assert!(
+        dup <= 4 * resends,
+        "{dup} duplicates, {resends} re-sends: {ctl}"
+    );
+}
+
+/// The simulator (summary `sim`) counted no move but stale ones, no more than its re-sends.
+fn assert_no_foreign_move(sim: &Value) {
+    let stale = counted(sim, &["stale_move"]);
+    let resends = u(sim, "resends");
+    assert!(
+        stale <= resends,
+        "{stale} stale moves, {resends} re-sends: {sim}"
+    );
+}
+
+/// The sum of a node's bad-message counts (`messages` of its summary `v`), all of which must
+/// be of the kinds `allowed`.
+fn counted(v: &Value, allowed: &[&str]) -> u64 {
+    let m = v["messages"]
+        .as_object()
+        .unwrap_or_else(|| panic!("no messages in {v}"));
+    for k in m.keys() {
+        assert!(allowed.contains(&k.as_str()), "counted {k}: {v}");
+    }
+    m.values().map(|n| n.as_u64().unwrap()).sum()
 }
 
 /// A secured node logs its enclave once it is up.
@@ -236,7 +276,7 @@ fn assert_secured(st: &Stack, name: &str, enclave: &str) {
 /// A secured lockstep run of recorder, controller and simulator (each its own enclave of a
 /// fresh keystore, Enforce) moves exactly as `kohonav experiment --runs 1` of its seed (all
 /// 40 targets, per-target steps equal) and the bag records every move: one Move per step,
-/// steps 0..total.
+/// steps 0..total (and the controller's re-sent moves again), and the readings of every step.
 #[test]
 fn secured_lockstep_run_moves_as_the_experiment_and_is_recorded() {
     let expected = expected_steps();
@@ -244,7 +284,7 @@ fn secured_lockstep_run_moves_as_the_experiment_and_is_recorded() {
     let mut st = Stack::new("security_lockstep", 40);
     let ks = Keystore::for_stack(&st.dir.join("keystore"));
     launch_training(&mut st, Some(&ks));
-    let (sim, _) = finish_training(&mut st, &expected);
+    let (sim, ctl) = finish_training(&mut st, &expected);
     for node in ["simulator", "controller", "recorder"] {
         assert_secured(&st, node, &format!("/kohonav/{node}"));
     }
@@ -265,7 +305,13 @@ fn secured_lockstep_run_moves_as_the_experiment_and_is_recorded() {
         (0..total).collect::<Vec<_>>(),
         "a move of every step, recorded"
     );
-    assert_eq!(recorded as u64, total, "one recorded move per step");
+    // A move the controller re-sent (on a re-sent step) is recorded again.
+    let resent = ctl["messages"]["move_resent"].as_u64().unwrap_or(0);
+    assert_eq!(
+        recorded as u64,
+        total + resent,
+        "one recorded move per step, and the re-sent"
+    );
     let readings = readings(&bag).count() as u64;
     assert!(
         readings >= 3 * total,
@@ -315,7 +361,8 @@ fn stop_intruder(st: &mut Stack, stop_file: &Path) -> Value {
     st.result("intruder")
 }
 
-/// Unsecured participants on a secured stack's domain, all through its run: an rclpy node
+/// Unsecured participants on a secured stack's domain, all through its run (two secured runs
+/// side by side, one with each: the two unsecured peers would read each other): an rclpy node
 /// (tests/py/sec_intruder.py) that subscribes to every robot and world topic, raises a latched
 /// OPERATOR_HALT and publishes valid moves and readings for the steps 0, 1, 2, ... in turn,
 /// and `kohonav_hostile` flooding the step topics with garbage and contract violations. The
@@ -325,11 +372,15 @@ fn stop_intruder(st: &mut Stack, stop_file: &Path) -> Value {
 #[test]
 fn unsecured_participants_get_nothing_and_change_nothing() {
     let expected = expected_steps();
-    let mut st = Stack::new("security_unsecured_peers", 41);
-    let ks = Keystore::for_stack(&st.dir.join("keystore"));
-    let stop = st.dir.join("intruder.stop");
+    // Two secured runs side by side, one with each unsecured peer (the rclpy node would
+    // receive the hostile's own messages, both being unsecured).
+    let mut hst = Stack::new("security_unsecured_hostile", 41);
+    let mut rst = Stack::new("security_unsecured_rclpy", 48);
+    let hks = Keystore::for_stack(&hst.dir.join("keystore"));
+    let rks = Keystore::for_stack(&rst.dir.join("keystore"));
+    let stop = rst.dir.join("intruder.stop");
     let hostile = node_cmd(
-        &st,
+        &hst,
         "kohonav_hostile",
         &[
             "--duration",
@@ -341,15 +392,17 @@ fn unsecured_participants_get_nothing_and_change_nothing() {
         ],
         &[],
     );
-    st.spawn("hostile", hostile);
-    wait_for_err(&st, "hostile", "loopback only", Duration::from_secs(10));
-    start_intruder(&mut st, &stop);
-    launch_training(&mut st, Some(&ks));
-    let (sim, _) = finish_training(&mut st, &expected);
-    let r = stop_intruder(&mut st, &stop);
-    interrupt_ok(&mut st, "hostile");
-    let h: Value = serde_json::from_str(&read(&st.dir.join("hostile.out")))
-        .unwrap_or_else(|e| panic!("hostile report: {e}\n{}", st.logs()));
+    hst.spawn("hostile", hostile);
+    wait_for_err(&hst, "hostile", "loopback only", Duration::from_secs(10));
+    start_intruder(&mut rst, &stop);
+    launch_training(&mut hst, Some(&hks));
+    launch_training(&mut rst, Some(&rks));
+    let (hsim, hctl) = finish_training(&mut hst, &expected);
+    let (rsim, rctl) = finish_training(&mut rst, &expected);
+    let r = stop_intruder(&mut rst, &stop);
+    interrupt_ok(&mut hst, "hostile");
+    let h: Value = serde_json::from_str(&read(&hst.dir.join("hostile.out")))
+        .unwrap_or_else(|e| panic!("hostile report: {e}\n{}", hst.logs()));
     assert_eq!(
         r["received_total"], 0,
         "the unsecured rclpy node read the robot: {r}"
@@ -364,17 +417,23 @@ fn unsecured_participants_get_nothing_and_change_nothing() {
         "the hostile saw no move of the secured controller: {h}"
     );
     eprintln!(
-        "unsecured peers: rclpy sent {} moves, {} readings, a halt, got {}; saw nodes {} and {} \
-         foreign endpoints; hostile sent {}; the secured run: {} steps, messages {} / {}",
+        "unsecured rclpy: sent {} moves, {} readings, a latched OPERATOR_HALT, got {}; the \
+         secured run beside it: {} steps, messages {} / {}",
         r["sent"]["moves"],
         r["sent"]["readings"],
         r["received_total"],
-        r["nodes_seen"],
-        r["foreign_endpoints"],
+        rsim["steps"],
+        rsim["messages"],
+        rctl["messages"]
+    );
+    eprintln!(
+        "unsecured hostile: sent {} ({} discarded); the secured run beside it: {} steps, \
+         messages {} / {}",
         h["total_sent"],
-        sim["steps"],
-        sim["messages"],
-        json_file(&st, "controller.json")["messages"]
+        h["discarded_dangerous"],
+        hsim["steps"],
+        hsim["messages"],
+        hctl["messages"]
     );
 
     // The control: without security the same intruder reads the robot and halts it. The
@@ -453,20 +512,44 @@ fn a_participant_of_another_identity_ca_is_refused() {
         u(&c, "acts") >= 200,
         "the stack's own controller made the moves: {c}"
     );
-    assert_eq!(sim["messages"], json!({}), "{sim}");
+    assert_no_foreign_move(&sim);
     eprintln!(
         "foreign CA: {f}\nsimulator then: {} steps by its own controller",
         sim["steps"]
     );
 }
 
-/// Valid identity, but permissions without a topic. An intruder controller whose enclave
-/// (`--role controller --exclude /robot/cmd_move`, `--ros-args --enclave /kohonav/intruder`)
-/// does not grant /robot/cmd_move cannot drive the secured simulator: in 5 s the simulator
-/// makes no step (what the intruder itself does is reported, see below). A `kohonav_inject`
-/// whose enclave lacks /robot/beacon (`ROS_SECURITY_ENCLAVE_OVERRIDE=/kohonav/nohalt`) cannot
-/// halt it: its OPERATOR_HALT finds no subscriber, and the stack's own controller then drives
-/// the simulator to --max-steps, unhalted, with no foreign move counted.
+/// A node of `st` that must be refused its writer on `topic` by its own DDS Security plugin:
+/// exit 1 within 5 s with an `error:` line saying `Not allowed to create the topic <topic>`.
+fn assert_writer_refused(st: &mut Stack, name: &str, topic: &str) {
+    let status = st
+        .proc(name)
+        .wait_timeout(Duration::from_secs(5))
+        .unwrap_or_else(|| panic!("{name} still runs\n{}", st.logs()));
+    let log = err(st, name);
+    assert_eq!(status.code(), Some(1), "{name}: {status}\n{log}");
+    let line = log
+        .lines()
+        .find(|l| l.starts_with("error: "))
+        .unwrap_or_else(|| panic!("{name}: no error line:\n{log}"));
+    assert!(
+        line.contains(&format!("Not allowed to create the topic {topic}")),
+        "{name}: {line}"
+    );
+    eprintln!("{name}: {line}");
+}
+
+/// Valid identity (a certificate of the stack's CA), but permissions without a topic; what
+/// refuses it is the intruder's own DDS Security plugin (rustdds checks a participant's
+/// permissions when it creates a topic), so a compliant participant cannot even try; the
+/// secured remote's check of a non-compliant one is not exercised here. An intruder
+/// controller whose enclave (`create-enclave --role controller --exclude /robot/cmd_move`,
+/// started with `--ros-args --enclave /kohonav/intruder`) does not grant /robot/cmd_move
+/// exits 1 at once (`error: ... Not allowed to create the topic rt/robot/cmd_move`), and the
+/// secured simulator makes no step. A `kohonav_inject` whose enclave lacks /robot/beacon
+/// (`--exclude /robot/beacon`, `ROS_SECURITY_ENCLAVE_OVERRIDE=/kohonav/inject`) cannot send
+/// its OPERATOR_HALT (`Not allowed to create the topic rt/robot/beacon`). The stack's own
+/// controller then drives the simulator to --max-steps, unhalted, no foreign move counted.
 #[test]
 fn permissions_without_cmd_move_or_beacon_cannot_drive_or_halt() {
     let mut st = Stack::new("security_permissions", 44);
@@ -475,8 +558,10 @@ fn permissions_without_cmd_move_or_beacon_cannot_drive_or_halt() {
         "/kohonav/intruder",
         &["--role", "controller", "--exclude", "/robot/cmd_move"],
     );
+    // The grant of an enclave names the node of its last component: kohonav_inject's is
+    // `inject`.
     ks.enclave(
-        "/kohonav/nohalt",
+        "/kohonav/inject",
         &["--role", "controller", "--exclude", "/robot/beacon"],
     );
     let mut plan = st.plan(&["simulator"], &[("seed", "1"), ("max_steps", "200")]);
@@ -489,13 +574,10 @@ fn permissions_without_cmd_move_or_beacon_cannot_drive_or_halt() {
         Duration::from_secs(10),
     );
 
-    let intruder_summary = st.dir.join("intruder.json");
     let intruder = node_cmd(
         &st,
         "kohonav_controller",
         &[
-            "--summary",
-            intruder_summary.to_str().unwrap(),
             "--ros-args",
             "-r",
             "__node:=intruder",
@@ -505,33 +587,22 @@ fn permissions_without_cmd_move_or_beacon_cannot_drive_or_halt() {
         &ks.env(),
     );
     st.spawn("intruder", intruder);
-    let t0 = Instant::now();
-    let intruder_exit: Option<ExitStatus> =
-        st.proc("intruder").wait_timeout(Duration::from_secs(5));
-    let intruder_log = err(&st, "intruder");
-    eprintln!(
-        "intruder without /robot/cmd_move: {} after {:.1} s\n{intruder_log}",
-        intruder_exit.map_or("still running".to_string(), |s| s.to_string()),
-        t0.elapsed().as_secs_f64()
-    );
-    assert!(st.running("simulator"), "{}", st.logs());
+    assert_writer_refused(&mut st, "intruder", "rt/robot/cmd_move");
 
     let mut env = ks.env();
     env.push((
         "ROS_SECURITY_ENCLAVE_OVERRIDE".into(),
-        "/kohonav/nohalt".into(),
+        "/kohonav/inject".into(),
     ));
     let inject = node_cmd(
         &st,
         "kohonav_inject",
-        &["send", "beacon:operator_halt:nohalt", "--wait", "5"],
+        &["send", "beacon:operator_halt:test"],
         &env,
     );
     st.spawn("inject", inject);
-    let status = st.wait("inject", Duration::from_secs(20));
-    let inject_log = err(&st, "inject");
-    eprintln!("inject without /robot/beacon: {status}\n{inject_log}");
-    assert!(st.running("simulator"), "halted: {}", st.logs());
+    assert_writer_refused(&mut st, "inject", "rt/robot/beacon");
+    assert!(st.running("simulator"), "{}", st.logs());
 
     let mut own = st.plan(&["controller"], &SEED_ARGS);
     ks.secure(&mut own);
@@ -541,16 +612,7 @@ fn permissions_without_cmd_move_or_beacon_cannot_drive_or_halt() {
     let sim = json_file(&st, "simulator.json");
     assert_eq!(s(&sim, "stop_reason"), "max_steps", "not halted: {sim}");
     assert_eq!(u(&sim, "steps"), 200, "{sim}");
-    assert_eq!(
-        sim["messages"],
-        json!({}),
-        "no move of the intruder reached it: {sim}"
-    );
-    assert!(
-        !status.success(),
-        "the halt found no subscriber: {inject_log}"
-    );
-    let _ = intruder_exit;
+    assert_no_foreign_move(&sim);
 }
 
 /// Flips one byte inside the signed XML text of `file` in the enclave (a symlink into the
@@ -605,7 +667,7 @@ fn assert_refused(st: &mut Stack, name: &str, enclave: &str, names: &[&str], ks:
 /// Broken enclaves under Enforce: a governance.p7s or permissions.p7s whose signed XML was
 /// changed after signing (a byte of it), and a certificate (and grant) that expired in 2021,
 /// are each refused before DDS: the simulator exits 1 within 3 s with an `error:` line naming
-/// the file. The same keystore's good enclave starts secured.
+/// the file and the fault (`signature`, `expired`). The same keystore's good enclave starts secured.
 #[test]
 fn tampered_or_expired_enclaves_are_refused_with_a_clear_error() {
     let mut st = Stack::new("security_tampered", 45);
@@ -648,17 +710,23 @@ fn tampered_or_expired_enclaves_are_refused_with_a_clear_error() {
         &mut st,
         "gov",
         "/kohonav/tampered_gov",
-        &["governance.p7s"],
+        &["governance.p7s", "signature"],
         &ks,
     );
     assert_refused(
         &mut st,
         "perm",
         "/kohonav/tampered_perm",
-        &["permissions.p7s"],
+        &["permissions.p7s", "signature"],
         &ks,
     );
-    assert_refused(&mut st, "expired", "/kohonav/expired", &["cert.pem"], &ks);
+    assert_refused(
+        &mut st,
+        "expired",
+        "/kohonav/expired",
+        &["cert.pem", "expired"],
+        &ks,
+    );
 
     let mut plan = st.plan(&["simulator"], &[("seed", "1")]);
     ks.secure(&mut plan);
