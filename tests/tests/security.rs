@@ -185,7 +185,13 @@ fn interrupt_ok(st: &mut Stack, name: &str) {
 /// The training stack (recorder, controller, simulator) of seed SEED on the stack's domain,
 /// secured with `ks` if given.
 fn launch_training(st: &mut Stack, ks: Option<&Keystore>) {
-    let mut plan = st.plan(&["recorder", "controller", "simulator"], &SEED_ARGS);
+    let mut args = SEED_ARGS.to_vec();
+    if ks.is_some() {
+        // Secured peers match late (a handshake per pair): the simulator's first step and the
+        // controller's first move wait for their two subscribers, so the recorder misses none.
+        args.push(("wait_for_subscribers", "2"));
+    }
+    let mut plan = st.plan(&["recorder", "controller", "simulator"], &args);
     if let Some(ks) = ks {
         ks.secure(&mut plan);
     }
