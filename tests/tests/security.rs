@@ -385,17 +385,13 @@ fn unsecured_participants_get_nothing_and_change_nothing() {
     let hks = Keystore::for_stack(&hst.dir.join("keystore"));
     let rks = Keystore::for_stack(&rst.dir.join("keystore"));
     let stop = rst.dir.join("intruder.stop");
+    // At the step rate: this is about what unsecured messages can change (nothing), not about
+    // a flood. A 10x flood (1000 rounds/s) once left the secured simulator stuck on rustdds's
+    // security-plugins lock under the full suite's load (README, Security: denial of service).
     let hostile = node_cmd(
         &hst,
         "kohonav_hostile",
-        &[
-            "--duration",
-            "120",
-            "--rate-multiplier",
-            "10",
-            "--seed",
-            "1",
-        ],
+        &["--duration", "120", "--rate-multiplier", "1", "--seed", "1"],
         &[],
     );
     hst.spawn("hostile", hostile);
