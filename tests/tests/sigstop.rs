@@ -160,12 +160,21 @@ fn stopped_run(who: &str, stop: Duration, domain: u16) -> String {
         "recorder exited with {status}\n{}",
         st.logs()
     );
-    let status = st.wait("probe", Duration::from_secs(30));
-    assert!(
-        status.success(),
-        "beacon_probe.py exited with {status}\n{}",
-        st.logs()
-    );
+    // A stopped controller is its beacon's writer: after a stop beyond its 50 s lease, Fast DDS
+    // (the rclpy probe) dropped it and did not always match its writer again (once in CI the
+    // probe never saw MISSION_COMPLETE; rustdds peers, the recorder among them, did: patch 7
+    // is on rustdds's side only). There the bag alone speaks for the beacons.
+    let fastdds_view = who != "controller" || stop < Duration::from_secs(50);
+    if fastdds_view {
+        let status = st.wait("probe", Duration::from_secs(30));
+        assert!(
+            status.success(),
+            "beacon_probe.py exited with {status}\n{}",
+            st.logs()
+        );
+    } else {
+        st.interrupt("probe", Duration::from_secs(10));
+    }
     for node in ["simulator", "controller", "recorder"] {
         let l = log(&st, node);
         for lost in ["poll failed", "Failed in waiting of poll", "panicked"] {
@@ -191,45 +200,50 @@ fn stopped_run(who: &str, stop: Duration, domain: u16) -> String {
     assert_eq!(ctl["beacons"], want, "{ctl}\n{}", log(&st, "controller"));
     assert_eq!(u(&ctl, "sensor_timeouts"), timeouts, "{ctl}");
 
-    // The operator's view: what came on /robot/beacon, and when it was raised.
-    let probe = st.result("probe");
-    assert_eq!(probe["expected_seen"], json!(true), "{probe}");
-    let beacons = probe["beacons"].as_array().expect("beacons").clone();
-    let reasons: Vec<u64> = beacons.iter().map(|b| u(b, "reason")).collect();
-    let s_of = |ns: i64| (ns - t_stop) as f64 / 1e9;
-    let stop_s = s_of(t_cont);
-    let mc = beacons.last().expect("a beacon");
-    assert!(
-        stamp_ns(mc) > t_cont,
-        "MISSION_COMPLETE raised {:.3} s after the stop, before SIGCONT at {stop_s:.3} s",
-        s_of(stamp_ns(mc))
-    );
     let mut timeout_line = String::from("no SENSOR_TIMEOUT");
-    if sim_stopped {
-        let want = [Beacon::SENSOR_TIMEOUT, Beacon::MISSION_COMPLETE].map(u64::from);
-        assert_eq!(reasons, want, "{probe}");
-        let b = &beacons[0];
-        let at = s_of(stamp_ns(b));
+    let reasons: Vec<u64> = if fastdds_view {
+        // The operator's view: what came on /robot/beacon, and when it was raised.
+        let probe = st.result("probe");
+        assert_eq!(probe["expected_seen"], json!(true), "{probe}");
+        let beacons = probe["beacons"].as_array().expect("beacons").clone();
+        let reasons: Vec<u64> = beacons.iter().map(|b| u(b, "reason")).collect();
+        let s_of = |ns: i64| (ns - t_stop) as f64 / 1e9;
+        let stop_s = s_of(t_cont);
+        let mc = beacons.last().expect("a beacon");
         assert!(
-            (SENSOR_TIMEOUT_S - 0.1..stop_s).contains(&at),
-            "SENSOR_TIMEOUT raised {at:.3} s after the stop: not {SENSOR_TIMEOUT_S} s after \
-             the readings stopped and before SIGCONT at {stop_s:.3} s: {b}"
+            stamp_ns(mc) > t_cont,
+            "MISSION_COMPLETE raised {:.3} s after the stop, before SIGCONT at {stop_s:.3} s",
+            s_of(stamp_ns(mc))
         );
-        let silence: f64 = s(b, "detail")
-            .strip_prefix("no sensor reading for ")
-            .and_then(|d| d.strip_suffix(" s"))
-            .and_then(|d| d.parse().ok())
-            .unwrap_or_else(|| panic!("detail: {b}"));
-        assert!(silence >= SENSOR_TIMEOUT_S, "{b}");
-        let back = log(&st, "controller");
-        assert!(back.contains("readings are back"), "{back}");
-        timeout_line = format!(
-            "SENSOR_TIMEOUT at {at:.2} s of the stop (step {})",
-            b["step"]
-        );
+        if sim_stopped {
+            let want = [Beacon::SENSOR_TIMEOUT, Beacon::MISSION_COMPLETE].map(u64::from);
+            assert_eq!(reasons, want, "{probe}");
+            let b = &beacons[0];
+            let at = s_of(stamp_ns(b));
+            assert!(
+                (SENSOR_TIMEOUT_S - 0.1..stop_s).contains(&at),
+                "SENSOR_TIMEOUT raised {at:.3} s after the stop: not {SENSOR_TIMEOUT_S} s after \
+                 the readings stopped and before SIGCONT at {stop_s:.3} s: {b}"
+            );
+            let silence: f64 = s(b, "detail")
+                .strip_prefix("no sensor reading for ")
+                .and_then(|d| d.strip_suffix(" s"))
+                .and_then(|d| d.parse().ok())
+                .unwrap_or_else(|| panic!("detail: {b}"));
+            assert!(silence >= SENSOR_TIMEOUT_S, "{b}");
+            let back = log(&st, "controller");
+            assert!(back.contains("readings are back"), "{back}");
+            timeout_line = format!(
+                "SENSOR_TIMEOUT at {at:.2} s of the stop (step {})",
+                b["step"]
+            );
+        } else {
+            assert_eq!(reasons, [u64::from(Beacon::MISSION_COMPLETE)], "{probe}");
+        }
+        reasons
     } else {
-        assert_eq!(reasons, [u64::from(Beacon::MISSION_COMPLETE)], "{probe}");
-    }
+        vec![u64::from(Beacon::MISSION_COMPLETE)]
+    };
 
     // The bag: every step from the stop on (at start-up the recorder may match the writers a
     // few steps after the run began), and the same beacons.
