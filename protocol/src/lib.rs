@@ -6,6 +6,8 @@
 //! * [`beacon`]: the beacon reasons, their names, and which of them halt the stack.
 //! * [`convert`]: sim_world values ⇄ kohonav_msgs messages.
 //! * [`exit`]: the one error line and exit status of every kohonav binary.
+//! * [`graph`]: the node graph as data (`protocol/graph.json`): nodes and their parameters,
+//!   topics, the domain bound and the RTPS ports, for scripts, Python peers and the launcher.
 //! * `WorldArgs` (feature `clap`): the world's command-line flags.
 //!
 //! The steps-per-target tally is [`sim_world::StepsPerTarget`] (the learners count with it
@@ -14,6 +16,7 @@
 pub mod beacon;
 pub mod convert;
 pub mod exit;
+pub mod graph;
 pub mod topics;
 #[cfg(feature = "clap")]
 mod world_args;

@@ -19,6 +19,8 @@ pub use error::{Error, Result};
 pub use geometry::{Heading, Pose};
 pub use noise::{NoisySensors, SensorNoise, noise_stream_seed};
 pub use rng::{KohonavRng, RunSeeds};
-pub use sensors::{Kind, Reading, Readings, SENSOR_NAMES, scale_and_mask, scale_reading};
+pub use sensors::{
+    Kind, Reading, Readings, SENSOR_COUNT, SENSOR_NAMES, scale_and_mask, scale_reading,
+};
 pub use tally::StepsPerTarget;
 pub use world::{Cell, Move, Outcome, World};

@@ -51,11 +51,15 @@ impl Reading {
     }
 }
 
-/// The three readings of one step, in the order left (heading −45°), ahead, right (+45°).
-pub type Readings = [Reading; 3];
+/// How many line-of-sight sensors the robot has: the one place the count is written (the
+/// protocol's sensor topics, the nodes' readers and writers and the bags follow it).
+pub const SENSOR_COUNT: usize = 3;
 
-/// Frame names of the three sensors, in [`Readings`] order.
-pub const SENSOR_NAMES: [&str; 3] = ["left", "ahead", "right"];
+/// The readings of one step, in the order left (heading −45°), ahead, right (+45°).
+pub type Readings = [Reading; SENSOR_COUNT];
+
+/// Frame names of the sensors, in [`Readings`] order.
+pub const SENSOR_NAMES: [&str; SENSOR_COUNT] = ["left", "ahead", "right"];
 
 /// Distance scale of the sensor transform, `s = ±exp(−d/15)`.
 pub const DISTANCE_SCALE: f32 = 15.0;
@@ -78,7 +82,7 @@ pub fn scale_reading(reading: Reading) -> f32 {
 
 /// Scaled sensor vector `(L, A, R)` with the paper's masking: when any sensor sees a target,
 /// every sensor that sees a wall reads 0. Points then lie only in `[−1,0]³` and `[0,1]³`.
-pub fn scale_and_mask(readings: &Readings) -> [f32; 3] {
+pub fn scale_and_mask(readings: &Readings) -> [f32; SENSOR_COUNT] {
     let any_target = readings.iter().any(|r| r.kind == Kind::Target);
     readings.map(|r| {
         if any_target && r.kind == Kind::Wall {
