@@ -39,7 +39,6 @@ use sim_world::{Move, Outcome, Readings};
 use crate::error::check;
 use crate::{Policy, Result};
 
-#[path = "kohonen_variants.rs"]
 mod variants;
 pub use variants::{DitherPenalty, HeadingMemory, Masking, VariantState};
 
