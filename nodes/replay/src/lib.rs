@@ -12,6 +12,8 @@
 //! then goes on, so a controller with the recorded seed and state reproduces the recorded moves
 //! exactly, whatever the machine's load.
 
+mod publishers;
+
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::pin::pin;
@@ -20,20 +22,17 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, bail};
 use futures::StreamExt;
 use kohonav_bag::{Bag, Record};
-use kohonav_msgs::geometry_msgs::{PoseArray, PoseStamped};
-use kohonav_msgs::nav_msgs::OccupancyGrid;
-use kohonav_msgs::visualization_msgs::MarkerArray;
-use kohonav_msgs::{Beacon, Move, Outcome, RosMessage, SensorReading, decode};
+use kohonav_msgs::{Move, Outcome, SensorReading, decode};
 use kohonav_node::driver::{StepDriver, StepDue};
 use kohonav_node::params::{FloatRange, IntRange, POSITIVE_SECS, SECS};
 use kohonav_node::shell::{self, secs};
 use kohonav_node::topics::{self, TopicSpec};
-use kohonav_node::{
-    DdsArgs, DdsConfig, Parameters, RenewingPublisher, RosNode, Warnings, shutdown::Shutdown,
-};
-use ros2_client::qos::{Durability, History, WhenFull};
-use ros2_client::{MessageInfo, QosProfile, Subscription};
+use kohonav_node::{DdsArgs, DdsConfig, Parameters, RosNode, Warnings, shutdown::Shutdown};
+use ros2_client::{MessageInfo, Subscription};
 use serde::Serialize;
+
+pub use crate::publishers::recorded_qos;
+use crate::publishers::{AnyPublisher, Wrote};
 
 /// The binary's name: the start of its log and error lines.
 pub const BINARY: &str = "kohonav_replay";
@@ -230,149 +229,11 @@ impl Config {
 }
 
 /// The protocol topic a recorded topic name is (a namespaced recording matches by suffix).
-fn spec_of(recorded: &str) -> Option<&'static TopicSpec> {
+pub(crate) fn spec_of(recorded: &str) -> Option<&'static TopicSpec> {
     topics::ALL
         .iter()
         .find(|s| recorded == s.path || recorded.ends_with(s.path))
 }
-
-/// A publisher for any protocol type; the recorded bytes are decoded and published typed. Each
-/// renews its writer when a killed reader holds it up, as the simulator's and the controller's
-/// do: otherwise, from 8192 messages after such a kill until the dead reader's lease ends, every
-/// write would time out after 100 ms and its message be lost, for every reader (see
-/// [`RenewingPublisher`]).
-enum AnyPublisher {
-    Sensor(RenewingPublisher<SensorReading>),
-    Outcome(RenewingPublisher<Outcome>),
-    Move(RenewingPublisher<Move>),
-    Beacon(RenewingPublisher<Beacon>),
-    Pose(RenewingPublisher<PoseStamped>),
-    Map(RenewingPublisher<OccupancyGrid>),
-    Targets(RenewingPublisher<PoseArray>),
-    Markers(RenewingPublisher<MarkerArray>),
-}
-
-/// `$body` with `$p` bound to the [`RenewingPublisher`] of whichever type `$any` publishes.
-macro_rules! each {
-    ($any:expr, $p:ident => $body:expr) => {
-        match $any {
-            AnyPublisher::Sensor($p) => $body,
-            AnyPublisher::Outcome($p) => $body,
-            AnyPublisher::Move($p) => $body,
-            AnyPublisher::Beacon($p) => $body,
-            AnyPublisher::Pose($p) => $body,
-            AnyPublisher::Map($p) => $body,
-            AnyPublisher::Targets($p) => $body,
-            AnyPublisher::Markers($p) => $body,
-        }
-    };
-}
-
-fn typed<T: RosMessage>(data: &[u8]) -> Result<T, String> {
-    decode::<T>(data).map_err(|e| e.to_string())
-}
-
-/// The QoS a topic was offered with when it was recorded (rosbag2's `offered_qos_profiles`
-/// channel metadata: reliability, durability and, when known, the history depth), else the
-/// protocol's. Publishers discovered over DDS report no depth (`history: unknown`); the
-/// protocol's depth stands then.
-pub fn recorded_qos(bag: &Bag, spec: &TopicSpec) -> QosProfile {
-    let mut q = kohonav_node::qos::profile(spec.qos);
-    let Some(yaml) = bag
-        .offered_qos
-        .iter()
-        .find(|(t, _)| spec_of(t).is_some_and(|s| s.path == spec.path))
-        .map(|(_, y)| y)
-    else {
-        return q;
-    };
-    // The first profile; channel metadata that does not parse leaves the protocol's.
-    let Some(offered) = kohonav_bag::metadata::QosProfile::parse_list(yaml)
-        .ok()
-        .and_then(|list| list.into_iter().next())
-    else {
-        return q;
-    };
-    match offered.reliability.as_str() {
-        "best_effort" => q = q.reliability_best_effort(),
-        "reliable" => q = q.reliability_reliable(WhenFull::DEFAULT),
-        _ => {}
-    }
-    match offered.durability.as_str() {
-        "transient_local" => q = q.durability(Durability::TransientLocal),
-        "volatile" => q = q.durability(Durability::Volatile),
-        _ => {}
-    }
-    if offered.history == "keep_last"
-        && let Ok(depth) = usize::try_from(offered.depth)
-        && depth > 0
-    {
-        q = q.history(History::KeepLast { depth });
-    }
-    q
-}
-
-impl AnyPublisher {
-    fn new(node: &mut RosNode, spec: &TopicSpec, q: QosProfile) -> anyhow::Result<AnyPublisher> {
-        let path = spec.path;
-        Ok(match spec.type_name {
-            SensorReading::TYPE_NAME => {
-                AnyPublisher::Sensor(RenewingPublisher::new(node, path, q)?)
-            }
-            Outcome::TYPE_NAME => AnyPublisher::Outcome(RenewingPublisher::new(node, path, q)?),
-            Move::TYPE_NAME => AnyPublisher::Move(RenewingPublisher::new(node, path, q)?),
-            Beacon::TYPE_NAME => AnyPublisher::Beacon(RenewingPublisher::new(node, path, q)?),
-            PoseStamped::TYPE_NAME => AnyPublisher::Pose(RenewingPublisher::new(node, path, q)?),
-            OccupancyGrid::TYPE_NAME => AnyPublisher::Map(RenewingPublisher::new(node, path, q)?),
-            PoseArray::TYPE_NAME => AnyPublisher::Targets(RenewingPublisher::new(node, path, q)?),
-            MarkerArray::TYPE_NAME => AnyPublisher::Markers(RenewingPublisher::new(node, path, q)?),
-            other => bail!("no publisher for type {other}"),
-        })
-    }
-
-    fn subscribers(&self, node: &RosNode) -> usize {
-        each!(self, p => p.subscription_count(node))
-    }
-
-    /// Decodes recorded `data` and publishes it, renewing a writer a reader holds up (what
-    /// could not be written, even by a renewed writer, is a `publish_failed` warning); whether
-    /// it was written. Bytes that do not decode as the topic's type are an error.
-    fn publish(
-        &mut self,
-        node: &mut RosNode,
-        data: &[u8],
-        warnings: &mut Warnings,
-    ) -> Result<bool, String> {
-        Ok(each!(self, p => p.publish(node, typed(data)?, warnings)))
-    }
-
-    /// Decodes recorded `data` and writes it with the current writer, which a reader may hold
-    /// up (see [`RenewingPublisher::write`]).
-    fn write(&mut self, data: &[u8], warnings: &mut Warnings) -> Result<Wrote, String> {
-        let wrote = each!(self, p => p.write(typed(data)?, warnings).map_err(drop));
-        Ok(match wrote {
-            Ok(true) => Wrote::Yes,
-            Ok(false) => Wrote::No,
-            Err(()) => Wrote::HeldUp,
-        })
-    }
-
-    /// A new writer for the one a reader holds up (see [`RenewingPublisher::renew`]).
-    fn renew(&mut self, node: &mut RosNode, warnings: &mut Warnings) -> bool {
-        each!(self, p => p.renew(node, warnings))
-    }
-}
-
-/// What became of a recorded message given to a writer.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Wrote {
-    Yes,
-    /// Not written (a warning says why).
-    No,
-    /// Not written: the write timed out, a matched reader holds the writer up.
-    HeldUp,
-}
-
 /// How the controller's moves compared with the recorded ones.
 #[derive(Debug, Clone, Default, Serialize)]
 pub struct Agreement {
@@ -1083,14 +944,6 @@ impl Replay<'_> {
 mod tests {
     use super::*;
 
-    fn bag_with(topic: &str, yaml: &str) -> Bag {
-        Bag {
-            mcap_path: "x.mcap".into(),
-            records: Vec::new(),
-            offered_qos: [(topic.to_string(), yaml.to_string())].into(),
-        }
-    }
-
     #[test]
     fn every_option_is_a_described_parameter() {
         use clap::Parser;
@@ -1118,30 +971,6 @@ mod tests {
             Some(&ros2_client::ParameterValue::StringArray(vec![
                 "/robot/pose".into()
             ]))
-        );
-    }
-
-    #[test]
-    fn recorded_qos_overrides_the_protocol() {
-        let map = topics::ALL.iter().find(|s| s.path == topics::MAP).unwrap();
-        let pose = topics::ALL.iter().find(|s| s.path == topics::POSE).unwrap();
-        let yaml = "- history: keep_last\n  depth: 7\n  reliability: best_effort\n  durability: volatile\n";
-        let q = recorded_qos(&bag_with("/ns/robot/pose", yaml), pose);
-        assert_eq!(q.history, History::KeepLast { depth: 7 });
-        assert_eq!(q.durability, Durability::Volatile);
-        assert!(matches!(
-            q.reliability,
-            ros2_client::qos::Reliability::BestEffort
-        ));
-        // What DDS discovery reports (no depth) keeps the protocol's depth.
-        let seen = "- history: unknown\n  depth: 0\n  reliability: reliable\n  durability: transient_local\n";
-        let q = recorded_qos(&bag_with(topics::MAP, seen), map);
-        assert_eq!(q.history, History::KeepLast { depth: 1 });
-        assert_eq!(q.durability, Durability::TransientLocal);
-        // Nothing recorded: the protocol's profile.
-        assert_eq!(
-            recorded_qos(&bag_with("/other", yaml), pose),
-            kohonav_node::qos::profile(pose.qos)
         );
     }
 }
