@@ -11,28 +11,33 @@
 //! outcome of step k−1 and the readings of step k, waits for the controller's move k, and only
 //! then goes on, so a controller with the recorded seed and state reproduces the recorded moves
 //! exactly, whatever the machine's load.
+//!
+//! [`core`] holds the logic without DDS (which messages go out when, the wait for readers,
+//! the lockstep script and its pairing of moves, the summary's counts); `play.rs` the loops
+//! that publish what it schedules; `publishers.rs` the typed publishers. This file: the
+//! command line, setting the replay up, waiting for its readers and shutting it down.
 
+pub mod core;
+mod play;
 mod publishers;
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
-use std::pin::pin;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
-use futures::StreamExt;
-use kohonav_bag::{Bag, Record};
-use kohonav_msgs::{Move, Outcome, SensorReading, decode};
-use kohonav_node::driver::{StepDriver, StepDue};
+use kohonav_bag::Bag;
+use kohonav_msgs::Move;
 use kohonav_node::params::{FloatRange, IntRange, POSITIVE_SECS, SECS};
 use kohonav_node::shell::{self, secs};
-use kohonav_node::topics::{self, TopicSpec};
+use kohonav_node::topics;
 use kohonav_node::{DdsArgs, DdsConfig, Parameters, RosNode, Warnings, shutdown::Shutdown};
-use ros2_client::{MessageInfo, Subscription};
-use serde::Serialize;
 
+pub use crate::core::{Agreement, Pacing, Summary};
+use crate::core::{ReaderWaiting, records_to_play, spec_of, topics_to_publish};
+use crate::play::Replay;
+use crate::publishers::AnyPublisher;
 pub use crate::publishers::recorded_qos;
-use crate::publishers::{AnyPublisher, Wrote};
 
 /// The binary's name: the start of its log and error lines.
 pub const BINARY: &str = "kohonav_replay";
@@ -228,47 +233,6 @@ impl Config {
     }
 }
 
-/// The protocol topic a recorded topic name is (a namespaced recording matches by suffix).
-pub(crate) fn spec_of(recorded: &str) -> Option<&'static TopicSpec> {
-    topics::ALL
-        .iter()
-        .find(|s| recorded == s.path || recorded.ends_with(s.path))
-}
-/// How the controller's moves compared with the recorded ones.
-#[derive(Debug, Clone, Default, Serialize)]
-pub struct Agreement {
-    /// Steps with a recorded move and a move from the controller.
-    pub compared: u64,
-    pub agreed: u64,
-    pub agreement: f64,
-    pub first_disagreement: Option<u64>,
-    /// Steps with a recorded move the controller never answered.
-    pub missing: u64,
-}
-
-/// How closely the replay kept the recorded gaps between messages.
-#[derive(Debug, Clone, Default, Serialize)]
-pub struct Pacing {
-    pub gaps: usize,
-    pub median_abs_error_ms: f64,
-    pub p95_abs_error_ms: f64,
-}
-
-#[derive(Debug, Clone, Default, Serialize)]
-pub struct Summary {
-    pub bag: String,
-    pub mode: String,
-    pub published: BTreeMap<String, u64>,
-    pub passes: u64,
-    pub compare: Option<Agreement>,
-    pub pacing: Option<Pacing>,
-    /// Writers renewed because a matched reader stopped acknowledging (a killed peer): the
-    /// `publisher_renewed` warnings.
-    pub writer_renewals: u64,
-    pub warnings: BTreeMap<&'static str, u64>,
-    pub stopped_by: String,
-}
-
 impl shell::Summary for Summary {
     /// The replay prints its summary as the JSON `--summary` writes.
     fn text(&self) -> String {
@@ -285,28 +249,12 @@ pub async fn run(config: Config, shutdown: Shutdown) -> anyhow::Result<Summary> 
     Ok(summary)
 }
 
-/// The recorded topics this replay publishes: those the bag has (a message, or a publisher
-/// the recorder saw), so a bag made before a topic existed does not advertise it.
-fn wanted(config: &Config, bag: &Bag, spec: &TopicSpec) -> bool {
-    let in_bag = |t: &String| spec_of(t).is_some_and(|s| s.path == spec.path);
-    if !bag.offered_qos.keys().any(in_bag) && !bag.records.iter().any(|r| in_bag(&r.topic)) {
-        return false;
-    }
-    if !config.topics.is_empty() {
-        return config
-            .topics
-            .iter()
-            .any(|t| spec_of(t).is_some_and(|s| s.path == spec.path));
-    }
-    // Fed to a live controller, the replay plays the driver only.
-    !(config.compare && (spec.path == topics::CMD_MOVE || spec.path == topics::BEACON))
-}
-
 async fn replay(config: &Config, bag: &Bag, mut shutdown: Shutdown) -> anyhow::Result<Summary> {
     let mut node = RosNode::new(&config.dds, topics::NODE_REPLAY, config.parameters())
         .context("creating the replay node")?;
     let mut publishers: BTreeMap<&'static str, AnyPublisher> = BTreeMap::new();
-    for spec in topics::ALL.iter().filter(|s| wanted(config, bag, s)) {
+    let specs = topics_to_publish(config, bag);
+    for spec in &specs {
         publishers.insert(
             spec.path,
             AnyPublisher::new(&mut node, spec, recorded_qos(bag, spec))?,
@@ -317,16 +265,8 @@ async fn replay(config: &Config, bag: &Bag, mut shutdown: Shutdown) -> anyhow::R
     } else {
         None
     };
-    let summary = Summary {
-        bag: bag.mcap_path.display().to_string(),
-        mode: match (config.compare, config.lockstep) {
-            (true, true) => "compare, lockstep".into(),
-            (true, false) => "compare, paced".into(),
-            _ => "replay".into(),
-        },
-        ..Summary::default()
-    };
-    let records = records_to_play(config, bag, &publishers)?;
+    let summary = Summary::new(config, bag);
+    let records = records_to_play(config, bag, &specs)?;
     let ready = ready_to_start(config, &node, &publishers, &mut shutdown).await;
 
     let mut r = Replay {
@@ -351,8 +291,7 @@ async fn replay(config: &Config, bag: &Bag, mut shutdown: Shutdown) -> anyhow::R
             r.paced(&records, moves.as_ref()).await
         }
     }
-    r.summary.warnings = r.warnings.totals();
-    r.summary.writer_renewals = r.warnings.total("publisher_renewed");
+    r.summary.count_warnings(&r.warnings);
     if !r.summary.published.is_empty() {
         tokio::time::sleep(END_LINGER).await;
     }
@@ -381,42 +320,6 @@ async fn ready_to_start(
     }
 }
 
-/// Recorded messages to publish, in log-time order, from the start offset on.
-fn records_to_play<'a>(
-    config: &Config,
-    bag: &'a Bag,
-    publishers: &BTreeMap<&'static str, AnyPublisher>,
-) -> anyhow::Result<Vec<(&'a Record, &'static str)>> {
-    let first = bag.records.iter().map(|r| r.log_time).min().unwrap_or(0);
-    let from = first + config.start_offset.as_nanos() as u64;
-    let mut records: Vec<(&Record, &'static str)> = bag
-        .records
-        .iter()
-        .filter(|r| r.log_time >= from)
-        .filter_map(|r| {
-            spec_of(&r.topic)
-                .filter(|s| publishers.contains_key(s.path))
-                .map(|s| (r, s.path))
-        })
-        .collect();
-    records.sort_by_key(|(r, _)| r.log_time);
-    if records.is_empty() {
-        bail!(
-            "{}: nothing to replay (check --topics and --start-offset)",
-            bag.mcap_path.display()
-        );
-    }
-    Ok(records)
-}
-
-/// How long a reader our writer has just matched may still take to match our writer: the
-/// two sides of discovery are independent (each learns the other's endpoint from the other's
-/// announcement), and until the reader knows our writer it drops what we send, so what went
-/// out before comes only by repair, after a heartbeat, if at all. The writer side has no sign
-/// of the reader's match (ros2-client's `Publisher` exposes no acknowledgement state), so the
-/// first message waits this long after the last new match.
-const MATCH_SETTLE: Duration = Duration::from_millis(500);
-
 /// How long the writers stay after the last message. rustdds sends a written sample from its
 /// event-loop thread, and a writer dropped at once can take its last sample with it: CI's
 /// recorder missed the last pose of a replay (206 of 207; reproduced here, always the last
@@ -424,520 +327,26 @@ const MATCH_SETTLE: Duration = Duration::from_millis(500);
 /// is behind).
 const END_LINGER: Duration = Duration::from_millis(500);
 
-/// Lets discovery match the readers first: a sample written before a volatile reader has
-/// matched never reaches it. [`ReaderWait::FirstMatches`] waits until every topic has a
-/// reader, or until 0.3 s after the first one matched, or 1.5 s; [`ReaderWait::AtLeast`]
-/// until every topic has `n`, or fails after its timeout. Then [`MATCH_SETTLE`] after the last
-/// new match.
+/// Lets discovery match the readers first, as [`ReaderWaiting`] says, polling the publishers'
+/// matched subscribers.
 async fn wait_for_readers(
     node: &RosNode,
     publishers: &BTreeMap<&'static str, AnyPublisher>,
     wait: ReaderWait,
 ) -> anyhow::Result<()> {
-    let begun = Instant::now();
-    let mut first_match: Option<Instant> = None;
-    let mut last_new_match: Option<Instant> = None;
-    let mut counts: Vec<usize> = vec![0; publishers.len()];
+    let paths: Vec<&str> = publishers.keys().copied().collect();
+    let mut waiting = ReaderWaiting::new(wait, publishers.len(), Instant::now());
     loop {
-        let now: Vec<usize> = publishers.values().map(|p| p.subscribers(node)).collect();
-        if now.iter().zip(&counts).any(|(n, c)| n > c) {
-            last_new_match = Some(Instant::now());
-        }
-        counts = now;
-        if counts.iter().any(|&c| c > 0) {
-            first_match.get_or_insert_with(Instant::now);
-        }
-        let done = match wait {
-            ReaderWait::FirstMatches => {
-                let settled =
-                    first_match.is_some_and(|t| t.elapsed() >= Duration::from_millis(300));
-                counts.iter().all(|&c| c > 0)
-                    || settled
-                    || begun.elapsed() >= Duration::from_millis(1500)
-            }
-            ReaderWait::AtLeast { n, timeout } => {
-                if counts.iter().all(|&c| c >= n) {
-                    true
-                } else if begun.elapsed() >= timeout {
-                    let short: Vec<String> = publishers
-                        .keys()
-                        .zip(&counts)
-                        .filter(|&(_, &c)| c < n)
-                        .map(|(path, c)| format!("{path} has {c}"))
-                        .collect();
-                    bail!(
-                        "--wait-for-subscribers {n}: after {:.1} s {} (--wait-timeout SECS waits longer)",
-                        timeout.as_secs_f64(),
-                        short.join(", ")
-                    );
-                } else {
-                    false
-                }
-            }
-        };
-        if done {
+        let counts: Vec<usize> = publishers.values().map(|p| p.subscribers(node)).collect();
+        if waiting.observe(Instant::now(), counts, &paths)? {
             break;
         }
         tokio::time::sleep(Duration::from_millis(20)).await;
     }
-    if let Some(t) = last_new_match {
-        tokio::time::sleep_until((t + MATCH_SETTLE).into()).await;
+    if let Some(at) = waiting.settled_at() {
+        tokio::time::sleep_until(at.into()).await;
     }
     Ok(())
-}
-
-/// A replay under way: what it publishes with and what it counts into.
-struct Replay<'a> {
-    config: &'a Config,
-    bag: &'a Bag,
-    /// The node the publishers renew their writers on.
-    node: RosNode,
-    publishers: BTreeMap<&'static str, AnyPublisher>,
-    shutdown: Shutdown,
-    warnings: Warnings,
-    summary: Summary,
-}
-
-/// The moves a live controller publishes.
-trait MoveStream: futures::Stream<Item = ros2_client::ReadResult<(Move, MessageInfo)>> + Unpin {}
-impl<S: futures::Stream<Item = ros2_client::ReadResult<(Move, MessageInfo)>> + Unpin> MoveStream
-    for S
-{
-}
-
-impl Replay<'_> {
-    /// At the recorded pace (or as fast as possible), `--loop` times; with `--compare`, the
-    /// controller's moves are collected meanwhile and compared at the end.
-    async fn paced(
-        &mut self,
-        records: &[(&Record, &'static str)],
-        moves: Option<&Subscription<Move>>,
-    ) {
-        let mut controller_moves: BTreeMap<u64, u8> = BTreeMap::new();
-        let mut errors_ms: Vec<f64> = Vec::new();
-        let stopped = loop {
-            let mut stream = moves.map(|s| Box::pin(s.async_stream()));
-            if let Some(signal) = self
-                .pass(
-                    records,
-                    stream.as_mut(),
-                    &mut controller_moves,
-                    &mut errors_ms,
-                )
-                .await
-            {
-                break signal.to_string();
-            }
-            self.summary.passes += 1;
-            if let Some(mut s) = stream.take() {
-                // Moves still in flight for the last steps.
-                let grace = tokio::time::sleep(Duration::from_secs(1));
-                let mut grace = pin!(grace);
-                loop {
-                    tokio::select! {
-                        _ = &mut grace => break,
-                        Some(Ok((m, _))) = s.next() => { controller_moves.entry(m.step).or_insert(m.r#move); }
-                    }
-                }
-            }
-            if !self.config.repeat {
-                break "end of bag".to_string();
-            }
-        };
-        self.summary.stopped_by = stopped;
-        if !errors_ms.is_empty() {
-            errors_ms.sort_by(f64::total_cmp);
-            self.summary.pacing = Some(Pacing {
-                gaps: errors_ms.len(),
-                median_abs_error_ms: errors_ms[errors_ms.len() / 2],
-                p95_abs_error_ms: errors_ms[(errors_ms.len() * 95 / 100).min(errors_ms.len() - 1)],
-            });
-        }
-        if self.config.compare {
-            self.summary.compare = Some(agreement_of(&recorded_moves(self.bag), &controller_moves));
-        }
-    }
-
-    /// One pass over the records; the signal that interrupted it, if one did.
-    async fn pass(
-        &mut self,
-        records: &[(&Record, &'static str)],
-        mut moves: Option<&mut impl MoveStream>,
-        controller_moves: &mut BTreeMap<u64, u8>,
-        errors_ms: &mut Vec<f64>,
-    ) -> Option<&'static str> {
-        let start = Instant::now();
-        let base = records[0].0.log_time;
-        let mut last: Option<(u64, Instant)> = None;
-        // How far the schedule has moved on for writer renewals.
-        let mut paused = Duration::ZERO;
-        for &(record, path) in records {
-            let due = self.config.rate.map(|rate| {
-                start
-                    + paused
-                    + Duration::from_secs_f64((record.log_time - base) as f64 / 1e9 / rate)
-            });
-            if let Some(due) = due {
-                // While waiting, collect the controller's moves and watch for a signal.
-                loop {
-                    tokio::select! {
-                        _ = tokio::time::sleep_until(due.into()) => break,
-                        signal = self.shutdown.recv() => return Some(signal),
-                        Some(m) = async { match moves.as_mut() { Some(s) => s.next().await, None => std::future::pending().await } } => {
-                            if let Ok((m, _)) = m { controller_moves.entry(m.step).or_insert(m.r#move); }
-                        }
-                    }
-                }
-            } else if let Some(signal) = futures::FutureExt::now_or_never(self.shutdown.recv()) {
-                return Some(signal);
-            }
-            let now = Instant::now();
-            let (written, at) = match self.write(path, &record.data) {
-                Wrote::Yes => (true, now),
-                Wrote::No => (false, now),
-                Wrote::HeldUp => {
-                    let written = match self.renew_and_write(path, &record.data).await {
-                        Ok(written) => written,
-                        Err(signal) => return Some(signal),
-                    };
-                    // The recorded pace goes on from here, the pause not caught up on: that would
-                    // send what fell due meanwhile (0.6 s of the bag) in one burst.
-                    let resumed = Instant::now();
-                    if let Some(due) = due {
-                        paused += resumed.saturating_duration_since(due);
-                    }
-                    (written, resumed)
-                }
-            };
-            if !written {
-                continue;
-            }
-            self.count(path);
-            if let (Some(rate), Some((t, at))) = (self.config.rate, last) {
-                let want = (record.log_time - t) as f64 / 1e9 / rate;
-                errors_ms.push(((now - at).as_secs_f64() - want).abs() * 1e3);
-            }
-            last = Some((record.log_time, at));
-        }
-        None
-    }
-
-    /// Publishes recorded `data` on `path`, if the replay publishes that topic, renewing at once
-    /// a writer a reader holds up; whether it was written. Bytes that do not decode are a
-    /// `not_published` warning.
-    fn publish(&mut self, path: &str, data: &[u8]) -> bool {
-        let Some(p) = self.publishers.get_mut(path) else {
-            return false;
-        };
-        match p.publish(&mut self.node, data, &mut self.warnings) {
-            Ok(written) => written,
-            Err(e) => {
-                self.warnings
-                    .warn("not_published", format_args!("{path}: {e}"));
-                false
-            }
-        }
-    }
-
-    /// As [`Replay::publish`], but a write a reader holds up is left to the caller.
-    fn write(&mut self, path: &str, data: &[u8]) -> Wrote {
-        let Some(p) = self.publishers.get_mut(path) else {
-            return Wrote::No;
-        };
-        match p.write(data, &mut self.warnings) {
-            Ok(wrote) => wrote,
-            Err(e) => {
-                self.warnings
-                    .warn("not_published", format_args!("{path}: {e}"));
-                Wrote::No
-            }
-        }
-    }
-
-    /// After a write to `path` a reader held up: renews the writer, lets the live readers
-    /// match the new one ([`MATCH_SETTLE`], as before the first message) and writes `data` with
-    /// it; whether it was written, or the signal that cut the wait short. Until a reader has
-    /// matched the new writer it drops what that sends, and repair does not bring a reader that
-    /// matched late the writer's first samples. Measured with a live recorder and a replay of
-    /// 2500 poses a second: writing at once, it lost the held-up pose and the 267 after it
-    /// (those that fell due during the write's 100 ms timeout, sent at once); waiting, but
-    /// writing the held-up pose at once, it lost that pose at each renewal.
-    async fn renew_and_write(&mut self, path: &str, data: &[u8]) -> Result<bool, &'static str> {
-        let Some(p) = self.publishers.get_mut(path) else {
-            return Ok(false);
-        };
-        if !p.renew(&mut self.node, &mut self.warnings) {
-            return Ok(false);
-        }
-        tokio::select! {
-            _ = tokio::time::sleep(MATCH_SETTLE) => {}
-            signal = self.shutdown.recv() => return Err(signal),
-        }
-        Ok(self.publish(path, data))
-    }
-
-    /// One more message published on `path`.
-    fn count(&mut self, path: &str) {
-        *self.summary.published.entry(path.to_string()).or_default() += 1;
-    }
-}
-
-fn recorded_moves(bag: &Bag) -> BTreeMap<u64, u8> {
-    let mut out = BTreeMap::new();
-    for r in bag.on(topics::CMD_MOVE) {
-        if let Ok(m) = decode::<Move>(&r.data) {
-            out.entry(m.step).or_insert(m.r#move);
-        }
-    }
-    out
-}
-
-fn agreement_of(recorded: &BTreeMap<u64, u8>, live: &BTreeMap<u64, u8>) -> Agreement {
-    let mut a = Agreement::default();
-    for (step, mv) in recorded {
-        match live.get(step) {
-            Some(m) if m == mv => {
-                a.compared += 1;
-                a.agreed += 1;
-            }
-            Some(_) => {
-                a.compared += 1;
-                a.first_disagreement.get_or_insert(*step);
-            }
-            None => a.missing += 1,
-        }
-    }
-    a.agreement = if a.compared > 0 {
-        a.agreed as f64 / a.compared as f64
-    } else {
-        f64::NAN
-    };
-    a
-}
-
-/// One recorded step as the driver published it.
-#[derive(Default)]
-struct StepMessages<'a> {
-    readings: [Option<&'a [u8]>; 3],
-    /// The outcome of this step's move.
-    outcome: Option<&'a [u8]>,
-}
-
-/// One step of the recorded driver, as lockstep publishes it again.
-#[derive(Clone, Copy)]
-struct ScriptStep<'a> {
-    step: u64,
-    /// The outcome of the step before (none before the first move).
-    outcome_before: Option<&'a [u8]>,
-    readings: [&'a [u8]; 3],
-}
-
-/// The recorded run as lockstep plays it: the steps the recorded controller answered, then the
-/// end: the last outcome (nothing answers it), after it the readings of the step no recorded
-/// move answered, if the bag has them.
-struct Script<'a> {
-    recorded: BTreeMap<u64, u8>,
-    steps: Vec<ScriptStep<'a>>,
-    last_outcome: Option<&'a [u8]>,
-    unanswered: Option<[&'a [u8]; 3]>,
-}
-
-impl<'a> Script<'a> {
-    fn of(bag: &'a Bag, warnings: &mut Warnings) -> Script<'a> {
-        let mut by_step: BTreeMap<u64, StepMessages<'a>> = BTreeMap::new();
-        for (k, path) in topics::SENSORS.iter().enumerate() {
-            for r in bag.on(path) {
-                match decode::<SensorReading>(&r.data) {
-                    Ok(m) => {
-                        by_step.entry(m.step).or_default().readings[k].get_or_insert(&r.data);
-                    }
-                    Err(_) => warnings.count("undecodable_reading"),
-                }
-            }
-        }
-        for r in bag.on(topics::OUTCOME) {
-            if let Ok(o) = decode::<Outcome>(&r.data) {
-                by_step
-                    .entry(o.step)
-                    .or_default()
-                    .outcome
-                    .get_or_insert(&r.data);
-            }
-        }
-        let mut script = Script {
-            recorded: recorded_moves(bag),
-            steps: Vec::new(),
-            last_outcome: None,
-            unanswered: None,
-        };
-        for (&step, msgs) in &by_step {
-            let [Some(l), Some(a), Some(r)] = msgs.readings else {
-                warnings.count("incomplete_step");
-                continue;
-            };
-            if !script.recorded.contains_key(&step) {
-                script.unanswered = Some([l, a, r]);
-                break;
-            }
-            script.steps.push(ScriptStep {
-                step,
-                outcome_before: script.last_outcome,
-                readings: [l, a, r],
-            });
-            script.last_outcome = msgs.outcome;
-        }
-        script
-    }
-}
-
-/// How a step in lockstep ended.
-enum StepEnd {
-    /// Its move came, or the move timeout passed without it.
-    Done,
-    Signal(&'static str),
-    /// The moves' stream ended.
-    NoMoves,
-}
-
-/// Re-send a lockstep step without its move after this long, as the simulator does.
-const RESEND_AFTER: Duration = Duration::from_millis(200);
-/// How often the mission's last outcome goes out again (every [`RESEND_AFTER`]): a single
-/// sample can still be in flight when the replay shuts its writer down, and a controller that
-/// never sees the mission's end waits for it forever.
-const LAST_OUTCOME_RESENDS: u64 = 5;
-
-impl Replay<'_> {
-    /// The recorded driver's steps one at a time, each published until the live controller's
-    /// move for it comes (re-sent and given up on by a [`StepDriver`]), then the mission's end.
-    async fn lockstep(&mut self, moves: &Subscription<Move>) {
-        // The latched world first, as a simulator would have it up before step 0.
-        let bag = self.bag;
-        for path in [topics::MAP, topics::TARGETS] {
-            if let Some(r) = bag.on(path).next()
-                && self.publish(path, &r.data)
-            {
-                self.count(path);
-            }
-        }
-        let script = Script::of(self.bag, &mut self.warnings);
-        let mut stream = pin!(moves.async_stream());
-        let mut live: BTreeMap<u64, u8> = BTreeMap::new();
-        let mut driver = StepDriver::new(0, RESEND_AFTER, Instant::now())
-            .give_up_after(self.config.move_timeout);
-        // An interrupted run ends with the outcome it had reached and re-sends nothing.
-        let mut end = (script.last_outcome, script.unanswered, "end of bag");
-        for s in &script.steps {
-            match self.play_step(s, &mut driver, &mut stream, &mut live).await {
-                StepEnd::Done => {}
-                StepEnd::Signal(signal) => {
-                    end = (s.outcome_before, None, signal);
-                    break;
-                }
-                StepEnd::NoMoves => {
-                    end = (s.outcome_before, None, "end of bag");
-                    break;
-                }
-            }
-        }
-        let (last_outcome, unanswered, stopped) = end;
-        let stopped = self.end(last_outcome, unanswered, stopped).await;
-        self.summary.compare = Some(agreement_of(&script.recorded, &live));
-        self.summary.passes = 1;
-        self.summary.stopped_by = stopped.to_string();
-    }
-
-    /// Publishes step `s` until its move comes or the move timeout passes; each move seen is
-    /// kept in `live` (the first for each step).
-    async fn play_step(
-        &mut self,
-        s: &ScriptStep<'_>,
-        driver: &mut StepDriver,
-        moves: &mut impl MoveStream,
-        live: &mut BTreeMap<u64, u8>,
-    ) -> StepEnd {
-        driver.begin(s.step, Instant::now());
-        self.publish_step(s);
-        loop {
-            let resend_at = driver.resend_at().unwrap_or_else(Instant::now);
-            tokio::select! {
-                _ = tokio::time::sleep_until(resend_at.into()) => match driver.due(Instant::now()) {
-                    StepDue::Wait => {}
-                    StepDue::Resend => self.publish_step(s),
-                    StepDue::GiveUp => {
-                        self.warnings.warn(
-                            "missing_move",
-                            format_args!("no move for step {} within {:?}", s.step, self.config.move_timeout),
-                        );
-                        break;
-                    }
-                },
-                signal = self.shutdown.recv() => return StepEnd::Signal(signal),
-                item = moves.next() => match item {
-                    Some(Ok((m, _))) => {
-                        live.entry(m.step).or_insert(m.r#move);
-                        if driver.answers(m.step, &mut self.warnings) {
-                            break;
-                        }
-                    }
-                    Some(Err(e)) => { self.warnings.warn("bad_move", format_args!("{e:?}")); }
-                    None => return StepEnd::NoMoves,
-                }
-            }
-        }
-        // Counted once per step, however often it went out.
-        for path in topics::SENSORS {
-            self.count(path);
-        }
-        if s.outcome_before.is_some() {
-            self.count(topics::OUTCOME);
-        }
-        StepEnd::Done
-    }
-
-    /// The outcome of step k−1 (if any) and the readings of step k.
-    fn publish_step(&mut self, s: &ScriptStep<'_>) {
-        if let Some(o) = s.outcome_before {
-            self.publish(topics::OUTCOME, o);
-        }
-        for (path, data) in topics::SENSORS.iter().zip(s.readings) {
-            self.publish(path, data);
-        }
-    }
-
-    /// The mission's end: its last outcome and the unanswered readings once, then (unless
-    /// stopped by a signal) the outcome again; returns what stopped the replay.
-    async fn end(
-        &mut self,
-        last_outcome: Option<&[u8]>,
-        unanswered: Option<[&[u8]; 3]>,
-        stopped: &'static str,
-    ) -> &'static str {
-        if let Some(o) = last_outcome {
-            self.publish(topics::OUTCOME, o);
-            self.count(topics::OUTCOME);
-        }
-        for (path, data) in topics::SENSORS.iter().zip(unanswered.into_iter().flatten()) {
-            self.publish(path, data);
-            self.count(path);
-        }
-        let Some(o) = last_outcome.filter(|_| stopped == "end of bag") else {
-            return stopped;
-        };
-        // Nothing answers it: a driver without a give-up re-sends it every RESEND_AFTER.
-        let mut driver = StepDriver::new(0, RESEND_AFTER, Instant::now());
-        while driver.resends() < LAST_OUTCOME_RESENDS {
-            let resend_at = driver.resend_at().unwrap_or_else(Instant::now);
-            tokio::select! {
-                _ = tokio::time::sleep_until(resend_at.into()) => {
-                    if driver.due(Instant::now()) == StepDue::Resend {
-                        self.publish(topics::OUTCOME, o);
-                    }
-                }
-                signal = self.shutdown.recv() => return signal,
-            }
-        }
-        stopped
-    }
 }
 
 #[cfg(test)]

@@ -13,7 +13,7 @@ use kohonav_node::{RenewingPublisher, RosNode, Warnings};
 use ros2_client::QosProfile;
 use ros2_client::qos::{Durability, History, WhenFull};
 
-use crate::spec_of;
+use crate::core::spec_of;
 
 /// A publisher for any protocol type; the recorded bytes are decoded and published typed. Each
 /// renews its writer when a killed reader holds it up, as the simulator's and the controller's
