@@ -28,11 +28,11 @@
 
 use std::collections::BTreeMap;
 use std::fmt;
-use std::fs::File;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, ExitStatus, Stdio};
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
+
+use kohonav_supervisor::{Child, Grace};
 
 use serde::Deserialize;
 use serde_yaml_ng::Value;
@@ -61,6 +61,11 @@ pub enum Error {
         node: String,
         path: PathBuf,
         pkg: String,
+    },
+    #[error("node {node}: {source}")]
+    Spawn {
+        node: String,
+        source: kohonav_supervisor::Error,
     },
     #[error("node {node}: {what}: {source}")]
     Io {
@@ -580,136 +585,10 @@ impl Options {
     }
 }
 
-/// A running node.
-#[derive(Debug)]
-pub struct Process {
-    pub name: String,
-    pub child: Child,
-    shutdown_on_exit: bool,
-    sigterm_timeout: Duration,
-    sigkill_timeout: Duration,
-    status: Option<ExitStatus>,
-    /// The signals the launcher sent to stop it, in order.
-    sent: Vec<&'static str>,
-}
-
-fn signal_name(sig: i32) -> &'static str {
-    match sig {
-        libc::SIGINT => "SIGINT",
-        libc::SIGTERM => "SIGTERM",
-        libc::SIGKILL => "SIGKILL",
-        libc::SIGSEGV => "SIGSEGV",
-        libc::SIGABRT => "SIGABRT",
-        libc::SIGPIPE => "SIGPIPE",
-        libc::SIGHUP => "SIGHUP",
-        _ => "signal",
-    }
-}
-
-impl Process {
-    /// Its exit status, once it has exited (reaped on the first look after the exit).
-    pub fn poll(&mut self) -> Option<ExitStatus> {
-        if self.status.is_none() {
-            self.status = self.child.try_wait().ok().flatten();
-        }
-        self.status
-    }
-
-    pub fn pid(&self) -> u32 {
-        self.child.id()
-    }
-
-    fn signal(&mut self, sig: i32) {
-        if self.poll().is_some() {
-            return;
-        }
-        let Ok(pid) = libc::pid_t::try_from(self.child.id()) else {
-            return;
-        };
-        // SAFETY: kill(2) on our own child, which is not reaped yet (poll() saw it running),
-        // so the pid cannot have been reused.
-        unsafe {
-            libc::kill(pid, sig);
-        }
-        self.sent.push(signal_name(sig));
-    }
-
-    fn wait_for(&mut self, timeout: Duration, poll: Duration) -> Option<ExitStatus> {
-        let end = Instant::now() + timeout;
-        loop {
-            if let Some(s) = self.poll() {
-                return Some(s);
-            }
-            if Instant::now() >= end {
-                return None;
-            }
-            std::thread::sleep(poll);
-        }
-    }
-
-    /// SIGINT, then SIGTERM after `sigterm_timeout`, then SIGKILL after `sigkill_timeout`.
-    fn stop(&mut self, poll: Duration) {
-        for (sig, wait) in [
-            (libc::SIGINT, self.sigterm_timeout),
-            (libc::SIGTERM, self.sigkill_timeout),
-        ] {
-            self.signal(sig);
-            if self.wait_for(wait, poll).is_some() {
-                return;
-            }
-        }
-        self.signal(libc::SIGKILL);
-        self.status = self.child.wait().ok();
-    }
-
-    fn exit(&self) -> NodeExit {
-        use std::os::unix::process::ExitStatusExt;
-        NodeExit {
-            name: self.name.clone(),
-            code: self.status.and_then(|s| s.code()),
-            signal: self.status.and_then(|s| s.signal()),
-            sent: self.sent.clone(),
-        }
-    }
-}
-
 /// How a node ended.
-#[derive(Debug, Clone, PartialEq)]
-pub struct NodeExit {
-    pub name: String,
-    /// Its exit status, if it exited.
-    pub code: Option<i32>,
-    /// The signal that ended it, if one did.
-    pub signal: Option<i32>,
-    /// What the launcher sent it to stop it (nothing if it stopped by itself).
-    pub sent: Vec<&'static str>,
-}
-
-impl NodeExit {
-    /// Exited with status 0, without SIGTERM or SIGKILL.
-    pub fn ok(&self) -> bool {
-        self.code == Some(0) && self.sent.iter().all(|s| *s == "SIGINT")
-    }
-}
-
-impl fmt::Display for NodeExit {
-    /// `controller: exit status 0 after SIGINT`, `simulator: FAILED: killed by SIGKILL (9)`.
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{}: ", self.name)?;
-        if !self.ok() {
-            write!(f, "FAILED: ")?;
-        }
-        match (self.code, self.signal) {
-            (Some(c), _) => write!(f, "exit status {c}")?,
-            (None, Some(s)) => write!(f, "killed by {} ({s})", signal_name(s))?,
-            (None, None) => write!(f, "exit unknown")?,
-        }
-        if !self.sent.is_empty() {
-            write!(f, " after {}", self.sent.join(", "))?;
-        }
-        Ok(())
-    }
-}
+pub use kohonav_supervisor::Exit as NodeExit;
+/// Catches SIGINT and SIGTERM for the rest of the process (for the `kohonav launch` command).
+pub use kohonav_supervisor::catch_interrupts;
 
 /// Why a launch ended.
 #[derive(Debug, Clone, PartialEq)]
@@ -761,10 +640,12 @@ impl fmt::Display for Report {
     }
 }
 
-/// The nodes of a plan, running. Dropping it kills whatever still runs.
+/// The nodes of a plan, running. Dropping it kills whatever still runs (each [`Child`] does).
 #[derive(Debug)]
 pub struct Launch {
-    processes: Vec<Process>,
+    processes: Vec<Child>,
+    /// Per process, whether its exit ends the launch (`on_exit: shutdown`).
+    shutdown_on_exit: Vec<bool>,
     options: Options,
 }
 
@@ -783,54 +664,46 @@ impl Launch {
         }
         let mut launch = Launch {
             processes: Vec::new(),
+            shutdown_on_exit: Vec::new(),
             options,
         };
         for n in &plan.nodes {
             let p = launch.spawn(n)?;
             launch.processes.push(p);
+            launch.shutdown_on_exit.push(n.shutdown_on_exit);
         }
         Ok(launch)
     }
 
-    fn spawn(&self, n: &NodePlan) -> Result<Process> {
+    fn spawn(&self, n: &NodePlan) -> Result<Child> {
         use std::os::unix::process::CommandExt;
-        let io = |what: String| {
-            let node = n.name.clone();
-            move |source| Error::Io { node, what, source }
+        let spawn_error = |source| Error::Spawn {
+            node: n.name.clone(),
+            source,
         };
         let mut cmd = n.command(&self.options.bin_dir);
         cmd.process_group(0);
         if let Some(dir) = &self.options.log_dir {
-            for (ext, stderr) in [("log", true), ("out", false)] {
-                let path = dir.join(format!("{}.{ext}", n.name));
-                let f = File::create(&path).map_err(io(format!("creating {}", path.display())))?;
-                if stderr {
-                    cmd.stderr(f);
-                } else {
-                    cmd.stdout(f);
-                }
-            }
+            let (log, out) = (
+                dir.join(format!("{}.log", n.name)),
+                dir.join(format!("{}.out", n.name)),
+            );
+            kohonav_supervisor::log_to(&mut cmd, Some(&log), Some(&out)).map_err(spawn_error)?;
         }
-        let child = cmd.spawn().map_err(io(format!(
-            "starting {}",
-            n.executable(&self.options.bin_dir).display()
-        )))?;
-        Ok(Process {
-            name: n.name.clone(),
-            child,
-            shutdown_on_exit: n.shutdown_on_exit,
-            sigterm_timeout: n.sigterm_timeout,
-            sigkill_timeout: n.sigkill_timeout,
-            status: None,
-            sent: Vec::new(),
-        })
+        let grace = Grace {
+            sigterm_after: n.sigterm_timeout,
+            sigkill_after: n.sigkill_timeout,
+        };
+        Ok(Child::spawn(&n.name, &mut cmd)
+            .map_err(spawn_error)?
+            .with_grace(grace))
     }
 
-    pub fn processes(&mut self) -> &mut [Process] {
+    pub fn processes(&mut self) -> &mut [Child] {
         &mut self.processes
     }
 
-    pub fn process(&mut self, name: &str) -> Option<&mut Process> {
+    pub fn process(&mut self, name: &str) -> Option<&mut Child> {
         self.processes.iter_mut().find(|p| p.name == name)
     }
 
@@ -841,12 +714,12 @@ impl Launch {
             if interrupted() {
                 return End::Interrupted;
             }
-            for p in &mut self.processes {
+            for (p, &shutdown) in self.processes.iter_mut().zip(&self.shutdown_on_exit) {
                 let Some(status) = p.poll() else { continue };
                 if !status.success() {
                     return End::Failed(p.name.clone());
                 }
-                if p.shutdown_on_exit {
+                if shutdown {
                     return End::Shutdown(p.name.clone());
                 }
             }
@@ -865,13 +738,10 @@ impl Launch {
                 std::thread::sleep(self.options.poll);
             }
         }
-        let poll = self.options.poll;
-        for p in self.processes.iter_mut().rev() {
-            p.stop(poll);
-        }
+        kohonav_supervisor::stop_in_order(self.processes.iter_mut().rev());
         Report {
             end,
-            nodes: self.processes.iter().map(Process::exit).collect(),
+            nodes: self.processes.iter().map(Child::exit).collect(),
         }
     }
 
@@ -880,35 +750,6 @@ impl Launch {
         let end = self.wait(interrupted);
         self.shutdown(end)
     }
-}
-
-impl Drop for Launch {
-    fn drop(&mut self) {
-        for p in &mut self.processes {
-            if p.poll().is_none() {
-                let _ = p.child.kill();
-                let _ = p.child.wait();
-            }
-        }
-    }
-}
-
-static INTERRUPTED: AtomicBool = AtomicBool::new(false);
-
-extern "C" fn on_interrupt(_: libc::c_int) {
-    INTERRUPTED.store(true, Ordering::SeqCst);
-}
-
-/// Catches SIGINT and SIGTERM for the rest of the process; the returned function tells whether
-/// one came. For the `kohonav launch` command (a library caller keeps its own signals).
-pub fn catch_interrupts() -> fn() -> bool {
-    for sig in [libc::SIGINT, libc::SIGTERM] {
-        // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
-        unsafe {
-            libc::signal(sig, on_interrupt as *const () as libc::sighandler_t);
-        }
-    }
-    || INTERRUPTED.load(Ordering::SeqCst)
 }
 
 #[cfg(test)]
