@@ -1,5 +1,5 @@
 //! Helpers for the system tests: where the built binaries and the ROS 2 venv are, processes
-//! that are killed when a test ends, the node stack of `launch/train.launch.yaml` (started
+//! that are killed when a test ends (`kohonav_supervisor`'s, as `kohonav launch` runs them), the node stack of `launch/train.launch.yaml` (started
 //! through the `kohonav launch` library, node by node, so a test can still kill or restart one),
 //! and the network-safety check every DDS test makes first.
 //!
@@ -7,11 +7,13 @@
 //! every DDS participant they start sees only loopback. Each test uses its own ROS domain id so
 //! tests running in parallel in that namespace never see each other.
 
+use std::ops::{Deref, DerefMut};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command};
+use std::process::Command;
 use std::time::{Duration, Instant};
 
 use kohonav::launch::{LaunchFile, Plan};
+use kohonav_supervisor::Child;
 
 /// The repository root.
 pub fn repo_root() -> PathBuf {
@@ -88,53 +90,27 @@ pub fn require_loopback_only() {
     );
 }
 
-/// A child process killed (and reaped) when dropped, so a failing test leaves nothing behind.
-pub struct Proc {
-    pub child: Child,
-    pub name: String,
-}
+/// A process of a test: the supervisor's [`Child`] (its `name`, its `child`, `wait_timeout`,
+/// `interrupt`, ...), killed and reaped when dropped, so a failing test leaves nothing behind.
+pub struct Proc(Child);
 
 impl Proc {
+    /// Starts `cmd`; a test that cannot start its process fails here.
     pub fn spawn(name: &str, cmd: &mut Command) -> Proc {
-        let child = cmd
-            .spawn()
-            .unwrap_or_else(|e| panic!("starting {name}: {e}"));
-        Proc {
-            child,
-            name: name.to_string(),
-        }
-    }
-
-    /// Waits up to `timeout` for the process to exit by itself; its exit status if it did.
-    pub fn wait_timeout(&mut self, timeout: Duration) -> Option<std::process::ExitStatus> {
-        let end = Instant::now() + timeout;
-        loop {
-            if let Some(status) = self.child.try_wait().expect("try_wait") {
-                return Some(status);
-            }
-            if Instant::now() >= end {
-                return None;
-            }
-            std::thread::sleep(Duration::from_millis(20));
-        }
-    }
-
-    /// SIGINT, as Ctrl-C would send, then waits up to `timeout`.
-    pub fn interrupt(&mut self, timeout: Duration) -> Option<std::process::ExitStatus> {
-        let _ = Command::new("kill")
-            .arg("-INT")
-            .arg(self.child.id().to_string())
-            .status();
-        self.wait_timeout(timeout)
+        Proc(Child::spawn(name, cmd).unwrap_or_else(|e| panic!("{name}: {e}")))
     }
 }
 
-impl Drop for Proc {
-    fn drop(&mut self) {
-        if self.child.try_wait().ok().flatten().is_none() {
-            let _ = self.child.kill();
-            let _ = self.child.wait();
-        }
+impl Deref for Proc {
+    type Target = Child;
+    fn deref(&self) -> &Child {
+        &self.0
+    }
+}
+
+impl DerefMut for Proc {
+    fn deref_mut(&mut self) -> &mut Child {
+        &mut self.0
     }
 }
 
@@ -178,9 +154,8 @@ impl Run {
             .args(args)
             .env("ROS_DISTRO", "kilted")
             .env_remove("ROS_DOMAIN_ID")
-            .stdin(std::process::Stdio::null())
-            .stdout(self.file(&format!("{log}.out")))
-            .stderr(self.file(&format!("{log}.log")));
+            .stdin(std::process::Stdio::null());
+        self.log_to(&mut cmd, log);
         self.procs.push(Proc::spawn(log, &mut cmd));
         self.procs.len() - 1
     }
@@ -200,9 +175,8 @@ impl Run {
             .unwrap_or_else(|e| panic!("{e}: run `cargo build --workspace --release` first"));
         for n in &plan.nodes {
             let mut cmd = n.command(&bins);
-            cmd.env("ROS_DISTRO", "kilted")
-                .stdout(self.file(&format!("{}.out", n.name)))
-                .stderr(self.file(&format!("{}.log", n.name)));
+            cmd.env("ROS_DISTRO", "kilted");
+            self.log_to(&mut cmd, &n.name);
             self.procs.push(Proc::spawn(&n.name, &mut cmd));
         }
     }
@@ -215,8 +189,13 @@ impl Run {
             .unwrap_or_else(|| panic!("no process {name} in this run"))
     }
 
-    fn file(&self, name: &str) -> std::fs::File {
-        std::fs::File::create(self.path(name)).unwrap_or_else(|e| panic!("creating {name}: {e}"))
+    /// `cmd`'s stderr to `<log>.log` and its stdout to `<log>.out` in the run's directory.
+    fn log_to(&self, cmd: &mut Command, log: &str) {
+        let (err, out) = (
+            self.path(&format!("{log}.log")),
+            self.path(&format!("{log}.out")),
+        );
+        kohonav_supervisor::log_to(cmd, Some(&err), Some(&out)).unwrap_or_else(|e| panic!("{e}"));
     }
 
     /// What process `name` wrote to stderr so far.
@@ -275,13 +254,9 @@ impl Run {
 
     /// SIGKILL (`kill -9`): no handler runs, nothing is flushed or finished.
     pub fn kill9(&mut self, i: usize) {
-        let status = Command::new("kill")
-            .arg("-KILL")
-            .arg(self.procs[i].child.id().to_string())
-            .status()
-            .expect("kill -9");
-        assert!(status.success(), "kill -9 {}", self.procs[i].name);
-        let s = self.procs[i].child.wait().expect("reaping");
+        let s = self.procs[i]
+            .kill()
+            .unwrap_or_else(|| panic!("reaping {}", self.procs[i].name));
         assert!(
             !s.success() && s.code().is_none(),
             "{} was not killed by the signal: {s}",
