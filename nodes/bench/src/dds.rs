@@ -2,9 +2,8 @@
 //! peers as separate processes (all in this loopback-only namespace), and prints medians.
 
 use std::collections::{BTreeMap, BTreeSet};
-use std::fs::File;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, anyhow, bail};
@@ -13,6 +12,7 @@ use kohonav::launch::{LaunchFile, Plan};
 use kohonav_msgs::{Move, Outcome, SensorReading};
 use kohonav_node::security;
 use kohonav_protocol::topics;
+use kohonav_supervisor::{Child, Signal};
 use serde_json::{Value, json};
 
 use crate::pingpong::Shape;
@@ -86,43 +86,16 @@ impl DdsArgs {
     }
 }
 
-/// A child that is killed if still running when dropped.
-struct Kid {
-    name: String,
-    child: Child,
+/// `kid`'s exit status within `timeout`, else an error naming it.
+fn exited(kid: &mut Child, timeout: Duration) -> Result<ExitStatus> {
+    kid.wait_timeout(timeout)
+        .ok_or_else(|| anyhow!("{} did not finish within {timeout:?}", kid.name))
 }
 
-impl Kid {
-    fn wait(&mut self, timeout: Duration) -> Result<std::process::ExitStatus> {
-        let end = Instant::now() + timeout;
-        loop {
-            if let Some(s) = self.child.try_wait()? {
-                return Ok(s);
-            }
-            if Instant::now() > end {
-                bail!("{} did not finish within {timeout:?}", self.name);
-            }
-            std::thread::sleep(Duration::from_millis(10));
-        }
-    }
-    fn interrupt(&mut self, timeout: Duration) -> Result<std::process::ExitStatus> {
-        if self.child.try_wait()?.is_none() {
-            let _ = Command::new("kill")
-                .arg("-INT")
-                .arg(self.child.id().to_string())
-                .status();
-        }
-        self.wait(timeout)
-    }
-}
-
-impl Drop for Kid {
-    fn drop(&mut self) {
-        if self.child.try_wait().ok().flatten().is_none() {
-            let _ = self.child.kill();
-            let _ = self.child.wait();
-        }
-    }
+/// SIGINT (unless it has exited), then [`exited`].
+fn interrupted(kid: &mut Child, timeout: Duration) -> Result<ExitStatus> {
+    kid.signal(Signal::Int);
+    exited(kid, timeout)
 }
 
 struct Bench {
@@ -183,20 +156,17 @@ impl Bench {
         self.quiet_calls
     }
 
-    fn spawn(&mut self, name: &str, mut cmd: Command, domain: u16) -> Result<Kid> {
+    fn spawn(&mut self, name: &str, mut cmd: Command, domain: u16) -> Result<Child> {
         self.run_no += 1;
         let base = self.work.join(format!("{:03}-{name}", self.run_no));
         cmd.env("ROS_DOMAIN_ID", domain.to_string())
             .env("ROS_DISTRO", "kilted")
             .env("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-            .stdin(Stdio::null())
-            .stdout(File::create(base.with_extension("out"))?)
-            .stderr(File::create(base.with_extension("err"))?);
-        let child = cmd.spawn().with_context(|| format!("starting {name}"))?;
-        Ok(Kid {
-            name: format!("{name} ({})", base.display()),
-            child,
-        })
+            .stdin(Stdio::null());
+        let (err, out) = (base.with_extension("err"), base.with_extension("out"));
+        kohonav_supervisor::log_to(&mut cmd, Some(&err), Some(&out))?;
+        Child::spawn(&format!("{name} ({})", base.display()), &mut cmd)
+            .with_context(|| name.to_string())
     }
 
     fn python(&self, script: &str, args: &[String]) -> Result<Command> {
@@ -318,7 +288,7 @@ impl Bench {
         let mut client = self.spawn(&name, client, d)?;
         // Start-up, matching and the pings at 5 ms each are far less.
         let limit = Duration::from_secs(30) + Duration::from_millis(5) * self.args.pings as u32;
-        let Ok(st) = client.wait(limit) else {
+        let Ok(st) = exited(&mut client, limit) else {
             eprintln!("{} did not finish within {limit:?}: run again", client.name);
             self.hung.push(client.name.clone());
             return Ok(None);
@@ -327,9 +297,8 @@ impl Bench {
         if !st.success() {
             bail!("{} failed: {st}", client.name);
         }
-        let _ = server
-            .wait(Duration::from_secs(3))
-            .or_else(|_| server.interrupt(Duration::from_secs(3)));
+        let _ = exited(&mut server, Duration::from_secs(3))
+            .or_else(|_| interrupted(&mut server, Duration::from_secs(3)));
         let want = secure.then_some("/kohonav/bench_ping");
         if r["enclave"].as_str() != want {
             bail!(
@@ -456,7 +425,7 @@ impl Bench {
         let mut sim = self.spawn(&sim_name, sim_cmd, d)?;
         let sim_err = self.err_log(&sim_name);
         node_logs.push(("simulator", sim_err.clone()));
-        let st = sim.wait(Duration::from_secs(300))?;
+        let st = exited(&mut sim, Duration::from_secs(300))?;
         let wall = t0.elapsed().as_secs_f64();
         if !st.success() {
             bail!("{} exited with {st}", sim.name);
@@ -468,13 +437,12 @@ impl Bench {
         .with_context(|| format!("parsing {}", summary.display()))?;
         let ctl_result = match controller {
             Controller::Rclpy | Controller::Probe => {
-                let _ = ctl
-                    .wait(Duration::from_secs(10))
-                    .or_else(|_| ctl.interrupt(Duration::from_secs(5)))?;
+                let _ = exited(&mut ctl, Duration::from_secs(10))
+                    .or_else(|_| interrupted(&mut ctl, Duration::from_secs(5)))?;
                 result_line(&self.work, ctl_run_no, &ctl_name).ok()
             }
             Controller::Rust(_) => {
-                let _ = ctl.interrupt(Duration::from_secs(5));
+                let _ = interrupted(&mut ctl, Duration::from_secs(5));
                 None
             }
         };
@@ -485,7 +453,7 @@ impl Bench {
         }
         let mut out = json!({"summary": sum, "wall_s": wall, "controller_result": ctl_result, "busy_before": busy, "secured": secure});
         if let Some(mut rec) = recorder {
-            let st = rec.interrupt(Duration::from_secs(15))?;
+            let st = interrupted(&mut rec, Duration::from_secs(15))?;
             if !st.success() {
                 bail!("{} exited with {st}", rec.name);
             }

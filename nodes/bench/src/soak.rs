@@ -25,16 +25,16 @@
 //! * a node exited before the end, or the mission ended early (world exhausted).
 
 use std::collections::{BTreeMap, BTreeSet};
-use std::fs::File;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::Stdio;
 use std::time::{Duration, Instant};
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result, anyhow, bail};
 use clap::Args;
 use kohonav::launch::{LaunchFile, Plan};
 use kohonav_msgs::{Move, Outcome, SensorReading};
 use kohonav_protocol::topics;
+use kohonav_supervisor::Child;
 use serde_json::{Value, json};
 
 #[derive(Args, Debug, Clone)]
@@ -85,7 +85,7 @@ pub struct SoakArgs {
     bin_dir: Option<PathBuf>,
 }
 
-/// A node process, killed if still running when dropped.
+/// A node process (a supervised child: killed if still running when dropped) and its log.
 struct Node {
     name: &'static str,
     child: Child,
@@ -94,26 +94,13 @@ struct Node {
 
 impl Node {
     fn running(&mut self) -> bool {
-        matches!(self.child.try_wait(), Ok(None))
+        self.child.running()
     }
 
     fn interrupt(&mut self, timeout: Duration) -> Result<std::process::ExitStatus> {
-        if self.running() {
-            let _ = Command::new("kill")
-                .arg("-INT")
-                .arg(self.child.id().to_string())
-                .status();
-        }
-        let end = Instant::now() + timeout;
-        loop {
-            if let Some(s) = self.child.try_wait()? {
-                return Ok(s);
-            }
-            if Instant::now() > end {
-                bail!("{} did not stop within {timeout:?} of SIGINT", self.name);
-            }
-            std::thread::sleep(Duration::from_millis(20));
-        }
+        self.child
+            .interrupt(timeout)
+            .ok_or_else(|| anyhow!("{} did not stop within {timeout:?} of SIGINT", self.name))
     }
 
     /// The glibc heaps of the process's non-main malloc arenas: each is a 64 MiB-aligned
@@ -121,7 +108,7 @@ impl Node {
     /// (glibc's `new_heap`), so thread stacks (guard page below) and big blocks do not count.
     fn heaps(&self) -> Option<u64> {
         const HEAP: u64 = 64 << 20;
-        let maps = std::fs::read_to_string(format!("/proc/{}/maps", self.child.id())).ok()?;
+        let maps = std::fs::read_to_string(format!("/proc/{}/maps", self.child.pid())).ok()?;
         let rows: Vec<(u64, u64, &str, bool)> = maps
             .lines()
             .filter_map(|l| {
@@ -154,19 +141,10 @@ impl Node {
     }
 
     fn rss_kib(&self) -> Option<u64> {
-        let s = std::fs::read_to_string(format!("/proc/{}/status", self.child.id())).ok()?;
+        let s = std::fs::read_to_string(format!("/proc/{}/status", self.child.pid())).ok()?;
         s.lines()
             .find_map(|l| l.strip_prefix("VmRSS:"))
             .and_then(|v| v.split_whitespace().next()?.parse().ok())
-    }
-}
-
-impl Drop for Node {
-    fn drop(&mut self) {
-        if self.running() {
-            let _ = self.child.kill();
-            let _ = self.child.wait();
-        }
     }
 }
 
@@ -174,13 +152,10 @@ impl Drop for Node {
 fn spawn(name: &'static str, plan: &Plan, bins: &Path, work: &Path) -> Result<Node> {
     let log = work.join(format!("{name}.log"));
     let node = plan.node(name)?;
-    let child = node
-        .command(bins)
-        .env("ROS_DISTRO", "kilted")
-        .stdout(Stdio::null())
-        .stderr(File::create(&log)?)
-        .spawn()
-        .with_context(|| format!("starting {}", node.executable(bins).display()))?;
+    let mut cmd = node.command(bins);
+    cmd.env("ROS_DISTRO", "kilted").stdout(Stdio::null());
+    kohonav_supervisor::log_to(&mut cmd, Some(&log), None)?;
+    let child = Child::spawn(name, &mut cmd)?;
     Ok(Node { name, child, log })
 }
 
