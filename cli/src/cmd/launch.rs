@@ -1,0 +1,84 @@
+//! `kohonav launch`: the command line of the launcher (the launcher itself is
+//! `kohonav::launch`).
+
+use std::path::PathBuf;
+
+use anyhow::Context;
+use clap::Args;
+
+#[derive(Args)]
+pub struct LaunchArgs {
+    /// The launch file.
+    file: PathBuf,
+    /// Launch arguments, as NAME:=VALUE.
+    #[arg(value_name = "NAME:=VALUE")]
+    args: Vec<String>,
+    /// Each node's stderr to DIR/NAME.log and stdout to DIR/NAME.out (default: this terminal).
+    #[arg(long, value_name = "DIR")]
+    log_dir: Option<PathBuf>,
+    /// Where the node executables are [default: this kohonav's own directory].
+    #[arg(long, value_name = "DIR")]
+    bin_dir: Option<PathBuf>,
+    /// After the shutdown node's normal exit, seconds the others get to stop by themselves.
+    #[arg(long, value_name = "SECS", default_value_t = 3.0)]
+    linger: f64,
+    /// Start only these nodes (comma-separated names), in the file's order.
+    #[arg(long, value_name = "NAME,...", value_delimiter = ',')]
+    nodes: Vec<String>,
+    /// Print each node's command line and start nothing.
+    #[arg(long)]
+    dry_run: bool,
+}
+
+/// `kohonav launch`: exit status 0 when every node exited cleanly, 1 when one failed (or had
+/// to be killed), 130 after Ctrl-C.
+pub fn launch(a: LaunchArgs) -> anyhow::Result<()> {
+    use kohonav::launch::{Launch, LaunchFile, Options, catch_interrupts, parse_override};
+    if !(a.linger.is_finite() && a.linger >= 0.0) {
+        anyhow::bail!(
+            "--linger must be a number of seconds >= 0, got {}",
+            a.linger
+        );
+    }
+    let file = LaunchFile::read(&a.file)?;
+    let overrides = a
+        .args
+        .iter()
+        .map(|s| parse_override(s))
+        .collect::<Result<Vec<_>, _>>()?;
+    let mut plan = file
+        .plan(&overrides)
+        .with_context(|| format!("in {}", a.file.display()))?;
+    if !a.nodes.is_empty() {
+        let names: Vec<&str> = a.nodes.iter().map(String::as_str).collect();
+        plan = plan.only(&names)?;
+    }
+    let bin_dir = match a.bin_dir {
+        Some(d) => d,
+        None => std::env::current_exe()?
+            .parent()
+            .context("the directory of this kohonav")?
+            .to_path_buf(),
+    };
+    if a.dry_run {
+        plan.check_executables(&bin_dir)?;
+        for n in &plan.nodes {
+            println!("{}: {}", n.name, n.display(&bin_dir));
+        }
+        return Ok(());
+    }
+    let mut options = Options::new(bin_dir);
+    options.log_dir = a.log_dir;
+    options.linger = std::time::Duration::from_secs_f64(a.linger);
+    let interrupted = catch_interrupts();
+    let launch = Launch::start(&plan, options)?;
+    let report = launch.run(&interrupted);
+    eprint!("{report}");
+    if interrupted() {
+        std::process::exit(130);
+    }
+    if !report.success() {
+        std::process::exit(1);
+    }
+    Ok(())
+}
