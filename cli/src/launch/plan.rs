@@ -1,0 +1,249 @@
+//! A launch's plan: the nodes to start, in order, each with its substituted command line
+//! (`--ros-args` names, parameters, remaps), environment and stop timeouts.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::Duration;
+
+use serde_yaml_ng::Value;
+
+use super::parse::{Action, NodeDecl, substitute};
+use super::{Error, LaunchFile, Result};
+
+/// ROS launch's defaults: 5 s from SIGINT to SIGTERM, 5 s more to SIGKILL.
+const SIGTERM_TIMEOUT_S: f64 = 5.0;
+const SIGKILL_TIMEOUT_S: f64 = 5.0;
+
+impl LaunchFile {
+    /// The nodes to start, with `overrides` (`name → value`) applied to the arguments.
+    pub fn plan(&self, overrides: &[(String, String)]) -> Result<Plan> {
+        let mut vars = BTreeMap::new();
+        for (name, value) in overrides {
+            if !self.args.iter().any(|a| &a.name == name) {
+                return Err(Error::UnknownArg {
+                    name: name.clone(),
+                    known: self.arg_names(),
+                });
+            }
+            vars.insert(name.clone(), value.clone());
+        }
+        for a in &self.args {
+            if !vars.contains_key(&a.name) {
+                let d = a
+                    .default
+                    .clone()
+                    .ok_or_else(|| Error::MissingArg(a.name.clone()))?;
+                vars.insert(a.name.clone(), d);
+            }
+        }
+        let mut env = Vec::new();
+        let mut nodes = Vec::new();
+        for action in &self.actions {
+            match action {
+                Action::SetEnv(e) => {
+                    env.push((substitute(&e.name, &vars)?, substitute(&e.value, &vars)?));
+                }
+                Action::Node(n) => nodes.push(NodePlan::resolve(n, &vars, &env)?),
+            }
+        }
+        Ok(Plan { nodes })
+    }
+}
+
+/// A parameter's value once substituted.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ParamValue {
+    /// `-p name:=VALUE` (the node types it as YAML); nothing when empty.
+    Text(String),
+    /// `-p name:=true` or `-p name:=false`.
+    Switch(bool),
+}
+
+/// One node, ready to start.
+#[derive(Debug, Clone)]
+pub struct NodePlan {
+    pub name: String,
+    pub pkg: String,
+    pub exec: String,
+    pub namespace: String,
+    pub env: Vec<(String, String)>,
+    pub params: Vec<(String, ParamValue)>,
+    /// `remap:` entries, `(from, to)`, substituted.
+    pub remaps: Vec<(String, String)>,
+    /// Flags before `--ros-args` (for callers that need one the file does not have).
+    pub extra_args: Vec<String>,
+    pub shutdown_on_exit: bool,
+    pub sigterm_timeout: Duration,
+    pub sigkill_timeout: Duration,
+}
+
+impl NodePlan {
+    fn resolve(
+        n: &NodeDecl,
+        vars: &BTreeMap<String, String>,
+        env: &[(String, String)],
+    ) -> Result<NodePlan> {
+        let mut params = Vec::new();
+        for p in &n.param {
+            let value = match &p.value {
+                Value::Bool(b) => ParamValue::Switch(*b),
+                Value::String(s) => ParamValue::Text(substitute(s, vars)?),
+                other => ParamValue::Text(
+                    serde_yaml_ng::to_string(other)
+                        .map_err(|e| Error::Invalid(e.to_string()))?
+                        .trim()
+                        .to_string(),
+                ),
+            };
+            params.push((p.name.clone(), value));
+        }
+        let mut remaps = Vec::new();
+        for r in &n.remap {
+            remaps.push((substitute(&r.from, vars)?, substitute(&r.to, vars)?));
+        }
+        let secs = |t: Option<f64>, d: f64| Duration::from_secs_f64(t.unwrap_or(d));
+        Ok(NodePlan {
+            name: n.name.clone(),
+            pkg: n.pkg.clone(),
+            exec: n.exec.clone(),
+            namespace: substitute(n.namespace.as_deref().unwrap_or(""), vars)?,
+            env: env.to_vec(),
+            params,
+            remaps,
+            extra_args: Vec::new(),
+            shutdown_on_exit: n.on_exit.is_some(),
+            sigterm_timeout: secs(n.sigterm_timeout, SIGTERM_TIMEOUT_S),
+            sigkill_timeout: secs(n.sigkill_timeout, SIGKILL_TIMEOUT_S),
+        })
+    }
+
+    /// Sets parameter `name` (replacing the file's value, or adding it).
+    pub fn set_param(&mut self, name: &str, value: &str) -> &mut NodePlan {
+        let v = ParamValue::Text(value.to_string());
+        match self.params.iter_mut().find(|(n, _)| n == name) {
+            Some(p) => p.1 = v,
+            None => self.params.push((name.to_string(), v)),
+        }
+        self
+    }
+
+    /// Drops parameter `name`: the node keeps its own default.
+    pub fn remove_param(&mut self, name: &str) -> &mut NodePlan {
+        self.params.retain(|(n, _)| n != name);
+        self
+    }
+
+    /// Appends command-line flags (before `--ros-args`; a parameter of the same option wins).
+    pub fn args<S: AsRef<str>>(&mut self, args: &[S]) -> &mut NodePlan {
+        self.extra_args
+            .extend(args.iter().map(|a| a.as_ref().to_string()));
+        self
+    }
+
+    /// The node's command line, without the executable: the extra flags, then `--ros-args`
+    /// with the name, namespace (made absolute, as launch_ros does), parameters and remaps.
+    pub fn argv(&self) -> Vec<String> {
+        let mut argv = self.extra_args.clone();
+        argv.push("--ros-args".into());
+        let mut ros = |flag: &str, arg: String| argv.extend([flag.to_string(), arg]);
+        ros("-r", format!("__node:={}", self.name));
+        if !self.namespace.is_empty() {
+            let ns = self.namespace.trim_start_matches('/');
+            ros("-r", format!("__ns:=/{ns}"));
+        }
+        for (name, value) in &self.params {
+            match value {
+                ParamValue::Switch(b) => ros("-p", format!("{name}:={b}")),
+                ParamValue::Text(v) if !v.is_empty() => ros("-p", format!("{name}:={v}")),
+                ParamValue::Text(_) => {}
+            }
+        }
+        for (from, to) in &self.remaps {
+            ros("-r", format!("{from}:={to}"));
+        }
+        argv
+    }
+
+    pub fn executable(&self, bin_dir: &Path) -> PathBuf {
+        bin_dir.join(&self.exec)
+    }
+
+    /// The command that starts the node: its executable in `bin_dir`, its argv and the env of
+    /// the `set_env`s before it; stdin closed.
+    pub fn command(&self, bin_dir: &Path) -> Command {
+        let mut cmd = Command::new(self.executable(bin_dir));
+        cmd.args(self.argv()).stdin(Stdio::null());
+        for (k, v) in &self.env {
+            cmd.env(k, v);
+        }
+        cmd
+    }
+
+    /// The command line as a shell would show it (for `--dry-run` and messages).
+    pub fn display(&self, bin_dir: &Path) -> String {
+        let env: Vec<String> = self.env.iter().map(|(k, v)| format!("{k}={v}")).collect();
+        let mut words = env;
+        words.push(self.executable(bin_dir).display().to_string());
+        words.extend(self.argv());
+        words.join(" ")
+    }
+}
+
+/// The nodes of a launch, in start order.
+#[derive(Debug, Clone)]
+pub struct Plan {
+    pub nodes: Vec<NodePlan>,
+}
+
+impl Plan {
+    fn known(&self) -> String {
+        let names: Vec<&str> = self.nodes.iter().map(|n| n.name.as_str()).collect();
+        names.join(", ")
+    }
+
+    pub fn node(&self, name: &str) -> Result<&NodePlan> {
+        self.nodes
+            .iter()
+            .find(|n| n.name == name)
+            .ok_or_else(|| Error::UnknownNode {
+                name: name.to_string(),
+                known: self.known(),
+            })
+    }
+
+    pub fn node_mut(&mut self, name: &str) -> Result<&mut NodePlan> {
+        let known = self.known();
+        self.nodes
+            .iter_mut()
+            .find(|n| n.name == name)
+            .ok_or_else(|| Error::UnknownNode {
+                name: name.to_string(),
+                known,
+            })
+    }
+
+    /// Keeps only the nodes named, in the file's order.
+    pub fn only(mut self, names: &[&str]) -> Result<Plan> {
+        for name in names {
+            self.node(name)?;
+        }
+        self.nodes.retain(|n| names.contains(&n.name.as_str()));
+        Ok(self)
+    }
+
+    /// Every executable is there, before anything starts.
+    pub fn check_executables(&self, bin_dir: &Path) -> Result<()> {
+        for n in &self.nodes {
+            let path = n.executable(bin_dir);
+            if !path.is_file() {
+                return Err(Error::MissingExecutable {
+                    node: n.name.clone(),
+                    path,
+                    pkg: n.pkg.clone(),
+                });
+            }
+        }
+        Ok(())
+    }
+}
