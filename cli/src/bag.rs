@@ -56,7 +56,7 @@ pub fn beacon_reason(code: u8) -> String {
 /// Outcomes in step order, one per step (a repeated step keeps its first outcome).
 fn outcomes(bag: &Bag, undecodable: &mut usize) -> BTreeMap<u64, Outcome> {
     let mut out = BTreeMap::new();
-    for r in bag.on(topics::OUTCOME) {
+    for r in bag.on(topics::OUTCOME.path) {
         match decode::<Outcome>(&r.data) {
             Ok(o) => {
                 out.entry(o.step).or_insert(o);
@@ -98,14 +98,14 @@ pub fn info(path: &Path) -> anyhow::Result<BagInfo> {
     let mut undecodable = 0;
     let outcomes = outcomes(&bag, &mut undecodable);
     let mut steps = 0;
-    for r in bag.on(topics::CMD_MOVE) {
+    for r in bag.on(topics::CMD_MOVE.path) {
         match decode::<Move>(&r.data) {
             Ok(_) => steps += 1,
             Err(_) => undecodable += 1,
         }
     }
     let mut beacons = Vec::new();
-    for r in bag.on(topics::BEACON) {
+    for r in bag.on(topics::BEACON.path) {
         match decode::<Beacon>(&r.data) {
             Ok(b) => beacons.push(BeaconInfo {
                 step: b.step,
@@ -117,7 +117,7 @@ pub fn info(path: &Path) -> anyhow::Result<BagInfo> {
     }
     for topic in topics::SENSORS {
         undecodable += bag
-            .on(topic)
+            .on(topic.path)
             .filter(|r| decode::<SensorReading>(&r.data).is_err())
             .count();
     }
@@ -193,7 +193,7 @@ pub fn recorded_steps(bag: &Bag) -> anyhow::Result<(Vec<RecordedStep>, usize)> {
     let mut undecodable = 0;
     let mut readings: BTreeMap<u64, [Option<sim_world::Reading>; 3]> = BTreeMap::new();
     for (k, topic) in topics::SENSORS.iter().enumerate() {
-        for r in bag.on(topic) {
+        for r in bag.on(topic.path) {
             let msg = decode::<SensorReading>(&r.data).ok();
             match msg.map(|m| (m.step, reading_from_msg(&m, k))) {
                 Some((step, Ok(reading))) => {
@@ -204,7 +204,7 @@ pub fn recorded_steps(bag: &Bag) -> anyhow::Result<(Vec<RecordedStep>, usize)> {
         }
     }
     let mut moves = BTreeMap::new();
-    for r in bag.on(topics::CMD_MOVE) {
+    for r in bag.on(topics::CMD_MOVE.path) {
         let msg = decode::<Move>(&r.data).ok();
         match msg.map(|m| (m.step, move_from_msg(&m))) {
             Some((step, Ok(mv))) => {
@@ -314,7 +314,9 @@ pub fn evaluate(bag: &Bag, mut policy: learners::AnyPolicy) -> anyhow::Result<Ev
 /// The recorded world map, if the bag has one: `(width, height, walls)` with `walls[y][x]`
 /// in grid rows (row 0 at the top).
 pub fn map(bag: &Bag) -> Option<(u32, u32, Vec<Vec<bool>>)> {
-    let grid: OccupancyGrid = bag.on(topics::MAP).find_map(|r| decode(&r.data).ok())?;
+    let grid: OccupancyGrid = bag
+        .on(topics::MAP.path)
+        .find_map(|r| decode(&r.data).ok())?;
     let (w, h) = (grid.info.width, grid.info.height);
     if grid.data.len() != (w as usize) * (h as usize) || w == 0 || h == 0 {
         return None;
@@ -332,7 +334,7 @@ pub fn map(bag: &Bag) -> Option<(u32, u32, Vec<Vec<bool>>)> {
 
 /// Robot cells in step order, from the pose topic, in grid coordinates (row 0 at the top).
 pub fn trajectory(bag: &Bag, height: u32) -> Vec<(i64, i64)> {
-    bag.on(topics::POSE)
+    bag.on(topics::POSE.path)
         .filter_map(|r| decode::<PoseStamped>(&r.data).ok())
         .map(|p| {
             (

@@ -18,11 +18,11 @@ pub fn bag_svg(bag: &Bag, title: &str) -> anyhow::Result<String> {
         anyhow::anyhow!(
             "{} has no {} to draw on",
             bag.mcap_path.display(),
-            topics::MAP
+            topics::MAP.path
         )
     })?;
     let outcomes: BTreeMap<u64, Outcome> = bag
-        .on(topics::OUTCOME)
+        .on(topics::OUTCOME.path)
         .filter_map(|r| decode::<Outcome>(&r.data).ok())
         .map(|o| (o.step, o))
         .collect();

@@ -150,9 +150,9 @@ impl Graph {
         let topics = topics::ALL
             .iter()
             .map(|t| {
-                let (qos, durability, depth) = match t.qos {
-                    QosClass::Step => ("step", "volatile", topics::STEP_DEPTH),
-                    QosClass::Latched => ("latched", "transient_local", 1),
+                let (qos, durability) = match t.qos {
+                    QosClass::Step => ("step", "volatile"),
+                    QosClass::Latched => ("latched", "transient_local"),
                 };
                 TopicDecl {
                     path: t.path.to_string(),
@@ -160,7 +160,7 @@ impl Graph {
                     qos: qos.to_string(),
                     reliability: "reliable".to_string(),
                     durability: durability.to_string(),
-                    depth,
+                    depth: t.depth(),
                 }
             })
             .collect();
@@ -170,6 +170,58 @@ impl Graph {
             rtps_ports: RTPS_PORTS,
             nodes,
             topics,
+        }
+    }
+
+    /// The same facts as shell variables, for the launch scripts (`launch_scripts/graph.env`,
+    /// which they `source`): the domain bound, the RTPS port formula, the node names.
+    pub fn to_shell(&self) -> String {
+        let p = &self.rtps_ports;
+        let names: Vec<&str> = self.nodes.iter().map(|n| n.name.as_str()).collect();
+        format!(
+            "# {}\n\
+             KOHONAV_ROS_DOMAIN_MAX={}\n\
+             # Discovery multicast port of domain D: BASE + DOMAIN_GAIN * D + D0.\n\
+             KOHONAV_RTPS_PORT_BASE={}\n\
+             KOHONAV_RTPS_DOMAIN_GAIN={}\n\
+             KOHONAV_RTPS_D0={}\n\
+             KOHONAV_NODES=\"{}\"\n",
+            self.generated_by,
+            self.ros_domain_max,
+            p.base,
+            p.domain_gain,
+            p.d0,
+            names.join(" ")
+        )
+    }
+
+    /// Checks that the source tree's `protocol/graph.json` and `launch_scripts/graph.env` are
+    /// this graph's; with `KOHONAV_WRITE_DOCS=1` it writes them instead.
+    pub fn check_files(&self) -> Result<(), String> {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+        let mut stale = Vec::new();
+        for (file, text) in [
+            ("protocol/graph.json", self.to_json()),
+            ("launch_scripts/graph.env", self.to_shell()),
+        ] {
+            let path = root.join(file);
+            if std::fs::read_to_string(&path).ok().as_deref() == Some(text.as_str()) {
+                continue;
+            }
+            if std::env::var_os("KOHONAV_WRITE_DOCS").is_some_and(|v| v == "1") {
+                std::fs::write(&path, text).map_err(|e| format!("{file}: {e}"))?;
+            } else {
+                stale.push(file);
+            }
+        }
+        if stale.is_empty() {
+            Ok(())
+        } else {
+            Err(format!(
+                "{} out of date: KOHONAV_WRITE_DOCS=1 cargo test --release -p kohonav_tests \
+                 --test graph_data rewrites them",
+                stale.join(" and ")
+            ))
         }
     }
 
@@ -189,11 +241,8 @@ mod tests {
     fn the_file_states_this_crates_tables() {
         let file = graph();
         let code = Graph::protocol(file.nodes.clone());
-        assert_eq!(
-            *file, code,
-            "protocol/graph.json is out of date: KOHONAV_WRITE_DOCS=1 cargo test --release -p \
-             kohonav_tests --test graph_data rewrites it"
-        );
+        code.check_files().unwrap();
+        assert_eq!(*file, code);
         let names: Vec<&str> = file.nodes.iter().map(|n| n.name.as_str()).collect();
         assert_eq!(
             names,

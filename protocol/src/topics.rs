@@ -6,22 +6,10 @@ use kohonav_msgs::geometry_msgs::{PoseArray, PoseStamped};
 use kohonav_msgs::nav_msgs::OccupancyGrid;
 use kohonav_msgs::visualization_msgs::MarkerArray;
 use kohonav_msgs::{Beacon, Move, Outcome, RosMessage, SensorReading};
+pub use sim_world::SENSOR_COUNT;
 
-pub const SENSOR_LEFT: &str = "/robot/sensors/left";
-pub const SENSOR_AHEAD: &str = "/robot/sensors/ahead";
-pub const SENSOR_RIGHT: &str = "/robot/sensors/right";
-/// The three sensor topics in `sim_world::Readings` order (left, ahead, right); the readings on
-/// topic `SENSORS[i]` carry frame_id `SensorReading::FRAME_IDS[i]`.
-pub const SENSORS: [&str; 3] = [SENSOR_LEFT, SENSOR_AHEAD, SENSOR_RIGHT];
-pub const OUTCOME: &str = "/robot/outcome";
-pub const CMD_MOVE: &str = "/robot/cmd_move";
-pub const BEACON: &str = "/robot/beacon";
-pub const POSE: &str = "/robot/pose";
-pub const MAP: &str = "/world/map";
-pub const TARGETS: &str = "/world/targets";
-/// Markers for viewers (RViz, Foxglove): the three lines of sight and the targets, once per
-/// step after the pose.
-pub const SENSOR_RAYS: &str = "/robot/sensor_rays";
+use std::fmt;
+use std::marker::PhantomData;
 
 /// Node names (in the namespace).
 pub const NODE_SIMULATOR: &str = "simulator";
@@ -55,6 +43,10 @@ pub struct TopicSpec {
     /// Full ROS type name, e.g. `kohonav_msgs/msg/SensorReading`.
     pub type_name: &'static str,
     pub qos: QosClass,
+    /// Who publishes it (docs/protocol.md's table).
+    pub publisher: &'static str,
+    /// What it is for, when the name does not say (the tables' notes).
+    pub about: &'static str,
     /// REP-2011 type description hash (RIHS01) of the type as ROS 2 Kilted builds it
     /// ([`RosMessage::TYPE_HASH`]). The values are those of `share/<pkg>/msg/<Name>.json` in
     /// the ROS venv; tests/py/read_bag.py checks them against those files.
@@ -67,26 +59,79 @@ pub struct TopicSpec {
 }
 
 impl TopicSpec {
-    const fn of<T: Stamped>(path: &'static str, qos: QosClass) -> Self {
-        TopicSpec {
-            path,
-            package: T::PACKAGE,
-            name: T::NAME,
-            type_name: T::TYPE_NAME,
-            qos,
-            type_hash: T::TYPE_HASH,
-            schema: T::schema_text,
-            decode_stamp: decode_stamp::<T>,
-        }
-    }
-
     /// Reliable + transient local + keep last 1 ([`QosClass::Latched`]).
     pub const fn latched(&self) -> bool {
         matches!(self.qos, QosClass::Latched)
     }
+
+    /// The history depth of the protocol's profile ([`STEP_DEPTH`], or 1 when latched).
+    pub const fn depth(&self) -> usize {
+        match self.qos {
+            QosClass::Step => STEP_DEPTH,
+            QosClass::Latched => 1,
+        }
+    }
 }
 
-trait Stamped: RosMessage {
+/// A protocol topic whose messages are `T`: its [`TopicSpec`] with the message type as a type
+/// parameter, so that a publisher or subscription made from it (`RosNode::publisher(&topics::
+/// CMD_MOVE)`) has exactly that type, and a mismatched one does not compile. Each topic is
+/// one such constant; namespaces and remaps are applied to it where the endpoint is created.
+pub struct Topic<T> {
+    pub spec: TopicSpec,
+    message: PhantomData<fn() -> T>,
+}
+
+impl<T> Clone for Topic<T> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+
+impl<T> Copy for Topic<T> {}
+
+impl<T> std::ops::Deref for Topic<T> {
+    type Target = TopicSpec;
+
+    fn deref(&self) -> &TopicSpec {
+        &self.spec
+    }
+}
+
+impl<T> fmt::Debug for Topic<T> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "Topic({} {})", self.spec.path, self.spec.type_name)
+    }
+}
+
+impl<T: Stamped> Topic<T> {
+    /// A topic of `T` messages at `path` (also for the tools' own topics, e.g. the bench's).
+    pub const fn new(
+        path: &'static str,
+        qos: QosClass,
+        publisher: &'static str,
+        about: &'static str,
+    ) -> Self {
+        Topic {
+            spec: TopicSpec {
+                path,
+                package: T::PACKAGE,
+                name: T::NAME,
+                type_name: T::TYPE_NAME,
+                qos,
+                publisher,
+                about,
+                type_hash: T::TYPE_HASH,
+                schema: T::schema_text,
+                decode_stamp: decode_stamp::<T>,
+            },
+            message: PhantomData,
+        }
+    }
+}
+
+/// A message with a stamp the recorder files it under.
+pub trait Stamped: RosMessage {
     fn stamp(&self) -> Time;
 }
 
@@ -124,25 +169,148 @@ fn decode_stamp<T: Stamped>(bytes: &[u8]) -> Result<i64, kohonav_msgs::Error> {
 
 use QosClass::{Latched, Step};
 
-/// Every topic of the protocol, in the order the recorder lists them.
-pub const ALL: [TopicSpec; 10] = [
-    TopicSpec::of::<SensorReading>(SENSOR_LEFT, Step),
-    TopicSpec::of::<SensorReading>(SENSOR_AHEAD, Step),
-    TopicSpec::of::<SensorReading>(SENSOR_RIGHT, Step),
-    TopicSpec::of::<Outcome>(OUTCOME, Step),
-    TopicSpec::of::<Move>(CMD_MOVE, Step),
-    TopicSpec::of::<Beacon>(BEACON, Latched),
-    TopicSpec::of::<OccupancyGrid>(MAP, Latched),
-    TopicSpec::of::<PoseArray>(TARGETS, Latched),
-    TopicSpec::of::<PoseStamped>(POSE, Step),
-    TopicSpec::of::<MarkerArray>(SENSOR_RAYS, Step),
+const DRIVER: &str = "driver (simulator)";
+const SIMULATOR: &str = "simulator";
+
+/// The sensor topics in `sim_world::Readings` order (left, ahead, right); the readings on
+/// `SENSORS[i]` carry frame_id `SensorReading::FRAME_IDS[i]` (`sim_world::SENSOR_NAMES[i]`).
+pub const SENSORS: [Topic<SensorReading>; SENSOR_COUNT] = [
+    Topic::new(
+        "/robot/sensors/left",
+        Step,
+        DRIVER,
+        "the line of sight at heading -45°",
+    ),
+    Topic::new(
+        "/robot/sensors/ahead",
+        Step,
+        DRIVER,
+        "the line of sight ahead",
+    ),
+    Topic::new(
+        "/robot/sensors/right",
+        Step,
+        DRIVER,
+        "the line of sight at heading +45°",
+    ),
 ];
+pub const OUTCOME: Topic<Outcome> =
+    Topic::new("/robot/outcome", Step, DRIVER, "what the last move did");
+pub const CMD_MOVE: Topic<Move> = Topic::new(
+    "/robot/cmd_move",
+    Step,
+    "controller",
+    "the move that answers a step",
+);
+pub const BEACON: Topic<Beacon> = Topic::new(
+    "/robot/beacon",
+    Latched,
+    "controller (and an operator)",
+    "halts and reports",
+);
+pub const MAP: Topic<OccupancyGrid> = Topic::new("/world/map", Latched, SIMULATOR, "the walls");
+pub const TARGETS: Topic<PoseArray> = Topic::new(
+    "/world/targets",
+    Latched,
+    SIMULATOR,
+    "the targets not yet captured",
+);
+pub const POSE: Topic<PoseStamped> = Topic::new(
+    "/robot/pose",
+    Step,
+    SIMULATOR,
+    "the robot's cell and heading",
+);
+/// Markers for viewers (RViz, Foxglove): the lines of sight and the targets, once per step
+/// after the pose.
+pub const SENSOR_RAYS: Topic<MarkerArray> = Topic::new(
+    "/robot/sensor_rays",
+    Step,
+    SIMULATOR,
+    "the lines of sight and the targets, for viewers",
+);
+
+/// Every topic of the protocol, in the order the recorder lists them: the sensors, then the
+/// rest.
+pub const ALL: [TopicSpec; SENSOR_COUNT + 7] = {
+    let rest = [
+        OUTCOME.spec,
+        CMD_MOVE.spec,
+        BEACON.spec,
+        MAP.spec,
+        TARGETS.spec,
+        POSE.spec,
+        SENSOR_RAYS.spec,
+    ];
+    let mut all = [OUTCOME.spec; SENSOR_COUNT + 7];
+    let mut i = 0;
+    while i < SENSOR_COUNT {
+        all[i] = SENSORS[i].spec;
+        i += 1;
+    }
+    while i < all.len() {
+        all[i] = rest[i - SENSOR_COUNT];
+        i += 1;
+    }
+    all
+};
 
 /// The spec of a topic named without namespace (`/robot/pose` or `robot/pose`).
 pub fn find(name: &str) -> Option<&'static TopicSpec> {
     let name = name.trim();
     ALL.iter()
         .find(|t| t.path == name || t.path.strip_prefix('/') == Some(name))
+}
+
+/// The QoS of `spec` in words, as the topic tables write it.
+pub fn qos_text(spec: &TopicSpec) -> String {
+    match spec.qos {
+        QosClass::Step => format!("reliable, volatile, keep last {STEP_DEPTH}"),
+        QosClass::Latched => "reliable, **transient local**, keep last 1".to_string(),
+    }
+}
+
+/// The topic table of docs/protocol.md and README.md, from [`ALL`].
+pub fn markdown_table() -> String {
+    let mut out =
+        String::from("| topic | type | who publishes | QoS | what for |\n|---|---|---|---|---|\n");
+    for t in &ALL {
+        out.push_str(&format!(
+            "| `{}` | `{}` | {} | {} | {} |\n",
+            t.path,
+            t.type_name,
+            t.publisher,
+            qos_text(t),
+            t.about
+        ));
+    }
+    out
+}
+
+/// Checks that `doc` (a path under the repository root) holds [`markdown_table`] between the
+/// lines `<!-- topics -->` and `<!-- /topics -->`; with `KOHONAV_WRITE_DOCS=1` it writes it
+/// there instead (as the parameter tables).
+pub fn check_documented(doc: &str) -> Result<(), String> {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("..")
+        .join(doc);
+    let text = std::fs::read_to_string(&path).map_err(|e| format!("{doc}: {e}"))?;
+    let (start, end) = ("<!-- topics -->\n", "<!-- /topics -->");
+    let (Some(a), Some(b)) = (text.find(start), text.find(end)) else {
+        return Err(format!("{doc}: no {start:?} ... {end:?}"));
+    };
+    let (a, table) = (a + start.len(), markdown_table());
+    if text.get(a..b) == Some(table.as_str()) {
+        return Ok(());
+    }
+    if std::env::var_os("KOHONAV_WRITE_DOCS").is_some_and(|v| v == "1") {
+        let new = format!("{}{table}{}", &text[..a], &text[b..]);
+        return std::fs::write(&path, new).map_err(|e| format!("{doc}: {e}"));
+    }
+    Err(format!(
+        "{doc}: the topic table is out of date (KOHONAV_WRITE_DOCS=1 cargo test -p \
+         kohonav_protocol rewrites it):\n{table}"
+    ))
 }
 
 #[cfg(test)]
@@ -160,7 +328,21 @@ mod tests {
         assert!(find("/world/map").unwrap().latched());
         assert!(find("/robot/nope").is_none());
         let latched: Vec<&str> = ALL.iter().filter(|t| t.latched()).map(|t| t.path).collect();
-        assert_eq!(latched, [BEACON, MAP, TARGETS]);
+        assert_eq!(latched, [BEACON.path, MAP.path, TARGETS.path]);
+        for (i, s) in SENSORS.iter().enumerate() {
+            assert_eq!(
+                s.path,
+                format!("/robot/sensors/{}", sim_world::SENSOR_NAMES[i])
+            );
+            assert_eq!(SensorReading::FRAME_IDS[i], sim_world::SENSOR_NAMES[i]);
+        }
+    }
+
+    #[test]
+    fn the_topic_tables_are_the_code() {
+        for doc in ["docs/protocol.md", "README.md"] {
+            check_documented(doc).unwrap();
+        }
     }
 
     #[test]
@@ -168,11 +350,11 @@ mod tests {
         let mut m = Move::default();
         m.header.stamp = kohonav_msgs::builtin_interfaces::Time::new(3, 5);
         let bytes = kohonav_msgs::encode(&m);
-        let t = find(CMD_MOVE).unwrap();
+        let t = find(CMD_MOVE.path).unwrap();
         assert_eq!((t.decode_stamp)(&bytes).unwrap(), 3_000_000_005);
         assert!((t.decode_stamp)(&bytes[..6]).is_err());
 
-        let rays = find(SENSOR_RAYS).unwrap();
+        let rays = find(SENSOR_RAYS.path).unwrap();
         let empty = kohonav_msgs::encode(&MarkerArray::default());
         assert_eq!((rays.decode_stamp)(&empty).unwrap(), 0);
         let mut a = MarkerArray {

@@ -134,18 +134,19 @@ impl Role {
         let all = || ALL.iter().map(|t| t.path).collect::<Vec<_>>();
         match self {
             Role::Simulator => {
-                let mut publish = SENSORS.to_vec();
-                publish.extend([OUTCOME, POSE, MAP, TARGETS, SENSOR_RAYS, BEACON]);
-                (publish, vec![CMD_MOVE, BEACON])
+                let mut publish: Vec<&str> = SENSORS.iter().map(|t| t.path).collect();
+                publish.extend([OUTCOME.path, POSE.path, MAP.path, TARGETS.path]);
+                publish.extend([SENSOR_RAYS.path, BEACON.path]);
+                (publish, vec![CMD_MOVE.path, BEACON.path])
             }
             Role::Controller => {
-                let mut subscribe = SENSORS.to_vec();
-                subscribe.extend([OUTCOME, BEACON]);
-                (vec![CMD_MOVE, BEACON], subscribe)
+                let mut subscribe: Vec<&str> = SENSORS.iter().map(|t| t.path).collect();
+                subscribe.extend([OUTCOME.path, BEACON.path]);
+                (vec![CMD_MOVE.path, BEACON.path], subscribe)
             }
             Role::Recorder => (vec![], all()),
             // --compare reads the moves of a live controller; every node reads beacons.
-            Role::Replay => (all(), vec![CMD_MOVE, BEACON]),
+            Role::Replay => (all(), vec![CMD_MOVE.path, BEACON.path]),
             Role::None => (vec![], vec![]),
         }
     }

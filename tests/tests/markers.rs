@@ -135,7 +135,10 @@ fn a_recorded_mission_has_decodable_markers_of_every_step() {
         .unwrap();
     let report: Value = serde_json::from_slice(&out.stdout).unwrap();
     assert!(out.status.success(), "read_bag.py: {report}");
-    assert_eq!(report["counts"][topics::SENSOR_RAYS].as_u64(), Some(count));
+    assert_eq!(
+        report["counts"][topics::SENSOR_RAYS.path].as_u64(),
+        Some(count)
+    );
 
     // `kohonav bag info` lists the topic with its type and count.
     let out = Command::new(bin("kohonav"))
@@ -153,8 +156,13 @@ fn a_recorded_mission_has_decodable_markers_of_every_step() {
         .as_array()
         .unwrap()
         .iter()
-        .find(|t| t["topic"] == topics::SENSOR_RAYS)
-        .unwrap_or_else(|| panic!("bag info does not list {}: {info}", topics::SENSOR_RAYS));
+        .find(|t| t["topic"] == topics::SENSOR_RAYS.path)
+        .unwrap_or_else(|| {
+            panic!(
+                "bag info does not list {}: {info}",
+                topics::SENSOR_RAYS.path
+            )
+        });
     assert_eq!(listed["type_name"], "visualization_msgs/msg/MarkerArray");
     assert_eq!(listed["count"].as_u64(), Some(count));
 }
@@ -286,12 +294,12 @@ fn the_foxglove_layout_parses_and_names_only_protocol_topics() {
     }
     // Map, pose, targets, rays, beacons, and the plots' outcome and steps per capture.
     for t in [
-        topics::MAP,
-        topics::POSE,
-        topics::TARGETS,
-        topics::SENSOR_RAYS,
-        topics::BEACON,
-        topics::OUTCOME,
+        topics::MAP.path,
+        topics::POSE.path,
+        topics::TARGETS.path,
+        topics::SENSOR_RAYS.path,
+        topics::BEACON.path,
+        topics::OUTCOME.path,
         "/studio_script/steps_per_capture",
     ] {
         assert!(referenced.contains(t), "the layout does not show {t}");

@@ -33,7 +33,8 @@ use kohonav_msgs::geometry_msgs::PoseStamped;
 use kohonav_msgs::{Move, Outcome, SensorReading};
 use kohonav_node::convert::{move_msg, outcome_msg, pose_msg, reading_msg};
 use kohonav_node::shutdown::Shutdown;
-use kohonav_node::{DdsConfig, RenewingPublisher, RosNode, Warnings, qos, security, topics};
+use kohonav_node::topics::{QosClass, Topic};
+use kohonav_node::{DdsConfig, RenewingPublisher, RosNode, Warnings, security, topics};
 use ros2_client::Subscription;
 use sim_world::{Readings, World, WorldConfig};
 
@@ -72,21 +73,31 @@ struct FanTopics {
     secured: bool,
 }
 
+/// A bench-only topic (step QoS). Its path is leaked: a bench makes a handful of them.
+fn bench_topic<T: topics::Stamped>(path: String) -> Topic<T> {
+    Topic::new(
+        Box::leak(path.into_boxed_str()),
+        QosClass::Step,
+        "kohonav_bench",
+        "",
+    )
+}
+
 impl FanTopics {
-    fn cmd(self) -> &'static str {
+    fn cmd(self) -> Topic<Move> {
         if self.secured {
             topics::CMD_MOVE
         } else {
-            "/bench/cmd"
+            bench_topic("/bench/cmd".into())
         }
     }
 
-    fn reply(self, i: usize) -> Result<String> {
+    fn reply(self, i: usize) -> Result<Topic<SensorReading>> {
         if !self.secured {
-            return Ok(format!("/bench/reply{i}"));
+            return Ok(bench_topic(format!("/bench/reply{i}")));
         }
         match topics::SENSORS.get(i) {
-            Some(t) => Ok(t.to_string()),
+            Some(t) => Ok(*t),
             None => bail!(
                 "a secured fan has at most {} replies (the sensor topics)",
                 topics::SENSORS.len()
@@ -129,7 +140,7 @@ enum Replies {
 /// The simulator's step writers.
 struct StepReplies {
     outcome: RenewingPublisher<Outcome>,
-    sensors: [RenewingPublisher<SensorReading>; 3],
+    sensors: [RenewingPublisher<SensorReading>; topics::SENSOR_COUNT],
     pose: RenewingPublisher<PoseStamped>,
     /// A real world, so the messages have a real step's content and size.
     world: World,
@@ -138,11 +149,10 @@ struct StepReplies {
 
 impl Replies {
     fn new(node: &mut RosNode, shape: Shape, fan: FanTopics) -> Result<Replies> {
-        let q = qos::step();
         Ok(match shape {
             Shape::Fan(n) => Replies::Fan(
                 (0..n)
-                    .map(|i| Ok(RenewingPublisher::new(node, &fan.reply(i)?, q.clone())?))
+                    .map(|i| Ok(RenewingPublisher::new(node, &fan.reply(i)?)?))
                     .collect::<Result<_>>()?,
             ),
             Shape::Step => {
@@ -152,13 +162,9 @@ impl Replies {
                 )?;
                 let readings = world.observe();
                 Replies::Step(Box::new(StepReplies {
-                    outcome: RenewingPublisher::new(node, topics::OUTCOME, q.clone())?,
-                    sensors: [
-                        RenewingPublisher::new(node, topics::SENSOR_LEFT, q.clone())?,
-                        RenewingPublisher::new(node, topics::SENSOR_AHEAD, q.clone())?,
-                        RenewingPublisher::new(node, topics::SENSOR_RIGHT, q.clone())?,
-                    ],
-                    pose: RenewingPublisher::new(node, topics::POSE, q)?,
+                    outcome: RenewingPublisher::new(node, &topics::OUTCOME)?,
+                    sensors: RenewingPublisher::for_each(node, &topics::SENSORS)?,
+                    pose: RenewingPublisher::new(node, &topics::POSE)?,
                     world,
                     readings,
                 }))
@@ -207,7 +213,7 @@ pub async fn server(domain: u16, shape: Shape, secure: bool) -> Result<()> {
         Shape::Fan(_) => fan.cmd(),
         Shape::Step => topics::CMD_MOVE,
     };
-    let cmd_sub = node.subscription::<Move>(cmd_topic, qos::step())?;
+    let cmd_sub = node.subscription(&cmd_topic)?;
     let mut replies = Replies::new(&mut node, shape, fan)?;
     let mut warnings = Warnings::new("bench pong");
     {
@@ -271,15 +277,14 @@ impl Inputs {
         node: &mut RosNode,
         shape: Shape,
         fan: FanTopics,
-    ) -> Result<(&'static str, Inputs)> {
-        let q = qos::step();
+    ) -> Result<(Topic<Move>, Inputs)> {
         Ok(match shape {
             Shape::Fan(k) => (
                 fan.cmd(),
                 Inputs {
                     outcome: None,
                     readings: (0..k)
-                        .map(|i| Ok(node.subscription(&fan.reply(i)?, q.clone())?))
+                        .map(|i| Ok(node.subscription(&fan.reply(i)?)?))
                         .collect::<Result<_>>()?,
                     reading_offset: 0,
                 },
@@ -287,10 +292,10 @@ impl Inputs {
             Shape::Step => (
                 topics::CMD_MOVE,
                 Inputs {
-                    outcome: Some(node.subscription(topics::OUTCOME, q.clone())?),
+                    outcome: Some(node.subscription(&topics::OUTCOME)?),
                     readings: topics::SENSORS
                         .iter()
-                        .map(|t| node.subscription(t, q.clone()))
+                        .map(|t| node.subscription(t))
                         .collect::<kohonav_node::Result<_>>()?,
                     reading_offset: 1,
                 },
@@ -336,7 +341,7 @@ pub async fn client(
     let (mut node, enclave) = ros_node(domain, "bench_ping", secure)?;
     let (cmd_topic, inputs) = Inputs::subscribe(&mut node, shape, fan)?;
     let mut requests = Requests {
-        cmd: RenewingPublisher::<Move>::new(&mut node, cmd_topic, qos::step())?,
+        cmd: RenewingPublisher::new(&mut node, &cmd_topic)?,
         warnings: Warnings::new("bench ping"),
     };
     let mut rtts = {
@@ -448,11 +453,11 @@ mod tests {
     #[test]
     fn secured_fan_uses_granted_topics() {
         let open = FanTopics { secured: false };
-        assert_eq!(open.cmd(), "/bench/cmd");
-        assert_eq!(open.reply(4).unwrap(), "/bench/reply4");
+        assert_eq!(open.cmd().path, "/bench/cmd");
+        assert_eq!(open.reply(4).unwrap().path, "/bench/reply4");
         let secured = FanTopics { secured: true };
-        assert_eq!(secured.cmd(), topics::CMD_MOVE);
-        assert_eq!(secured.reply(0).unwrap(), topics::SENSORS[0]);
+        assert_eq!(secured.cmd().path, topics::CMD_MOVE.path);
+        assert_eq!(secured.reply(0).unwrap().path, topics::SENSORS[0].path);
         assert!(secured.reply(3).is_err());
     }
 }

@@ -20,7 +20,7 @@ use futures::StreamExt;
 use kohonav_msgs::std_msgs::Header;
 use kohonav_msgs::{Beacon, Move, Outcome, SensorReading};
 use kohonav_node::shutdown::Shutdown;
-use kohonav_node::{DdsConfig, RenewingPublisher, RosNode, Warnings, qos, topics};
+use kohonav_node::{DdsConfig, RenewingPublisher, RosNode, Warnings, topics};
 use kohonav_protocol::beacon::Reason;
 use learners::{FixedBehaviour, Policy};
 use ros2_client::{Publisher, Subscription};
@@ -60,15 +60,14 @@ impl Endpoints {
             kohonav_node::Parameters::none("probe controller"),
         )
         .context("creating the probe controller node")?;
-        let q = qos::step();
         let subs = topics::SENSORS
             .iter()
-            .map(|t| node.subscription::<SensorReading>(t, q.clone()))
+            .map(|t| node.subscription(t))
             .collect::<kohonav_node::Result<Vec<_>>>()?;
-        let out_sub = node.subscription::<Outcome>(topics::OUTCOME, q.clone())?;
-        let move_pub = RenewingPublisher::<Move>::new(&mut node, topics::CMD_MOVE, q)?;
-        let beacon_sub = node.subscription::<Beacon>(topics::BEACON, qos::latched())?;
-        let beacon_pub = node.publisher::<Beacon>(topics::BEACON, qos::latched())?;
+        let out_sub = node.subscription(&topics::OUTCOME)?;
+        let move_pub = RenewingPublisher::new(&mut node, &topics::CMD_MOVE)?;
+        let beacon_sub = node.subscription(&topics::BEACON)?;
+        let beacon_pub = node.publisher(&topics::BEACON)?;
         Ok(Endpoints {
             node,
             subs,

@@ -214,15 +214,15 @@ fn count_bag(dir: &Path) -> Result<(BTreeMap<String, u64>, StepsSeen)> {
             let m = m.with_context(|| format!("reading {}", p.display()))?;
             let topic = m.channel.topic.clone();
             *counts.entry(topic.clone()).or_insert(0) += 1;
-            let step = if topics::SENSORS.iter().any(|t| topic.ends_with(t)) {
+            let step = if topics::SENSORS.iter().any(|t| topic.ends_with(t.path)) {
                 kohonav_msgs::decode::<SensorReading>(&m.data)
                     .ok()
                     .map(|x| x.step)
-            } else if topic.ends_with(topics::OUTCOME) {
+            } else if topic.ends_with(topics::OUTCOME.path) {
                 kohonav_msgs::decode::<Outcome>(&m.data)
                     .ok()
                     .map(|x| x.step)
-            } else if topic.ends_with(topics::CMD_MOVE) {
+            } else if topic.ends_with(topics::CMD_MOVE.path) {
                 kohonav_msgs::decode::<Move>(&m.data).ok().map(|x| x.step)
             } else {
                 None
@@ -419,11 +419,11 @@ struct Loss {
 fn recorder_loss(bag: &Path, steps: u64) -> Result<Loss> {
     let (counts, distinct) = count_bag(bag)?;
     let topics = [
-        topics::SENSOR_LEFT,
-        topics::SENSOR_AHEAD,
-        topics::SENSOR_RIGHT,
-        topics::OUTCOME,
-        topics::CMD_MOVE,
+        topics::SENSORS[0].path,
+        topics::SENSORS[1].path,
+        topics::SENSORS[2].path,
+        topics::OUTCOME.path,
+        topics::CMD_MOVE.path,
     ];
     let mut per_topic = BTreeMap::new();
     let (mut expected, mut recorded) = (0u64, 0u64);

@@ -24,7 +24,7 @@ use kohonav_node::Warnings;
 use kohonav_node::convert::{outcome_from_msg, reading_from_msg};
 use kohonav_node::steps::{MAX_AHEAD, StepClass, classify};
 use learners::{AnyPolicy, Policy};
-use sim_world::{Move, Outcome, Reading};
+use sim_world::{Move, Outcome, Reading, SENSOR_COUNT};
 
 /// What a reading did.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -52,7 +52,7 @@ pub enum Halt {
 struct StepJoin {
     /// The step whose readings are being joined.
     join_step: u64,
-    slots: [Option<Reading>; 3],
+    slots: [Option<Reading>; SENSOR_COUNT],
     /// Our last move and whether its outcome has been applied.
     last_acted: Option<(u64, Move)>,
     outcome_applied: bool,
@@ -64,7 +64,7 @@ impl StepJoin {
     fn at(step: u64) -> StepJoin {
         StepJoin {
             join_step: step,
-            slots: [None; 3],
+            slots: [None; SENSOR_COUNT],
             last_acted: None,
             outcome_applied: false,
             stretch_start: step,
@@ -184,7 +184,7 @@ impl Core {
                     self.warnings.count("abandoned_step");
                 }
                 sync.join_step = step;
-                sync.slots = [None; 3];
+                sync.slots = [None; SENSOR_COUNT];
             }
         }
         if sync.slots[sensor].is_some() {
@@ -292,7 +292,7 @@ impl Core {
         s.last_acted = Some((step, mv));
         s.outcome_applied = false;
         s.join_step = step + 1;
-        s.slots = [None; 3];
+        s.slots = [None; SENSOR_COUNT];
         self.last_step = Some(step);
         self.stats.acts += 1;
         Some(Ok((step, mv)))
@@ -326,7 +326,7 @@ mod tests {
         .unwrap()
     }
 
-    fn readings(w: &World, step: u64) -> [SensorReading; 3] {
+    fn readings(w: &World, step: u64) -> [SensorReading; SENSOR_COUNT] {
         let r = w.sense();
         [0, 1, 2].map(|i| reading_msg(r[i], i, step, 40.0, Time::default()))
     }

@@ -20,7 +20,7 @@ use kohonav_node::params::{COUNT, POSITIVE_SECS, SECS};
 use kohonav_node::shell::{self, StopReason, secs};
 use kohonav_node::shutdown::Shutdown;
 use kohonav_node::{
-    DdsArgs, DdsConfig, Parameters, RenewingPublisher, RosNode, WarnTotals, fsutil, qos, topics,
+    DdsArgs, DdsConfig, Parameters, RenewingPublisher, RosNode, WarnTotals, fsutil, topics,
 };
 use kohonav_protocol::beacon::{self, Reason};
 use learners::kohonen::ReadingPreset;
@@ -466,7 +466,7 @@ struct Pubs {
 
 /// The controller's readers.
 struct Subs {
-    sensors: [Subscription<SensorReading>; 3],
+    sensors: [Subscription<SensorReading>; topics::SENSOR_COUNT],
     outcome: Subscription<OutcomeMsg>,
     beacon: BeaconReaders,
 }
@@ -474,16 +474,11 @@ struct Subs {
 fn open(config: &Config, kind: PolicyKind, reading: &str) -> anyhow::Result<(Pubs, Subs)> {
     let mut node = RosNode::new(&config.dds, NODE, config.parameters(kind.name(), reading))
         .context("creating the controller node")?;
-    let step_qos = qos::step();
-    let moves = RenewingPublisher::<MoveMsg>::new(&mut node, topics::CMD_MOVE, step_qos.clone())?;
-    let beacon = node.publisher::<Beacon>(topics::BEACON, qos::latched())?;
+    let moves = RenewingPublisher::new(&mut node, &topics::CMD_MOVE)?;
+    let beacon = node.publisher(&topics::BEACON)?;
     let subs = Subs {
-        sensors: [
-            node.subscription::<SensorReading>(topics::SENSOR_LEFT, step_qos.clone())?,
-            node.subscription::<SensorReading>(topics::SENSOR_AHEAD, step_qos.clone())?,
-            node.subscription::<SensorReading>(topics::SENSOR_RIGHT, step_qos.clone())?,
-        ],
-        outcome: node.subscription::<OutcomeMsg>(topics::OUTCOME, step_qos)?,
+        sensors: node.subscriptions(&topics::SENSORS)?,
+        outcome: node.subscription(&topics::OUTCOME)?,
         beacon: BeaconReaders::new(&mut node)?,
     };
     Ok((

@@ -48,8 +48,8 @@ impl BeaconReaders {
     /// Both readers on [`topics::BEACON`] (namespace applied).
     pub fn new(node: &mut RosNode) -> Result<BeaconReaders> {
         Ok(BeaconReaders {
-            latched: node.subscription(topics::BEACON, qos::latched())?,
-            volatile: node.subscription(topics::BEACON, qos::beacon_volatile())?,
+            latched: node.subscription(&topics::BEACON)?,
+            volatile: node.subscription_with(&topics::BEACON, qos::beacon_volatile())?,
         })
     }
 

@@ -13,10 +13,12 @@ use ros2_client::{
 use rustdds::TopicDescription;
 
 use crate::params::{self, Parameters};
+use crate::qos;
 use crate::qos_watch::{Kind, QosWatch};
 use crate::ros_args::{self, Remap, RosSettings};
 use crate::rosout::Rosout;
 use crate::security::{self, SecureEnclave};
+use kohonav_protocol::topics::Topic;
 
 /// Highest ROS 2 domain id (the DDS port formula leaves 0..=232 on Linux).
 pub const MAX_DOMAIN: u16 = 232;
@@ -366,26 +368,65 @@ impl RosNode {
         Ok(self.node.create_topic(&name, type_name::<T>(), qos)?)
     }
 
-    /// A publisher on protocol topic `path` (namespace and remaps applied) with exactly `qos`.
-    pub fn publisher<T: RosMessage>(
+    /// A publisher on `topic` (namespace and remaps applied) with the protocol's QoS for it.
+    pub fn publisher<T: RosMessage>(&mut self, topic: &Topic<T>) -> Result<Publisher<T>> {
+        self.publisher_with(topic, qos::profile(topic.qos))
+    }
+
+    /// A publisher on `topic` (namespace and remaps applied) with exactly `qos`: for a peer
+    /// that must differ from the protocol on purpose (the tests' and tools' odd writers).
+    pub fn publisher_with<T: RosMessage>(
         &mut self,
-        path: &str,
+        topic: &Topic<T>,
         qos: QosProfile,
     ) -> Result<Publisher<T>> {
-        let topic = self.topic::<T>(path, &qos)?;
+        let topic = self.topic::<T>(topic.path, &qos)?;
         self.qos_watch.add(&topic.name(), Kind::Writer, &qos);
         Ok(self.node.create_publisher(&topic, Some(qos))?)
     }
 
-    /// A subscription on protocol topic `path` (namespace and remaps applied) with exactly `qos`.
+    /// One publisher per topic of `topics` (the sensors), with the protocol's QoS.
+    pub fn publishers<T: RosMessage, const N: usize>(
+        &mut self,
+        topics: &[Topic<T>; N],
+    ) -> Result<[Publisher<T>; N]> {
+        let made = topics
+            .iter()
+            .map(|t| self.publisher(t))
+            .collect::<Result<Vec<_>>>()?;
+        Ok(made.try_into().unwrap_or_else(|_| unreachable!("N made")))
+    }
+
+    /// A subscription on `topic` (namespace and remaps applied) with the protocol's QoS.
     pub fn subscription<T: RosMessage + 'static>(
         &mut self,
-        path: &str,
+        topic: &Topic<T>,
+    ) -> Result<Subscription<T>> {
+        self.subscription_with(topic, qos::profile(topic.qos))
+    }
+
+    /// A subscription on `topic` (namespace and remaps applied) with exactly `qos` (the
+    /// volatile beacon reader, the tools' odd readers).
+    pub fn subscription_with<T: RosMessage + 'static>(
+        &mut self,
+        topic: &Topic<T>,
         qos: QosProfile,
     ) -> Result<Subscription<T>> {
-        let topic = self.topic::<T>(path, &qos)?;
+        let topic = self.topic::<T>(topic.path, &qos)?;
         self.qos_watch.add(&topic.name(), Kind::Reader, &qos);
         Ok(self.node.create_subscription(&topic, Some(qos))?)
+    }
+
+    /// One subscription per topic of `topics` (the sensors), with the protocol's QoS.
+    pub fn subscriptions<T: RosMessage + 'static, const N: usize>(
+        &mut self,
+        topics: &[Topic<T>; N],
+    ) -> Result<[Subscription<T>; N]> {
+        let made = topics
+            .iter()
+            .map(|t| self.subscription(t))
+            .collect::<Result<Vec<_>>>()?;
+        Ok(made.try_into().unwrap_or_else(|_| unreachable!("N made")))
     }
 
     /// Watches a reader the node made itself (not through [`RosNode::subscription`], e.g. the
@@ -442,13 +483,13 @@ mod tests {
         let ns = Namespace::parse("robot1").unwrap();
         assert_eq!(ns, Namespace::parse("/robot1").unwrap());
         assert_eq!(
-            ns.topic(crate::topics::SENSOR_LEFT),
+            ns.topic(crate::topics::SENSORS[0].path),
             "/robot1/robot/sensors/left"
         );
         assert_eq!(ns.node_namespace(), "/robot1");
         assert_eq!(
-            Namespace::root().topic(crate::topics::MAP),
-            crate::topics::MAP
+            Namespace::root().topic(crate::topics::MAP.path),
+            crate::topics::MAP.path
         );
         assert_eq!(Namespace::root().node_namespace(), "/");
         assert_eq!(

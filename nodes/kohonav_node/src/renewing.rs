@@ -26,6 +26,7 @@
 //! lost the rewritten sample at each renewal).
 
 use kohonav_msgs::RosMessage;
+use kohonav_protocol::topics::Topic;
 use ros2_client::error::WriteError;
 use ros2_client::{Publisher, QosProfile};
 
@@ -33,19 +34,36 @@ use crate::{RosNode, Warnings};
 
 /// A [`Publisher`] that renews its DDS writer when a write times out (see the module docs).
 pub struct RenewingPublisher<T: RosMessage> {
-    path: String,
+    topic: Topic<T>,
     qos: QosProfile,
     inner: Publisher<T>,
 }
 
 impl<T: RosMessage> RenewingPublisher<T> {
-    /// A publisher on protocol topic `path` (namespace applied) with exactly `qos`.
-    pub fn new(node: &mut RosNode, path: &str, qos: QosProfile) -> crate::Result<Self> {
+    /// A publisher on `topic` (namespace and remaps applied) with the protocol's QoS.
+    pub fn new(node: &mut RosNode, topic: &Topic<T>) -> crate::Result<Self> {
+        Self::with_qos(node, topic, crate::qos::profile(topic.qos))
+    }
+
+    /// A publisher on `topic` with exactly `qos` (the replay offers what the bag recorded).
+    pub fn with_qos(node: &mut RosNode, topic: &Topic<T>, qos: QosProfile) -> crate::Result<Self> {
         Ok(RenewingPublisher {
-            path: path.to_string(),
-            inner: node.publisher(path, qos.clone())?,
+            topic: *topic,
+            inner: node.publisher_with(topic, qos.clone())?,
             qos,
         })
+    }
+
+    /// One per topic of `topics` (the sensors).
+    pub fn for_each<const N: usize>(
+        node: &mut RosNode,
+        topics: &[Topic<T>; N],
+    ) -> crate::Result<[Self; N]> {
+        let made = topics
+            .iter()
+            .map(|t| RenewingPublisher::new(node, t))
+            .collect::<crate::Result<Vec<_>>>()?;
+        Ok(made.try_into().unwrap_or_else(|_| unreachable!("N made")))
     }
 
     /// Publishes `msg`; whether it was written. A write that times out renews the writer and
@@ -64,7 +82,7 @@ impl<T: RosMessage> RenewingPublisher<T> {
             Err(_) => {
                 warnings.warn(
                     "publish_failed",
-                    format_args!("{}: the new writer is held up too", self.path),
+                    format_args!("{}: the new writer is held up too", self.topic.path),
                 );
                 false
             }
@@ -79,7 +97,7 @@ impl<T: RosMessage> RenewingPublisher<T> {
             Ok(()) => Ok(true),
             Err(WriteError::WouldBlock { data }) => Err(data),
             Err(e) => {
-                warnings.warn("publish_failed", format_args!("{}: {e}", self.path));
+                warnings.warn("publish_failed", format_args!("{}: {e}", self.topic.path));
                 Ok(false)
             }
         }
@@ -90,7 +108,7 @@ impl<T: RosMessage> RenewingPublisher<T> {
     /// live readers match the new writer a moment later, through discovery; what it writes
     /// before then reaches them only by repair, if at all.
     pub fn renew(&mut self, node: &mut RosNode, warnings: &mut Warnings) -> bool {
-        match node.publisher(&self.path, self.qos.clone()) {
+        match node.publisher_with(&self.topic, self.qos.clone()) {
             Ok(p) => {
                 // The old writer goes here (rustdds disposes of it without blocking).
                 self.inner = p;
@@ -98,7 +116,7 @@ impl<T: RosMessage> RenewingPublisher<T> {
                     "publisher_renewed",
                     format_args!(
                         "{}: a matched reader stopped acknowledging (a killed peer?); new writer",
-                        self.path
+                        self.topic.path
                     ),
                 );
                 true
@@ -106,7 +124,7 @@ impl<T: RosMessage> RenewingPublisher<T> {
             Err(e) => {
                 warnings.warn(
                     "publish_failed",
-                    format_args!("{}: renewing: {e}", self.path),
+                    format_args!("{}: renewing: {e}", self.topic.path),
                 );
                 false
             }

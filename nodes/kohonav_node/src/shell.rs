@@ -546,7 +546,7 @@ mod tests {
         assert_eq!(config.namespace.as_str(), "/r1");
         assert_eq!(config.node_name("ctl"), "ctl2");
         assert_eq!(
-            config.topic_name("ctl2", crate::topics::CMD_MOVE),
+            config.topic_name("ctl2", crate::topics::CMD_MOVE.path),
             "/r1/cmd"
         );
         // --namespace counts when no __ns is given; __ns wins over it.

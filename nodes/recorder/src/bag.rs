@@ -437,7 +437,7 @@ mod tests {
         let bytes = kohonav_msgs::encode(&m);
         let mv = topics::ALL
             .iter()
-            .position(|t| t.path == topics::CMD_MOVE)
+            .position(|t| t.path == topics::CMD_MOVE.path)
             .unwrap();
         for i in 0..5u64 {
             assert!(matches!(
@@ -452,7 +452,7 @@ mod tests {
         // The map's publisher was seen but sent nothing; no other publisher was seen.
         let map = topics::ALL
             .iter()
-            .position(|t| t.path == topics::MAP)
+            .position(|t| t.path == topics::MAP.path)
             .unwrap();
         let latched = crate::qos::OfferedQos {
             history: "unknown",
@@ -474,7 +474,7 @@ mod tests {
             .filter(|t| t.listed)
             .map(|t| t.name.as_str())
             .collect();
-        assert_eq!(listed, [topics::CMD_MOVE, topics::MAP]);
+        assert_eq!(listed, [topics::CMD_MOVE.path, topics::MAP.path]);
         assert_eq!(s.duration_ns, 1000);
         let data = fs::read(dir.join("mybag_0.mcap")).unwrap();
         let summary = mcap::Summary::read(&data).unwrap().unwrap();
@@ -484,7 +484,7 @@ mod tests {
             .map(|c| c.topic.as_str())
             .collect();
         channels.sort_unstable();
-        assert_eq!(channels, [topics::CMD_MOVE, topics::MAP]);
+        assert_eq!(channels, [topics::CMD_MOVE.path, topics::MAP.path]);
         assert_eq!(summary.stats.as_ref().unwrap().message_count, 6);
         let msgs: Vec<_> = mcap::MessageStream::new(&data)
             .unwrap()
@@ -524,7 +524,10 @@ mod tests {
             })
             .collect();
         // Protocol order; the map with 0 messages and its publisher's offer.
-        assert_eq!(counts, [(topics::CMD_MOVE, 6, 0), (topics::MAP, 0, 1)]);
+        assert_eq!(
+            counts,
+            [(topics::CMD_MOVE.path, 6, 0), (topics::MAP.path, 0, 1)]
+        );
         let map_meta = &read.topics_with_message_count[1].topic_metadata;
         assert_eq!(map_meta.offered_qos_profiles[0], latched.to_profile());
         // A bag directory that is not empty is refused.

@@ -105,7 +105,7 @@ impl Dds<'_> {
         let config = self.config;
         let mut tasks = Vec::new();
         for (i, sub) in subs.into_iter().enumerate() {
-            let is_beacon = self.topics[i].spec.path == topics::BEACON;
+            let is_beacon = self.topics[i].spec.path == topics::BEACON.path;
             tasks.push(tokio::spawn(receive(Receiver {
                 topic: i,
                 name: self.topics[i].name.clone(),
@@ -152,7 +152,7 @@ fn subscribe(
             )
             .map_err(|e| anyhow!("cannot create topic {}: {e:?}", t.name))?;
         let mut profiles = vec![qos];
-        if spec.path == topics::BEACON {
+        if spec.path == topics::BEACON.path {
             profiles.push(kohonav_node::qos::beacon_volatile());
         }
         let mut readers = Vec::new();

@@ -80,7 +80,7 @@ fn wanted(config: &Config, bag: &Bag, spec: &TopicSpec) -> bool {
             .any(|t| spec_of(t).is_some_and(|s| s.path == spec.path));
     }
     // Fed to a live controller, the replay plays the driver only.
-    !(config.compare && (spec.path == topics::CMD_MOVE || spec.path == topics::BEACON))
+    !(config.compare && (spec.path == topics::CMD_MOVE.path || spec.path == topics::BEACON.path))
 }
 
 /// Recorded messages on the `published` topics, in log-time order, from the start offset on,
@@ -311,7 +311,7 @@ impl LiveMoves {
 /// The recorded moves, the first for each step (those that do not decode left out).
 pub fn recorded_moves(bag: &Bag) -> BTreeMap<u64, u8> {
     let mut out = BTreeMap::new();
-    for r in bag.on(topics::CMD_MOVE) {
+    for r in bag.on(topics::CMD_MOVE.path) {
         if let Ok(m) = decode::<Move>(&r.data) {
             out.entry(m.step).or_insert(m.r#move);
         }
@@ -353,8 +353,8 @@ impl<'a> Script<'a> {
     /// as are steps without all three readings (`incomplete_step`, skipped).
     pub fn of(bag: &'a Bag, warnings: &mut Warnings) -> Script<'a> {
         let mut by_step: BTreeMap<u64, StepMessages<'a>> = BTreeMap::new();
-        for (k, path) in topics::SENSORS.iter().enumerate() {
-            for r in bag.on(path) {
+        for (k, topic) in topics::SENSORS.iter().enumerate() {
+            for r in bag.on(topic.path) {
                 match decode::<SensorReading>(&r.data) {
                     Ok(m) => {
                         by_step.entry(m.step).or_default().readings[k].get_or_insert(&r.data);
@@ -363,7 +363,7 @@ impl<'a> Script<'a> {
                 }
             }
         }
-        for r in bag.on(topics::OUTCOME) {
+        for r in bag.on(topics::OUTCOME.path) {
             if let Ok(o) = decode::<Outcome>(&r.data) {
                 by_step
                     .entry(o.step)
@@ -590,11 +590,11 @@ impl Summary {
 
     /// A lockstep step played: counted once, however often it went out.
     pub fn count_step(&mut self, s: &ScriptStep<'_>) {
-        for path in topics::SENSORS {
-            self.count(path);
+        for topic in topics::SENSORS {
+            self.count(topic.path);
         }
         if s.outcome_before.is_some() {
-            self.count(topics::OUTCOME);
+            self.count(topics::OUTCOME.path);
         }
     }
 
@@ -671,37 +671,42 @@ mod tests {
     fn only_the_bags_topics_go_out_and_compare_plays_the_driver_only() {
         let mut b = bag(vec![
             record("/ns/robot/pose", 0, vec![]),
-            record(topics::CMD_MOVE, 0, vec![]),
-            record(topics::BEACON, 0, vec![]),
+            record(topics::CMD_MOVE.path, 0, vec![]),
+            record(topics::BEACON.path, 0, vec![]),
             record("/not/a/kohonav/topic", 0, vec![]),
         ]);
         // A publisher the recorder saw, without a message.
-        b.offered_qos.insert(topics::MAP.into(), String::new());
+        b.offered_qos.insert(topics::MAP.path.into(), String::new());
         let all = topics_to_publish(&config(&[]), &b);
         assert_eq!(
             paths(&all),
-            [topics::CMD_MOVE, topics::BEACON, topics::MAP, topics::POSE]
+            [
+                topics::CMD_MOVE.path,
+                topics::BEACON.path,
+                topics::MAP.path,
+                topics::POSE.path
+            ]
         );
         let compare = topics_to_publish(&config(&["--compare"]), &b);
-        assert_eq!(paths(&compare), [topics::MAP, topics::POSE]);
+        assert_eq!(paths(&compare), [topics::MAP.path, topics::POSE.path]);
         let chosen = topics_to_publish(&config(&["--topics", "/robot/pose,/robot/outcome"]), &b);
-        assert_eq!(paths(&chosen), [topics::POSE]);
+        assert_eq!(paths(&chosen), [topics::POSE.path]);
     }
 
     #[test]
     fn records_go_in_log_time_order_from_the_start_offset() {
         let s = 1_000_000_000;
         let b = bag(vec![
-            record(topics::POSE, 3 * s, vec![3]),
-            record(topics::POSE, 0, vec![0]),
-            record(topics::MAP, 2 * s, vec![2]),
-            record(topics::POSE, s, vec![1]),
+            record(topics::POSE.path, 3 * s, vec![3]),
+            record(topics::POSE.path, 0, vec![0]),
+            record(topics::MAP.path, 2 * s, vec![2]),
+            record(topics::POSE.path, s, vec![1]),
         ]);
         let c = config(&["--start-offset", "1"]);
-        let pose = [spec_of(topics::POSE).unwrap()];
+        let pose = [spec_of(topics::POSE.path).unwrap()];
         let played = records_to_play(&c, &b, &pose).unwrap();
         let got: Vec<(u8, &str)> = played.iter().map(|(r, p)| (r.data[0], *p)).collect();
-        assert_eq!(got, [(1, topics::POSE), (3, topics::POSE)]);
+        assert_eq!(got, [(1, topics::POSE.path), (3, topics::POSE.path)]);
         let e = records_to_play(&config(&["--start-offset", "4"]), &b, &pose).unwrap_err();
         assert_eq!(
             e.to_string(),
@@ -713,11 +718,12 @@ mod tests {
     fn a_pass_keeps_the_rate_and_moves_on_after_a_held_up_write() {
         let s = 1_000_000_000;
         let b = bag(vec![
-            record(topics::POSE, 10 * s, vec![]),
-            record(topics::POSE, 11 * s, vec![]),
-            record(topics::POSE, 13 * s, vec![]),
+            record(topics::POSE.path, 10 * s, vec![]),
+            record(topics::POSE.path, 11 * s, vec![]),
+            record(topics::POSE.path, 13 * s, vec![]),
         ]);
-        let records: Vec<(&Record, &str)> = b.records.iter().map(|r| (r, topics::POSE)).collect();
+        let records: Vec<(&Record, &str)> =
+            b.records.iter().map(|r| (r, topics::POSE.path)).collect();
         let t0 = Instant::now();
         let mut pass = Pass::new(Some(2.0), &records, t0);
         assert_eq!(pass.due(10 * s), Some(t0));
@@ -731,8 +737,9 @@ mod tests {
     #[test]
     fn pacing_is_each_gaps_distance_from_the_recorded_gap() {
         let s = 1_000_000_000;
-        let b = bag(vec![record(topics::POSE, 0, vec![])]);
-        let records: Vec<(&Record, &str)> = b.records.iter().map(|r| (r, topics::POSE)).collect();
+        let b = bag(vec![record(topics::POSE.path, 0, vec![])]);
+        let records: Vec<(&Record, &str)> =
+            b.records.iter().map(|r| (r, topics::POSE.path)).collect();
         let t0 = Instant::now();
         let mut pacing = PacingErrors::default();
         let mut pass = Pass::new(Some(1.0), &records, t0);
@@ -773,7 +780,7 @@ mod tests {
     #[test]
     fn the_first_matches_wait_ends_soon_after_a_first_reader() {
         let t0 = Instant::now();
-        let topics = [topics::POSE, topics::MAP];
+        let topics = [topics::POSE.path, topics::MAP.path];
         let mut w = ReaderWaiting::new(ReaderWait::FirstMatches, 2, t0);
         assert!(!w.observe(t0, vec![0, 0], &topics).unwrap());
         assert!(!w.observe(t0 + 100 * MS, vec![1, 0], &topics).unwrap());
@@ -795,7 +802,7 @@ mod tests {
     #[test]
     fn an_at_least_wait_names_the_topics_short_of_readers() {
         let t0 = Instant::now();
-        let topics = [topics::MAP, topics::POSE];
+        let topics = [topics::MAP.path, topics::POSE.path];
         let wait = ReaderWait::AtLeast {
             n: 2,
             timeout: Duration::from_secs(1),
@@ -816,16 +823,16 @@ mod tests {
     fn lockstep_bag() -> Bag {
         let mut records = Vec::new();
         for step in 0..4 {
-            for (k, path) in topics::SENSORS.iter().enumerate() {
+            for (k, topic) in topics::SENSORS.iter().enumerate() {
                 if !(step == 1 && k == 2) {
-                    records.push(record(path, step, reading(step)));
+                    records.push(record(topic.path, step, reading(step)));
                 }
             }
-            records.push(record(topics::OUTCOME, step, outcome(step)));
+            records.push(record(topics::OUTCOME.path, step, outcome(step)));
         }
-        records.push(record(topics::SENSOR_LEFT, 9, vec![0, 1, 0, 0]));
+        records.push(record(topics::SENSORS[0].path, 9, vec![0, 1, 0, 0]));
         for (step, m) in [(0, 2), (1, 0), (2, 1)] {
-            records.push(record(topics::CMD_MOVE, step, encode(&mv(step, m))));
+            records.push(record(topics::CMD_MOVE.path, step, encode(&mv(step, m))));
         }
         bag(records)
     }
@@ -951,8 +958,8 @@ mod tests {
         });
         let want: BTreeMap<String, u64> = topics::SENSORS
             .iter()
-            .map(|p| (p.to_string(), 2))
-            .chain([(topics::OUTCOME.to_string(), 1)])
+            .map(|p| (p.path.to_string(), 2))
+            .chain([(topics::OUTCOME.path.to_string(), 1)])
             .collect();
         assert_eq!(s.published, want);
         assert_eq!(

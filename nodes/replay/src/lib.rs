@@ -27,7 +27,6 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
 use kohonav_bag::Bag;
-use kohonav_msgs::Move;
 use kohonav_node::params::{FloatRange, IntRange, POSITIVE_SECS, SECS};
 use kohonav_node::shell::{self, secs};
 use kohonav_node::topics;
@@ -261,7 +260,7 @@ async fn replay(config: &Config, bag: &Bag, mut shutdown: Shutdown) -> anyhow::R
         );
     }
     let moves_sub = if config.compare {
-        Some(node.subscription::<Move>(topics::CMD_MOVE, kohonav_node::qos::step())?)
+        Some(node.subscription(&topics::CMD_MOVE)?)
     } else {
         None
     };

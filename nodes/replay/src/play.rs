@@ -189,7 +189,7 @@ impl Replay<'_> {
     pub async fn lockstep(&mut self, moves: &Subscription<Move>) {
         // The latched world first, as a simulator would have it up before step 0.
         let bag = self.bag;
-        for path in [topics::MAP, topics::TARGETS] {
+        for path in [topics::MAP.path, topics::TARGETS.path] {
             if let Some(r) = bag.on(path).next()
                 && self.publish(path, &r.data)
             {
@@ -250,10 +250,10 @@ impl Replay<'_> {
     /// The outcome of step k−1 (if any) and the readings of step k.
     fn publish_step(&mut self, s: &ScriptStep<'_>) {
         if let Some(o) = s.outcome_before {
-            self.publish(topics::OUTCOME, o);
+            self.publish(topics::OUTCOME.path, o);
         }
-        for (path, data) in topics::SENSORS.iter().zip(s.readings) {
-            self.publish(path, data);
+        for (topic, data) in topics::SENSORS.iter().zip(s.readings) {
+            self.publish(topic.path, data);
         }
     }
 
@@ -261,13 +261,13 @@ impl Replay<'_> {
     /// stopped by a signal) the outcome again; returns what stopped the replay.
     async fn end(&mut self, ending: Ending<'_>) -> &'static str {
         if let Some(o) = ending.last_outcome {
-            self.publish(topics::OUTCOME, o);
-            self.summary.count(topics::OUTCOME);
+            self.publish(topics::OUTCOME.path, o);
+            self.summary.count(topics::OUTCOME.path);
         }
         let unanswered = ending.unanswered.into_iter().flatten();
-        for (path, data) in topics::SENSORS.iter().zip(unanswered) {
-            self.publish(path, data);
-            self.summary.count(path);
+        for (topic, data) in topics::SENSORS.iter().zip(unanswered) {
+            self.publish(topic.path, data);
+            self.summary.count(topic.path);
         }
         let Some(o) = ending.resent() else {
             return ending.stopped;
@@ -277,7 +277,7 @@ impl Replay<'_> {
             tokio::select! {
                 _ = tokio::time::sleep_until(at.into()) => {
                     if resends.due(Instant::now()) {
-                        self.publish(topics::OUTCOME, o);
+                        self.publish(topics::OUTCOME.path, o);
                     }
                 }
                 signal = self.shutdown.recv() => return signal,

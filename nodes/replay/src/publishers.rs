@@ -8,7 +8,7 @@ use kohonav_msgs::geometry_msgs::{PoseArray, PoseStamped};
 use kohonav_msgs::nav_msgs::OccupancyGrid;
 use kohonav_msgs::visualization_msgs::MarkerArray;
 use kohonav_msgs::{Beacon, Move, Outcome, RosMessage, SensorReading, decode};
-use kohonav_node::topics::TopicSpec;
+use kohonav_node::topics::{self, TopicSpec};
 use kohonav_node::{RenewingPublisher, RosNode, Warnings};
 use ros2_client::QosProfile;
 use ros2_client::qos::{Durability, History, WhenFull};
@@ -97,19 +97,36 @@ impl AnyPublisher {
         spec: &TopicSpec,
         q: QosProfile,
     ) -> anyhow::Result<AnyPublisher> {
+        // The protocol's typed constant of the topic: its publisher has exactly that type.
         let path = spec.path;
-        Ok(match spec.type_name {
-            SensorReading::TYPE_NAME => {
-                AnyPublisher::Sensor(RenewingPublisher::new(node, path, q)?)
+        if let Some(sensor) = topics::SENSORS.iter().find(|t| t.path == path) {
+            return Ok(AnyPublisher::Sensor(RenewingPublisher::with_qos(
+                node, sensor, q,
+            )?));
+        }
+        Ok(match path {
+            p if p == topics::OUTCOME.path => {
+                AnyPublisher::Outcome(RenewingPublisher::with_qos(node, &topics::OUTCOME, q)?)
             }
-            Outcome::TYPE_NAME => AnyPublisher::Outcome(RenewingPublisher::new(node, path, q)?),
-            Move::TYPE_NAME => AnyPublisher::Move(RenewingPublisher::new(node, path, q)?),
-            Beacon::TYPE_NAME => AnyPublisher::Beacon(RenewingPublisher::new(node, path, q)?),
-            PoseStamped::TYPE_NAME => AnyPublisher::Pose(RenewingPublisher::new(node, path, q)?),
-            OccupancyGrid::TYPE_NAME => AnyPublisher::Map(RenewingPublisher::new(node, path, q)?),
-            PoseArray::TYPE_NAME => AnyPublisher::Targets(RenewingPublisher::new(node, path, q)?),
-            MarkerArray::TYPE_NAME => AnyPublisher::Markers(RenewingPublisher::new(node, path, q)?),
-            other => bail!("no publisher for type {other}"),
+            p if p == topics::CMD_MOVE.path => {
+                AnyPublisher::Move(RenewingPublisher::with_qos(node, &topics::CMD_MOVE, q)?)
+            }
+            p if p == topics::BEACON.path => {
+                AnyPublisher::Beacon(RenewingPublisher::with_qos(node, &topics::BEACON, q)?)
+            }
+            p if p == topics::POSE.path => {
+                AnyPublisher::Pose(RenewingPublisher::with_qos(node, &topics::POSE, q)?)
+            }
+            p if p == topics::MAP.path => {
+                AnyPublisher::Map(RenewingPublisher::with_qos(node, &topics::MAP, q)?)
+            }
+            p if p == topics::TARGETS.path => {
+                AnyPublisher::Targets(RenewingPublisher::with_qos(node, &topics::TARGETS, q)?)
+            }
+            p if p == topics::SENSOR_RAYS.path => {
+                AnyPublisher::Markers(RenewingPublisher::with_qos(node, &topics::SENSOR_RAYS, q)?)
+            }
+            other => bail!("{other} is not a protocol topic"),
         })
     }
 
@@ -171,8 +188,14 @@ mod tests {
 
     #[test]
     fn recorded_qos_overrides_the_protocol() {
-        let map = topics::ALL.iter().find(|s| s.path == topics::MAP).unwrap();
-        let pose = topics::ALL.iter().find(|s| s.path == topics::POSE).unwrap();
+        let map = topics::ALL
+            .iter()
+            .find(|s| s.path == topics::MAP.path)
+            .unwrap();
+        let pose = topics::ALL
+            .iter()
+            .find(|s| s.path == topics::POSE.path)
+            .unwrap();
         let yaml = "- history: keep_last\n  depth: 7\n  reliability: best_effort\n  durability: volatile\n";
         let q = recorded_qos(&bag_with("/ns/robot/pose", yaml), pose);
         assert_eq!(q.history, History::KeepLast { depth: 7 });
@@ -183,7 +206,7 @@ mod tests {
         ));
         // What DDS discovery reports (no depth) keeps the protocol's depth.
         let seen = "- history: unknown\n  depth: 0\n  reliability: reliable\n  durability: transient_local\n";
-        let q = recorded_qos(&bag_with(topics::MAP, seen), map);
+        let q = recorded_qos(&bag_with(topics::MAP.path, seen), map);
         assert_eq!(q.history, History::KeepLast { depth: 1 });
         assert_eq!(q.durability, Durability::TransientLocal);
         // Nothing recorded: the protocol's profile.

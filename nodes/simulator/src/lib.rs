@@ -30,7 +30,7 @@ pub use kohonav_node::shell::StopReason;
 use kohonav_node::shell::{self, secs};
 use kohonav_node::shutdown::Shutdown;
 use kohonav_node::{
-    DdsArgs, DdsConfig, Parameters, RenewingPublisher, RosNode, WarnTotals, fsutil, qos, topics,
+    DdsArgs, DdsConfig, Parameters, RenewingPublisher, RosNode, WarnTotals, fsutil, topics,
 };
 pub use kohonav_protocol::WorldArgs;
 use serde::Serialize;
@@ -346,7 +346,7 @@ impl shell::Summary for Summary {
 /// The simulator's writers. Renewing: a killed controller or recorder would otherwise stall
 /// them 8192 messages later until its lease ends (see [`RenewingPublisher`]).
 struct Pubs {
-    sensors: [RenewingPublisher<SensorReading>; 3],
+    sensors: [RenewingPublisher<SensorReading>; topics::SENSOR_COUNT],
     outcome: RenewingPublisher<kohonav_msgs::Outcome>,
     pose: RenewingPublisher<kohonav_msgs::geometry_msgs::PoseStamped>,
     targets: RenewingPublisher<kohonav_msgs::geometry_msgs::PoseArray>,
@@ -357,17 +357,12 @@ struct Pubs {
 
 impl Pubs {
     fn new(node: &mut RosNode, rays_every: Duration) -> kohonav_node::Result<Pubs> {
-        let step_qos = qos::step();
         Ok(Pubs {
-            sensors: [
-                RenewingPublisher::new(node, topics::SENSOR_LEFT, step_qos.clone())?,
-                RenewingPublisher::new(node, topics::SENSOR_AHEAD, step_qos.clone())?,
-                RenewingPublisher::new(node, topics::SENSOR_RIGHT, step_qos.clone())?,
-            ],
-            outcome: RenewingPublisher::new(node, topics::OUTCOME, step_qos.clone())?,
-            pose: RenewingPublisher::new(node, topics::POSE, step_qos.clone())?,
-            targets: RenewingPublisher::new(node, topics::TARGETS, qos::latched())?,
-            rays: RenewingPublisher::new(node, topics::SENSOR_RAYS, step_qos)?,
+            sensors: RenewingPublisher::for_each(node, &topics::SENSORS)?,
+            outcome: RenewingPublisher::new(node, &topics::OUTCOME)?,
+            pose: RenewingPublisher::new(node, &topics::POSE)?,
+            targets: RenewingPublisher::new(node, &topics::TARGETS)?,
+            rays: RenewingPublisher::new(node, &topics::SENSOR_RAYS)?,
             rays_every,
             rays_last: None,
         })
@@ -433,8 +428,8 @@ impl Dds {
             .context("creating the simulator node")?;
         Ok(Dds {
             pubs: Pubs::new(&mut node, config.rays_every)?,
-            map: node.publisher(topics::MAP, qos::latched())?,
-            moves: node.subscription(topics::CMD_MOVE, qos::step())?,
+            map: node.publisher(&topics::MAP)?,
+            moves: node.subscription(&topics::CMD_MOVE)?,
             beacons: BeaconReaders::new(&mut node)?,
             node,
         })

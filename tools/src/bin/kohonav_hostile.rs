@@ -166,9 +166,9 @@ enum Target {
 impl Target {
     fn path(self) -> &'static str {
         match self {
-            Target::Sensor(i) => topics::SENSORS[i],
-            Target::Outcome => topics::OUTCOME,
-            Target::Move => topics::CMD_MOVE,
+            Target::Sensor(i) => topics::SENSORS[i].path,
+            Target::Outcome => topics::OUTCOME.path,
+            Target::Move => topics::CMD_MOVE.path,
         }
     }
 
@@ -783,11 +783,9 @@ async fn attack(cli: Cli) -> anyhow::Result<Report> {
         pubs.push((t, p));
     }
     let own: Vec<_> = pubs.iter().map(|(_, p)| p.gid()).collect();
-    let moves = node.subscription::<Move>(topics::CMD_MOVE, qos::step())?;
+    let moves = node.subscription(&topics::CMD_MOVE)?;
     let readings = match cli.handshake {
-        Some(Handshake::Simulator) => {
-            Some(node.subscription::<SensorReading>(topics::SENSORS[1], qos::step())?)
-        }
+        Some(Handshake::Simulator) => Some(node.subscription(&topics::SENSORS[1])?),
         _ => None,
     };
     let mut shutdown = kohonav_node::shutdown::Shutdown::install()?;

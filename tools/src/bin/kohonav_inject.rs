@@ -116,10 +116,10 @@ async fn send(
     linger: f64,
 ) -> anyhow::Result<()> {
     let mut node = RosNode::new(dds, "inject", Parameters::none("inject"))?;
-    let beacons = node.publisher::<Beacon>(topics::BEACON, qos::latched())?;
-    let moves = node.publisher::<Move>(topics::CMD_MOVE, qos::step())?;
+    let beacons = node.publisher(&topics::BEACON)?;
+    let moves = node.publisher(&topics::CMD_MOVE)?;
     let garbage_topic = node.node().create_topic(
-        &Name::parse(&node.namespace().topic(topics::CMD_MOVE))?,
+        &Name::parse(&node.namespace().topic(topics::CMD_MOVE.path))?,
         MessageTypeName::new("kohonav_msgs", "Move"),
         &qos::step(),
     )?;
@@ -131,14 +131,14 @@ async fn send(
     if needs_moves {
         with_timeout(
             wait,
-            topics::CMD_MOVE,
+            topics::CMD_MOVE.path,
             moves.wait_for_subscription(node.node()),
         )
         .await?;
         if items.iter().any(|i| matches!(i, Item::Garbage)) {
             with_timeout(
                 wait,
-                topics::CMD_MOVE,
+                topics::CMD_MOVE.path,
                 garbage.wait_for_subscription(node.node()),
             )
             .await?;
@@ -147,7 +147,7 @@ async fn send(
     if needs_beacons {
         with_timeout(
             wait,
-            topics::BEACON,
+            topics::BEACON.path,
             beacons.wait_for_subscription(node.node()),
         )
         .await?;
@@ -184,7 +184,7 @@ async fn send(
                     .async_publish(Garbage(0xdead_beef))
                     .await
                     .map_err(|e| anyhow::anyhow!("publishing garbage: {e}"))?;
-                log::info!("sent 4 undecodable bytes on {}", topics::CMD_MOVE);
+                log::info!("sent 4 undecodable bytes on {}", topics::CMD_MOVE.path);
             }
         }
     }

@@ -27,6 +27,7 @@ use kohonav_msgs::nav_msgs::{MapMetaData, OccupancyGrid};
 use kohonav_msgs::std_msgs::Header;
 use kohonav_msgs::{Beacon, Move, Outcome, RosMessage, SensorReading};
 use kohonav_node::shell;
+use kohonav_node::topics::Topic;
 use kohonav_protocol::beacon::Reason;
 use kohonav_protocol::topics;
 use ros2_client::{Name, Node, NodeName, NodeOptions, Publisher};
@@ -93,26 +94,17 @@ struct Pubs {
 }
 
 impl Pubs {
-    fn create<T: RosMessage>(
-        &mut self,
-        topic: &str,
-        latched: bool,
-    ) -> anyhow::Result<Publisher<T>> {
-        self.create_as::<T, T>(topic, latched)
+    fn create<T: RosMessage>(&mut self, topic: &Topic<T>) -> anyhow::Result<Publisher<T>> {
+        self.create_as::<T, T>(topic)
     }
 
     /// A publisher of `M` values on a topic registered with type `T`.
     fn create_as<T: RosMessage, M: Serialize>(
         &mut self,
-        topic: &str,
-        latched: bool,
+        topic: &Topic<T>,
     ) -> anyhow::Result<Publisher<M>> {
-        let qos = if latched {
-            kohonav_node::qos::latched()
-        } else {
-            kohonav_node::qos::step()
-        };
-        let full = format!("{}{topic}", self.ns);
+        let qos = kohonav_node::qos::profile(topic.qos);
+        let full = format!("{}{}", self.ns, topic.path);
         let name = Name::parse(&full).map_err(|e| anyhow::anyhow!("{full}: {e:?}"))?;
         let t = self
             .node
@@ -170,27 +162,17 @@ async fn run(args: Args) -> anyhow::Result<serde_json::Value> {
         ns,
         published: BTreeMap::new(),
     };
-    let map = p.create::<OccupancyGrid>(topics::MAP, true)?;
-    let targets = p.create::<PoseArray>(topics::TARGETS, true)?;
-    let beacon = p.create::<Beacon>(topics::BEACON, true)?;
-    let sensors = [
-        (
-            topics::SENSOR_LEFT,
-            p.create::<SensorReading>(topics::SENSOR_LEFT, false)?,
-        ),
-        (
-            topics::SENSOR_AHEAD,
-            p.create::<SensorReading>(topics::SENSOR_AHEAD, false)?,
-        ),
-        (
-            topics::SENSOR_RIGHT,
-            p.create::<SensorReading>(topics::SENSOR_RIGHT, false)?,
-        ),
-    ];
-    let outcome = p.create::<Outcome>(topics::OUTCOME, false)?;
-    let moves = p.create::<Move>(topics::CMD_MOVE, false)?;
-    let garbage = p.create_as::<Move, Garbage>(topics::CMD_MOVE, false)?;
-    let pose = p.create::<PoseStamped>(topics::POSE, false)?;
+    let map = p.create(&topics::MAP)?;
+    let targets = p.create(&topics::TARGETS)?;
+    let beacon = p.create(&topics::BEACON)?;
+    let mut sensors = Vec::new();
+    for topic in &topics::SENSORS {
+        sensors.push((topic.path, p.create(topic)?));
+    }
+    let outcome = p.create(&topics::OUTCOME)?;
+    let moves = p.create(&topics::CMD_MOVE)?;
+    let garbage = p.create_as::<Move, Garbage>(&topics::CMD_MOVE)?;
+    let pose = p.create(&topics::POSE)?;
     let spinner = tokio::spawn(
         p.node
             .spinner()
@@ -213,7 +195,7 @@ async fn run(args: Args) -> anyhow::Result<serde_json::Value> {
             .map(|i| if i % 7 == 0 { 100 } else { 0 })
             .collect(),
     };
-    p.publish(&map, topics::MAP, grid).await?;
+    p.publish(&map, topics::MAP.path, grid).await?;
     let poses = (0..3)
         .map(|i| Pose {
             position: Point {
@@ -226,7 +208,7 @@ async fn run(args: Args) -> anyhow::Result<serde_json::Value> {
         .collect();
     p.publish(
         &targets,
-        topics::TARGETS,
+        topics::TARGETS.path,
         PoseArray {
             header: header("map"),
             poses,
@@ -239,7 +221,7 @@ async fn run(args: Args) -> anyhow::Result<serde_json::Value> {
         reason: Beacon::SENSOR_TIMEOUT,
         detail: "selftest: not a halting beacon".into(),
     };
-    p.publish(&beacon, topics::BEACON, b).await?;
+    p.publish(&beacon, topics::BEACON.path, b).await?;
 
     // 2. Wait for the recorder.
     let wait = async {
@@ -286,12 +268,12 @@ async fn run(args: Args) -> anyhow::Result<serde_json::Value> {
                         orientation: Quaternion::IDENTITY,
                     },
                 };
-                p.publish(&pose, topics::POSE, m).await?;
+                p.publish(&pose, topics::POSE.path, m).await?;
                 sent += 1;
             }
         }
         let secs = start.elapsed().as_secs_f64();
-        flood = serde_json::json!({"topic": format!("{}{}", p.ns, topics::POSE), "messages": sent,
+        flood = serde_json::json!({"topic": format!("{}{}", p.ns, topics::POSE.path), "messages": sent,
                                    "seconds": secs, "rate": sent as f64 / secs});
     } else {
         let period = (args.rate > 0.0).then(|| Duration::from_secs_f64(1.0 / args.rate));
@@ -303,7 +285,7 @@ async fn run(args: Args) -> anyhow::Result<serde_json::Value> {
                 result: (k % 3) as u8,
                 targets_remaining: 3,
             };
-            p.publish(&outcome, topics::OUTCOME, o).await?;
+            p.publish(&outcome, topics::OUTCOME.path, o).await?;
             for (i, (topic, s)) in sensors.iter().enumerate() {
                 let frame = SensorReading::FRAME_IDS[i];
                 let r = match (k + i as u64) % 3 {
@@ -317,7 +299,7 @@ async fn run(args: Args) -> anyhow::Result<serde_json::Value> {
                 step: k,
                 r#move: (k % 3) as u8,
             };
-            p.publish(&moves, topics::CMD_MOVE, m).await?;
+            p.publish(&moves, topics::CMD_MOVE.path, m).await?;
             let ps = PoseStamped {
                 header: header("map"),
                 pose: Pose {
@@ -329,7 +311,7 @@ async fn run(args: Args) -> anyhow::Result<serde_json::Value> {
                     orientation: Quaternion::from_yaw(0.0),
                 },
             };
-            p.publish(&pose, topics::POSE, ps).await?;
+            p.publish(&pose, topics::POSE.path, ps).await?;
             if let Some(period) = period {
                 let due = start + period * (k as u32 + 1);
                 tokio::time::sleep_until(due.into()).await;
@@ -339,10 +321,10 @@ async fn run(args: Args) -> anyhow::Result<serde_json::Value> {
     let mut undecodable = BTreeMap::new();
     for _ in 0..args.garbage {
         // Too short for a Move: decoding fails, the recorder must still record it.
-        p.publish(&garbage, topics::CMD_MOVE, Garbage(vec![1, 2, 3]))
+        p.publish(&garbage, topics::CMD_MOVE.path, Garbage(vec![1, 2, 3]))
             .await?;
         *undecodable
-            .entry(format!("{}{}", p.ns, topics::CMD_MOVE))
+            .entry(format!("{}{}", p.ns, topics::CMD_MOVE.path))
             .or_insert(0u64) += 1;
     }
     if let Some(h) = &args.halt {
@@ -353,7 +335,7 @@ async fn run(args: Args) -> anyhow::Result<serde_json::Value> {
             reason: halting_reason(h)?,
             detail: "selftest".into(),
         };
-        p.publish(&beacon, topics::BEACON, b).await?;
+        p.publish(&beacon, topics::BEACON.path, b).await?;
     }
     tokio::time::sleep(Duration::from_secs_f64(args.linger)).await;
 

@@ -31,11 +31,11 @@ pub(super) fn count_bag(dir: &Path) -> Result<Value> {
             let m = m.with_context(|| format!("reading {}", f.display()))?;
             let topic = m.channel.topic.clone();
             *counts.entry(topic.clone()).or_insert(0) += 1;
-            let step = if topics::SENSORS.iter().any(|t| topic.ends_with(t)) {
+            let step = if topics::SENSORS.iter().any(|t| topic.ends_with(t.path)) {
                 Some(kohonav_msgs::decode::<SensorReading>(&m.data).map(|x| x.step))
-            } else if topic.ends_with(topics::OUTCOME) {
+            } else if topic.ends_with(topics::OUTCOME.path) {
                 Some(kohonav_msgs::decode::<Outcome>(&m.data).map(|x| x.step))
-            } else if topic.ends_with(topics::CMD_MOVE) {
+            } else if topic.ends_with(topics::CMD_MOVE.path) {
                 Some(kohonav_msgs::decode::<Move>(&m.data).map(|x| x.step))
             } else {
                 None
@@ -65,11 +65,11 @@ pub(super) fn recorder_loss(run: &Value) -> Value {
     let rec = &run["recorded"];
     let steps = run["summary"]["steps"].as_u64().unwrap_or(0);
     let topics = [
-        topics::SENSOR_LEFT,
-        topics::SENSOR_AHEAD,
-        topics::SENSOR_RIGHT,
-        topics::OUTCOME,
-        topics::CMD_MOVE,
+        topics::SENSORS[0].path,
+        topics::SENSORS[1].path,
+        topics::SENSORS[2].path,
+        topics::OUTCOME.path,
+        topics::CMD_MOVE.path,
     ];
     let mut expected = 0u64;
     let mut got = 0u64;
@@ -80,7 +80,7 @@ pub(super) fn recorder_loss(run: &Value) -> Value {
         got += d;
         per.push(format!("{} {d}/{steps}", t.rsplit('/').next().unwrap_or(t)));
     }
-    let pose = rec["messages"][topics::POSE].as_u64().unwrap_or(0);
+    let pose = rec["messages"][topics::POSE.path].as_u64().unwrap_or(0);
     let lost = expected - got;
     json!({
         "expected": expected,
