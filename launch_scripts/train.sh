@@ -38,6 +38,8 @@ set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 SELF="$ROOT/launch_scripts/$(basename "${BASH_SOURCE[0]}")"
 BIN="${CARGO_TARGET_DIR:-$ROOT/target}/release"
+# The domain bound, the RTPS port formula and the node names (generated from the code).
+source "$ROOT/launch_scripts/graph.env"
 
 usage() { sed -n '2,17p' "$SELF" | sed 's/^# \{0,1\}//' >&2; }
 die() { echo "train.sh: error: $*" >&2; exit 1; }
@@ -97,7 +99,8 @@ if [[ -n "$keystore" ]]; then
     keystore="$(cd "$keystore" && pwd)"
 fi
 if [[ -n "$domain" ]]; then
-    [[ "$domain" =~ ^[0-9]+$ ]] && (( domain <= 232 )) || bad_args "--domain must be in 0..=232, got '$domain'"
+    [[ "$domain" =~ ^[0-9]+$ ]] && (( domain <= KOHONAV_ROS_DOMAIN_MAX )) \
+        || bad_args "--domain must be in 0..=$KOHONAV_ROS_DOMAIN_MAX, got '$domain'"
 fi
 
 # --- Stage 1 (outside the namespace): build, check, re-run inside netns.sh. ---------------
@@ -127,20 +130,19 @@ fi
 # --- Stage 2 (inside the loopback-only namespace) -----------------------------------------
 [[ "${KOHONAV_NETNS:-}" == 1 ]] || die "not inside launch_scripts/netns.sh; refusing to start DDS"
 
-# A domain is taken when some participant has bound its discovery multicast port
-# (7400 + 250 * domain).
+# A domain is taken when some participant has bound its discovery multicast port.
 domain_in_use() {
     local hex
-    hex=$(printf '%04X' $((7400 + 250 * $1)))
+    hex=$(printf '%04X' $((KOHONAV_RTPS_PORT_BASE + KOHONAV_RTPS_DOMAIN_GAIN * $1 + KOHONAV_RTPS_D0)))
     awk -v port=":$hex" 'substr($2, length($2) - 4) == port { found = 1 } END { exit !found }' \
         /proc/net/udp /proc/net/udp6 2> /dev/null
 }
 if [[ -z "$domain" ]]; then
     for _ in $(seq 1 200); do
-        d=$((100 + RANDOM % 133))
+        d=$((100 + RANDOM % (KOHONAV_ROS_DOMAIN_MAX - 99)))
         if ! domain_in_use "$d"; then domain=$d; break; fi
     done
-    [[ -n "$domain" ]] || die "found no free ROS domain in 100..=232"
+    [[ -n "$domain" ]] || die "found no free ROS domain in 100..=$KOHONAV_ROS_DOMAIN_MAX"
 elif domain_in_use "$domain"; then
     die "ROS domain $domain is already in use in this namespace; pick another --domain"
 fi
@@ -159,7 +161,7 @@ if (( secure )); then
         keystore="$run_dir/keystore"
         "$BIN/kohonav" security create-keystore "$keystore" > "$logs/keystore.log" 2>&1 \
             || die "kohonav security create-keystore failed (log: $logs/keystore.log)"
-        for node in simulator controller recorder; do
+        for node in $KOHONAV_NODES; do
             "$BIN/kohonav" security create-enclave "$keystore" "/kohonav/$node" >> "$logs/keystore.log" 2>&1 \
                 || die "kohonav security create-enclave /kohonav/$node failed (log: $logs/keystore.log)"
         done

@@ -16,9 +16,11 @@ import time
 import rclpy
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-# --- names (docs/protocol.md, "Names") ------------------------------------------------------
+# --- the graph as data (protocol/graph.json, generated from the Rust code) --------------------
 
-SENSOR_FRAMES = ("left", "ahead", "right")
+from kohonav_graph import GRAPH, MAX_DOMAIN, NODES, SENSOR_FRAMES, TOPICS, discovery_port  # noqa: E402,F401
+
+# --- names (docs/protocol.md, "Names") ------------------------------------------------------
 
 
 def topic(name, namespace=""):
@@ -34,24 +36,30 @@ def sensor_topic(frame, namespace=""):
 # --- QoS (docs/protocol.md, the topic table) -------------------------------------------------
 
 
-def step_qos():
-    """Sensors, outcome, cmd_move, pose: reliable, volatile, keep last 100."""
+def qos_of(path):
+    """The protocol's QoS of topic `path` (no namespace), as protocol/graph.json states it."""
+    t = TOPICS[path]
+    durability = {
+        "volatile": DurabilityPolicy.VOLATILE,
+        "transient_local": DurabilityPolicy.TRANSIENT_LOCAL,
+    }[t["durability"]]
+    assert t["reliability"] == "reliable", t
     return QoSProfile(
         history=HistoryPolicy.KEEP_LAST,
-        depth=100,
+        depth=t["depth"],
         reliability=ReliabilityPolicy.RELIABLE,
-        durability=DurabilityPolicy.VOLATILE,
+        durability=durability,
     )
+
+
+def step_qos():
+    """Sensors, outcome, cmd_move, pose: the step class (reliable, volatile, keep last 100)."""
+    return qos_of("/robot/cmd_move")
 
 
 def latched_qos():
-    """Beacon, map, targets: reliable, transient local, keep last 1."""
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST,
-        depth=1,
-        reliability=ReliabilityPolicy.RELIABLE,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL,
-    )
+    """Beacon, map, targets: the latched class (reliable, transient local, keep last 1)."""
+    return qos_of("/robot/beacon")
 
 
 # --- safety -----------------------------------------------------------------------------------

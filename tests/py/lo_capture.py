@@ -5,7 +5,7 @@
 Opens a raw AF_PACKET socket bound to `lo` (root, or CAP_NET_RAW, in the test's network
 namespace), prints `CAPTURING` on stdout once it is bound, and until SIGINT/SIGTERM appends the
 UDP payload of every IPv4/IPv6 datagram whose destination port belongs to ROS domain D (the
-RTPS well-known ports: 7400 + 250 * D up to 250 ports on, so concurrent tests on other domains
+RTPS well-known ports: kohonav_rt.discovery_port(D) and 249 more, so concurrent tests on other domains
 are left out) to FILE, each as a 4-byte little-endian length and the payload. A datagram sent
 on `lo` passes the socket twice (outgoing and incoming); both are kept. Then it prints one
 RESULT line with the number of datagrams and payload bytes written.
@@ -53,7 +53,7 @@ def main():
     ap.add_argument("--out", required=True)
     args = ap.parse_args()
     rt.require_loopback_only()
-    lo_port = 7400 + 250 * args.domain
+    lo_port = rt.discovery_port(args.domain)
     hi_port = lo_port + 249
 
     stop = False

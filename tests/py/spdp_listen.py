@@ -6,7 +6,7 @@ from the processes under test.
     spdp_listen.py --domain D [--until-participants N] [--linger S] [--timeout S]
                    [--cmds JSON] [--cmd-log DIR]
 
-It binds the domain's discovery multicast port (7400 + 250 D) on 0.0.0.0 with SO_REUSEADDR
+It binds the domain's discovery multicast port (kohonav_graph.discovery_port) on 0.0.0.0 with SO_REUSEADDR
 (as DDS participants do) and joins 239.255.0.1 on the loopback interface, then prints `READY`
 on stdout. With --cmds (a JSON list of argv lists) it then starts those processes itself
 (stderr to DIR/<i>.log) and, once N participants have been heard, reads each process's bound
@@ -29,6 +29,8 @@ import struct
 import subprocess
 import sys
 import time
+
+import kohonav_graph
 
 SPDP_WRITER = bytes([0x00, 0x01, 0x00, 0xC2])
 DATA = 0x15
@@ -144,7 +146,7 @@ def main():
 
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM, socket.IPPROTO_UDP)
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-    sock.bind(("0.0.0.0", 7400 + 250 * args.domain))
+    sock.bind(("0.0.0.0", kohonav_graph.discovery_port(args.domain)))
     mreq = socket.inet_aton("239.255.0.1") + socket.inet_aton("127.0.0.1")
     sock.setsockopt(socket.IPPROTO_IP, socket.IP_ADD_MEMBERSHIP, mreq)
     print("READY", flush=True)
