@@ -6,6 +6,7 @@
 //! * [`beacon`]: the beacon reasons, their names, and which of them halt the stack.
 //! * [`convert`]: sim_world values ⇄ kohonav_msgs messages.
 //! * [`exit`]: the one error line and exit status of every kohonav binary.
+//! * [`ranges`]: the ranges of the nodes' numeric options (their ROS parameters' ranges).
 //! * `WorldArgs` (feature `clap`): the world's command-line flags.
 //!
 //! The steps-per-target tally is [`sim_world::StepsPerTarget`] (the learners count with it
@@ -14,10 +15,11 @@
 pub mod beacon;
 pub mod convert;
 pub mod exit;
+pub mod ranges;
 pub mod topics;
 #[cfg(feature = "clap")]
 mod world_args;
 
 pub use sim_world::StepsPerTarget;
 #[cfg(feature = "clap")]
-pub use world_args::WorldArgs;
+pub use world_args::{SIZE, TARGETS, WorldArgs};

@@ -3,7 +3,16 @@
 
 use sim_world::WorldConfig;
 
-/// World overrides, as `kohonav experiment` takes them; defaults are the calibrated world.
+use crate::ranges::IntRange;
+
+/// `--size`: sim_world's bounds on a side.
+pub const SIZE: IntRange = IntRange::new(sim_world::MIN_SIDE as i64, sim_world::MAX_SIDE as i64);
+/// `--targets` (also fewer than the grid's cells, which sim_world checks).
+pub const TARGETS: IntRange = IntRange::new(1, u32::MAX as i64);
+
+/// World overrides, as `kohonav experiment` takes them; defaults are the calibrated world. The
+/// ranges (`add`) are the simulator's parameter ranges; the offline CLI leaves the checks to
+/// sim_world.
 #[derive(Debug, Clone, Default, clap::Args)]
 pub struct WorldArgs {
     /// Number of walls.
@@ -16,10 +25,10 @@ pub struct WorldArgs {
     #[arg(long)]
     pub wall_max: Option<u32>,
     /// Grid side (square torus).
-    #[arg(long)]
+    #[arg(long, add = SIZE)]
     pub size: Option<u32>,
     /// Number of targets.
-    #[arg(long)]
+    #[arg(long, add = TARGETS)]
     pub targets: Option<u32>,
 }
 

@@ -2,7 +2,9 @@
 //! `error: what: why` on stderr, exit status 1 for a value it refuses or a file it cannot use,
 //! clap's 2 (and clap's `error: ...` with its usage) for a command line that does not parse, and
 //! never a stack backtrace, even with RUST_BACKTRACE=1 and RUST_LIB_BACKTRACE=1 set. Negative
-//! numbers reach the options' own range checks (`--rate -1`, not "unexpected argument '-1'").
+//! numbers reach the options' own range checks (`--rate -1`, not "unexpected argument '-1'"); a
+//! node's value outside its option's range (the range of its ROS parameter) is a usage error,
+//! 2, in clap's words.
 //!
 //! Every case fails before DDS: no participant is created, so no namespace is needed. The
 //! binaries that take a domain get one of this file's (180..=189) all the same.
@@ -125,13 +127,13 @@ fn the_nodes_report_errors_in_one_line() {
     };
     sim(
         &["--rate", "-1"],
-        1,
-        "--rate must be in (0, 100000] Hz, got -1",
+        2,
+        "invalid value '-1' for '--rate <HZ>': must be in (0, 100000]",
     );
     sim(
         &["--progress-interval", "-1"],
-        1,
-        "--progress-interval must be a number of seconds in 0..=1e6, got -1",
+        2,
+        "invalid value '-1' for '--progress-interval <SECS>': must be in [0, 1000000]",
     );
     sim(&["--summary", &summary], 1, &summary);
     sim(
@@ -148,8 +150,8 @@ fn the_nodes_report_errors_in_one_line() {
     };
     ctl(
         &["--sensor-timeout", "-1"],
-        1,
-        "--sensor-timeout must be a number of seconds in 0..=1e6, got -1",
+        2,
+        "invalid value '-1' for '--sensor-timeout <SECS>': must be in (0, 1000000]",
     );
     ctl(&["--resume", "--state", &state], 1, &state);
     let rules = missing(&dir, "x.rules");
@@ -168,8 +170,8 @@ fn the_nodes_report_errors_in_one_line() {
     };
     rec(
         &["--out", &bag, "--halt-drain", "-1"],
-        1,
-        "--halt-drain must be a number of seconds in 0..=1e6, got -1",
+        2,
+        "invalid value '-1' for '--halt-drain <SECONDS>': must be in [0, 1000000]",
     );
     rec(
         &["--no-such-flag"],
@@ -193,8 +195,8 @@ fn the_nodes_report_errors_in_one_line() {
     };
     replay(
         &[&sample, "--rate", "-2"],
-        1,
-        "--rate must be a positive number, got -2",
+        2,
+        "invalid value '-2' for '--rate <RATE>': must be in (0, 1.7976931348623157e308]",
     );
     replay(&[&bag], 1, &bag);
     replay(

@@ -10,13 +10,12 @@ use std::pin::pin;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
-use clap::CommandFactory;
 use clap::Parser;
 use futures::StreamExt;
 use kohonav_msgs::{Beacon, Move as MoveMsg, Outcome as OutcomeMsg, SensorReading};
 use kohonav_node::beacons::BeaconReaders;
 use kohonav_node::convert::move_msg;
-use kohonav_node::params::{COUNT, POSITIVE_SECS, SECS};
+use kohonav_node::params::{POSITIVE_SECS, SECS};
 use kohonav_node::shell::{self, StopReason, secs};
 use kohonav_node::shutdown::Shutdown;
 use kohonav_node::{
@@ -78,7 +77,7 @@ pub struct Args {
     #[arg(long, value_name = "N", default_value_t = 20_000)]
     pub stuck_steps: u64,
     /// Raise SENSOR_TIMEOUT after this many seconds without a reading.
-    #[arg(long, value_name = "SECS", default_value_t = 2.0)]
+    #[arg(long, value_name = "SECS", default_value_t = 2.0, add = POSITIVE_SECS)]
     pub sensor_timeout: f64,
     /// Save the learned state to --state every N moves (0: only at exit). A save is written and
     /// synced before the next move, so a crash loses at most N moves of learning.
@@ -94,7 +93,7 @@ pub struct Args {
     #[arg(long, value_name = "FILE")]
     pub summary: Option<PathBuf>,
     /// Seconds to stay up after raising a halting beacon, so that it is delivered.
-    #[arg(long, value_name = "SECS", default_value_t = 1.0)]
+    #[arg(long, value_name = "SECS", default_value_t = 1.0, add = SECS)]
     pub linger: f64,
     /// Before following a driver, wait (up to 10 s) until the move topic has N matched
     /// subscribers, e.g. 2 for a simulator and a recorder (0: do not wait).
@@ -130,6 +129,8 @@ pub struct Config {
     pub wait_for_subscribers: u64,
     /// Test only: a pause between each save's complete `.tmp` and its rename.
     pub test_pause_before_rename: Option<Duration>,
+    /// The options as ROS parameters (see [`Config::parameters`]).
+    pub parameters: Parameters,
 }
 
 impl Config {
@@ -170,24 +171,13 @@ impl Config {
                 .test_pause_before_rename
                 .map(|v| secs("test-pause-before-rename", v))
                 .transpose()?,
+            parameters: args.dds.parameters,
         })
     }
 
     /// Checks everything and builds (or loads) the policy, before any DDS traffic.
     pub fn validate(&self) -> anyhow::Result<AnyPolicy> {
         self.dds.validate()?;
-        shell::check_seed(self.seed)?;
-        if !POSITIVE_SECS.contains(self.sensor_timeout.as_secs_f64()) {
-            bail!("--sensor-timeout must be more than 0 s");
-        }
-        for (name, v) in [
-            ("stuck-steps", self.stuck_steps),
-            ("save-every", self.save_every),
-        ] {
-            if !COUNT.contains(v) {
-                bail!("--{name} is too large");
-            }
-        }
         if let Some(p) = &self.summary {
             fsutil::check_writable_location(p).context("--summary")?;
         }
@@ -209,26 +199,14 @@ impl Config {
         )?)
     }
 
-    /// Every option as a read-only ROS parameter; `policy` and `reading` are the ones the run
-    /// uses (a resumed state's, if any).
+    /// Every option as a read-only ROS parameter, with the values the run uses: `policy` and
+    /// `reading` are a resumed state's, if any.
     pub fn parameters(&self, policy: &str, reading: &str) -> Parameters {
-        Parameters::new(NODE, Args::command())
+        self.parameters
+            .clone()
             .dds(&self.dds)
-            .int("seed", self.seed, COUNT)
-            .string("policy", policy.to_string())
-            .string("reading", reading.to_string())
-            .int("stuck_steps", self.stuck_steps, COUNT)
-            .double(
-                "sensor_timeout",
-                self.sensor_timeout.as_secs_f64(),
-                POSITIVE_SECS,
-            )
-            .int("save_every", self.save_every, COUNT)
-            .path("state", self.state.as_deref())
-            .boolean("resume", self.resume)
-            .path("summary", self.summary.as_deref())
-            .double("linger", self.linger.as_secs_f64(), SECS)
-            .int("wait_for_subscribers", self.wait_for_subscribers, COUNT)
+            .derived("policy", policy)
+            .derived("reading", reading)
     }
 }
 
@@ -735,10 +713,12 @@ impl Steps {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use kohonav_node::params::{Range, Value};
 
+    /// The options as the node parses them (`--ros-args` and the range checks included).
     fn config(args: &[&str]) -> anyhow::Result<Config> {
         let argv = std::iter::once(BINARY).chain(args.iter().copied());
-        Config::from_args(Args::try_parse_from(argv)?)
+        Config::from_args(shell::try_parse_from::<Args>(NODE, argv)?)
     }
 
     #[test]
@@ -746,13 +726,18 @@ mod tests {
         let p = config(&["--domain", "0"])
             .unwrap()
             .parameters("kohonen", "corrected");
-        assert_eq!(p.mismatches(), Vec::<String>::new());
         p.check_documented().unwrap();
+        assert!(p.declared().all(|d| !d.description.is_empty()));
         // Test-only options are not parameters.
         assert!(p.value("test_pause_before_rename").is_none());
-        let d = p.descriptor("sensor_timeout").unwrap();
-        assert!(d.read_only);
-        assert_eq!(d.floating_point_range[0].to_value, 1e6);
+        let d = p.declaration("sensor_timeout").unwrap();
+        assert_eq!(d.range, Some(Range::Float(POSITIVE_SECS)));
+        // A resumed state's policy, not the option's.
+        let p = config(&["--domain", "0", "--policy", "lion"])
+            .unwrap()
+            .parameters("fixed", "spec");
+        assert_eq!(p.value("policy"), Some(&Value::from("fixed")));
+        assert_eq!(p.value("reading"), Some(&Value::from("spec")));
     }
 
     #[test]
@@ -772,23 +757,32 @@ mod tests {
 
     #[test]
     fn bad_options_are_refused_before_dds() {
-        let e = config(&["--linger=-1"]).unwrap_err().to_string();
-        assert!(e.starts_with("--linger must be a number of seconds"), "{e}");
+        // Out of its range: a usage error, as clap's.
         for (args, needle) in [
             (
+                &["--linger=-1"][..],
+                "invalid value '-1' for '--linger <SECS>': must be in [0, 1000000]",
+            ),
+            (
                 &["--seed", "18446744073709551615"][..],
-                "--seed 18446744073709551615 is too large",
+                "invalid value '18446744073709551615' for '--seed <SEED>': must be in 0..=9223372036854775807",
             ),
             (
                 &["--sensor-timeout", "0"][..],
-                "--sensor-timeout must be more than 0 s",
+                "invalid value '0' for '--sensor-timeout <SECS>': must be in (0, 1000000]",
             ),
-            (&["--summary", "/no/such/dir/s.json"][..], "--summary"),
+            (
+                &["--stuck-steps", "9223372036854775808"][..],
+                "'--stuck-steps <N>'",
+            ),
         ] {
-            let c = config(&[&["--domain", "0"][..], args].concat()).unwrap();
-            let e = format!("{:#}", c.validate().unwrap_err());
+            let e = config(args).unwrap_err();
+            let e = e.downcast_ref::<shell::ParseError>().unwrap().to_string();
             assert!(e.contains(needle), "{args:?}: {e}");
         }
+        let c = config(&["--domain", "0", "--summary", "/no/such/dir/s.json"]).unwrap();
+        let e = format!("{:#}", c.validate().unwrap_err());
+        assert!(e.contains("--summary"), "{e}");
         let dir = std::env::temp_dir().join(format!("controller_args_{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let state = dir.join("lion.state");

@@ -12,6 +12,7 @@ use ros2_client::{
 };
 use rustdds::TopicDescription;
 
+use crate::param_services;
 use crate::params::{self, Parameters};
 use crate::qos_watch::{Kind, QosWatch};
 use crate::ros_args::{self, Remap, RosSettings};
@@ -114,7 +115,7 @@ impl fmt::Display for Namespace {
 #[derive(Debug, Clone, Default, clap::Args)]
 pub struct DdsArgs {
     /// ROS domain id, 0..=232 [default: $ROS_DOMAIN_ID, else 0].
-    #[arg(long, value_name = "ID", value_parser = |s: &str| parse_domain(s).map_err(|e| e.to_string()))]
+    #[arg(long, value_name = "ID", add = params::DOMAIN, value_parser = |s: &str| parse_domain(s).map_err(|e| e.to_string()))]
     pub domain: Option<u16>,
     /// Namespace for every node and topic name, e.g. `robot1` (topics become
     /// /robot1/robot/...) [default: none].
@@ -128,6 +129,10 @@ pub struct DdsArgs {
     /// [`crate::shell::parse`].
     #[arg(skip)]
     pub ros: RosSettings,
+    /// The node's options as ROS parameters, with the values parsed; filled by
+    /// [`crate::shell::parse`].
+    #[arg(skip)]
+    pub parameters: Parameters,
 }
 
 impl DdsArgs {
@@ -248,14 +253,14 @@ pub fn type_name<T: RosMessage>() -> MessageTypeName {
 }
 
 /// A node with its spinner running (discovery, ROS graph) and its parameter services
-/// ([`params`]), and the teardown of the spike: drop every publisher and subscription first,
+/// ([`param_services`]), and the teardown of the spike: drop every publisher and subscription first,
 /// then call [`RosNode::shutdown`], which stops the parameter services, drops the node (that
 /// stops the spinner), waits for the spinner with a bound and drops the context (the
 /// participant tells its peers it is gone).
 pub struct RosNode {
     node: Node,
     spinner: tokio::task::JoinHandle<ros2_client::CreateResult<()>>,
-    parameters: params::Services,
+    parameters: param_services::Services,
     ctx: Context,
     namespace: Namespace,
     name: String,
@@ -288,7 +293,7 @@ impl RosNode {
                 }
             })?;
         let name = node_name.fully_qualified_name();
-        // Its own parameter services instead of ros2-client's (see `params`), and its own
+        // Its own parameter services instead of ros2-client's (see `param_services`), and its own
         // /rosout writer: ros2-client's keeps 1 line, rcl's 1000 (see `rosout`).
         let options = NodeOptions::new()
             .enable_rosout(false)
@@ -300,7 +305,7 @@ impl RosNode {
         let spinner = tokio::spawn(node.spinner()?.spin());
         let rosout = Rosout::start(&ctx, &mut node, &name)?;
         let qos_watch = QosWatch::start(ctx.domain_participant(), name.clone());
-        let parameters = params::serve(&mut node, parameters)?;
+        let parameters = param_services::serve(&mut node, parameters)?;
         if config.open_network {
             log::warn!("{name}: DDS is open to every network interface (--network)");
         }

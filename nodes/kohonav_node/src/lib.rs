@@ -20,8 +20,8 @@
 //! * [`qos_watch`]: a warning, like rclpy's, for a peer whose QoS cannot match the node's.
 //! * [`fsutil::atomic_write`]: write-fsync-rename-fsync for state and summary files
 //!   (kohonav_bag's, re-exported).
-//! * [`params`]: every option of a node as a described, read-only ROS parameter, and the
-//!   parameter services that serve them.
+//! * [`params`]: every option of a node as a described, read-only ROS parameter, derived from
+//!   its clap argument (no DDS); [`param_services`]: the parameter services that serve them.
 //! * [`shell`]: what every node does around its own loop (the command line with its
 //!   `--ros-args`, start-up, signals, exit status, stop reasons, the summary, the shared
 //!   option checks).
@@ -35,6 +35,7 @@ pub mod driver;
 mod error;
 pub mod fsutil;
 pub mod logging;
+pub mod param_services;
 pub mod params;
 pub mod qos;
 pub mod qos_watch;

@@ -1,159 +1,150 @@
-//! A node's configuration as ROS parameters, and the six rcl_interfaces parameter services that
-//! serve them (`/<node>/list_parameters`, `get_parameters`, `get_parameter_types`,
-//! `describe_parameters`, `set_parameters`, `set_parameters_atomically`).
+//! A node's options as ROS parameters: the model, without DDS ([`crate::param_services`]
+//! serves it as the six rcl_interfaces services).
 //!
 //! Every option of a node's command line is a parameter of the same name (`--stuck-steps` is
-//! `stuck_steps`), declared read-only: the options are fixed for the run. Its description is
-//! the option's own help text (the clap doc comment), its range the one the node's option check
-//! enforces ([`IntRange`], [`FloatRange`]). A set request with the value the parameter has
-//! succeeds (a parameter file dumped from the node loads back); any other is refused with the
-//! reason. `use_sim_time` is declared too (false), as on every ROS 2 node.
+//! `stuck_steps`), declared read-only: the options are fixed for the run. Each one is derived
+//! from its clap argument ([`declared`]), written once: the type from its value parser
+//! (integers are `integer`, `f64` `double`, a switch `boolean`, a list option `string array`,
+//! anything else `string`), the description from its help text, the range from its
+//! [`IntRange`] / [`FloatRange`] extension (`#[arg(long, add = SECS)]`; an integer without one
+//! gets its type's range within ROS's `i64`). The node shell checks every value against that
+//! range ([`check_ranges`]) before any DDS traffic, and takes the values from the parsed
+//! command line ([`Parameters::from_matches`]: the option's, else its default, else none). What
+//! a node derives itself (a resumed state's policy, ...) it sets by name
+//! ([`Parameters::derived`]). `use_sim_time` is declared too (false), as on every ROS 2 node.
 //!
-//! ros2-client's own parameter services describe every parameter as "(description missing,
-//! not implemented)" and writable, so the nodes turn them off and [`RosNode`](crate::RosNode)
-//! serves these instead.
+//! A set request with the value the parameter has succeeds (a parameter file dumped from the
+//! node loads back); any other is refused with the reason.
 
+use std::any::TypeId;
 use std::collections::BTreeMap;
-use std::fmt;
 use std::path::Path;
 
-use clap::{ArgAction, Command};
-use futures::StreamExt;
-use ros2_client::parameters::raw;
-use ros2_client::qos::History;
-use ros2_client::rcl_interfaces::{
-    DescribeParametersRequest, DescribeParametersResponse, GetParameterTypesRequest,
-    GetParameterTypesResponse, GetParametersRequest, GetParametersResponse, ListParametersRequest,
-    ListParametersResponse, ListParametersResult, SetParametersAtomicallyResponse,
-    SetParametersRequest, SetParametersResponse,
-};
-use ros2_client::{
-    Message, Name, Node, ParameterValue, QosProfile, Server, ServiceMapping, ServiceTypeName,
-};
+use clap::{Arg, ArgAction, ArgMatches, Command};
 
+pub use kohonav_protocol::ranges::{COUNT, FloatRange, IntRange, POSITIVE_SECS, SECS, U32};
+
+use crate::DdsConfig;
 use crate::dds::MAX_DOMAIN;
-use crate::{DdsConfig, Error, Result};
+
+/// A ROS domain id (see [`crate::parse_domain`]).
+pub const DOMAIN: IntRange = IntRange::new(0, MAX_DOMAIN as i64);
 
 /// The parameter every ROS 2 node has; the kohonav nodes run on the system clock.
 pub const USE_SIM_TIME: &str = "use_sim_time";
 
-/// An inclusive integer range, as `rcl_interfaces/msg/IntegerRange` states it.
+/// A parameter's type (`rcl_interfaces/msg/ParameterType`, the ones the nodes use).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct IntRange {
-    pub from: i64,
-    pub to: i64,
+pub enum ParamType {
+    Bool,
+    Integer,
+    Double,
+    String,
+    StringArray,
 }
 
-impl IntRange {
-    pub const fn new(from: i64, to: i64) -> IntRange {
-        IntRange { from, to }
-    }
-
-    pub fn contains(&self, v: u64) -> bool {
-        i64::try_from(v).is_ok_and(|v| (self.from..=self.to).contains(&v))
-    }
-}
-
-impl fmt::Display for IntRange {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{}..={}", self.from, self.to)
+impl ParamType {
+    /// As `ros2 param describe` names it.
+    pub fn name(self) -> &'static str {
+        match self {
+            ParamType::Bool => "boolean",
+            ParamType::Integer => "integer",
+            ParamType::Double => "double",
+            ParamType::String => "string",
+            ParamType::StringArray => "string array",
+        }
     }
 }
 
-/// An unsigned count that must fit a ROS integer parameter.
-pub const COUNT: IntRange = IntRange::new(0, i64::MAX);
-/// A ROS domain id (see [`crate::dds::parse_domain`]).
-pub const DOMAIN: IntRange = IntRange::new(0, MAX_DOMAIN as i64);
-/// A `u32` option.
-pub const U32: IntRange = IntRange::new(0, u32::MAX as i64);
-
-/// A floating-point range, closed at both ends or open at `from` (`(0, 100000]`). ROS's
-/// `FloatingPointRange` is closed; an open `from` is stated as the next double above it, which
-/// admits exactly the values the open range does.
+/// A numeric parameter's range.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct FloatRange {
-    pub from: f64,
-    pub to: f64,
-    pub from_open: bool,
+pub enum Range {
+    Int(IntRange),
+    Float(FloatRange),
 }
 
-impl FloatRange {
-    /// `[from, to]`.
-    pub const fn closed(from: f64, to: f64) -> FloatRange {
-        FloatRange {
-            from,
-            to,
-            from_open: false,
-        }
-    }
-
-    /// `(from, to]`.
-    pub const fn above(from: f64, to: f64) -> FloatRange {
-        FloatRange {
-            from,
-            to,
-            from_open: true,
-        }
-    }
-
-    /// False for NaN.
-    pub fn contains(&self, v: f64) -> bool {
-        let above_from = if self.from_open {
-            v > self.from
-        } else {
-            v >= self.from
-        };
-        above_from && v <= self.to
-    }
-
-    fn ros(&self) -> raw::FloatingPointRange {
-        raw::FloatingPointRange {
-            from_value: if self.from_open {
-                self.from.next_up()
-            } else {
-                self.from
-            },
-            to_value: self.to,
-            step: 0.0,
+impl std::fmt::Display for Range {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Range::Int(r) => r.fmt(f),
+            Range::Float(r) => r.fmt(f),
         }
     }
 }
 
-impl fmt::Display for FloatRange {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        // Plain digits, but not the 309 of f64::MAX.
-        let num = |v: f64| {
-            if v.abs() < 1e15 {
-                v.to_string()
-            } else {
-                format!("{v:e}")
-            }
-        };
-        let open = if self.from_open { '(' } else { '[' };
-        write!(f, "{open}{}, {}]", num(self.from), num(self.to))
+/// One declared parameter (all are read-only).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Declared {
+    pub name: String,
+    pub r#type: ParamType,
+    pub range: Option<Range>,
+    pub description: String,
+}
+
+/// A parameter's value.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub enum Value {
+    /// No value (an option not given, without a default): `NOT_SET`, of its declared type.
+    #[default]
+    NotSet,
+    Bool(bool),
+    Integer(i64),
+    Double(f64),
+    String(String),
+    StringArray(Vec<String>),
+}
+
+impl From<bool> for Value {
+    fn from(v: bool) -> Value {
+        Value::Bool(v)
     }
 }
 
-/// A duration option in seconds (see [`crate::shell::secs`]).
-pub const SECS: FloatRange = FloatRange::closed(0.0, 1e6);
-/// A duration option that must be more than 0 s.
-pub const POSITIVE_SECS: FloatRange = FloatRange::above(0.0, 1e6);
+impl From<i64> for Value {
+    fn from(v: i64) -> Value {
+        Value::Integer(v)
+    }
+}
 
-/// A parameter type as `ros2 param describe` names it.
-fn type_name(t: u8) -> &'static str {
-    match t {
-        raw::ParameterType::BOOL => "boolean",
-        raw::ParameterType::INTEGER => "integer",
-        raw::ParameterType::DOUBLE => "double",
-        raw::ParameterType::STRING => "string",
-        raw::ParameterType::STRING_ARRAY => "string array",
-        _ => "other",
+impl From<u32> for Value {
+    fn from(v: u32) -> Value {
+        Value::Integer(v.into())
+    }
+}
+
+impl From<u16> for Value {
+    fn from(v: u16) -> Value {
+        Value::Integer(v.into())
+    }
+}
+
+impl From<f64> for Value {
+    fn from(v: f64) -> Value {
+        Value::Double(v)
+    }
+}
+
+impl From<&str> for Value {
+    fn from(v: &str) -> Value {
+        Value::String(v.to_string())
+    }
+}
+
+impl From<String> for Value {
+    fn from(v: String) -> Value {
+        Value::String(v)
+    }
+}
+
+impl<T: Into<Value>> From<Option<T>> for Value {
+    fn from(v: Option<T>) -> Value {
+        v.map_or(Value::NotSet, Into::into)
     }
 }
 
 /// The parameter name of a command-line argument: its long name (its id for a positional
 /// one) with `_` for `-`.
-pub(crate) fn parameter_name(arg: &clap::Arg) -> String {
+pub fn parameter_name(arg: &Arg) -> String {
     arg.get_long()
         .unwrap_or(arg.get_id().as_str())
         .replace('-', "_")
@@ -161,7 +152,7 @@ pub(crate) fn parameter_name(arg: &clap::Arg) -> String {
 
 /// Whether an argument is one of the node's options (not `--help` / `--version`, not a
 /// hidden test-only option).
-pub(crate) fn is_option(arg: &clap::Arg) -> bool {
+pub fn is_option(arg: &Arg) -> bool {
     !arg.is_hide_set()
         && !matches!(
             arg.get_action(),
@@ -169,217 +160,251 @@ pub(crate) fn is_option(arg: &clap::Arg) -> bool {
         )
 }
 
-#[derive(Debug, Clone)]
-struct Declared {
-    value: ParameterValue,
-    descriptor: raw::ParameterDescriptor,
-    /// The range as the documentation writes it (`[0, 1000000]`), if any.
-    range: String,
+/// The integer types of value parsers, with the range each has as a ROS `i64`.
+fn int_type(id: &clap::builder::ValueParser) -> Option<IntRange> {
+    let t = id.type_id();
+    let of = |from: i128, to: i128| {
+        let clamp = |v: i128| v.clamp(i64::MIN.into(), i64::MAX.into()) as i64;
+        IntRange::new(clamp(from), clamp(to))
+    };
+    macro_rules! ints {
+        ($($ty:ty),*) => {
+            $(if t == TypeId::of::<$ty>() {
+                return Some(of(<$ty>::MIN as i128, <$ty>::MAX as i128));
+            })*
+        };
+    }
+    ints!(u8, u16, u32, u64, usize, i8, i16, i32, i64, isize);
+    None
 }
 
-/// A node's declared parameters: built from its configuration with one call per option
-/// (`int`, `double`, `string`, `path`, `boolean`, `strings`), given to
+fn is_type<T: 'static>(arg: &Arg) -> bool {
+    arg.get_value_parser().type_id() == TypeId::of::<T>()
+}
+
+/// The parameter type of an argument.
+fn param_type(arg: &Arg) -> ParamType {
+    match arg.get_action() {
+        ArgAction::Append => ParamType::StringArray,
+        ArgAction::SetTrue | ArgAction::SetFalse => ParamType::Bool,
+        _ if is_type::<bool>(arg) => ParamType::Bool,
+        _ if int_type(arg.get_value_parser()).is_some() => ParamType::Integer,
+        _ if is_type::<f64>(arg) || is_type::<f32>(arg) => ParamType::Double,
+        _ => ParamType::String,
+    }
+}
+
+/// The range an argument's values must be in: its extension, else (an integer) its type's.
+pub fn range(arg: &Arg) -> Option<Range> {
+    if let Some(r) = arg.get::<IntRange>() {
+        return Some(Range::Int(*r));
+    }
+    if let Some(r) = arg.get::<FloatRange>() {
+        return Some(Range::Float(*r));
+    }
+    int_type(arg.get_value_parser()).map(Range::Int)
+}
+
+fn declare(arg: &Arg) -> Declared {
+    let r#type = param_type(arg);
+    Declared {
+        name: parameter_name(arg),
+        r#type,
+        range: range(arg).filter(|_| matches!(r#type, ParamType::Integer | ParamType::Double)),
+        description: arg
+            .get_long_help()
+            .or(arg.get_help())
+            .map(|h| h.to_string())
+            .unwrap_or_default(),
+    }
+}
+
+fn use_sim_time() -> Declared {
+    Declared {
+        name: USE_SIM_TIME.to_string(),
+        r#type: ParamType::Bool,
+        range: None,
+        description: "Use the /clock topic as the node's time source: never, the kohonav nodes \
+                      run on the system clock"
+            .to_string(),
+    }
+}
+
+/// The parameters of the node whose command line is `command` (its clap `Args::command()`),
+/// by name, `use_sim_time` included: no DDS, no parsing.
+pub fn declared(command: &Command) -> Vec<Declared> {
+    let mut command = command.clone();
+    // Built, clap fills in the actions of arguments that leave them to it.
+    command.build();
+    let mut out: Vec<Declared> = command
+        .get_arguments()
+        .filter(|a| is_option(a))
+        .map(declare)
+        .collect();
+    out.push(use_sim_time());
+    out.sort_by(|a, b| a.name.cmp(&b.name));
+    out
+}
+
+/// The raw values of `arg` in `matches` (the given ones, else the default).
+fn raw_values(arg: &Arg, matches: &ArgMatches) -> Vec<String> {
+    matches
+        .try_get_raw(arg.get_id().as_str())
+        .ok()
+        .flatten()
+        .map(|v| v.map(|s| s.to_string_lossy().into_owned()).collect())
+        .unwrap_or_default()
+}
+
+/// Every value of an argument with a range is in it: else the message of the first one that
+/// is not (`invalid value '-1' for '--linger <SECS>': must be in [0, 1000000]`).
+pub fn check_ranges(command: &Command, matches: &ArgMatches) -> Result<(), String> {
+    // Built: an argument's usage text (`--linger <SECS>`) needs its number of values.
+    let mut command = command.clone();
+    command.build();
+    for arg in command.get_arguments() {
+        let Some(range) = range(arg) else { continue };
+        for raw in raw_values(arg, matches) {
+            let ok = match range {
+                Range::Int(r) => raw.trim().parse::<i128>().is_ok_and(|v| r.contains(v)),
+                Range::Float(r) => raw.trim().parse::<f64>().is_ok_and(|v| r.contains(v)),
+            };
+            if !ok {
+                return Err(format!(
+                    "invalid value '{raw}' for '{arg}': must be in {range}"
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The value of `arg` in `matches`, as its parameter type.
+fn value_of(arg: &Arg, r#type: ParamType, matches: &ArgMatches) -> Value {
+    let id = arg.get_id().as_str();
+    if r#type == ParamType::Bool {
+        return matches
+            .try_get_one::<bool>(id)
+            .ok()
+            .flatten()
+            .map_or(Value::NotSet, |v| Value::Bool(*v));
+    }
+    let raw = raw_values(arg, matches);
+    let Some(last) = raw.last() else {
+        return Value::NotSet;
+    };
+    match r#type {
+        ParamType::Integer => last.trim().parse::<i128>().map_or(Value::NotSet, |v| {
+            Value::Integer(v.clamp(i64::MIN.into(), i64::MAX.into()) as i64)
+        }),
+        ParamType::Double => last
+            .trim()
+            .parse::<f64>()
+            .map_or(Value::NotSet, Value::Double),
+        ParamType::StringArray => Value::StringArray(raw),
+        // An enum by its value's name, anything else as written.
+        _ => Value::String(
+            arg.get_possible_values()
+                .iter()
+                .find(|p| p.matches(last, arg.is_ignore_case_set()))
+                .map_or(last.clone(), |p| p.get_name().to_string()),
+        ),
+    }
+}
+
+#[derive(Debug, Clone, PartialEq)]
+struct Entry {
+    declared: Declared,
+    value: Value,
+}
+
+/// A node's declared parameters with their values, given to
 /// [`RosNode::new`](crate::RosNode::new), which serves them.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct Parameters {
-    node: &'static str,
-    options: Command,
-    declared: BTreeMap<String, Declared>,
+    node: String,
+    entries: BTreeMap<String, Entry>,
 }
 
 impl Parameters {
-    /// The parameters of the node whose command line is `options` (its clap `Args::command()`,
-    /// where the descriptions come from); `node` names it in the refusal of a set request.
-    /// Declares `use_sim_time` (false).
-    pub fn new(node: &'static str, mut options: Command) -> Parameters {
-        // Built, clap fills in the defaults of flags (`false`).
-        options.build();
+    /// The parameters of node `node` (its name in the refusal of a set request) whose command
+    /// line is `command`, with the values of `matches` (parsed from that command).
+    pub fn from_matches(node: &str, command: &Command, matches: &ArgMatches) -> Parameters {
+        let mut command = command.clone();
+        command.build();
+        let mut entries: BTreeMap<String, Entry> = command
+            .get_arguments()
+            .filter(|a| is_option(a))
+            .map(|arg| {
+                let declared = declare(arg);
+                let value = value_of(arg, declared.r#type, matches);
+                (declared.name.clone(), Entry { declared, value })
+            })
+            .collect();
+        entries.insert(
+            USE_SIM_TIME.to_string(),
+            Entry {
+                declared: use_sim_time(),
+                value: Value::Bool(false),
+            },
+        );
         Parameters {
-            node,
-            options,
-            declared: BTreeMap::new(),
+            node: node.to_string(),
+            entries,
         }
-        .declare(
-            USE_SIM_TIME,
-            raw::ParameterType::BOOL,
-            ParameterValue::Boolean(false),
-            "Use the /clock topic as the node's time source: never, the kohonav nodes run on \
-             the system clock"
-                .to_string(),
-            String::new(),
-            |_| {},
-        )
     }
 
     /// `use_sim_time` alone: for the nodes of the test and bench tools.
-    pub fn none(node: &'static str) -> Parameters {
-        Parameters::new(node, Command::new(node))
+    pub fn none(node: &str) -> Parameters {
+        Parameters::from_matches(node, &Command::new("tool"), &ArgMatches::default())
     }
 
-    /// An integer option (`None`: not given and no default).
-    pub fn int(self, name: &str, value: impl Into<Option<u64>>, range: IntRange) -> Parameters {
-        // A value outside the range was refused by the node's option check before DDS; should
-        // one get here it is declared as the nearest bound.
-        let value = value
-            .into()
-            .map(|v| ParameterValue::Integer(i64::try_from(v).unwrap_or(i64::MAX).min(range.to)));
-        self.declare_option(
-            name,
-            raw::ParameterType::INTEGER,
-            value,
-            range.to_string(),
-            |d| {
-                d.integer_range = vec![raw::IntegerRange {
-                    from_value: range.from,
-                    to_value: range.to,
-                    step: 1,
-                }];
-            },
-        )
-    }
-
-    pub fn double(
-        self,
-        name: &str,
-        value: impl Into<Option<f64>>,
-        range: FloatRange,
-    ) -> Parameters {
-        let value = value.into().map(ParameterValue::Double);
-        self.declare_option(
-            name,
-            raw::ParameterType::DOUBLE,
-            value,
-            range.to_string(),
-            |d| {
-                d.floating_point_range = vec![range.ros()];
-                if range.from_open {
-                    d.additional_constraints = format!("in {range}: more than {}", range.from);
-                }
-            },
-        )
-    }
-
-    pub fn string(self, name: &str, value: impl Into<Option<String>>) -> Parameters {
-        let value = value.into().map(ParameterValue::String);
-        self.declare_option(
-            name,
-            raw::ParameterType::STRING,
-            value,
-            String::new(),
-            |_| {},
-        )
-    }
-
-    /// A file or directory option, as its path's text.
-    pub fn path(self, name: &str, value: Option<&Path>) -> Parameters {
-        self.string(name, value.map(|p| p.display().to_string()))
-    }
-
-    pub fn boolean(self, name: &str, value: bool) -> Parameters {
-        let value = Some(ParameterValue::Boolean(value));
-        self.declare_option(name, raw::ParameterType::BOOL, value, String::new(), |_| {})
-    }
-
-    pub fn strings(self, name: &str, value: Option<Vec<String>>) -> Parameters {
-        let value = value.map(ParameterValue::StringArray);
-        self.declare_option(
-            name,
-            raw::ParameterType::STRING_ARRAY,
-            value,
-            String::new(),
-            |_| {},
-        )
-    }
-
-    /// The DDS options every node takes ([`crate::DdsArgs`]): `domain`, `namespace` (none:
-    /// not set), `network`.
-    pub fn dds(self, config: &DdsConfig) -> Parameters {
-        let ns = &config.namespace;
-        self.int("domain", u64::from(config.domain), DOMAIN)
-            .string(
-                "namespace",
-                (!ns.is_root()).then(|| ns.as_str().to_string()),
-            )
-            .boolean("network", config.open_network)
-    }
-
-    /// Declares option `name` with its help text as the description. A parameter without a
-    /// value has type NOT_SET in `get_parameters`, its declared type in `describe_parameters`
-    /// (ROS 2's statically typed parameter without a default).
-    fn declare_option(
-        self,
-        name: &str,
-        r#type: u8,
-        value: Option<ParameterValue>,
-        range: String,
-        constrain: impl FnOnce(&mut raw::ParameterDescriptor),
-    ) -> Parameters {
-        let description = self
-            .options
-            .get_arguments()
-            .find(|a| parameter_name(a) == name)
-            .and_then(|a| a.get_long_help().or(a.get_help()))
-            .map(|h| h.to_string())
-            .unwrap_or_default();
-        let value = value.unwrap_or(ParameterValue::NotSet);
-        self.declare(name, r#type, value, description, range, constrain)
-    }
-
-    fn declare(
-        mut self,
-        name: &str,
-        r#type: u8,
-        value: ParameterValue,
-        description: String,
-        range: String,
-        constrain: impl FnOnce(&mut raw::ParameterDescriptor),
-    ) -> Parameters {
-        let mut descriptor = raw::ParameterDescriptor {
-            name: name.to_string(),
-            r#type,
-            description,
-            additional_constraints: String::new(),
-            read_only: true,
-            dynamic_typing: false,
-            floating_point_range: Vec::new(),
-            integer_range: Vec::new(),
-        };
-        constrain(&mut descriptor);
-        self.declared.insert(
-            name.to_string(),
-            Declared {
-                value,
-                descriptor,
-                range,
-            },
-        );
+    /// Sets the value of option `name` to what the node derived (a resumed state's policy,
+    /// the world's size where `--size` is not given, ...).
+    ///
+    /// # Panics
+    /// If `name` is not a parameter: the names are the options' own, a typo is a bug (the
+    /// nodes' unit tests build every node's parameters).
+    pub fn derived(mut self, name: &str, value: impl Into<Value>) -> Parameters {
+        let entry = self
+            .entries
+            .get_mut(name)
+            .unwrap_or_else(|| panic!("{name} is not a parameter of the {}", self.node));
+        entry.value = value.into();
         self
     }
 
-    /// What does not match between the declared parameters and the node's options: each
-    /// option (not hidden) that is not declared, each declared name that is no option, each
-    /// parameter without a description. Empty when they agree (every node's unit tests check).
-    pub fn mismatches(&self) -> Vec<String> {
-        let options: Vec<String> = self
-            .options
-            .get_arguments()
-            .filter(|a| is_option(a))
-            .map(parameter_name)
-            .collect();
-        let mut out: Vec<String> = options
-            .iter()
-            .filter(|o| !self.declared.contains_key(*o))
-            .map(|o| format!("option {o} is not a declared parameter"))
-            .collect();
-        for (name, d) in &self.declared {
-            if name != USE_SIM_TIME && !options.contains(name) {
-                out.push(format!("parameter {name} is not an option"));
-            }
-            if d.descriptor.description.trim().is_empty() {
-                out.push(format!("parameter {name} has no description"));
-            }
-        }
-        out
+    /// The DDS options every node takes ([`crate::DdsArgs`]) as the node resolved them: the
+    /// domain (`ROS_DOMAIN_ID` without `--domain`), the namespace (`-r __ns:=` wins; none:
+    /// not set), `network` (also opened by `ROS_AUTOMATIC_DISCOVERY_RANGE`).
+    pub fn dds(self, config: &DdsConfig) -> Parameters {
+        let ns = &config.namespace;
+        self.derived("domain", config.domain)
+            .derived(
+                "namespace",
+                (!ns.is_root()).then(|| ns.as_str().to_string()),
+            )
+            .derived("network", config.open_network)
+    }
+
+    /// The node's name, as the refusals name it.
+    pub fn node(&self) -> &str {
+        &self.node
+    }
+
+    /// Every declared parameter, by name.
+    pub fn declared(&self) -> impl Iterator<Item = &Declared> {
+        self.entries.values().map(|e| &e.declared)
+    }
+
+    /// `name`'s declaration.
+    pub fn declaration(&self, name: &str) -> Option<&Declared> {
+        self.entries.get(name).map(|e| &e.declared)
+    }
+
+    /// `name`'s value (`NotSet` when it has none).
+    pub fn value(&self, name: &str) -> Option<&Value> {
+        self.entries.get(name).map(|e| &e.value)
     }
 
     /// The parameters as a markdown table (name, type, value, range, description), for
@@ -389,22 +414,14 @@ impl Parameters {
         let mut out = String::from(
             "| parameter | type | value with no options | range | description |\n|---|---|---|---|---|\n",
         );
-        for (
-            name,
-            Declared {
-                value,
-                descriptor: d,
-                range,
-            },
-        ) in &self.declared
-        {
+        for (name, Entry { declared: d, value }) in &self.entries {
             let value = match value {
-                ParameterValue::Boolean(v) => v.to_string(),
-                ParameterValue::Integer(v) => v.to_string(),
-                ParameterValue::Double(v) => v.to_string(),
-                ParameterValue::String(v) => format!("`{v}`"),
-                ParameterValue::StringArray(v) => format!("`{}`", v.join(",")),
-                _ => String::new(),
+                Value::Bool(v) => v.to_string(),
+                Value::Integer(v) => v.to_string(),
+                Value::Double(v) => v.to_string(),
+                Value::String(v) => format!("`{v}`"),
+                Value::StringArray(v) => format!("`{}`", v.join(",")),
+                Value::NotSet => String::new(),
             };
             let cell = |s: &str| {
                 s.split_whitespace()
@@ -412,11 +429,11 @@ impl Parameters {
                     .join(" ")
                     .replace('|', "\\|")
             };
+            let range = d.range.map(|r| r.to_string()).unwrap_or_default();
             out.push_str(&format!(
-                "| `{name}` | {} | {} | {} | {} |\n",
-                type_name(d.r#type),
+                "| `{name}` | {} | {} | {range} | {} |\n",
+                d.r#type.name(),
                 cell(&value),
-                range,
                 cell(&d.description)
             ));
         }
@@ -427,7 +444,7 @@ impl Parameters {
     /// the lines `<!-- parameters NODE -->` and `<!-- /parameters NODE -->`; with
     /// `KOHONAV_WRITE_DOCS=1` in the environment it writes it there instead. For the nodes'
     /// unit tests, so that the documentation is the code's.
-    pub fn check_documented(&self) -> std::result::Result<(), String> {
+    pub fn check_documented(&self) -> Result<(), String> {
         let doc = Path::new(concat!(
             env!("CARGO_MANIFEST_DIR"),
             "/../../docs/protocol.md"
@@ -456,22 +473,13 @@ impl Parameters {
         ))
     }
 
-    /// `name`'s descriptor.
-    pub fn descriptor(&self, name: &str) -> Option<&raw::ParameterDescriptor> {
-        self.declared.get(name).map(|d| &d.descriptor)
-    }
-
-    /// `name`'s value (`NotSet` when it has none).
-    pub fn value(&self, name: &str) -> Option<&ParameterValue> {
-        self.declared.get(name).map(|d| &d.value)
-    }
-
     /// ListParameters, as rclcpp answers it: with no `prefixes` every name with fewer than
-    /// `depth` dots (0: any), else the names equal to a prefix or under `prefix.`.
-    pub fn list(&self, prefixes: &[String], depth: u64) -> ListParametersResult {
+    /// `depth` dots (0: any), else the names equal to a prefix or under `prefix.`. Returns the
+    /// names and their prefixes.
+    pub fn list(&self, prefixes: &[String], depth: u64) -> (Vec<String>, Vec<String>) {
         let shallow = |rest: &str| depth == 0 || (rest.matches('.').count() as u64) < depth;
         let names: Vec<String> = self
-            .declared
+            .entries
             .keys()
             .filter(|name| {
                 if prefixes.is_empty() {
@@ -492,203 +500,26 @@ impl Parameters {
             .filter_map(|n| n.rsplit_once('.').map(|(ns, _)| ns.to_string()))
             .collect();
         namespaces.dedup();
-        ListParametersResult {
-            names,
-            prefixes: namespaces,
-        }
+        (names, namespaces)
     }
 
-    /// GetParameters: NOT_SET for a name that is not a parameter (as rclpy answers).
-    pub fn get(&self, names: &[String]) -> Vec<raw::ParameterValue> {
-        names
-            .iter()
-            .map(|n| {
-                self.value(n)
-                    .cloned()
-                    .unwrap_or(ParameterValue::NotSet)
-                    .into()
-            })
-            .collect()
-    }
-
-    /// GetParameterTypes: the type of each value (NOT_SET for none).
-    pub fn types(&self, names: &[String]) -> Vec<u8> {
-        names
-            .iter()
-            .map(|n| {
-                self.value(n).map_or(
-                    raw::ParameterType::NOT_SET,
-                    ParameterValue::to_parameter_type_raw,
-                )
-            })
-            .collect()
-    }
-
-    /// DescribeParameters: a name that is not a parameter gets a NOT_SET descriptor that says
-    /// so.
-    pub fn describe(&self, names: &[String]) -> Vec<raw::ParameterDescriptor> {
-        names
-            .iter()
-            .map(|n| match self.descriptor(n) {
-                Some(d) => d.clone(),
-                None => raw::ParameterDescriptor {
-                    name: n.clone(),
-                    r#type: raw::ParameterType::NOT_SET,
-                    description: self.not_a_parameter(n),
-                    additional_constraints: String::new(),
-                    read_only: true,
-                    dynamic_typing: false,
-                    floating_point_range: Vec::new(),
-                    integer_range: Vec::new(),
-                },
-            })
-            .collect()
-    }
-
-    fn not_a_parameter(&self, name: &str) -> String {
+    /// The description of a name that is not a parameter.
+    pub fn not_a_parameter(&self, name: &str) -> String {
         format!("{name} is not a parameter of the {}", self.node)
     }
 
-    /// Whether setting `name` to `value` is accepted: only the value it has.
-    fn check_set(&self, p: &raw::Parameter) -> std::result::Result<(), String> {
-        match self.value(&p.name) {
-            None => Err(self.not_a_parameter(&p.name)),
-            Some(v) if *v == ParameterValue::from(p.value.clone()) => Ok(()),
+    /// Whether setting `name` to `value` is accepted: only the value it has (`None`: a value
+    /// of a type no parameter has).
+    pub fn check_set(&self, name: &str, value: Option<&Value>) -> Result<(), String> {
+        match self.value(name) {
+            None => Err(self.not_a_parameter(name)),
+            Some(v) if Some(v) == value => Ok(()),
             Some(_) => Err(format!(
-                "{} is fixed for the run; restart the {} to change it",
-                p.name, self.node
+                "{name} is fixed for the run; restart the {} to change it",
+                self.node
             )),
         }
     }
-
-    /// SetParameters: one result per parameter.
-    pub fn set(&self, params: &[raw::Parameter]) -> Vec<raw::SetParametersResult> {
-        params.iter().map(|p| self.check_set(p).into()).collect()
-    }
-
-    /// SetParametersAtomically: successful only if every one is.
-    pub fn set_atomically(&self, params: &[raw::Parameter]) -> raw::SetParametersResult {
-        params.iter().try_for_each(|p| self.check_set(p)).into()
-    }
-}
-
-/// The running parameter services of a node (see [`serve`]).
-pub(crate) struct Services {
-    task: tokio::task::JoinHandle<()>,
-}
-
-impl Services {
-    /// Stops answering and drops the servers (before the node is dropped).
-    pub(crate) async fn stop(self) {
-        self.task.abort();
-        let _ = self.task.await;
-    }
-}
-
-/// One rcl_interfaces service of `node`, named and mapped as rclpy names and maps it
-/// (`rq/<node>/<service>Request`, `rr/<node>/<service>Reply`, the enhanced mapping Fast DDS
-/// uses), with ROS 2's default service QoS (reliable, volatile, keep last 10).
-fn server<Req, Resp>(node: &mut Node, service: &str, type_name: &str) -> Result<Server<Req, Resp>>
-where
-    Req: Message + Clone + 'static,
-    Resp: Message + 'static,
-{
-    let fqn = node.fully_qualified_name();
-    let name = Name::new(&fqn, service).map_err(|e| Error::Name {
-        name: format!("{fqn}/{service}"),
-        reason: e.to_string(),
-    })?;
-    let qos = QosProfile::publisher_default().history(History::KeepLast { depth: 10 });
-    Ok(node.create_server(
-        ServiceMapping::Enhanced,
-        &name,
-        &ServiceTypeName::new("rcl_interfaces", type_name),
-        qos.clone(),
-        qos,
-    )?)
-}
-
-/// Creates `node`'s six parameter services and answers them from `params` in a task of their
-/// own until [`Services::stop`]. Must run inside a tokio runtime.
-pub(crate) fn serve(node: &mut Node, params: Parameters) -> Result<Services> {
-    let list: Server<ListParametersRequest, ListParametersResponse> =
-        server(node, "list_parameters", "ListParameters")?;
-    let get: Server<GetParametersRequest, GetParametersResponse> =
-        server(node, "get_parameters", "GetParameters")?;
-    let types: Server<GetParameterTypesRequest, GetParameterTypesResponse> =
-        server(node, "get_parameter_types", "GetParameterTypes")?;
-    let describe: Server<DescribeParametersRequest, DescribeParametersResponse> =
-        server(node, "describe_parameters", "DescribeParameters")?;
-    let set: Server<SetParametersRequest, SetParametersResponse> =
-        server(node, "set_parameters", "SetParameters")?;
-    let set_atomically: Server<SetParametersRequest, SetParametersAtomicallyResponse> =
-        server(node, "set_parameters_atomically", "SetParametersAtomically")?;
-    let fqn = node.fully_qualified_name();
-    let task = tokio::spawn(async move {
-        let mut list_rq = list.receive_request_stream();
-        let mut get_rq = get.receive_request_stream();
-        let mut types_rq = types.receive_request_stream();
-        let mut describe_rq = describe.receive_request_stream();
-        let mut set_rq = set.receive_request_stream();
-        let mut set_atomically_rq = set_atomically.receive_request_stream();
-        loop {
-            // A bad request (one that does not decode) is logged and skipped.
-            let sent = tokio::select! {
-                Some(rq) = list_rq.next() => match rq {
-                    Ok((id, rq)) => {
-                        let result = params.list(&rq.prefixes, rq.depth);
-                        list.async_send_response(id, ListParametersResponse { result }).await
-                    }
-                    Err(e) => { log::warn!("{fqn}: bad list_parameters request: {e}"); Ok(()) }
-                },
-                Some(rq) = get_rq.next() => match rq {
-                    Ok((id, rq)) => {
-                        let values = params.get(&rq.names);
-                        get.async_send_response(id, GetParametersResponse { values }).await
-                    }
-                    Err(e) => { log::warn!("{fqn}: bad get_parameters request: {e}"); Ok(()) }
-                },
-                Some(rq) = types_rq.next() => match rq {
-                    Ok((id, rq)) => {
-                        let values = params.types(&rq.names);
-                        types.async_send_response(id, GetParameterTypesResponse { values }).await
-                    }
-                    Err(e) => { log::warn!("{fqn}: bad get_parameter_types request: {e}"); Ok(()) }
-                },
-                Some(rq) = describe_rq.next() => match rq {
-                    Ok((id, rq)) => {
-                        let values = params.describe(&rq.names);
-                        describe.async_send_response(id, DescribeParametersResponse { values }).await
-                    }
-                    Err(e) => { log::warn!("{fqn}: bad describe_parameters request: {e}"); Ok(()) }
-                },
-                Some(rq) = set_rq.next() => match rq {
-                    Ok((id, rq)) => {
-                        let results = params.set(&rq.parameter);
-                        set.async_send_response(id, SetParametersResponse { results }).await
-                    }
-                    Err(e) => { log::warn!("{fqn}: bad set_parameters request: {e}"); Ok(()) }
-                },
-                Some(rq) = set_atomically_rq.next() => match rq {
-                    Ok((id, rq)) => {
-                        let result = params.set_atomically(&rq.parameter);
-                        set_atomically
-                            .async_send_response(id, SetParametersAtomicallyResponse { result })
-                            .await
-                    }
-                    Err(e) => {
-                        log::warn!("{fqn}: bad set_parameters_atomically request: {e}");
-                        Ok(())
-                    }
-                },
-                else => break,
-            };
-            if let Err(e) = sent {
-                log::warn!("{fqn}: parameter service reply not sent: {e}");
-            }
-        }
-    });
-    Ok(Services { task })
 }
 
 #[cfg(test)]
@@ -704,7 +535,7 @@ mod tests {
         /// Steps per second.
         ///
         /// Real time: a step every 1/HZ s.
-        #[arg(long)]
+        #[arg(long, add = RATE)]
         rate: Option<f64>,
         /// Also write the summary here.
         #[arg(long)]
@@ -712,151 +543,169 @@ mod tests {
         /// Wait for each move.
         #[arg(long)]
         lockstep: bool,
+        /// Topics.
+        #[arg(long, value_delimiter = ',')]
+        topics: Vec<String>,
+        /// Zone.
+        #[arg(long, add = IntRange::new(1, 9), default_value_t = 3)]
+        zone: u8,
         #[arg(long, hide = true)]
         test_only: bool,
     }
 
     const RATE: FloatRange = FloatRange::above(0.0, 100.0);
 
-    fn params() -> Parameters {
-        Parameters::new("simulator", Args::command())
-            .int("seed", 17, COUNT)
-            .double("rate", 4.0, RATE)
-            .path("summary", None)
-            .boolean("lockstep", false)
-    }
-
-    fn names(v: &[&str]) -> Vec<String> {
-        v.iter().map(|s| s.to_string()).collect()
-    }
-
-    fn raw(name: &str, value: ParameterValue) -> raw::Parameter {
-        raw::Parameter {
-            name: name.to_string(),
-            value: value.into(),
-        }
+    fn params(argv: &[&str]) -> Parameters {
+        let cmd = Args::command();
+        let m = cmd
+            .clone()
+            .try_get_matches_from(std::iter::once("x").chain(argv.iter().copied()))
+            .unwrap();
+        Parameters::from_matches("simulator", &cmd, &m)
     }
 
     #[test]
-    fn descriptors_come_from_the_options() {
-        let p = params();
-        assert_eq!(p.mismatches(), Vec::<String>::new());
-        let d = p.describe(&names(&["seed", "rate", "summary", "use_sim_time", "nope"]));
-        assert_eq!(d[0].description, "Seed of the run");
-        assert_eq!(d[0].r#type, raw::ParameterType::INTEGER);
-        assert!(d.iter().all(|d| d.read_only));
-        assert_eq!(d[0].integer_range[0].to_value, i64::MAX);
+    fn declarations_come_from_the_arguments() {
+        let d = declared(&Args::command());
+        let names: Vec<&str> = d.iter().map(|d| d.name.as_str()).collect();
         assert_eq!(
-            d[1].description,
+            names,
+            [
+                "lockstep",
+                "rate",
+                "seed",
+                "summary",
+                "topics",
+                "use_sim_time",
+                "zone"
+            ],
+            "hidden options are not parameters"
+        );
+        let by = |n: &str| d.iter().find(|d| d.name == n).unwrap();
+        assert_eq!(by("seed").r#type, ParamType::Integer);
+        assert_eq!(by("seed").range, Some(Range::Int(COUNT)), "u64: within i64");
+        assert_eq!(by("seed").description, "Seed of the run");
+        assert_eq!(by("rate").r#type, ParamType::Double);
+        assert_eq!(by("rate").range, Some(Range::Float(RATE)));
+        assert_eq!(
+            by("rate").description,
             "Steps per second.\n\nReal time: a step every 1/HZ s."
         );
-        let r = &d[1].floating_point_range[0];
-        assert!(r.from_value > 0.0 && r.from_value < 1e-300, "{r:?}");
-        assert_eq!(r.to_value, 100.0);
-        assert_eq!(d[1].additional_constraints, "in (0, 100]: more than 0");
-        // No value: NOT_SET in get, its type in describe.
-        assert_eq!(d[2].r#type, raw::ParameterType::STRING);
-        assert_eq!(
-            p.types(&names(&["summary", "lockstep", "nope"])),
-            vec![
-                raw::ParameterType::NOT_SET,
-                raw::ParameterType::BOOL,
-                raw::ParameterType::NOT_SET
-            ]
-        );
-        assert_eq!(d[3].r#type, raw::ParameterType::BOOL);
-        assert_eq!(d[4].r#type, raw::ParameterType::NOT_SET);
-        assert_eq!(d[4].description, "nope is not a parameter of the simulator");
-        let got = p.get(&names(&["seed", "use_sim_time"]));
-        assert_eq!(got[0].int_value, 17);
-        assert_eq!(got[1].ptype, raw::ParameterType::BOOL);
-        assert!(!got[1].boolean_value);
+        assert_eq!(by("summary").r#type, ParamType::String);
+        assert_eq!(by("summary").range, None);
+        assert_eq!(by("lockstep").r#type, ParamType::Bool);
+        assert_eq!(by("topics").r#type, ParamType::StringArray);
+        assert_eq!(by("zone").range, Some(Range::Int(IntRange::new(1, 9))));
+        assert!(d.iter().all(|d| !d.description.is_empty()));
     }
 
     #[test]
-    fn mismatches_name_what_drifted() {
-        let p = Parameters::new("simulator", Args::command())
-            .int("seed", 1, COUNT)
-            .boolean("lockstep", true)
-            .string("extra", "x".to_string());
+    fn values_are_the_options_else_their_defaults() {
+        let p = params(&[]);
+        assert_eq!(p.value("seed"), Some(&Value::Integer(1)));
+        assert_eq!(p.value("rate"), Some(&Value::NotSet));
+        assert_eq!(p.value("summary"), Some(&Value::NotSet));
+        assert_eq!(p.value("lockstep"), Some(&Value::Bool(false)));
+        assert_eq!(p.value("topics"), Some(&Value::NotSet));
+        assert_eq!(p.value("use_sim_time"), Some(&Value::Bool(false)));
+        assert_eq!(p.value("test_only"), None);
+        let p = params(&[
+            "--seed",
+            "17",
+            "--rate",
+            "4",
+            "--lockstep",
+            "--topics",
+            "a,b",
+            "--summary",
+            "s.json",
+        ]);
+        assert_eq!(p.value("seed"), Some(&Value::Integer(17)));
+        assert_eq!(p.value("rate"), Some(&Value::Double(4.0)));
+        assert_eq!(p.value("lockstep"), Some(&Value::Bool(true)));
         assert_eq!(
-            p.mismatches(),
-            vec![
-                "option rate is not a declared parameter",
-                "option summary is not a declared parameter",
-                "parameter extra is not an option",
-                "parameter extra has no description",
-            ]
+            p.value("topics"),
+            Some(&Value::StringArray(vec!["a".into(), "b".into()]))
         );
+        assert_eq!(p.value("summary"), Some(&Value::String("s.json".into())));
+        let p = p.derived("lockstep", false).derived("rate", None::<f64>);
+        assert_eq!(p.value("lockstep"), Some(&Value::Bool(false)));
+        assert_eq!(p.value("rate"), Some(&Value::NotSet));
+    }
+
+    #[test]
+    fn values_outside_their_range_are_refused() {
+        let cmd = Args::command();
+        let check = |argv: &[&str]| {
+            let m = cmd
+                .clone()
+                .try_get_matches_from(std::iter::once("x").chain(argv.iter().copied()))
+                .unwrap();
+            check_ranges(&cmd, &m)
+        };
+        assert_eq!(check(&["--rate", "100", "--zone", "9"]), Ok(()));
+        assert_eq!(
+            check(&["--rate=0"]),
+            Err("invalid value '0' for '--rate <RATE>': must be in (0, 100]".into())
+        );
+        assert!(check(&["--rate=NaN"]).is_err());
+        assert_eq!(
+            check(&["--seed", "18446744073709551615"]),
+            Err(
+                "invalid value '18446744073709551615' for '--seed <SEED>': must be in \
+                 0..=9223372036854775807"
+                    .into()
+            )
+        );
+        assert!(check(&["--zone", "0"]).unwrap_err().contains("1..=9"));
     }
 
     #[test]
     fn set_requests_are_refused_with_their_reason() {
-        let p = params();
-        let r = p.set(&[
-            raw("seed", ParameterValue::Integer(99)),
-            raw("seed", ParameterValue::Integer(17)),
-            raw("seed", ParameterValue::Double(17.0)),
-            raw("use_sim_time", ParameterValue::Boolean(true)),
-            raw("nope", ParameterValue::Integer(1)),
-        ]);
-        let reasons: Vec<(bool, &str)> = r
-            .iter()
-            .map(|r| (r.successful, r.reason.as_str()))
-            .collect();
+        let p = params(&["--seed", "17"]);
+        let set = |n: &str, v: Value| p.check_set(n, Some(&v));
+        assert_eq!(set("seed", Value::Integer(17)), Ok(()));
+        let fixed = Err("seed is fixed for the run; restart the simulator to change it".into());
+        assert_eq!(set("seed", Value::Integer(99)), fixed);
+        assert_eq!(set("seed", Value::Double(17.0)), fixed);
+        assert_eq!(p.check_set("seed", None), fixed);
         assert_eq!(
-            reasons,
-            vec![
-                (
-                    false,
-                    "seed is fixed for the run; restart the simulator to change it"
-                ),
-                (true, ""),
-                (
-                    false,
-                    "seed is fixed for the run; restart the simulator to change it"
-                ),
-                (
-                    false,
-                    "use_sim_time is fixed for the run; restart the simulator to change it"
-                ),
-                (false, "nope is not a parameter of the simulator"),
-            ]
-        );
-        let all = p.set_atomically(&[
-            raw("seed", ParameterValue::Integer(17)),
-            raw("nope", ParameterValue::Integer(1)),
-        ]);
-        assert!(!all.successful);
-        assert_eq!(all.reason, "nope is not a parameter of the simulator");
-        assert!(
-            p.set_atomically(&[raw("rate", ParameterValue::Double(4.0))])
-                .successful
+            set("nope", Value::Integer(1)),
+            Err("nope is not a parameter of the simulator".into())
         );
     }
 
     #[test]
     fn lists_like_rclcpp() {
-        let p = params();
-        let all = p.list(&[], 0);
+        let p = params(&[]);
+        let (names, prefixes) = p.list(&[], 0);
         assert_eq!(
-            all.names,
-            names(&["lockstep", "rate", "seed", "summary", "use_sim_time"])
+            names,
+            [
+                "lockstep",
+                "rate",
+                "seed",
+                "summary",
+                "topics",
+                "use_sim_time",
+                "zone"
+            ]
         );
-        assert!(all.prefixes.is_empty());
-        assert_eq!(p.list(&names(&["seed"]), 1).names, names(&["seed"]));
-        assert!(p.list(&names(&["se"]), 0).names.is_empty());
+        assert!(prefixes.is_empty());
+        assert_eq!(p.list(&["seed".into()], 1).0, ["seed"]);
+        assert!(p.list(&["se".into()], 0).0.is_empty());
     }
 
     #[test]
-    fn ranges() {
-        assert!(COUNT.contains(i64::MAX as u64));
-        assert!(!COUNT.contains(u64::MAX));
-        assert!(!RATE.contains(0.0) && RATE.contains(f64::MIN_POSITIVE));
-        assert!(RATE.contains(100.0) && !RATE.contains(100.1) && !RATE.contains(f64::NAN));
-        assert!(SECS.contains(0.0) && !SECS.contains(-0.1));
-        assert_eq!(RATE.to_string(), "(0, 100]");
-        assert_eq!(SECS.to_string(), "[0, 1000000]");
-        assert_eq!(RATE.ros().from_value, 0.0f64.next_up());
+    fn markdown_rows() {
+        let md = params(&[]).markdown();
+        assert!(
+            md.contains("| `rate` | double |  | (0, 100] | Steps per second. Real time: a step every 1/HZ s. |\n"),
+            "{md}"
+        );
+        assert!(
+            md.contains("| `seed` | integer | 1 | 0..=9223372036854775807 | Seed of the run |\n"),
+            "{md}"
+        );
     }
 }

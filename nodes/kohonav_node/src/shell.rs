@@ -1,8 +1,8 @@
 //! What every kohonav node does around its own loop, written once: its command line with the
 //! `--ros-args` ([`parse`]), the process's start and end ([`main`]: logging, the tokio runtime,
 //! the SIGINT / SIGTERM handlers, the exit status), why a run stopped ([`StopReason`]), the
-//! summary at the end ([`report`]) and the checks of the options every node shares ([`secs`],
-//! [`check_seed`]; their ranges are the parameters' ranges of [`crate::params`]).
+//! summary at the end ([`report`]) and the checks of the options: every option with a range
+//! (the parameters' ranges of [`crate::params`]) is checked against it as clap checks a value.
 //!
 //! A node's `main.rs` parses its clap `Args` (whose `default_value`s are the only place the
 //! defaults are written) with [`parse`], builds its `Config` from them and hands both to
@@ -22,12 +22,13 @@ use std::process::ExitCode;
 use std::time::Duration;
 
 use anyhow::Context as _;
+use clap::error::ErrorKind;
 use clap::parser::ValueSource;
 use clap::{ArgAction, Command};
 use kohonav_protocol::beacon::Reason;
 use serde::Serialize;
 
-use crate::params::{self, COUNT, SECS};
+use crate::params::{self, Parameters, SECS};
 use crate::ros_args::{self, ParamValue, RosArgs, RosSettings};
 use crate::shutdown::Shutdown;
 use crate::{DdsArgs, Namespace, fsutil, logging};
@@ -85,8 +86,10 @@ pub fn parse<A: NodeArgs>(node: &str) -> A {
 /// `x_y` is `--x-y=VALUE`, for a switch `true` is `--x-y` and `false` turns off a `--x-y` of
 /// the command line. A ROS value wins over the command line's (`args_override_self`), except
 /// for a list option given both ways (refused). `use_sim_time:=false` is accepted (the nodes
-/// run on the system clock). Name, namespace, remaps, enclave and log level go to
-/// [`DdsArgs::ros`].
+/// run on the system clock). Every value is checked against its option's range
+/// ([`params::check_ranges`]; refused as a clap usage error). Name, namespace, remaps, enclave
+/// and log level go to [`DdsArgs::ros`], the options as ROS parameters to
+/// [`DdsArgs::parameters`].
 pub fn try_parse_from<A: NodeArgs>(
     node: &str,
     argv: impl IntoIterator<Item = impl Into<OsString>>,
@@ -208,6 +211,8 @@ pub fn try_parse_from<A: NodeArgs>(
     let mut full = own;
     full.extend(extra);
     let mut matches = cmd.clone().try_get_matches_from(with_program(&full))?;
+    params::check_ranges(&cmd, &matches).map_err(|m| cmd.error(ErrorKind::ValueValidation, m))?;
+    let parameters = Parameters::from_matches(node, &cmd, &matches);
     let mut args = A::from_arg_matches_mut(&mut matches).map_err(|e| e.format(&mut cmd))?;
     args.dds_mut().ros = RosSettings {
         node_name: (name != node).then(|| name.clone()),
@@ -216,6 +221,7 @@ pub fn try_parse_from<A: NodeArgs>(
         enclave: ros.enclave.clone(),
         log_level: ros.log_level_for(&ros_args::logger_name(&fqn)),
     };
+    args.dds_mut().parameters = parameters;
     Ok(args)
 }
 
@@ -368,17 +374,6 @@ pub fn secs(name: &str, v: f64) -> anyhow::Result<Duration> {
     Ok(Duration::from_secs_f64(v))
 }
 
-/// `--seed` is declared as a ROS integer parameter, so it must fit an `i64`.
-pub fn check_seed(seed: u64) -> anyhow::Result<()> {
-    if !COUNT.contains(seed) {
-        anyhow::bail!(
-            "--seed {seed} is too large: it must fit a ROS integer parameter (at most {})",
-            i64::MAX
-        );
-    }
-    Ok(())
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -421,12 +416,6 @@ mod tests {
         let e = secs("linger", -1.0).unwrap_err().to_string();
         assert!(e.starts_with("--linger must be a number of seconds"), "{e}");
         assert!(secs("linger", f64::NAN).is_err());
-        assert!(check_seed(i64::MAX as u64).is_ok());
-        let e = check_seed(u64::MAX).unwrap_err().to_string();
-        assert!(
-            e.contains("--seed 18446744073709551615 is too large"),
-            "{e}"
-        );
     }
 
     #[derive(Debug, clap::Parser)]
@@ -442,7 +431,7 @@ mod tests {
         out: std::path::PathBuf,
         #[arg(long, value_delimiter = ',')]
         topics: Vec<String>,
-        #[arg(long, default_value_t = 2.0)]
+        #[arg(long, default_value_t = 2.0, add = crate::params::POSITIVE_SECS)]
         sensor_timeout: f64,
         #[arg(long, hide = true)]
         secret: Option<u32>,
@@ -624,6 +613,36 @@ mod tests {
         );
         let help = parse_args(&["--help"]).unwrap_err().to_string();
         assert!(help.contains("--ros-args"), "{help}");
+    }
+
+    #[test]
+    fn values_are_checked_against_their_ranges_and_kept_as_parameters() {
+        let refused = |argv: &[&str]| match parse_args(argv) {
+            Err(ParseError::Clap(e)) => {
+                assert_eq!(e.kind(), ErrorKind::ValueValidation, "{e}");
+                e.to_string()
+            }
+            other => panic!("{argv:?}: {other:?}"),
+        };
+        let m = refused(&["--out", "o", "--sensor-timeout", "0"]);
+        assert!(
+            m.contains(
+                "invalid value '0' for '--sensor-timeout <SENSOR_TIMEOUT>': must be in (0, 1000000]"
+            ),
+            "{m}"
+        );
+        let m = refused(&["--out", "o", "--ros-args", "-p", "sensor_timeout:=-1"]);
+        assert!(m.contains("invalid value '-1'"), "a ROS value too: {m}");
+        let m = refused(&["--out", "o", "--seed", "18446744073709551615"]);
+        assert!(m.contains("must be in 0..=9223372036854775807"), "{m}");
+        let a = parse_args(&["--out", "o", "--ros-args", "-p", "seed:=3"]).unwrap();
+        let p = &a.dds.parameters;
+        assert_eq!(p.node(), "ctl");
+        assert_eq!(p.value("seed"), Some(&params::Value::Integer(3)));
+        assert_eq!(p.value("out"), Some(&params::Value::String("o".into())));
+        assert_eq!(p.value("sensor_timeout"), Some(&params::Value::Double(2.0)));
+        assert_eq!(p.value("topics"), Some(&params::Value::NotSet));
+        assert_eq!(p.value("secret"), None, "hidden: no parameter");
     }
 
     #[derive(Serialize)]

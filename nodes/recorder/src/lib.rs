@@ -27,14 +27,14 @@ use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use anyhow::{Context as _, anyhow};
-use clap::{ArgAction, CommandFactory, Parser};
+use clap::{ArgAction, Parser};
 use futures::StreamExt;
 use ros2_client::qos::History;
 use ros2_client::{MessageInfo, MessageTypeName, Name, Subscription};
 use tokio::sync::mpsc as tmpsc;
 
 use kohonav_node::beacons::SeenSamples;
-use kohonav_node::params::{COUNT, SECS, U32};
+use kohonav_node::params::SECS;
 use kohonav_node::shell::secs;
 use kohonav_node::shutdown::Shutdown;
 use kohonav_node::{DdsArgs, DdsConfig, Parameters, RosNode, Warnings};
@@ -63,6 +63,8 @@ pub struct Config {
     /// ... and in bytes.
     pub queue_bytes: usize,
     pub bag: BagOptions,
+    /// The options as ROS parameters (see [`Config::parameters`]).
+    pub parameters: Parameters,
 }
 
 /// The recorder's command line (`kohonav_recorder recover` is parsed apart, in main.rs).
@@ -87,13 +89,13 @@ pub struct Args {
     pub stop_on_halt: bool,
     /// After a halting beacon, stop once no message has arrived for this many seconds (at
     /// most 10 s after the beacon).
-    #[arg(long, default_value_t = 0.5, value_name = "SECONDS")]
+    #[arg(long, default_value_t = 0.5, value_name = "SECONDS", add = SECS)]
     pub halt_drain: f64,
     /// Target uncompressed size of an MCAP chunk (a crash loses at most the open chunk).
     #[arg(long, default_value_t = 1 << 20, value_name = "BYTES")]
     pub chunk_size: u64,
     /// Close and flush the open chunk after this long.
-    #[arg(long, default_value_t = 1.0, value_name = "SECONDS")]
+    #[arg(long, default_value_t = 1.0, value_name = "SECONDS", add = SECS)]
     pub flush_interval: f64,
     /// zstd level of the chunks (0: zstd's default).
     #[arg(long, default_value_t = 0)]
@@ -115,15 +117,6 @@ impl kohonav_node::shell::NodeArgs for Args {
 impl Config {
     /// The configuration the command line gives (its defaults are clap's).
     pub fn from_args(args: Args) -> anyhow::Result<Config> {
-        for (name, v) in [
-            ("chunk-size", args.chunk_size),
-            ("queue-messages", args.queue_messages as u64),
-            ("queue-mib", args.queue_mib as u64),
-        ] {
-            if !COUNT.contains(v) {
-                anyhow::bail!("--{name} is too large");
-            }
-        }
         Ok(Config {
             dds: args.dds.resolve()?,
             out: args.out,
@@ -138,6 +131,7 @@ impl Config {
                 flush_interval: secs("flush-interval", args.flush_interval)?,
                 ..BagOptions::default()
             },
+            parameters: args.dds.parameters,
         })
     }
 }
@@ -145,21 +139,7 @@ impl Config {
 impl Config {
     /// Every option as a read-only ROS parameter (`topics` not set: every topic).
     pub fn parameters(&self) -> Parameters {
-        Parameters::new("recorder", Args::command())
-            .dds(&self.dds)
-            .path("out", Some(&self.out))
-            .strings("topics", self.topics.clone())
-            .boolean("stop_on_halt", self.stop_on_halt)
-            .double("halt_drain", self.halt_drain.as_secs_f64(), SECS)
-            .int("chunk_size", self.bag.chunk_size, COUNT)
-            .double(
-                "flush_interval",
-                self.bag.flush_interval.as_secs_f64(),
-                SECS,
-            )
-            .int("zstd_level", u64::from(self.bag.compression_level), U32)
-            .int("queue_messages", self.queue_messages as u64, COUNT)
-            .int("queue_mib", (self.queue_bytes >> 20) as u64, COUNT)
+        self.parameters.clone().dds(&self.dds)
     }
 }
 
@@ -931,10 +911,14 @@ impl Receiver {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use kohonav_node::params::Value;
 
     fn config(args: &[&str]) -> anyhow::Result<Config> {
         let argv = ["kohonav_recorder", "--out", "bag"].into_iter();
-        Config::from_args(Args::try_parse_from(argv.chain(args.iter().copied()))?)
+        let argv = argv.chain(args.iter().copied());
+        Config::from_args(kohonav_node::shell::try_parse_from::<Args>(
+            "recorder", argv,
+        )?)
     }
 
     #[test]
@@ -955,33 +939,49 @@ mod tests {
     #[test]
     fn every_option_is_a_described_parameter() {
         let p = config(&["--domain", "0"]).unwrap().parameters();
-        assert_eq!(p.mismatches(), Vec::<String>::new());
         p.check_documented().unwrap();
-        assert_eq!(
-            p.value("queue_mib"),
-            Some(&ros2_client::ParameterValue::Integer(256))
-        );
-        assert_eq!(
-            p.value("out"),
-            Some(&ros2_client::ParameterValue::String("bag".into()))
-        );
+        assert!(p.declared().all(|d| !d.description.is_empty()));
+        assert_eq!(p.value("queue_mib"), Some(&Value::Integer(256)));
+        assert_eq!(p.value("out"), Some(&Value::from("bag")));
+        assert_eq!(p.value("topics"), Some(&Value::NotSet));
+        assert_eq!(p.value("stop_on_halt"), Some(&Value::Bool(true)));
+        let p = config(&[
+            "--topics",
+            "/robot/pose",
+            "/world/map",
+            "--stop-on-halt",
+            "false",
+        ])
+        .unwrap()
+        .parameters();
         assert_eq!(
             p.value("topics"),
-            Some(&ros2_client::ParameterValue::NotSet)
+            Some(&Value::StringArray(vec![
+                "/robot/pose".into(),
+                "/world/map".into()
+            ]))
         );
+        assert_eq!(p.value("stop_on_halt"), Some(&Value::Bool(false)));
     }
 
     #[test]
     fn bad_options_are_refused() {
         let e = config(&["--halt-drain=-1"]).unwrap_err().to_string();
         assert!(
-            e.starts_with("--halt-drain must be a number of seconds"),
+            e.contains("invalid value '-1' for '--halt-drain <SECONDS>': must be in [0, 1000000]"),
             "{e}"
         );
         let e = config(&["--flush-interval", "nan"])
             .unwrap_err()
             .to_string();
-        assert!(e.starts_with("--flush-interval must be"), "{e}");
+        assert!(
+            e.contains("invalid value 'nan' for '--flush-interval"),
+            "{e}"
+        );
+        let e = config(&["--queue-mib", "9223372036854775808"])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("must be in 0..=9223372036854775807"), "{e}");
         let c = config(&["--topics", "/robot/nowhere"]).unwrap();
         let e = select_topics(&c.topics).unwrap_err().to_string();
         assert!(e.contains("unknown topic \"/robot/nowhere\""), "{e}");

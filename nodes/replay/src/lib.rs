@@ -26,6 +26,7 @@ use kohonav_msgs::visualization_msgs::MarkerArray;
 use kohonav_msgs::{Beacon, Move, Outcome, RosMessage, SensorReading, decode};
 use kohonav_node::driver::{StepDriver, StepDue};
 use kohonav_node::params::{FloatRange, IntRange, POSITIVE_SECS, SECS};
+
 use kohonav_node::shell::{self, secs};
 use kohonav_node::topics::{self, TopicSpec};
 use kohonav_node::{
@@ -58,7 +59,8 @@ pub struct Args {
         long,
         default_value_t = 1.0,
         conflicts_with = "fast",
-        allow_negative_numbers = true
+        allow_negative_numbers = true,
+        add = RATE
     )]
     pub rate: f64,
     /// As fast as possible.
@@ -75,7 +77,8 @@ pub struct Args {
         long,
         value_name = "SECS",
         default_value_t = 0.0,
-        allow_negative_numbers = true
+        allow_negative_numbers = true,
+        add = SECS
     )]
     pub start_offset: f64,
     /// Feed a live controller and compare its moves with the recorded ones.
@@ -85,18 +88,18 @@ pub struct Args {
     #[arg(long, requires = "compare")]
     pub lockstep: bool,
     /// With --lockstep: give up on a step's move after SECS (counted as missing).
-    #[arg(long, value_name = "SECS", default_value_t = 5.0)]
+    #[arg(long, value_name = "SECS", default_value_t = 5.0, add = POSITIVE_SECS)]
     pub move_timeout: f64,
     /// Before publishing, wait until every replayed topic has at least N matched
     /// subscribers (default: wait until each has one, or 0.3 s after the first match, at
     /// most 1.5 s).
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", add = IntRange::new(1, i64::MAX))]
     pub wait_for_subscribers: Option<usize>,
     /// With --wait-for-subscribers: give up after SECS (an error, exit status 1).
-    #[arg(long, value_name = "SECS", default_value_t = 30.0)]
+    #[arg(long, value_name = "SECS", default_value_t = 30.0, add = SECS)]
     pub wait_timeout: f64,
     /// Wait SECS more after the subscribers' wait before the first message.
-    #[arg(long, value_name = "SECS", default_value_t = 0.0)]
+    #[arg(long, value_name = "SECS", default_value_t = 0.0, add = SECS)]
     pub start_delay: f64,
     /// Also write the summary as JSON to this file.
     #[arg(long, value_name = "FILE")]
@@ -135,25 +138,17 @@ pub struct Config {
     pub wait_timeout: Duration,
     pub start_delay: Duration,
     pub summary: Option<PathBuf>,
+    /// The options as ROS parameters (see [`Config::parameters`]).
+    pub parameters: Parameters,
 }
 
 impl Config {
     /// The configuration the command line gives (its defaults are clap's), every option
     /// checked before any DDS traffic.
     pub fn from_args(args: Args) -> anyhow::Result<Config> {
-        let rate = if args.fast {
-            None
-        } else {
-            if !RATE.contains(args.rate) {
-                bail!("--rate must be a positive number, got {}", args.rate);
-            }
-            Some(args.rate)
-        };
+        let rate = (!args.fast).then_some(args.rate);
         let start_offset = secs("start-offset", args.start_offset)?;
         let move_timeout = secs("move-timeout", args.move_timeout)?;
-        if !POSITIVE_SECS.contains(args.move_timeout) {
-            bail!("--move-timeout must be positive, got {}", args.move_timeout);
-        }
         for t in &args.topics {
             if spec_of(t).is_none() {
                 bail!(
@@ -168,7 +163,6 @@ impl Config {
         let wait_timeout = secs("wait-timeout", args.wait_timeout)?;
         let wait = match args.wait_for_subscribers {
             None => ReaderWait::FirstMatches,
-            Some(0) => bail!("--wait-for-subscribers must be at least 1"),
             Some(n) => ReaderWait::AtLeast {
                 n,
                 timeout: wait_timeout,
@@ -188,6 +182,7 @@ impl Config {
             wait_timeout,
             start_delay: secs("start-delay", args.start_delay)?,
             summary: args.summary,
+            parameters: args.dds.parameters,
         })
     }
 }
@@ -196,36 +191,10 @@ impl Config {
     /// Every option as a read-only ROS parameter (`rate` not set with `--fast`, `topics` not
     /// set: every topic).
     pub fn parameters(&self) -> Parameters {
-        use clap::CommandFactory;
-        Parameters::new("replay", Args::command())
-            .path("bag", Some(&self.bag_path))
+        self.parameters
+            .clone()
             .dds(&self.dds)
-            .double("rate", self.rate, RATE)
-            .boolean("fast", self.rate.is_none())
-            .strings(
-                "topics",
-                (!self.topics.is_empty()).then(|| self.topics.clone()),
-            )
-            .boolean("loop", self.repeat)
-            .double("start_offset", self.start_offset.as_secs_f64(), SECS)
-            .boolean("compare", self.compare)
-            .boolean("lockstep", self.lockstep)
-            .double(
-                "move_timeout",
-                self.move_timeout.as_secs_f64(),
-                POSITIVE_SECS,
-            )
-            .int(
-                "wait_for_subscribers",
-                match self.wait {
-                    ReaderWait::AtLeast { n, .. } => Some(n as u64),
-                    ReaderWait::FirstMatches => None,
-                },
-                IntRange::new(1, i64::MAX),
-            )
-            .double("wait_timeout", self.wait_timeout.as_secs_f64(), SECS)
-            .double("start_delay", self.start_delay.as_secs_f64(), SECS)
-            .path("summary", self.summary.as_deref())
+            .derived("rate", self.rate)
     }
 }
 
@@ -1093,32 +1062,49 @@ mod tests {
 
     #[test]
     fn every_option_is_a_described_parameter() {
-        use clap::Parser;
-        let parameters = |args: &[&str]| {
+        use kohonav_node::params::{Range, Value};
+        let parse = |args: &[&str]| {
             let argv = [BINARY, "BAG", "--domain", "0"].iter().chain(args);
-            Config::from_args(Args::try_parse_from(argv).unwrap())
+            shell::try_parse_from::<Args>(topics::NODE_REPLAY, argv)
+        };
+        let parameters = |args: &[&str]| {
+            Config::from_args(parse(args).unwrap())
                 .unwrap()
                 .parameters()
         };
         let p = parameters(&[]);
-        assert_eq!(p.mismatches(), Vec::<String>::new());
         p.check_documented().unwrap();
+        assert!(p.declared().all(|d| !d.description.is_empty()));
         assert_eq!(
-            p.descriptor("rate").unwrap().additional_constraints,
-            "in (0, 1.7976931348623157e308]: more than 0"
+            p.declaration("rate").unwrap().range,
+            Some(Range::Float(RATE))
         );
-        let p = parameters(&["--fast", "--topics", "/robot/pose"]);
-        assert_eq!(p.value("rate"), Some(&ros2_client::ParameterValue::NotSet));
-        assert_eq!(
-            p.value("fast"),
-            Some(&ros2_client::ParameterValue::Boolean(true))
-        );
+        assert_eq!(p.value("bag"), Some(&Value::from("BAG")));
+        let p = parameters(&["--fast", "--topics", "/robot/pose", "--loop"]);
+        assert_eq!(p.value("rate"), Some(&Value::NotSet));
+        assert_eq!(p.value("fast"), Some(&Value::Bool(true)));
+        assert_eq!(p.value("loop"), Some(&Value::Bool(true)));
         assert_eq!(
             p.value("topics"),
-            Some(&ros2_client::ParameterValue::StringArray(vec![
-                "/robot/pose".into()
-            ]))
+            Some(&Value::StringArray(vec!["/robot/pose".into()]))
         );
+        for (args, needle) in [
+            (
+                &["--rate", "-2"][..],
+                "invalid value '-2' for '--rate <RATE>': must be in (0, 1.7976931348623157e308]",
+            ),
+            (
+                &["--move-timeout", "0"][..],
+                "for '--move-timeout <SECS>': must be in (0, 1000000]",
+            ),
+            (
+                &["--wait-for-subscribers", "0"][..],
+                "must be in 1..=9223372036854775807",
+            ),
+        ] {
+            let e = parse(args).unwrap_err().to_string();
+            assert!(e.contains(needle), "{args:?}: {e}");
+        }
     }
 
     #[test]

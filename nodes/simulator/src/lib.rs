@@ -18,14 +18,13 @@ use std::pin::pin;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
-use clap::CommandFactory;
 use clap::Parser;
 use futures::StreamExt;
 use kohonav_msgs::builtin_interfaces::Time;
 use kohonav_msgs::{Move as MoveMsg, SensorReading};
 use kohonav_node::beacons::BeaconReaders;
 use kohonav_node::convert::{map_msg, outcome_msg, pose_msg, reading_msg, targets_msg};
-use kohonav_node::params::{COUNT, FloatRange, IntRange, SECS, U32};
+use kohonav_node::params::{FloatRange, IntRange, SECS};
 pub use kohonav_node::shell::StopReason;
 use kohonav_node::shell::{self, secs};
 use kohonav_node::shutdown::Shutdown;
@@ -48,10 +47,8 @@ const NODE: &str = "simulator";
 pub const RATE: FloatRange = FloatRange::above(0.0, 100_000.0);
 /// `--max-steps`.
 pub const MAX_STEPS: IntRange = IntRange::new(1, i64::MAX);
-/// `--size`: sim_world's bounds on a side.
-pub const SIZE: IntRange = IntRange::new(sim_world::MIN_SIDE as i64, sim_world::MAX_SIDE as i64);
-/// `--targets` (also fewer than the grid's cells, which sim_world checks).
-pub const TARGETS: IntRange = IntRange::new(1, u32::MAX as i64);
+/// `--rays-rate`: 0 (every step) or a rate up to the simulator's own limit.
+pub const RAYS_RATE: FloatRange = FloatRange::closed(0.0, 100_000.0);
 
 /// The binary's name: the start of its log and error lines.
 pub const BINARY: &str = "kohonav_simulator";
@@ -73,10 +70,10 @@ pub struct Args {
     #[arg(long, conflicts_with = "rate")]
     pub lockstep: bool,
     /// Real time instead: start a step every 1/HZ seconds.
-    #[arg(long, value_name = "HZ")]
+    #[arg(long, value_name = "HZ", add = RATE)]
     pub rate: Option<f64>,
     /// Stop after this many steps.
-    #[arg(long)]
+    #[arg(long, add = MAX_STEPS)]
     pub max_steps: Option<u64>,
     #[command(flatten)]
     pub world: WorldArgs,
@@ -92,18 +89,18 @@ pub struct Args {
     #[arg(long, value_name = "N", default_value_t = 0)]
     pub progress_every: u64,
     /// A progress line every SECS seconds (0: none).
-    #[arg(long, value_name = "SECS", default_value_t = 1.0)]
+    #[arg(long, value_name = "SECS", default_value_t = 1.0, add = SECS)]
     pub progress_interval: f64,
     /// Lockstep: publish the current step again after SECS without its move.
-    #[arg(long, value_name = "SECS", default_value_t = 0.2)]
+    #[arg(long, value_name = "SECS", default_value_t = 0.2, add = SECS)]
     pub resend_after: f64,
     /// Publish the viewer markers (/robot/sensor_rays) at most HZ times a second of wall
     /// time (0: every step). A viewer needs no more, and at lockstep speed every step's
     /// markers cost the simulator about 150 MiB of DDS history.
-    #[arg(long, value_name = "HZ", default_value_t = 30.0)]
+    #[arg(long, value_name = "HZ", default_value_t = 30.0, add = RAYS_RATE)]
     pub rays_rate: f64,
     /// After the last capture, wait up to SECS for the MISSION_COMPLETE beacon.
-    #[arg(long, value_name = "SECS", default_value_t = 5.0)]
+    #[arg(long, value_name = "SECS", default_value_t = 5.0, add = SECS)]
     pub finish_timeout: f64,
     /// Before the first step, wait (up to 10 s) until every step topic has N matched
     /// subscribers, e.g. 2 for a controller and a recorder (0: do not wait).
@@ -148,6 +145,8 @@ pub struct Config {
     pub rays_every: Duration,
     /// `--rays-rate` as given.
     pub rays_rate: f64,
+    /// The options as ROS parameters (see [`Config::parameters`]).
+    pub parameters: Parameters,
 }
 
 impl Config {
@@ -173,27 +172,13 @@ impl Config {
             wait_for_subscribers: args.wait_for_subscribers,
             rays_every: rays_every(args.rays_rate)?,
             rays_rate: args.rays_rate,
+            parameters: args.dds.parameters,
         })
     }
 
     /// Checks everything and draws the world, before any DDS traffic.
     pub fn validate(&self) -> anyhow::Result<World> {
         self.dds.validate()?;
-        shell::check_seed(self.seed)?;
-        if let Clock::RealTime { rate_hz } = self.clock
-            && !RATE.contains(rate_hz)
-        {
-            bail!("--rate must be in {RATE} Hz, got {rate_hz}");
-        }
-        if self.max_steps == Some(0) {
-            bail!("--max-steps must be at least 1");
-        }
-        if self.max_steps.is_some_and(|m| !MAX_STEPS.contains(m)) {
-            bail!("--max-steps is too large");
-        }
-        if !COUNT.contains(self.progress_every) {
-            bail!("--progress-every is too large");
-        }
         if let Some(p) = &self.summary {
             fsutil::check_writable_location(p).context("--summary")?;
         }
@@ -216,42 +201,23 @@ impl Config {
         }
     }
 
-    /// Every option as a read-only ROS parameter, with the values the run uses (`lockstep`
-    /// true unless `--rate`; the world's, where an option was not given).
+    /// Every option as a read-only ROS parameter, with the values the run uses: `lockstep`
+    /// true unless `--rate`, the noise in its written form, the world's where an option was
+    /// not given.
     pub fn parameters(&self) -> Parameters {
         let w = &self.world;
-        let rate = match self.clock {
-            Clock::Lockstep => None,
-            Clock::RealTime { rate_hz } => Some(rate_hz),
-        };
-        Parameters::new(NODE, Args::command())
+        self.parameters
+            .clone()
             .dds(&self.dds)
-            .int("seed", self.seed, COUNT)
-            .boolean("lockstep", self.clock == Clock::Lockstep)
-            .double("rate", rate, RATE)
-            .int("max_steps", self.max_steps, MAX_STEPS)
-            .int("walls", u64::from(w.walls.count), U32)
-            .int("wall_min", u64::from(w.walls.min_len), U32)
-            .int("wall_max", u64::from(w.walls.max_len), U32)
-            .int("size", u64::from(w.width), SIZE)
-            .int("targets", u64::from(w.targets), TARGETS)
-            .string("sensor_noise", self.sensor_noise.to_string())
-            .path("summary", self.summary.as_deref())
-            .int("progress_every", self.progress_every, COUNT)
-            .double(
-                "progress_interval",
-                self.progress_interval.as_secs_f64(),
-                SECS,
-            )
-            .double("resend_after", self.resend_after.as_secs_f64(), SECS)
-            .double("finish_timeout", self.finish_timeout.as_secs_f64(), SECS)
-            .int("wait_for_subscribers", self.wait_for_subscribers, COUNT)
-            .double("rays_rate", self.rays_rate, RAYS_RATE)
+            .derived("lockstep", self.clock == Clock::Lockstep)
+            .derived("sensor_noise", self.sensor_noise.to_string())
+            .derived("walls", w.walls.count)
+            .derived("wall_min", w.walls.min_len)
+            .derived("wall_max", w.walls.max_len)
+            .derived("size", w.width)
+            .derived("targets", w.targets)
     }
 }
-
-/// `--rays-rate`: 0 (every step) or a rate up to the simulator's own limit.
-pub const RAYS_RATE: FloatRange = FloatRange::closed(0.0, 100_000.0);
 
 fn rays_every(hz: f64) -> anyhow::Result<Duration> {
     if !RAYS_RATE.contains(hz) {
@@ -710,37 +676,46 @@ impl Progress {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use kohonav_node::params::{Range, Value};
     use sim_world::{Move, Outcome};
 
     /// The configuration of the command line `kohonav_simulator --domain 0 ARGS..`.
     pub(crate) fn config(args: &[&str]) -> Config {
+        Config::from_args(parse(args).unwrap()).unwrap()
+    }
+
+    /// The command line as the node parses it (`--ros-args` and the range checks included).
+    fn parse(args: &[&str]) -> Result<Args, shell::ParseError> {
         let argv = [BINARY, "--domain", "0"]
             .into_iter()
             .chain(args.iter().copied());
-        Config::from_args(Args::try_parse_from(argv).unwrap()).unwrap()
+        shell::try_parse_from::<Args>(NODE, argv)
     }
 
     #[test]
     fn every_option_is_a_described_parameter() {
         let p = config(&[]).parameters();
-        assert_eq!(p.mismatches(), Vec::<String>::new());
         p.check_documented().unwrap();
+        assert!(p.declared().all(|d| !d.description.is_empty()));
+        assert_eq!(p.value("lockstep"), Some(&Value::Bool(true)));
+        assert_eq!(p.value("rate"), Some(&Value::NotSet));
+        assert_eq!(p.value("walls"), Some(&Value::Integer(9)), "the world's");
+        let p = config(&["--rate", "4", "--size", "30", "--sensor-noise", "miss=0.1"]).parameters();
+        assert_eq!(p.value("rate"), Some(&Value::Double(4.0)));
+        assert_eq!(p.value("lockstep"), Some(&Value::Bool(false)));
+        assert_eq!(p.value("size"), Some(&Value::Integer(30)));
         assert_eq!(
-            p.value("lockstep"),
-            Some(&ros2_client::ParameterValue::Boolean(true))
-        );
-        assert_eq!(p.value("rate"), Some(&ros2_client::ParameterValue::NotSet));
-        let p = config(&["--rate", "4", "--size", "30"]).parameters();
-        assert_eq!(
-            p.value("rate"),
-            Some(&ros2_client::ParameterValue::Double(4.0))
+            p.value("sensor_noise"),
+            Some(&Value::from("sigma=0,miss=0.1,swap=0"))
         );
         assert_eq!(
-            p.value("size"),
-            Some(&ros2_client::ParameterValue::Integer(30))
+            p.declaration("rate").unwrap().range,
+            Some(Range::Float(RATE))
         );
-        let r = &p.descriptor("rate").unwrap().floating_point_range[0];
-        assert_eq!((r.from_value, r.to_value), (0.0f64.next_up(), 100_000.0));
+        assert_eq!(
+            p.declaration("size").unwrap().range,
+            Some(Range::Int(kohonav_protocol::SIZE))
+        );
     }
 
     /// A lockstep core on `config`'s world, and a way to play a move in it.
@@ -770,18 +745,30 @@ mod tests {
         assert_eq!(ok.resend_after, Duration::from_millis(200));
         assert_eq!(ok.finish_timeout, Duration::from_secs(5));
         assert!(ok.validate().is_ok());
-        let mut c = ok.clone();
-        c.clock = Clock::RealTime { rate_hz: 0.0 };
-        assert!(c.validate().is_err());
-        let mut c = ok.clone();
-        c.clock = Clock::RealTime { rate_hz: f64::NAN };
-        assert!(c.validate().is_err());
-        let mut c = ok.clone();
-        c.max_steps = Some(0);
-        assert!(c.validate().is_err());
-        let mut c = ok.clone();
-        c.seed = u64::MAX;
-        assert!(c.validate().is_err());
+        // Out of their ranges: usage errors, before the Config.
+        for (args, needle) in [
+            (
+                &["--rate", "0"][..],
+                "for '--rate <HZ>': must be in (0, 100000]",
+            ),
+            (&["--rate", "NaN"][..], "invalid value 'NaN'"),
+            (
+                &["--max-steps", "0"][..],
+                "must be in 1..=9223372036854775807",
+            ),
+            (
+                &["--seed", "18446744073709551615"][..],
+                "for '--seed <SEED>'",
+            ),
+            (
+                &["--size", "2"][..],
+                "for '--size <SIZE>': must be in 3..=4096",
+            ),
+            (&["--rays-rate", "-1"][..], "must be in [0, 100000]"),
+        ] {
+            let e = parse(args).unwrap_err().to_string();
+            assert!(e.contains(needle), "{args:?}: {e}");
+        }
         let mut c = ok.clone();
         WorldArgs {
             walls: Some(2000),
