@@ -22,7 +22,7 @@ import sys
 
 
 def strip_comments(text):
-    """Drops `//` comments that are not doc comments (`///`, `//!`) and `/* */` blocks."""
+    """Drops `//` comments that are not doc comments (`///`, `//!`)."""
     out = []
     for line in text.split("\n"):
         m = re.search(r"//", line)
@@ -32,7 +32,8 @@ def strip_comments(text):
             if line[:i].count('"') % 2 == 0:
                 line = line[:i]
         out.append(line)
-    return re.sub(r"/\*.*?\*/", "", "\n".join(out), flags=re.S)
+    # Block comments are left: `/**` in doc text (a parameter file's `/**` key) is no comment.
+    return "\n".join(out)
 
 
 def strip_cfg_test(text):
@@ -208,9 +209,10 @@ def cycles(edges):
     return out
 
 
-def one_cycle(edges, comp):
-    """A shortest cycle through the first module of `comp`, as `a -> b -> a`."""
-    start = comp[0]
+def one_cycle(edges, comp, start=None):
+    """A shortest cycle through `start` (default: the first module of `comp`), as
+    `a -> b -> a`."""
+    start = start or comp[0]
     prev, queue = {start: None}, [start]
     while queue:
         v = queue.pop(0)
@@ -251,8 +253,15 @@ def main(argv):
                     print(f"  {short(mod)} -> {', '.join(short(d) for d in deps) or '-'}")
             for comp in cycles(edges):
                 found = True
-                print(f"{name}: CYCLE {one_cycle(edges, comp).replace('crate::', '')}"
-                      f"  (modules: {', '.join(c.removeprefix('crate::') for c in comp)})")
+                print(f"{name}: CYCLE among {', '.join(c.removeprefix('crate::') for c in comp)}:")
+                # The shortest cycle through each of its modules, each cycle once.
+                seen = set()
+                for start in comp:
+                    cyc = one_cycle(edges, comp, start)
+                    key = frozenset(cyc.split(" -> "))
+                    if key not in seen:
+                        seen.add(key)
+                        print(f"  {cyc.replace('crate::', '')}")
     return 1 if found else 0
 
 

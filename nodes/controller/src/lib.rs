@@ -202,9 +202,8 @@ impl Config {
     /// Every option as a read-only ROS parameter, with the values the run uses: `policy` and
     /// `reading` are a resumed state's, if any.
     pub fn parameters(&self, policy: &str, reading: &str) -> Parameters {
-        self.parameters
-            .clone()
-            .dds(&self.dds)
+        self.dds
+            .parameters(self.parameters.clone())
             .derived("policy", policy)
             .derived("reading", reading)
     }

@@ -1,6 +1,5 @@
-//! The DDS side of a node: participant, domain id, namespace, node + spinner, teardown.
+//! The DDS side of a node: participant, node + spinner, teardown.
 
-use std::fmt;
 use std::time::Duration;
 
 use crate::discovery::Discovery;
@@ -12,202 +11,14 @@ use ros2_client::{
 };
 use rustdds::TopicDescription;
 
+use crate::names::{MAX_DOMAIN, NameError, Namespace};
+use crate::options::DdsConfig;
 use crate::param_services;
-use crate::params::{self, Parameters};
+use crate::params::Parameters;
 use crate::qos_watch::{Kind, QosWatch};
-use crate::ros_args::{self, Remap, RosSettings};
+use crate::ros_args::{self, Remap};
 use crate::rosout::Rosout;
 use crate::security::{self, SecureEnclave};
-
-/// Highest ROS 2 domain id (the DDS port formula leaves 0..=232 on Linux).
-pub const MAX_DOMAIN: u16 = 232;
-
-/// A domain id from text: an integer in `0..=232`.
-pub fn parse_domain(s: &str) -> Result<u16> {
-    s.trim()
-        .parse::<u16>()
-        .ok()
-        .filter(|d| params::DOMAIN.contains(u64::from(*d)))
-        .ok_or_else(|| Error::InvalidDomain(s.to_string()))
-}
-
-/// The domain id when no `--domain` is given: `ROS_DOMAIN_ID` if set (it must be valid), else 0.
-pub fn default_domain() -> Result<u16> {
-    match std::env::var("ROS_DOMAIN_ID") {
-        Ok(v) if v.trim().is_empty() => Ok(0),
-        Ok(v) => parse_domain(&v).map_err(|_| Error::InvalidDomainEnv(v)),
-        Err(_) => Ok(0),
-    }
-}
-
-/// The optional namespace every node and topic name sits under, normalised to `""` (none) or
-/// `/a` / `/a/b`.
-#[derive(Debug, Clone, Default, PartialEq, Eq, Hash)]
-pub struct Namespace(String);
-
-impl Namespace {
-    /// No namespace: `/robot/sensors/left` stays `/robot/sensors/left`.
-    pub fn root() -> Namespace {
-        Namespace(String::new())
-    }
-
-    /// `robot1`, `/robot1` or `/fleet/robot1`; `""` and `"/"` mean none. Each token is a ROS
-    /// name token: a letter or `_` first, then letters, digits and `_`, no `__`.
-    pub fn parse(s: &str) -> Result<Namespace> {
-        let bad = |why| {
-            Err(Error::InvalidNamespace {
-                ns: s.to_string(),
-                why,
-            })
-        };
-        let trimmed = s.strip_prefix('/').unwrap_or(s);
-        if trimmed.is_empty() {
-            return Ok(Namespace::root());
-        }
-        if trimmed.ends_with('/') {
-            return bad("it must not end with '/'");
-        }
-        for token in trimmed.split('/') {
-            let mut chars = token.chars();
-            match chars.next() {
-                None => return bad("it must not contain '//'"),
-                Some(c) if c.is_ascii_alphabetic() || c == '_' => {}
-                Some(_) => return bad("each part must start with a letter or '_'"),
-            }
-            if !chars.all(|c| c.is_ascii_alphanumeric() || c == '_') {
-                return bad("only letters, digits, '_' and '/' are allowed");
-            }
-            if token.contains("__") {
-                return bad("ROS names must not contain '__'");
-            }
-        }
-        Ok(Namespace(format!("/{trimmed}")))
-    }
-
-    pub fn is_root(&self) -> bool {
-        self.0.is_empty()
-    }
-
-    /// `""` or `/a/b`.
-    pub fn as_str(&self) -> &str {
-        &self.0
-    }
-
-    /// A protocol topic (e.g. [`crate::topics::SENSOR_LEFT`]) under this namespace.
-    pub fn topic(&self, path: &str) -> String {
-        debug_assert!(path.starts_with('/'));
-        format!("{}{path}", self.0)
-    }
-
-    /// The namespace as ros2-client's `NodeName` wants it (`/` for none).
-    pub fn node_namespace(&self) -> &str {
-        if self.0.is_empty() { "/" } else { &self.0 }
-    }
-}
-
-impl fmt::Display for Namespace {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.node_namespace())
-    }
-}
-
-/// The DDS options every kohonav node takes (flatten into a clap parser).
-#[derive(Debug, Clone, Default, clap::Args)]
-pub struct DdsArgs {
-    /// ROS domain id, 0..=232 [default: $ROS_DOMAIN_ID, else 0].
-    #[arg(long, value_name = "ID", add = params::DOMAIN, value_parser = |s: &str| parse_domain(s).map_err(|e| e.to_string()))]
-    pub domain: Option<u16>,
-    /// Namespace for every node and topic name, e.g. `robot1` (topics become
-    /// /robot1/robot/...) [default: none].
-    #[arg(long, value_name = "NS", value_parser = |s: &str| Namespace::parse(s).map_err(|e| e.to_string()))]
-    pub namespace: Option<Namespace>,
-    /// Open DDS to every network interface. Without it the node uses 127.0.0.1 only and talks
-    /// to processes on this machine alone.
-    #[arg(long)]
-    pub network: bool,
-    /// What `--ros-args` set (node name, `__ns`, remaps, enclave, log level); filled by
-    /// [`crate::shell::parse`].
-    #[arg(skip)]
-    pub ros: RosSettings,
-    /// The node's options as ROS parameters, with the values parsed; filled by
-    /// [`crate::shell::parse`].
-    #[arg(skip)]
-    pub parameters: Parameters,
-}
-
-impl DdsArgs {
-    /// The options with the defaults filled in (reads `ROS_DOMAIN_ID`; checks
-    /// `ROS_AUTOMATIC_DISCOVERY_RANGE` and `ROS_STATIC_PEERS`, and SUBNET or SYSTEM_DEFAULT
-    /// open the network as `--network` does, see [`crate::discovery`]). A `-r __ns:=` of
-    /// `--ros-args` wins over `--namespace`.
-    pub fn resolve(&self) -> Result<DdsConfig> {
-        let discovery = Discovery::from_env()?;
-        Ok(DdsConfig {
-            domain: match self.domain {
-                Some(d) => d,
-                None => default_domain()?,
-            },
-            namespace: self
-                .ros
-                .namespace
-                .clone()
-                .or_else(|| self.namespace.clone())
-                .unwrap_or_default(),
-            open_network: self.network || discovery.range.opens_network(),
-            node_name: self.ros.node_name.clone(),
-            remaps: self.ros.remaps.clone(),
-            enclave: self.ros.enclave.clone(),
-        })
-    }
-}
-
-/// Where a node lives on DDS.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct DdsConfig {
-    pub domain: u16,
-    pub namespace: Namespace,
-    /// Every interface instead of loopback only.
-    pub open_network: bool,
-    /// The node's name from `-r __node:=` (else the node's own).
-    pub node_name: Option<String>,
-    /// The topic remaps of `--ros-args` (`-r from:=to`), in order.
-    pub remaps: Vec<Remap>,
-    /// `--enclave`: the DDS Security enclave when `ROS_SECURITY_ENABLE=true` (see
-    /// [`security::resolve`]; `ROS_SECURITY_ENCLAVE_OVERRIDE` wins over it).
-    pub enclave: Option<String>,
-}
-
-impl DdsConfig {
-    /// Loopback only, no namespace.
-    pub fn local(domain: u16) -> DdsConfig {
-        DdsConfig {
-            domain,
-            namespace: Namespace::root(),
-            open_network: false,
-            node_name: None,
-            remaps: Vec::new(),
-            enclave: None,
-        }
-    }
-
-    /// The node's name: `-r __node:=` if given, else `base_name`.
-    pub fn node_name<'a>(&'a self, base_name: &'a str) -> &'a str {
-        self.node_name.as_deref().unwrap_or(base_name)
-    }
-
-    /// The DDS topic name of protocol topic `path` for node `node` (its final name): under
-    /// the namespace, then remapped (see [`ros_args::resolve_topic`]).
-    pub fn topic_name(&self, node: &str, path: &str) -> String {
-        ros_args::resolve_topic(&self.remaps, &self.namespace, node, path)
-    }
-
-    pub fn validate(&self) -> Result<()> {
-        if self.domain > MAX_DOMAIN {
-            return Err(Error::InvalidDomain(self.domain.to_string()));
-        }
-        Ok(())
-    }
-}
 
 /// A ros2-client context on `domain`. By default (`open_network == false`) the participant
 /// uses 127.0.0.1 only: multicast and the unicast locators it announces are on loopback, so
@@ -227,7 +38,7 @@ pub fn secured_context(
     enclave: Option<&SecureEnclave>,
 ) -> Result<Context> {
     if domain > MAX_DOMAIN {
-        return Err(Error::InvalidDomain(domain.to_string()));
+        return Err(NameError::InvalidDomain(domain.to_string()).into());
     }
     let mut builder = Discovery::from_env()?.builder(domain, open_network);
     if let Some(enclave) = enclave {
@@ -424,44 +235,5 @@ impl RosNode {
             Err(_) => log::warn!("{name}: spinner did not stop within {timeout:?}"),
         }
         drop(ctx);
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn domains() {
-        assert_eq!(parse_domain("0").unwrap(), 0);
-        assert_eq!(parse_domain(" 232 ").unwrap(), 232);
-        for bad in ["233", "-1", "x", "", "70000"] {
-            assert!(parse_domain(bad).is_err(), "{bad}");
-        }
-    }
-
-    #[test]
-    fn namespaces() {
-        assert!(Namespace::parse("").unwrap().is_root());
-        assert!(Namespace::parse("/").unwrap().is_root());
-        let ns = Namespace::parse("robot1").unwrap();
-        assert_eq!(ns, Namespace::parse("/robot1").unwrap());
-        assert_eq!(
-            ns.topic(crate::topics::SENSOR_LEFT),
-            "/robot1/robot/sensors/left"
-        );
-        assert_eq!(ns.node_namespace(), "/robot1");
-        assert_eq!(
-            Namespace::root().topic(crate::topics::MAP),
-            crate::topics::MAP
-        );
-        assert_eq!(Namespace::root().node_namespace(), "/");
-        assert_eq!(
-            Namespace::parse("fleet/r_2").unwrap().as_str(),
-            "/fleet/r_2"
-        );
-        for bad in ["a//b", "a/", "1a", "a-b", "a__b", "a b", "/a/"] {
-            assert!(Namespace::parse(bad).is_err(), "{bad}");
-        }
     }
 }

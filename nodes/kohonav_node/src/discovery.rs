@@ -1,5 +1,5 @@
 //! ROS 2's discovery environment, read as rcl (Kilted) reads it: `ROS_AUTOMATIC_DISCOVERY_RANGE`
-//! and `ROS_STATIC_PEERS` (`ROS_DOMAIN_ID` is [`crate::dds::default_domain`]), applied to the
+//! and `ROS_STATIC_PEERS` (`ROS_DOMAIN_ID` is [`crate::names::default_domain`]), applied to the
 //! rustdds participant.
 //!
 //! | `ROS_AUTOMATIC_DISCOVERY_RANGE` | rcl + rmw (Fast DDS, Cyclone DDS) | a kohonav participant (rustdds 0.15.1) |

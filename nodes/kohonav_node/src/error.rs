@@ -3,16 +3,11 @@ use thiserror::Error;
 /// What can go wrong in the shared node code.
 #[derive(Debug, Error)]
 pub enum Error {
-    #[error("invalid ROS domain id {0:?}: it must be an integer in 0..=232")]
-    InvalidDomain(String),
-    #[error(
-        "ROS_DOMAIN_ID={0:?} is not a valid ROS domain id (an integer in 0..=232); fix it or pass --domain"
-    )]
-    InvalidDomainEnv(String),
+    /// A domain id or namespace that is not valid.
+    #[error(transparent)]
+    Names(#[from] crate::names::NameError),
     #[error(transparent)]
     Discovery(#[from] crate::discovery::DiscoveryError),
-    #[error("invalid namespace {ns:?}: {why}")]
-    InvalidNamespace { ns: String, why: &'static str },
     #[error("invalid ROS name {name:?}: {reason}")]
     Name { name: String, reason: String },
     #[error("DDS security: {0}")]

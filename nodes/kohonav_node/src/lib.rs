@@ -1,8 +1,10 @@
 //! What the kohonav ROS 2 nodes share (docs/protocol.md is the contract):
 //!
-//! * [`dds`]: the DDS context (loopback-only unless `--network`), the domain id and namespace
-//!   options ([`DdsArgs`] → [`DdsConfig`]), a node with its spinner ([`RosNode`]) and its clean
-//!   teardown, typed publishers and subscriptions for [`kohonav_msgs::RosMessage`] types.
+//! * [`dds`]: the DDS context (loopback-only unless `--network`), a node with its spinner
+//!   ([`RosNode`]) and its clean teardown, typed publishers and subscriptions for
+//!   [`kohonav_msgs::RosMessage`] types.
+//! * [`options`]: the DDS options every node takes ([`DdsArgs`] → [`DdsConfig`]), and
+//!   [`names`]: the domain id and the [`Namespace`]; both pure.
 //! * [`discovery`]: `ROS_AUTOMATIC_DISCOVERY_RANGE` and `ROS_STATIC_PEERS`, as rcl reads them.
 //! * [`topics`]: the protocol's topic table (from [`kohonav_protocol`]).
 //! * [`qos`]: the two QoS profiles (step topics, latched topics) as DDS profiles.
@@ -35,6 +37,8 @@ pub mod driver;
 mod error;
 pub mod fsutil;
 pub mod logging;
+pub mod names;
+pub mod options;
 pub mod param_services;
 pub mod params;
 pub mod qos;
@@ -51,10 +55,10 @@ mod warnings;
 
 pub use kohonav_protocol::convert;
 
-pub use dds::{
-    DdsArgs, DdsConfig, Namespace, RosNode, loopback_context, parse_domain, secured_context,
-};
+pub use dds::{RosNode, loopback_context, secured_context};
 pub use error::{Error, Result};
+pub use names::{Namespace, parse_domain};
+pub use options::{DdsArgs, DdsConfig};
 pub use params::Parameters;
 pub use renewing::RenewingPublisher;
 pub use warnings::{WarnTotals, Warnings};

@@ -4,8 +4,8 @@
 //! [`crate::params`]).
 //!
 //! ros2-client's own parameter services describe every parameter as "(description missing,
-//! not implemented)" and writable, so the nodes turn them off and [`RosNode`](crate::RosNode)
-//! serves these instead.
+//! not implemented)" and writable, so the nodes turn them off and `RosNode` (module `dds`) serves
+//! these instead.
 
 use futures::StreamExt;
 use ros2_client::parameters::raw;

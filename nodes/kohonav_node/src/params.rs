@@ -1,4 +1,4 @@
-//! A node's options as ROS parameters: the model, without DDS ([`crate::param_services`]
+//! A node's options as ROS parameters: the model, without DDS (module `param_services`
 //! serves it as the six rcl_interfaces services).
 //!
 //! Every option of a node's command line is a parameter of the same name (`--stuck-steps` is
@@ -24,11 +24,7 @@ use clap::{Arg, ArgAction, ArgMatches, Command};
 
 pub use kohonav_protocol::ranges::{COUNT, FloatRange, IntRange, POSITIVE_SECS, SECS, U32};
 
-use crate::DdsConfig;
-use crate::dds::MAX_DOMAIN;
-
-/// A ROS domain id (see [`crate::parse_domain`]).
-pub const DOMAIN: IntRange = IntRange::new(0, MAX_DOMAIN as i64);
+pub use crate::names::DOMAIN;
 
 /// The parameter every ROS 2 node has; the kohonav nodes run on the system clock.
 pub const USE_SIM_TIME: &str = "use_sim_time";
@@ -318,8 +314,8 @@ struct Entry {
     value: Value,
 }
 
-/// A node's declared parameters with their values, given to
-/// [`RosNode::new`](crate::RosNode::new), which serves them.
+/// A node's declared parameters with their values, given to `RosNode::new` (module `dds`),
+/// which serves them.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Parameters {
     node: String,
@@ -372,19 +368,6 @@ impl Parameters {
             .unwrap_or_else(|| panic!("{name} is not a parameter of the {}", self.node));
         entry.value = value.into();
         self
-    }
-
-    /// The DDS options every node takes ([`crate::DdsArgs`]) as the node resolved them: the
-    /// domain (`ROS_DOMAIN_ID` without `--domain`), the namespace (`-r __ns:=` wins; none:
-    /// not set), `network` (also opened by `ROS_AUTOMATIC_DISCOVERY_RANGE`).
-    pub fn dds(self, config: &DdsConfig) -> Parameters {
-        let ns = &config.namespace;
-        self.derived("domain", config.domain)
-            .derived(
-                "namespace",
-                (!ns.is_root()).then(|| ns.as_str().to_string()),
-            )
-            .derived("network", config.open_network)
     }
 
     /// The node's name, as the refusals name it.

@@ -34,7 +34,7 @@ pub const fn latched() -> QosProfile {
         .history(History::KeepLast { depth: 1 })
 }
 
-/// The second reader of every beacon listener ([`crate::beacons::BeaconReaders`]): reliable,
+/// The second reader of every beacon listener (`beacons::BeaconReaders`, which uses this module): reliable,
 /// volatile, keep last 10, the default of rclpy and of `ros2 topic pub`. It matches any
 /// reliable beacon writer, so the operator's first command (`ros2 topic pub --once
 /// /robot/beacon kohonav_msgs/msg/Beacon "{reason: 3}"`) halts the robot; the

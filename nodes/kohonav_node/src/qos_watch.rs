@@ -10,7 +10,7 @@
 //! the node's own endpoints, with rustdds' own compatibility rule.
 //!
 //! A peer is reported when no endpoint of the node on its topic can match it: a volatile
-//! beacon writer matches the volatile one of the two beacon readers ([`crate::beacons`]), so
+//! beacon writer matches the volatile one of the two beacon readers (module `beacons`), so
 //! the transient-local one failing is no news. Each (topic, peer) is reported once.
 
 use std::collections::HashSet;

@@ -1,6 +1,6 @@
 //! `--ros-args` as rcl reads them, pure (no DDS, no clap): the split of a command line into
 //! the node's own arguments and ROS arguments, the ROS arguments themselves, parameter files,
-//! and the name resolution the node needs from them. [`crate::shell::parse`] puts it to work;
+//! and the name resolution the node needs from them. The shell's `parse` puts it to work;
 //! docs/protocol.md ("Node options and `--ros-args`") is the user's side.
 //!
 //! Forms (between `--ros-args` and a lone `--` or the end; several sections allowed):
@@ -24,7 +24,7 @@ use log::LevelFilter;
 use serde_yaml_ng::Value;
 use thiserror::Error;
 
-use crate::dds::Namespace;
+use crate::names::Namespace;
 
 /// What is wrong with the ROS arguments.
 #[derive(Debug, Error)]
@@ -250,8 +250,8 @@ impl Remap {
     }
 }
 
-/// What a node keeps of its ROS arguments once [`crate::shell::parse`] has turned the
-/// parameters into its options: [`crate::DdsArgs::ros`] carries it to [`crate::DdsConfig`].
+/// What a node keeps of its ROS arguments once the shell's `parse` has turned the parameters
+/// into its options: `DdsArgs::ros` carries it to `DdsConfig` (module `options`).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct RosSettings {
     /// `-r __node:=` (for this node), if given.

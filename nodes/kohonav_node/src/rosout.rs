@@ -2,7 +2,7 @@
 //! publishes a node's log lines (rqt_console, Foxglove's log panel and
 //! `ros2 topic echo /rosout` read it).
 //!
-//! The logger ([`crate::logging`]) hands each record of kohonav's own targets to
+//! The logger (module `logging`) hands each record of kohonav's own targets to
 //! [`forward`], which never blocks: it puts the message into a bounded channel (a full channel
 //! drops and counts the line) that a task drains into the publisher. rustdds' and
 //! ros2-client's records are not forwarded: they log from inside the DDS stack, and a
@@ -10,7 +10,7 @@
 //! [`Rosout::start`], after [`Rosout::stop`]) go to stderr only.
 //!
 //! ros2-client's own rosout writer (`NodeOptions::enable_rosout`) keeps only the last line
-//! (keep last 1) where rcl keeps 1000, so [`crate::RosNode`] turns it off and uses this one.
+//! (keep last 1) where rcl keeps 1000, so `RosNode` turns it off and uses this one.
 
 use std::sync::RwLock;
 use std::sync::atomic::{AtomicU64, Ordering::Relaxed};

@@ -139,7 +139,7 @@ impl Config {
 impl Config {
     /// Every option as a read-only ROS parameter (`topics` not set: every topic).
     pub fn parameters(&self) -> Parameters {
-        self.parameters.clone().dds(&self.dds)
+        self.dds.parameters(self.parameters.clone())
     }
 }
 

@@ -191,9 +191,8 @@ impl Config {
     /// Every option as a read-only ROS parameter (`rate` not set with `--fast`, `topics` not
     /// set: every topic).
     pub fn parameters(&self) -> Parameters {
-        self.parameters
-            .clone()
-            .dds(&self.dds)
+        self.dds
+            .parameters(self.parameters.clone())
             .derived("rate", self.rate)
     }
 }

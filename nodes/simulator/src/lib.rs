@@ -206,9 +206,8 @@ impl Config {
     /// not given.
     pub fn parameters(&self) -> Parameters {
         let w = &self.world;
-        self.parameters
-            .clone()
-            .dds(&self.dds)
+        self.dds
+            .parameters(self.parameters.clone())
             .derived("lockstep", self.clock == Clock::Lockstep)
             .derived("sensor_noise", self.sensor_noise.to_string())
             .derived("walls", w.walls.count)
