@@ -8,6 +8,7 @@
 //! * [`exit`]: the one error line and exit status of every kohonav binary.
 //! * [`graph`]: the node graph as data (`protocol/graph.json`): nodes and their parameters,
 //!   topics, the domain bound and the RTPS ports, for scripts, Python peers and the launcher.
+//! * [`ranges`]: the ranges of the nodes' numeric options (their ROS parameters' ranges).
 //! * `WorldArgs` (feature `clap`): the world's command-line flags.
 //!
 //! The steps-per-target tally is [`sim_world::StepsPerTarget`] (the learners count with it
@@ -17,10 +18,11 @@ pub mod beacon;
 pub mod convert;
 pub mod exit;
 pub mod graph;
+pub mod ranges;
 pub mod topics;
 #[cfg(feature = "clap")]
 mod world_args;
 
 pub use sim_world::StepsPerTarget;
 #[cfg(feature = "clap")]
-pub use world_args::WorldArgs;
+pub use world_args::{SIZE, TARGETS, WorldArgs};
