@@ -33,7 +33,11 @@ fn keystore_with_the_four_enclaves() {
         assert!(dir.join(f).is_file(), "{f}");
     }
 
-    for node in ["simulator", "controller", "recorder", "replay"] {
+    for node in kohonav_protocol::graph::graph()
+        .nodes
+        .iter()
+        .map(|n| n.name.as_str())
+    {
         let enclave = format!("/kohonav/{node}");
         let out = kohonav(&["security", "create-enclave", ks, &enclave]);
         assert!(out.status.success(), "{node}: {}", stderr(&out));

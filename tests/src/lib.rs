@@ -50,6 +50,25 @@ pub fn train_plan(domain: u16, run_dir: &Path, nodes: &[&str], args: &[(&str, &s
         .unwrap_or_else(|e| panic!("launch/train.launch.yaml: {e}"))
 }
 
+/// The nodes of `launch/train.launch.yaml`, in the file's order: the stack the tests start
+/// (the one list of them; a test that needs all of them iterates over this).
+pub fn stack_nodes() -> Vec<String> {
+    let args =
+        [("domain", "0"), ("run_dir", "/nonexistent")].map(|(k, v)| (k.to_string(), v.to_string()));
+    LaunchFile::read(&train_launch_file())
+        .and_then(|f| f.plan(&args))
+        .unwrap_or_else(|e| panic!("launch/train.launch.yaml: {e}"))
+        .nodes
+        .into_iter()
+        .map(|n| n.name)
+        .collect()
+}
+
+/// [`stack_nodes`] as `&str`s, for [`Plan::only`].
+pub fn stack_node_refs(names: &[String]) -> Vec<&str> {
+    names.iter().map(String::as_str).collect()
+}
+
 /// A release binary of the workspace (`launch_scripts/test.sh` builds them all before the tests).
 pub fn bin(name: &str) -> PathBuf {
     let path = bin_dir().join(name);

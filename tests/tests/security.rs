@@ -57,7 +57,7 @@ impl Keystore {
     /// recorder.
     fn for_stack(dir: &Path) -> Keystore {
         let ks = Keystore::empty(dir);
-        for node in ["simulator", "controller", "recorder"] {
+        for node in kohonav_tests::stack_nodes() {
             ks.enclave(&format!("/kohonav/{node}"), &[]);
         }
         ks
@@ -291,7 +291,7 @@ fn secured_lockstep_run_moves_as_the_experiment_and_is_recorded() {
     let ks = Keystore::for_stack(&st.dir.join("keystore"));
     launch_training(&mut st, Some(&ks));
     let (sim, ctl) = finish_training(&mut st, &expected);
-    for node in ["simulator", "controller", "recorder"] {
+    for node in &kohonav_tests::stack_nodes() {
         assert_secured(&st, node, &format!("/kohonav/{node}"));
     }
     let bag = Bag::open(&st.dir.join("bag")).unwrap_or_else(|e| panic!("the bag: {e}"));
