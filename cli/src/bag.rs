@@ -181,17 +181,18 @@ pub fn info_text(info: &BagInfo) -> String {
 #[derive(Debug, Clone)]
 pub struct RecordedStep {
     pub step: u64,
-    pub readings: [sim_world::Reading; 3],
+    pub readings: sim_world::Readings,
     pub recorded_move: Option<sim_world::Move>,
     pub outcome: Option<sim_world::Outcome>,
 }
 
-/// The steps of a bag that have all three readings, in step order, converted as the nodes
+/// The steps of a bag that have every sensor's reading, in step order, converted as the nodes
 /// convert them ([`kohonav_protocol::convert`]); messages that do not decode or break their
 /// contract are counted in the second value and left out.
 pub fn recorded_steps(bag: &Bag) -> anyhow::Result<(Vec<RecordedStep>, usize)> {
     let mut undecodable = 0;
-    let mut readings: BTreeMap<u64, [Option<sim_world::Reading>; 3]> = BTreeMap::new();
+    let mut readings: BTreeMap<u64, [Option<sim_world::Reading>; sim_world::SENSOR_COUNT]> =
+        BTreeMap::new();
     for (k, topic) in topics::SENSORS.iter().enumerate() {
         for r in bag.on(topic.path) {
             let msg = decode::<SensorReading>(&r.data).ok();
@@ -225,14 +226,18 @@ pub fn recorded_steps(bag: &Bag) -> anyhow::Result<(Vec<RecordedStep>, usize)> {
         .collect();
     let steps: Vec<RecordedStep> = readings
         .into_iter()
-        .filter_map(|(step, r)| match r {
-            [Some(a), Some(b), Some(c)] => Some(RecordedStep {
+        .filter_map(|(step, r)| {
+            // A complete step: every sensor's reading.
+            let readings = r
+                .iter()
+                .all(Option::is_some)
+                .then(|| r.map(Option::unwrap))?;
+            Some(RecordedStep {
                 step,
-                readings: [a, b, c],
+                readings,
                 recorded_move: moves.get(&step).copied(),
                 outcome: outcomes.get(&step).copied(),
-            }),
-            _ => None,
+            })
         })
         .collect();
     if steps.is_empty() {

@@ -502,10 +502,13 @@ impl Steps {
         shutdown: &mut Shutdown,
         sensor_timeout: Duration,
     ) -> StopReason {
-        let [s0, s1, s2] = &subs.sensors;
-        let mut left = pin!(s0.async_stream());
-        let mut ahead = pin!(s1.async_stream());
-        let mut right = pin!(s2.async_stream());
+        // Every sensor's readings as one stream of (sensor index, reading).
+        let mut readings = futures::stream::select_all(
+            subs.sensors
+                .iter()
+                .enumerate()
+                .map(|(i, s)| Box::pin(s.async_stream().map(move |r| (i, r)))),
+        );
         let mut outcomes = pin!(subs.outcome.async_stream());
         let mut beacon_in = pin!(subs.beacon.stream());
         let tick =
@@ -521,9 +524,7 @@ impl Steps {
                 }
                 Some(r) = beacon_in.next() => Event::Beacon(r),
                 Some(r) = outcomes.next() => Event::Outcome(r),
-                Some(r) = left.next() => Event::Reading(0, r),
-                Some(r) = ahead.next() => Event::Reading(1, r),
-                Some(r) = right.next() => Event::Reading(2, r),
+                Some((i, r)) = readings.next() => Event::Reading(i, r),
                 _ = house.tick() => Event::Tick,
             };
             if let Some(stop) = self.on_event(event, sensor_timeout).await {
