@@ -64,11 +64,6 @@ pub fn stack_nodes() -> Vec<String> {
         .collect()
 }
 
-/// [`stack_nodes`] as `&str`s, for [`Plan::only`].
-pub fn stack_node_refs(names: &[String]) -> Vec<&str> {
-    names.iter().map(String::as_str).collect()
-}
-
 /// A release binary of the workspace (`launch_scripts/test.sh` builds them all before the tests).
 pub fn bin(name: &str) -> PathBuf {
     let path = bin_dir().join(name);
