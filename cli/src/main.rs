@@ -139,7 +139,10 @@ fn restore_sigpipe() {
 
 fn main() -> std::process::ExitCode {
     restore_sigpipe();
-    kohonav_protocol::exit::status(run(Cli::parse()))
+    match run(Cli::parse()) {
+        Err(e) if cmd::launch::is_usage_error(&e) => kohonav_protocol::exit::bad_arguments(e),
+        result => kohonav_protocol::exit::status(result),
+    }
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {

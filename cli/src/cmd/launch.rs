@@ -31,7 +31,8 @@ pub struct LaunchArgs {
 }
 
 /// `kohonav launch`: exit status 0 when every node exited cleanly, 1 when one failed (or had
-/// to be killed), 130 after Ctrl-C.
+/// to be killed), 130 after Ctrl-C; 2 for a `param:` the node does not declare
+/// ([`is_usage_error`]), before anything starts.
 pub fn launch(a: LaunchArgs) -> anyhow::Result<()> {
     use kohonav::launch::{Launch, LaunchFile, Options, catch_interrupts, parse_override};
     if !(a.linger.is_finite() && a.linger >= 0.0) {
@@ -81,4 +82,11 @@ pub fn launch(a: LaunchArgs) -> anyhow::Result<()> {
         std::process::exit(1);
     }
     Ok(())
+}
+
+/// A launch file mistake reported as a usage error, exit status 2 (a `param:` name the node
+/// does not declare); any other error of the launcher is exit status 1.
+pub fn is_usage_error(e: &anyhow::Error) -> bool {
+    e.downcast_ref::<kohonav::launch::Error>()
+        .is_some_and(kohonav::launch::Error::is_usage)
 }

@@ -15,7 +15,10 @@
 //! `-r __ns:=/NS`, each `param:` entry `{name: max_steps, value: 500}` is `-p max_steps:=500`
 //! (a YAML boolean `-p name:=true|false`), each `remap:` entry `{from, to}` is `-r from:=to`.
 //! A parameter whose value is empty after substitution is left out, so the node keeps its own
-//! default. Flags a caller adds ([`NodePlan::args`]) come before `--ros-args`.
+//! default. Flags a caller adds ([`NodePlan::args`]) come before `--ros-args`. Each `param:`
+//! name of a kohonav node must be one it declares (`kohonav_protocol::graph`, generated from the
+//! nodes' options), checked when the plan is made, before anything starts; an `exec` that is not
+//! a kohonav node (a user's driver) is not checked.
 //!
 //! The rules of a run ([`Launch`]): the nodes start in the file's order. The launch ends when a
 //! node marked `on_exit: shutdown` exits (as in ROS launch), when any node fails (exits non-zero
@@ -53,6 +56,13 @@ pub enum Error {
     MissingArg(String),
     #[error("'{0}' is not NAME:=VALUE")]
     BadOverride(String),
+    #[error("node {node}: {exec} has no parameter '{param}' (its parameters: {known})")]
+    UnknownParam {
+        node: String,
+        exec: String,
+        param: String,
+        known: String,
+    },
     #[error("no node named '{name}' in the launch file (it has: {known})")]
     UnknownNode { name: String, known: String },
     #[error("node {node}: {path} is missing (cargo build --release -p {pkg})")]
@@ -72,6 +82,13 @@ pub enum Error {
         what: String,
         source: std::io::Error,
     },
+}
+
+impl Error {
+    /// A mistake in what the user wrote that the launcher reports as a usage error (exit 2).
+    pub fn is_usage(&self) -> bool {
+        matches!(self, Error::UnknownParam { .. })
+    }
 }
 
 pub type Result<T> = std::result::Result<T, Error>;
@@ -263,6 +280,35 @@ mod tests {
             .check_executables(Path::new("/nonexistent"))
             .unwrap_err();
         assert!(e.to_string().contains("/nonexistent/e is missing"), "{e}");
+    }
+
+    #[test]
+    fn a_param_a_kohonav_node_does_not_declare_is_refused_naming_it() {
+        let bad = TRAIN.replace(
+            "{name: stuck_steps, value: $(var stuck_steps)}",
+            "{name: no_such_param, value: 1}",
+        );
+        assert_ne!(bad, TRAIN);
+        let e = LaunchFile::parse(&bad)
+            .unwrap()
+            .plan(&over(&[("domain", "1"), ("run_dir", "r")]))
+            .unwrap_err();
+        assert!(e.is_usage(), "{e}");
+        let text = e.to_string();
+        assert!(
+            text.starts_with(
+                "node controller: kohonav_controller has no parameter 'no_such_param' (its parameters: "
+            ),
+            "{text}"
+        );
+        for declared in ["seed", "policy", "stuck_steps", "use_sim_time"] {
+            assert!(text.contains(declared), "lists {declared}: {text}");
+        }
+        // Not a kohonav node: a user's driver takes whatever parameters it likes.
+        let driver = "launch:\n  - node: {pkg: p, exec: my_driver, name: d, \
+                      param: [{name: anything, value: 1}]}\n";
+        let plan = LaunchFile::parse(driver).unwrap().plan(&[]).unwrap();
+        assert_eq!(plan.node("d").unwrap().argv()[3..], ["-p", "anything:=1"]);
     }
 
     /// A directory of shell scripts standing in for nodes.

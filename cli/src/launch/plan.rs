@@ -47,7 +47,9 @@ impl LaunchFile {
                 Action::Node(n) => nodes.push(NodePlan::resolve(n, &vars, &env)?),
             }
         }
-        Ok(Plan { nodes })
+        let plan = Plan { nodes };
+        plan.check_params()?;
+        Ok(plan)
     }
 }
 
@@ -197,6 +199,25 @@ pub struct Plan {
 }
 
 impl Plan {
+    /// Every parameter of a kohonav node is one it declares (protocol/graph.json); an
+    /// executable that is not a kohonav node is not checked.
+    fn check_params(&self) -> Result<()> {
+        for n in &self.nodes {
+            let Some(decl) = kohonav_protocol::graph::node_by_executable(&n.exec) else {
+                continue;
+            };
+            if let Some((param, _)) = n.params.iter().find(|(p, _)| !decl.declares(p)) {
+                return Err(Error::UnknownParam {
+                    node: n.name.clone(),
+                    exec: n.exec.clone(),
+                    param: param.clone(),
+                    known: decl.parameter_names(),
+                });
+            }
+        }
+        Ok(())
+    }
+
     fn known(&self) -> String {
         let names: Vec<&str> = self.nodes.iter().map(|n| n.name.as_str()).collect();
         names.join(", ")
