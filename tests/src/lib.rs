@@ -1,7 +1,8 @@
 //! Helpers for the system tests: where the built binaries and the ROS 2 venv are, processes
-//! that are killed when a test ends (`kohonav_supervisor`'s, as `kohonav launch` runs them), the node stack of `launch/train.launch.yaml` (started
-//! through the `kohonav launch` library, node by node, so a test can still kill or restart one),
-//! and the network-safety check every DDS test makes first.
+//! that are killed when a test ends (`kohonav_supervisor`'s children, as `kohonav launch` runs
+//! them), the node stack of `launch/train.launch.yaml` (started through the `kohonav launch`
+//! library, node by node, so a test can still kill or restart one), and the network-safety
+//! check every DDS test makes first.
 //!
 //! The tests run inside `launch_scripts/netns.sh` (the README's test command does that), so
 //! every DDS participant they start sees only loopback. Each test uses its own ROS domain id so
