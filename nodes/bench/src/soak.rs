@@ -418,13 +418,7 @@ struct Loss {
 
 fn recorder_loss(bag: &Path, steps: u64) -> Result<Loss> {
     let (counts, distinct) = count_bag(bag)?;
-    let topics = [
-        topics::SENSORS[0].path,
-        topics::SENSORS[1].path,
-        topics::SENSORS[2].path,
-        topics::OUTCOME.path,
-        topics::CMD_MOVE.path,
-    ];
+    let topics = crate::dds::recorder::loss_topics();
     let mut per_topic = BTreeMap::new();
     let (mut expected, mut recorded) = (0u64, 0u64);
     for t in topics {

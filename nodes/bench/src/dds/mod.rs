@@ -8,7 +8,7 @@
 mod bench;
 mod floor;
 mod lockstep;
-mod recorder;
+pub(crate) mod recorder;
 mod secure;
 
 use std::collections::{BTreeMap, BTreeSet};

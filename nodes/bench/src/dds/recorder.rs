@@ -61,16 +61,18 @@ pub(super) fn count_bag(dir: &Path) -> Result<Value> {
 /// outcomes of steps 0..S-1, and the controller's moves 0..S-1 (lockstep re-sends publish a
 /// step again; those repeats are not counted). Loss = the steps of those ranges missing from
 /// the bag.
+/// The topics whose steps a lockstep run publishes once each: the sensors, the outcome and the
+/// moves (the ones the recorder's loss is counted on).
+pub(crate) fn loss_topics() -> Vec<&'static str> {
+    let mut out: Vec<&'static str> = topics::SENSORS.iter().map(|t| t.path).collect();
+    out.extend([topics::OUTCOME.path, topics::CMD_MOVE.path]);
+    out
+}
+
 pub(super) fn recorder_loss(run: &Value) -> Value {
     let rec = &run["recorded"];
     let steps = run["summary"]["steps"].as_u64().unwrap_or(0);
-    let topics = [
-        topics::SENSORS[0].path,
-        topics::SENSORS[1].path,
-        topics::SENSORS[2].path,
-        topics::OUTCOME.path,
-        topics::CMD_MOVE.path,
-    ];
+    let topics = loss_topics();
     let mut expected = 0u64;
     let mut got = 0u64;
     let mut per = Vec::new();
