@@ -356,17 +356,14 @@ impl Parameters {
     }
 
     /// Sets the value of option `name` to what the node derived (a resumed state's policy,
-    /// the world's size where `--size` is not given, ...).
-    ///
-    /// # Panics
-    /// If `name` is not a parameter: the names are the options' own, a typo is a bug (the
-    /// nodes' unit tests build every node's parameters).
+    /// the world's size where `--size` is not given, ...). A name that is not a parameter is
+    /// left alone: parameters not built from a command line (`Default`, a node's `Args`
+    /// parsed by clap alone) have none. (The nodes' unit tests check every value they derive,
+    /// in their documented tables or by name, so a misspelt name fails there.)
     pub fn derived(mut self, name: &str, value: impl Into<Value>) -> Parameters {
-        let entry = self
-            .entries
-            .get_mut(name)
-            .unwrap_or_else(|| panic!("{name} is not a parameter of the {}", self.node));
-        entry.value = value.into();
+        if let Some(entry) = self.entries.get_mut(name) {
+            entry.value = value.into();
+        }
         self
     }
 
@@ -614,6 +611,11 @@ mod tests {
         let p = p.derived("lockstep", false).derived("rate", None::<f64>);
         assert_eq!(p.value("lockstep"), Some(&Value::Bool(false)));
         assert_eq!(p.value("rate"), Some(&Value::NotSet));
+        assert_eq!(
+            p.clone().derived("nope", 1i64),
+            p,
+            "not a parameter: left alone"
+        );
     }
 
     #[test]
