@@ -74,7 +74,7 @@ impl WorldConfig {
         self.width as usize * self.height as usize
     }
 
-    /// Checks every field; called by [`crate::World::generate`] before any work.
+    /// Checks every field; called by `World::generate` before any work.
     pub fn validate(&self) -> Result<()> {
         let bad = |m: String| Err(Error::InvalidConfig(m));
         let side = MIN_SIDE..=MAX_SIDE;

@@ -14,7 +14,7 @@
 //!    object is reported. The result is always a reading a noise-free sensor could give.
 //!
 //! The noise changes only what the robot is told; collisions and captures are decided by the
-//! true world ([`crate::World::apply`]).
+//! true world (`World::apply`).
 
 use std::fmt;
 use std::str::FromStr;
