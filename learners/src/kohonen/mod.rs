@@ -33,10 +33,10 @@
 //! [`KohonenLearner::last_step_work`]).
 //!
 //! One concern a file: `readings.rs` the reading switches and presets, `params.rs` the
-//! constants, `topology.rs` the chain or grid and its neighbourhoods, `step.rs` one step
-//! (steps 2 and 4–7) and its outcome, `values.rs` the value updates (step 3 and the terminal
-//! credit), `kernels.rs` the scans over the whole network, `variants.rs` the further-work
-//! variants; this file the learner's state.
+//! constants, `presets.rs` what each preset sets, `topology.rs` the chain or grid and its
+//! neighbourhoods, `step.rs` one step (steps 2 and 4–7) and its outcome, `values.rs` the value
+//! updates (step 3 and the terminal credit), `kernels.rs` the scans over the whole network,
+//! `variants.rs` the further-work variants; this file the learner's state.
 //!
 //! [`Policy::act`]: crate::Policy::act
 //! [`Policy::outcome`]: crate::Policy::outcome
@@ -49,6 +49,7 @@ use crate::Result;
 
 mod kernels;
 mod params;
+mod presets;
 mod readings;
 mod step;
 mod topology;

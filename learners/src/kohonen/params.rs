@@ -1,9 +1,13 @@
 //! Every constant of the Kohonen learner in one struct, [`KohonenParams`], and its checks:
 //! the numbers the paper prints, the reading switches, the topology and the variants'
-//! switches. What each preset sets is in `readings.rs`.
+//! switches. What each preset sets is in `presets.rs`.
 
 use serde::{Deserialize, Serialize};
 
+use super::readings::{
+    spec_activity_rule, spec_conscience, spec_decay_clock, spec_mean_value, spec_rho,
+    spec_shift_timing,
+};
 use super::{
     ActivityRule, ConscienceTiming, DecayClock, DitherPenalty, Masking, MeanValue, ReadingPreset,
     RhoShape, ShiftTiming, Topology,
@@ -79,24 +83,6 @@ pub struct KohonenParams {
     pub masking: Masking,
 }
 
-pub(super) fn spec_rho() -> RhoShape {
-    RhoShape::OneMinusSquare
-}
-pub(super) fn spec_activity_rule() -> ActivityRule {
-    ActivityRule::AddCapped
-}
-pub(super) fn spec_shift_timing() -> ShiftTiming {
-    ShiftTiming::BeforeMove
-}
-pub(super) fn spec_mean_value() -> MeanValue {
-    MeanValue::StateValues
-}
-pub(super) fn spec_conscience() -> ConscienceTiming {
-    ConscienceTiming::OldFrequencies
-}
-pub(super) fn spec_decay_clock() -> DecayClock {
-    DecayClock::Steps
-}
 impl Default for KohonenParams {
     /// The default reading, [`ReadingPreset::Corrected`].
     fn default() -> Self {

@@ -1,15 +1,10 @@
 //! The readings of what the paper leaves garbled or unsaid (docs/algorithm.md, "Readings"):
-//! one switch per point, each a field of [`KohonenParams`], and the named presets that set
-//! them all at once (`--reading`). Each switch only names its choices (and, for the two
+//! one switch per point, each a field of `KohonenParams`, and the named presets that set
+//! them all at once (`--reading`; what each sets is in `presets.rs`). Each switch only names its choices (and, for the two
 //! formulas, computes them); the step acts on them.
 
 use serde::{Deserialize, Serialize};
 
-use super::params::{
-    spec_activity_rule, spec_conscience, spec_decay_clock, spec_mean_value, spec_rho,
-    spec_shift_timing,
-};
-use super::{KohonenParams, Masking, Topology};
 use crate::Result;
 
 /// Shape of the neighbourhood function `ρ(i, j, r)` for `d = |i − j| < ⌊r⌋`. The paper's formula
@@ -240,86 +235,21 @@ pub const SPEC_RADIUS_HALF_LIFE: f32 = 400.0;
 pub const CORRECTED_ALPHA_HALF_LIFE: f32 = 6400.0;
 pub const CORRECTED_RADIUS_HALF_LIFE: f32 = 50.0;
 
-impl KohonenParams {
-    /// The paper's constants under the readings of `preset`.
-    pub fn preset(preset: ReadingPreset) -> KohonenParams {
-        let spec = KohonenParams {
-            neurons: 256,
-            alpha_start: 1.0,
-            alpha_floor: 1.0 / 32.0,
-            alpha_half_life: SPEC_ALPHA_HALF_LIFE,
-            radius_start: 32.0,
-            radius_floor: 6.0,
-            radius_half_life: SPEC_RADIUS_HALF_LIFE,
-            activity_radius: 12.0,
-            activity_decay: 0.75,
-            conscience_beta: 1.0 / 1024.0,
-            conscience_gamma: 8.0,
-            move_offset: 0.03,
-            negative_decay_divisor: 30.0,
-            initial_ahead_value: 0.5,
-            rho_weight: spec_rho(),
-            rho_activity: spec_rho(),
-            activity_rule: spec_activity_rule(),
-            shift_timing: spec_shift_timing(),
-            mean_value: spec_mean_value(),
-            conscience: spec_conscience(),
-            decay_clock: spec_decay_clock(),
-            flush_weights: false,
-            topology: Topology::Chain,
-            dither: None,
-            masking: Masking::Imposed,
-        };
-        match preset {
-            ReadingPreset::Spec => spec,
-            // Chosen by `kohonav study readings` on seed 1, confirmed on seed 2
-            // (docs/algorithm.md, "Evidence").
-            ReadingPreset::Corrected => KohonenParams {
-                rho_weight: RhoShape::SquareOfOneMinus,
-                rho_activity: RhoShape::SquareOfOneMinus,
-                activity_rule: ActivityRule::Max,
-                shift_timing: ShiftTiming::AfterMove,
-                mean_value: MeanValue::AllValues,
-                alpha_half_life: CORRECTED_ALPHA_HALF_LIFE,
-                radius_half_life: CORRECTED_RADIUS_HALF_LIFE,
-                flush_weights: true,
-                ..spec
-            },
-        }
-    }
-
-    /// The preset whose readings and half-lives these are, if any, on whichever topology.
-    /// The variants' switches do not count: a variant runs under a reading like any learner.
-    pub fn preset_name(&self) -> Option<&'static str> {
-        let reading = KohonenParams {
-            dither: None,
-            masking: Masking::Imposed,
-            ..self.clone()
-        };
-        ReadingPreset::ALL
-            .into_iter()
-            .find(|&p| {
-                KohonenParams {
-                    topology: self.topology,
-                    ..KohonenParams::preset(p)
-                } == reading
-            })
-            .map(ReadingPreset::name)
-    }
-
-    /// The readings, one `name=value` each, for tables and logs.
-    pub fn readings(&self) -> String {
-        format!(
-            "rho_weight={} rho_activity={} activity_rule={} shift_timing={} mean_value={} conscience={} decay_clock={} alpha_half_life={} radius_half_life={}",
-            self.rho_weight.name(),
-            self.rho_activity.name(),
-            self.activity_rule.name(),
-            self.shift_timing.name(),
-            self.mean_value.name(),
-            self.conscience.name(),
-            self.decay_clock.name(),
-            self.alpha_half_life,
-            self.radius_half_life
-        )
-    }
+pub(super) fn spec_rho() -> RhoShape {
+    RhoShape::OneMinusSquare
+}
+pub(super) fn spec_activity_rule() -> ActivityRule {
+    ActivityRule::AddCapped
+}
+pub(super) fn spec_shift_timing() -> ShiftTiming {
+    ShiftTiming::BeforeMove
+}
+pub(super) fn spec_mean_value() -> MeanValue {
+    MeanValue::StateValues
+}
+pub(super) fn spec_conscience() -> ConscienceTiming {
+    ConscienceTiming::OldFrequencies
+}
+pub(super) fn spec_decay_clock() -> DecayClock {
+    DecayClock::Steps
 }

@@ -5,7 +5,7 @@
 use serde::{Deserialize, Serialize};
 use sim_world::{Kind, Move, Outcome, Readings, scale_reading};
 
-use super::{KohonenLearner, KohonenParams};
+use super::KohonenLearner;
 use crate::Result;
 use crate::error::check;
 
@@ -88,27 +88,6 @@ impl Masking {
             Masking::Learned { rate } => check("masking.rate", rate.into(), 0.0, 1.0),
             _ => Ok(()),
         }
-    }
-}
-
-impl KohonenParams {
-    /// The variants' switches, `name=value` each, or "" when none is on.
-    pub fn variants(&self) -> String {
-        let mut out = Vec::new();
-        if let Some(d) = self.dither {
-            out.push(format!(
-                "dither_strength={} dither_warmup_steps={}",
-                d.strength, d.warmup_steps
-            ));
-        }
-        match self.masking {
-            Masking::Imposed => {}
-            Masking::Unmasked => out.push(format!("masking={}", self.masking.name())),
-            Masking::Learned { rate } => {
-                out.push(format!("masking={} gate_rate={rate}", self.masking.name()))
-            }
-        }
-        out.join(" ")
     }
 }
 
