@@ -2,7 +2,7 @@
 # Every test of kohonav, as CI runs it (.ci/run calls exactly this), from a fresh machine:
 #  1. the pinned ROS 2 venv with kohonav_msgs built into it (rclpy peers, MCAP readers), and
 #     the system libraries the build links (OpenSSL, for DDS Security);
-#  2. formatting and lints;
+#  2. formatting, lints, and the module graph (no import cycle in any crate);
 #  3. a release build of every crate, target and test, and of the fuzz targets (needs crates.io);
 #  4. all tests, inside a network namespace with only loopback: every DDS participant a test
 #     starts can reach nothing but this machine.
@@ -19,6 +19,9 @@ launch_scripts/setup_system.sh
 
 step "cargo fmt --check"
 cargo fmt --all -- --check
+
+step "module graph: no import cycle in any crate (tools/modgraph.py)"
+python3 tools/modgraph.py --quiet
 
 step "cargo clippy -D warnings"
 cargo clippy --workspace --all-targets --release -- -D warnings
