@@ -30,5 +30,31 @@ cargo test --workspace --release --no-run
 step "fuzz targets build (fuzz/, plain build; the long runs are cargo fuzz run, see README)"
 cargo build --manifest-path fuzz/Cargo.toml --release --bins
 
+# -- vendored crates (vendor/PATCHES.md): set-up needs crates.io --------------------------
+step "vendored crates: pristine sources, dev-dependencies, unit test builds"
+launch_scripts/fetch_pristine.sh
+vendor_target="$PWD/target/vendor"
+# ros2-client's tests build against vendor/rustdds (patch 11 needs patch 2) in a copy that is
+# its own workspace, so the Cargo.lock that this changes is the copy's, not vendor/'s.
+ros2_copy="$vendor_target/ros2-client-src"
+rm -rf "$ros2_copy" && mkdir -p "$ros2_copy" && cp -a vendor/ros2-client/. "$ros2_copy/"
+printf '\n[workspace]\n' >>"$ros2_copy/Cargo.toml"
+ros2_patch=(--config "patch.crates-io.rustdds.path=\"$PWD/vendor/rustdds\"")
+cargo fetch --manifest-path vendor/rustdds/Cargo.toml
+cargo update --quiet --manifest-path "$ros2_copy/Cargo.toml" "${ros2_patch[@]}" -p rustdds
+cargo fetch --manifest-path "$ros2_copy/Cargo.toml" "${ros2_patch[@]}"
+rustdds_test=(cargo test --release --offline --manifest-path vendor/rustdds/Cargo.toml
+    --target-dir "$vendor_target" --features security --lib)
+ros2_test=(cargo test --release --offline --manifest-path "$ros2_copy/Cargo.toml"
+    "${ros2_patch[@]}" --target-dir "$vendor_target" --features kilted,security --lib)
+"${rustdds_test[@]}" --no-run
+"${ros2_test[@]}" --no-run
+
+step "vendored crates' unit tests (the patches' and rustdds's qos, sedp, discdb), in the namespace"
+launch_scripts/netns.sh "${rustdds_test[@]}" -- qos sedp discdb event_loops \
+    a_participant_does_not_match every_matched_remote an_encrypted_payload an_unregistered
+launch_scripts/netns.sh "${ros2_test[@]}"
+# -- end of vendored crates --------------------------------------------------------------
+
 step "cargo test (release), in a loopback-only network namespace"
 launch_scripts/netns.sh cargo test --workspace --release --offline --no-fail-fast
