@@ -11,7 +11,7 @@
 //! beacon, there is no "cleared" code). A stopped controller does not count its own stop as
 //! silence: it raises none.
 //!
-//! Without rustdds patches 6 and 7 (vendor/PATCHES.md) these runs stand still after SIGCONT:
+//! Without rustdds patches 3 and 4 (vendor/PATCHES.md) these runs stand still after SIGCONT:
 //! the stopped node's DDS threads end on EINTR, and after 60 s the peers never match again.
 //!
 //! The four runs go concurrently, on domains 190..=193 (the 60 s ones set the test's length).
@@ -162,7 +162,7 @@ fn stopped_run(who: &str, stop: Duration, domain: u16) -> String {
     );
     // A stopped controller is its beacon's writer: after a stop beyond its 50 s lease, Fast DDS
     // (the rclpy probe) dropped it and did not always match its writer again (once in CI the
-    // probe never saw MISSION_COMPLETE; rustdds peers, the recorder among them, did: patch 7
+    // probe never saw MISSION_COMPLETE; rustdds peers, the recorder among them, did: patch 4
     // is on rustdds's side only). There the bag alone speaks for the beacons.
     let fastdds_view = who != "controller" || stop < Duration::from_secs(50);
     if fastdds_view {
