@@ -304,8 +304,15 @@ fn topic_filter_offset_and_loop() {
 #[test]
 fn bad_replay_arguments_are_refused_before_dds() {
     for (args, needle) in [
-        (vec!["--rate", "0"], "--rate must be a positive number"),
-        (vec!["--rate", "-2"], "--rate must be a positive number"),
+        // The range is the option's (`add = ...` on its clap argument), checked by clap.
+        (
+            vec!["--rate", "0"],
+            "invalid value '0' for '--rate <RATE>': must be in (0, ",
+        ),
+        (
+            vec!["--rate", "-2"],
+            "invalid value '-2' for '--rate <RATE>': must be in (0, ",
+        ),
         (vec!["--topics", "/nope"], "is not a kohonav topic"),
         (vec!["--start-offset", "-1"], "--start-offset"),
         (vec!["--loop", "--compare"], "do not go together"),
