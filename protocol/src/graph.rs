@@ -113,9 +113,6 @@ pub struct Graph {
     pub topics: Vec<TopicDecl>,
 }
 
-/// Where the file is in the source tree.
-pub const GRAPH_JSON_PATH: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/graph.json");
-
 /// What the file says of itself.
 const GENERATED_BY: &str = "generated from the code by `KOHONAV_WRITE_DOCS=1 cargo test --release \
      -p kohonav_tests --test graph_data`: do not edit";
@@ -198,31 +195,8 @@ impl Graph {
     /// Checks that the source tree's `protocol/graph.json` and `launch_scripts/graph.env` are
     /// this graph's; with `KOHONAV_WRITE_DOCS=1` it writes them instead.
     pub fn check_files(&self) -> Result<(), String> {
-        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
-        let mut stale = Vec::new();
-        for (file, text) in [
-            ("protocol/graph.json", self.to_json()),
-            ("launch_scripts/graph.env", self.to_shell()),
-        ] {
-            let path = root.join(file);
-            if std::fs::read_to_string(&path).ok().as_deref() == Some(text.as_str()) {
-                continue;
-            }
-            if std::env::var_os("KOHONAV_WRITE_DOCS").is_some_and(|v| v == "1") {
-                std::fs::write(&path, text).map_err(|e| format!("{file}: {e}"))?;
-            } else {
-                stale.push(file);
-            }
-        }
-        if stale.is_empty() {
-            Ok(())
-        } else {
-            Err(format!(
-                "{} out of date: KOHONAV_WRITE_DOCS=1 cargo test --release -p kohonav_tests \
-                 --test graph_data rewrites them",
-                stale.join(" and ")
-            ))
-        }
+        crate::generated::check_file("protocol/graph.json", &self.to_json())?;
+        crate::generated::check_file("launch_scripts/graph.env", &self.to_shell())
     }
 
     /// The file's text.

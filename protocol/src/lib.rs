@@ -6,6 +6,7 @@
 //! * [`beacon`]: the beacon reasons, their names, and which of them halt the stack.
 //! * [`convert`]: sim_world values ⇄ kohonav_msgs messages.
 //! * [`exit`]: the one error line and exit status of every kohonav binary.
+//! * [`generated`]: the check (and rewrite) of text the code writes into the tree.
 //! * [`graph`]: the node graph as data (`protocol/graph.json`): nodes and their parameters,
 //!   topics, the domain bound and the RTPS ports, for scripts, Python peers and the launcher.
 //! * [`ranges`]: the ranges of the nodes' numeric options (their ROS parameters' ranges).
@@ -17,6 +18,7 @@
 pub mod beacon;
 pub mod convert;
 pub mod exit;
+pub mod generated;
 pub mod graph;
 pub mod ranges;
 pub mod topics;

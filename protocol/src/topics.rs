@@ -288,29 +288,15 @@ pub fn markdown_table() -> String {
 }
 
 /// Checks that `doc` (a path under the repository root) holds [`markdown_table`] between the
-/// lines `<!-- topics -->` and `<!-- /topics -->`; with `KOHONAV_WRITE_DOCS=1` it writes it
-/// there instead (as the parameter tables).
+/// lines `<!-- topics -->` and `<!-- /topics -->` (see [`crate::generated::check_region`]).
 pub fn check_documented(doc: &str) -> Result<(), String> {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("..")
-        .join(doc);
-    let text = std::fs::read_to_string(&path).map_err(|e| format!("{doc}: {e}"))?;
-    let (start, end) = ("<!-- topics -->\n", "<!-- /topics -->");
-    let (Some(a), Some(b)) = (text.find(start), text.find(end)) else {
-        return Err(format!("{doc}: no {start:?} ... {end:?}"));
-    };
-    let (a, table) = (a + start.len(), markdown_table());
-    if text.get(a..b) == Some(table.as_str()) {
-        return Ok(());
-    }
-    if std::env::var_os("KOHONAV_WRITE_DOCS").is_some_and(|v| v == "1") {
-        let new = format!("{}{table}{}", &text[..a], &text[b..]);
-        return std::fs::write(&path, new).map_err(|e| format!("{doc}: {e}"));
-    }
-    Err(format!(
-        "{doc}: the topic table is out of date (KOHONAV_WRITE_DOCS=1 cargo test -p \
-         kohonav_protocol rewrites it):\n{table}"
-    ))
+    crate::generated::check_region(
+        doc,
+        "<!-- topics -->\n",
+        "<!-- /topics -->",
+        &markdown_table(),
+        "the topic table",
+    )
 }
 
 #[cfg(test)]

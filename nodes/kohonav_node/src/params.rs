@@ -18,7 +18,6 @@
 
 use std::any::TypeId;
 use std::collections::BTreeMap;
-use std::path::Path;
 
 use clap::{Arg, ArgAction, ArgMatches, Command};
 
@@ -425,32 +424,13 @@ impl Parameters {
     /// `KOHONAV_WRITE_DOCS=1` in the environment it writes it there instead. For the nodes'
     /// unit tests, so that the documentation is the code's.
     pub fn check_documented(&self) -> Result<(), String> {
-        let doc = Path::new(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../../docs/protocol.md"
-        ));
-        let text = std::fs::read_to_string(doc).map_err(|e| format!("{}: {e}", doc.display()))?;
-        let (start, end) = (
-            format!("<!-- parameters {} -->\n", self.node),
-            format!("<!-- /parameters {} -->", self.node),
-        );
-        let (Some(a), Some(b)) = (text.find(&start), text.find(&end)) else {
-            return Err(format!("{}: no {start:?} ... {end:?}", doc.display()));
-        };
-        let table = self.markdown();
-        let a = a + start.len();
-        if text.get(a..b) == Some(table.as_str()) {
-            return Ok(());
-        }
-        if std::env::var_os("KOHONAV_WRITE_DOCS").is_some_and(|v| v == "1") {
-            let new = format!("{}{table}{}", &text[..a], &text[b..]);
-            return std::fs::write(doc, new).map_err(|e| format!("{}: {e}", doc.display()));
-        }
-        Err(format!(
-            "{}: the {} parameter table is out of date (KOHONAV_WRITE_DOCS=1 rewrites it):\n{table}",
-            doc.display(),
-            self.node
-        ))
+        kohonav_protocol::generated::check_region(
+            "docs/protocol.md",
+            &format!("<!-- parameters {} -->\n", self.node),
+            &format!("<!-- /parameters {} -->", self.node),
+            &self.markdown(),
+            &format!("the {} parameter table", self.node),
+        )
     }
 
     /// ListParameters, as rclcpp answers it: with no `prefixes` every name with fewer than
