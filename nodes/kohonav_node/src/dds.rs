@@ -201,18 +201,6 @@ impl RosNode {
         Ok(self.node.create_publisher(&topic, Some(qos))?)
     }
 
-    /// One publisher per topic of `topics` (the sensors), with the protocol's QoS.
-    pub fn publishers<T: RosMessage, const N: usize>(
-        &mut self,
-        topics: &[Topic<T>; N],
-    ) -> Result<[Publisher<T>; N]> {
-        let made = topics
-            .iter()
-            .map(|t| self.publisher(t))
-            .collect::<Result<Vec<_>>>()?;
-        Ok(made.try_into().unwrap_or_else(|_| unreachable!("N made")))
-    }
-
     /// A subscription on `topic` (namespace and remaps applied) with the protocol's QoS.
     pub fn subscription<T: RosMessage + 'static>(
         &mut self,
@@ -238,11 +226,7 @@ impl RosNode {
         &mut self,
         topics: &[Topic<T>; N],
     ) -> Result<[Subscription<T>; N]> {
-        let made = topics
-            .iter()
-            .map(|t| self.subscription(t))
-            .collect::<Result<Vec<_>>>()?;
-        Ok(made.try_into().unwrap_or_else(|_| unreachable!("N made")))
+        crate::try_map(topics, |t| self.subscription(t))
     }
 
     /// Watches a reader the node made itself (not through [`RosNode::subscription`], e.g. the

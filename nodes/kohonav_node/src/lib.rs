@@ -66,6 +66,22 @@ pub use warnings::{WarnTotals, Warnings};
 use kohonav_msgs::builtin_interfaces::Time;
 use kohonav_msgs::std_msgs::Header;
 
+/// `f` of each item of `items`, or the first error: the endpoints of a topic array (the
+/// sensors) as an array of the same length.
+pub(crate) fn try_map<T, U, E, const N: usize>(
+    items: &[T; N],
+    f: impl FnMut(&T) -> std::result::Result<U, E>,
+) -> std::result::Result<[U; N], E> {
+    let made = items
+        .iter()
+        .map(f)
+        .collect::<std::result::Result<Vec<U>, E>>()?;
+    // N items in, N out.
+    Ok(made
+        .try_into()
+        .unwrap_or_else(|_| unreachable!("one result per item")))
+}
+
 /// The system clock as a ROS time stamp.
 pub fn now() -> Time {
     let d = std::time::SystemTime::now()

@@ -59,11 +59,7 @@ impl<T: RosMessage> RenewingPublisher<T> {
         node: &mut RosNode,
         topics: &[Topic<T>; N],
     ) -> crate::Result<[Self; N]> {
-        let made = topics
-            .iter()
-            .map(|t| RenewingPublisher::new(node, t))
-            .collect::<crate::Result<Vec<_>>>()?;
-        Ok(made.try_into().unwrap_or_else(|_| unreachable!("N made")))
+        crate::try_map(topics, |t| RenewingPublisher::new(node, t))
     }
 
     /// Publishes `msg`; whether it was written. A write that times out renews the writer and
