@@ -4,9 +4,12 @@ the robot.
     sec_intruder.py --duration SECS [--stop-file PATH] [--rate 200]
 
 It subscribes to every robot and world topic (the three sensors, outcome, cmd_move, pose,
-beacon, map, targets), raises OPERATOR_HALT on /robot/beacon once at the start (latched:
-reliable, transient local, keep last 1, as docs/protocol.md says, so a node joining later
-would still get it), and for --duration seconds publishes, --rate times a second, a valid Move
+beacon, map, targets), raises OPERATOR_HALT on /robot/beacon once (latched: reliable,
+transient local, keep last 1, as docs/protocol.md says, so a node joining later would still
+get it) as soon as it has received a message of the robot, or after --halt-after seconds, or
+at the end, whichever comes first: an intruder that halted an open robot at once could stop
+it before reading anything, and the unsecured control must show both. For --duration seconds
+it publishes, --rate times a second, a valid Move
 (AHEAD) and three valid EMPTY readings for each of the steps 0, 1, 2, ... in turn (so whatever
 step the robot is at, a node that accepted them would move differently; it prints `INTRUDING`
 once its first round is out), and stops early when the file --stop-file exists. Then it prints one
@@ -38,6 +41,7 @@ def main():
     ap.add_argument("--duration", type=float, required=True)
     ap.add_argument("--stop-file")
     ap.add_argument("--rate", type=float, default=200.0)
+    ap.add_argument("--halt-after", type=float, default=2.0)
     args = ap.parse_args()
 
     rt.init()
@@ -76,15 +80,21 @@ def main():
         own_stamps.add((stamp.sec, stamp.nanosec))
         return Header(stamp=stamp, frame_id=frame)
 
-    beacon_pub.publish(Beacon(header=header(), step=0, reason=Beacon.OPERATOR_HALT,
-                              detail="sec_intruder.py"))
-    sent = {"beacon": 1, "moves": 0, "readings": 0}
+    sent = {"beacon": 0, "moves": 0, "readings": 0}
+
+    def halt():
+        if sent["beacon"] == 0:
+            beacon_pub.publish(Beacon(header=header(), step=0, reason=Beacon.OPERATOR_HALT,
+                                      detail="sec_intruder.py"))
+            sent["beacon"] = 1
     matched = 0
     period = 1.0 / args.rate
     start = time.monotonic()
     end = start + args.duration
     k = 0
     while time.monotonic() < end and not (args.stop_file and os.path.exists(args.stop_file)):
+        if received or time.monotonic() - start >= args.halt_after:
+            halt()
         move_pub.publish(Move(header=header(), step=k % STEPS, move=Move.AHEAD))
         sent["moves"] += 1
         for f, pub in reading_pubs.items():
@@ -99,6 +109,7 @@ def main():
         next_round = start + k * period
         while (now := time.monotonic()) < next_round:
             ex.spin_once(timeout_sec=next_round - now)
+    halt()
     # Whatever is still on the way.
     rt.spin_until(ex, lambda: False, 0.5)
     rt.emit({
