@@ -166,6 +166,11 @@ pub fn try_parse_from<A: NodeArgs>(
                 parameter_names(&cmd).join(", ")
             )));
         };
+        // An empty string leaves the option at its default: it is what a launch argument left
+        // empty (`rate:=''`) gives, as `ros2 launch` writes it to the parameter file.
+        if matches!(&value, ParamValue::String(s) if s.is_empty()) {
+            continue;
+        }
         let long = arg.get_long().unwrap_or_default();
         let id = arg.get_id().as_str().to_string();
         let bad = |why: &str| ParseError::Param(format!("parameter {param}:={text}: {why}"));
@@ -497,6 +502,32 @@ mod tests {
         let a = parse_args(&["--ros-args", "-p", "out:=off", "-p", "seed:=0x10"]).unwrap();
         assert_eq!((a.out.to_str(), a.seed), (Some("off"), 16));
         assert_eq!(a.dds.ros, RosSettings::default());
+    }
+
+    #[test]
+    fn an_empty_string_parameter_keeps_the_default() {
+        // As `ros2 launch` passes a launch argument left empty: in a parameter file, as ''.
+        let dir = std::env::temp_dir().join(format!("kohonav_shell_empty_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let f = dir.join("p.yaml");
+        std::fs::write(
+            &f,
+            "/**:\n  ros__parameters:\n    sensor_timeout: ''\n    topics: ''\n    lockstep: ''\n",
+        )
+        .unwrap();
+        let f = f.to_str().unwrap();
+        let a = parse_args(&["--out", "o", "--ros-args", "--params-file", f]).unwrap();
+        let d = parse_args(&["--out", "o"]).unwrap();
+        assert_eq!(
+            (a.sensor_timeout, a.topics.clone(), a.lockstep),
+            (d.sensor_timeout, d.topics, d.lockstep)
+        );
+        let a = parse_args(&["--out", "o", "--ros-args", "-p", "seed:=''"]).unwrap();
+        assert_eq!(a.seed, d.seed);
+        // Still a name the node must have.
+        let e = parse_args(&["--out", "o", "--ros-args", "-p", "sed:=''"]).unwrap_err();
+        assert!(e.to_string().contains("'sed' is not a parameter"), "{e}");
+        std::fs::remove_dir_all(&dir).ok();
     }
 
     #[test]
