@@ -16,7 +16,8 @@ pub struct LaunchArgs {
     /// Each node's stderr to DIR/NAME.log and stdout to DIR/NAME.out (default: this terminal).
     #[arg(long, value_name = "DIR")]
     log_dir: Option<PathBuf>,
-    /// Where the node executables are [default: this kohonav's own directory].
+    /// Where the node executables are. Without it, each node's package as `ros2 run` finds it
+    /// in the ament index (AMENT_PREFIX_PATH: lib/PKG/EXEC), else this kohonav's own directory.
     #[arg(long, value_name = "DIR")]
     bin_dir: Option<PathBuf>,
     /// After the shutdown node's normal exit, seconds the others get to stop by themselves.
@@ -34,7 +35,9 @@ pub struct LaunchArgs {
 /// to be killed), 130 after Ctrl-C; 2 for a `param:` the node does not declare
 /// ([`is_usage_error`]), before anything starts.
 pub fn launch(a: LaunchArgs) -> anyhow::Result<()> {
-    use kohonav::launch::{Launch, LaunchFile, Options, catch_interrupts, parse_override};
+    use kohonav::launch::{
+        AmentIndex, Launch, LaunchFile, Options, catch_interrupts, parse_override,
+    };
     if !(a.linger.is_finite() && a.linger >= 0.0) {
         anyhow::bail!(
             "--linger must be a number of seconds >= 0, got {}",
@@ -56,10 +59,13 @@ pub fn launch(a: LaunchArgs) -> anyhow::Result<()> {
     }
     let bin_dir = match a.bin_dir {
         Some(d) => d,
-        None => std::env::current_exe()?
-            .parent()
-            .context("the directory of this kohonav")?
-            .to_path_buf(),
+        None => {
+            plan.use_installed(&AmentIndex::from_env());
+            std::env::current_exe()?
+                .parent()
+                .context("the directory of this kohonav")?
+                .to_path_buf()
+        }
     };
     if a.dry_run {
         plan.check_executables(&bin_dir)?;
@@ -67,6 +73,19 @@ pub fn launch(a: LaunchArgs) -> anyhow::Result<()> {
             println!("{}: {}", n.name, n.display(&bin_dir));
         }
         return Ok(());
+    }
+    // Which build runs: an installed package's (colcon) or this kohonav's own directory's.
+    for n in &plan.nodes {
+        let from = if n.installed.is_some() {
+            "ament index"
+        } else {
+            "binary directory"
+        };
+        eprintln!(
+            "launch: {}: {} ({from})",
+            n.name,
+            n.executable(&bin_dir).display()
+        );
     }
     let mut options = Options::new(bin_dir);
     options.log_dir = a.log_dir;

@@ -6,16 +6,19 @@
 //!   `name:=value`; one without `default` must be set.
 //! - `- set_env: {name, value}`: an environment variable of every node after it.
 //! - `- node: {pkg, exec, name, namespace?, param?, remap?, on_exit?, sigterm_timeout?,
-//!   sigkill_timeout?}`, where `exec` is found in the launcher's binary directory (the cargo
-//!   target dir of the running `kohonav`) and `pkg` names the cargo package that builds it.
-//! - `$(var NAME)` substitutions in any value.
+//!   sigkill_timeout?}`. `kohonav launch` runs `exec` from package `pkg` as `ros2 run` finds it
+//!   (`lib/PKG/EXEC` of the ament index, after `colcon build` and `source install/setup.bash`),
+//!   else from its binary directory (the cargo target dir of the running `kohonav`); `pkg` is
+//!   also the cargo package that builds it.
+//! - `$(var NAME)` and `$(find-pkg-share PKG)` substitutions in any value (the package's
+//!   share directory in the ament index of `AMENT_PREFIX_PATH`, as in ROS 2 launch).
 //!
 //! A node is configured as `ros2 launch` configures a ROS 2 node, through its `--ros-args`
 //! (nodes/kohonav_node/src/ros_args.rs reads them): `name` is `-r __node:=NAME`, `namespace`
 //! `-r __ns:=/NS`, each `param:` entry `{name: max_steps, value: 500}` is `-p max_steps:=500`
 //! (a YAML boolean `-p name:=true|false`), each `remap:` entry `{from, to}` is `-r from:=to`.
 //! A parameter whose value is empty after substitution is left out, so the node keeps its own
-//! default. Flags a caller adds ([`NodePlan::args`]) come before `--ros-args`. Each `param:`
+//! default (`ros2 launch` passes it as '', which the nodes take the same way). Flags a caller adds ([`NodePlan::args`]) come before `--ros-args`. Each `param:`
 //! name of a kohonav node must be one it declares (`kohonav_protocol::graph`, generated from the
 //! nodes' options), checked when the plan is made, before anything starts; an `exec` that is not
 //! a kohonav node (a user's driver) is not checked.
@@ -29,12 +32,14 @@
 //! records everything): SIGINT, after `sigterm_timeout` SIGTERM, after `sigkill_timeout` SIGKILL.
 //! A node is reported as failed unless it exited with status 0 without needing SIGTERM or SIGKILL.
 
+mod ament;
 mod parse;
 mod plan;
 mod supervise;
 
 use std::path::PathBuf;
 
+pub use ament::AmentIndex;
 pub use parse::{ArgDecl, LaunchFile, parse_override};
 pub use plan::{NodePlan, ParamValue, Plan};
 pub use supervise::{End, Launch, NodeExit, Options, Report, catch_interrupts};
@@ -231,6 +236,63 @@ mod tests {
         assert!(e.to_string().contains("unknown action 'group'"), "{e}");
         let e = LaunchFile::parse("nodes: []\n").unwrap_err();
         assert!(e.to_string().contains("not a launch file"), "{e}");
+    }
+
+    #[test]
+    fn packages_are_found_in_the_ament_index_as_ros2_run_and_launch_find_them() {
+        let root =
+            std::env::temp_dir().join(format!("kohonav_launch_ament_{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&root);
+        // An install prefix as colcon leaves it: kohonav_simulator with its executable, and
+        // kohonav with a share directory.
+        let prefix = root.join("install");
+        let index_dir = prefix.join("share/ament_index/resource_index/packages");
+        std::fs::create_dir_all(&index_dir).unwrap();
+        std::fs::create_dir_all(prefix.join("lib/kohonav_simulator")).unwrap();
+        std::fs::write(prefix.join("lib/kohonav_simulator/kohonav_simulator"), "").unwrap();
+        for pkg in ["kohonav", "kohonav_simulator"] {
+            std::fs::write(index_dir.join(pkg), "").unwrap();
+        }
+        let index = AmentIndex::from_path_list(prefix.as_os_str());
+        let text = "launch:\n  - arg: {name: f}\n  - node: {pkg: kohonav_simulator, exec: kohonav_simulator, name: simulator, param: [{name: summary, value: $(find-pkg-share kohonav)/$(var f)}]}\n  - node: {pkg: kohonav_controller, exec: kohonav_controller, name: controller}\n";
+        let file = LaunchFile::parse(text).unwrap();
+        let mut plan = file.plan_with(&over(&[("f", "s.json")]), &index).unwrap();
+        let share = prefix.join("share/kohonav");
+        assert_eq!(
+            plan.node("simulator").unwrap().params,
+            [(
+                "summary".to_string(),
+                ParamValue::Text(format!("{}/s.json", share.display()))
+            )]
+        );
+        // The installed executable wins; a package not installed runs from the binary directory.
+        plan.use_installed(&index);
+        let bins = Path::new("/bins");
+        assert_eq!(
+            plan.node("simulator").unwrap().executable(bins),
+            prefix.join("lib/kohonav_simulator/kohonav_simulator")
+        );
+        assert_eq!(
+            plan.node("controller").unwrap().executable(bins),
+            bins.join("kohonav_controller")
+        );
+        // A package the index does not have: named, with the prefixes looked in.
+        let e = file
+            .plan_with(&over(&[("f", "s")]), &AmentIndex::default())
+            .unwrap_err();
+        assert!(
+            e.to_string()
+                .contains("package 'kohonav' is not in the ament index (AMENT_PREFIX_PATH: unset"),
+            "{e}"
+        );
+        let e = LaunchFile::parse(&text.replace("find-pkg-share kohonav", "find-pkg-share"))
+            .unwrap_err();
+        assert!(
+            e.to_string()
+                .contains("only $(var NAME) and $(find-pkg-share PKG)"),
+            "{e}"
+        );
+        std::fs::remove_dir_all(&root).unwrap();
     }
 
     #[test]

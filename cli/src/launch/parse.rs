@@ -7,7 +7,7 @@ use std::path::Path;
 use serde::Deserialize;
 use serde_yaml_ng::Value;
 
-use super::{Error, Result};
+use super::{AmentIndex, Error, Result};
 
 /// A declared argument.
 #[derive(Debug, Clone, Deserialize)]
@@ -161,7 +161,7 @@ impl LaunchFile {
             }
         }
         for t in texts {
-            substitute(t, &vars)?;
+            substitute(t, &vars, None)?;
         }
         Ok(())
     }
@@ -222,8 +222,14 @@ fn check_node(n: &NodeDecl) -> Result<()> {
     Ok(())
 }
 
-/// `text` with every `$(var NAME)` replaced; any other `$(...)` is refused.
-pub(super) fn substitute(text: &str, vars: &BTreeMap<String, String>) -> Result<String> {
+/// `text` with every `$(var NAME)` replaced by the argument's value and every
+/// `$(find-pkg-share PKG)` by the package's share directory in `index` (with no index, as when
+/// the file is checked before any argument is known, by nothing); any other `$(...)` is refused.
+pub(super) fn substitute(
+    text: &str,
+    vars: &BTreeMap<String, String>,
+    index: Option<&AmentIndex>,
+) -> Result<String> {
     let mut out = String::new();
     let mut rest = text;
     while let Some(start) = rest.find("$(") {
@@ -233,17 +239,37 @@ pub(super) fn substitute(text: &str, vars: &BTreeMap<String, String>) -> Result<
             .find(')')
             .ok_or_else(|| Error::Invalid(format!("unclosed $( in '{text}'")))?;
         let inner = after[..end].trim();
-        let name = inner.strip_prefix("var ").map(str::trim).ok_or_else(|| {
-            Error::Invalid(format!(
-                "$({inner}) in '{text}': only $(var NAME) substitutions are supported"
-            ))
-        })?;
-        let value = vars.get(name).ok_or_else(|| {
-            Error::Invalid(format!(
-                "$(var {name}) in '{text}': no such launch argument"
-            ))
-        })?;
-        out.push_str(value);
+        let (kind, name) = inner
+            .split_once(' ')
+            .map_or((inner, ""), |(k, n)| (k, n.trim()));
+        match kind {
+            "var" => {
+                let value = vars.get(name).ok_or_else(|| {
+                    Error::Invalid(format!(
+                        "$(var {name}) in '{text}': no such launch argument"
+                    ))
+                })?;
+                out.push_str(value);
+            }
+            "find-pkg-share" if !name.is_empty() && !name.contains(' ') => {
+                if let Some(index) = index {
+                    let share = index.share(name).ok_or_else(|| {
+                        Error::Invalid(format!(
+                            "$(find-pkg-share {name}) in '{text}': package '{name}' is not in the ament index (AMENT_PREFIX_PATH: {}; after colcon build, source install/setup.bash)",
+                            if index.prefixes().is_empty() { "unset".to_string() } else {
+                                std::env::join_paths(index.prefixes()).map_or_else(|_| "?".into(), |p| p.to_string_lossy().into_owned())
+                            }
+                        ))
+                    })?;
+                    out.push_str(&share.to_string_lossy());
+                }
+            }
+            _ => {
+                return Err(Error::Invalid(format!(
+                    "$({inner}) in '{text}': only $(var NAME) and $(find-pkg-share PKG) substitutions are supported"
+                )));
+            }
+        }
         rest = &after[end + 1..];
     }
     out.push_str(rest);

@@ -9,15 +9,21 @@ use std::time::Duration;
 use serde_yaml_ng::Value;
 
 use super::parse::{Action, NodeDecl, substitute};
-use super::{Error, LaunchFile, Result};
+use super::{AmentIndex, Error, LaunchFile, Result};
 
 /// ROS launch's defaults: 5 s from SIGINT to SIGTERM, 5 s more to SIGKILL.
 const SIGTERM_TIMEOUT_S: f64 = 5.0;
 const SIGKILL_TIMEOUT_S: f64 = 5.0;
 
 impl LaunchFile {
-    /// The nodes to start, with `overrides` (`name → value`) applied to the arguments.
+    /// The nodes to start, with `overrides` (`name → value`) applied to the arguments, and
+    /// `$(find-pkg-share ..)` looked up in the ament index of `AMENT_PREFIX_PATH`.
     pub fn plan(&self, overrides: &[(String, String)]) -> Result<Plan> {
+        self.plan_with(overrides, &AmentIndex::from_env())
+    }
+
+    /// [`LaunchFile::plan`], with packages looked up in `index`.
+    pub fn plan_with(&self, overrides: &[(String, String)], index: &AmentIndex) -> Result<Plan> {
         let mut vars = BTreeMap::new();
         for (name, value) in overrides {
             if !self.args.iter().any(|a| &a.name == name) {
@@ -42,9 +48,12 @@ impl LaunchFile {
         for action in &self.actions {
             match action {
                 Action::SetEnv(e) => {
-                    env.push((substitute(&e.name, &vars)?, substitute(&e.value, &vars)?));
+                    env.push((
+                        substitute(&e.name, &vars, Some(index))?,
+                        substitute(&e.value, &vars, Some(index))?,
+                    ));
                 }
-                Action::Node(n) => nodes.push(NodePlan::resolve(n, &vars, &env)?),
+                Action::Node(n) => nodes.push(NodePlan::resolve(n, &vars, &env, index)?),
             }
         }
         let plan = Plan { nodes };
@@ -68,6 +77,9 @@ pub struct NodePlan {
     pub name: String,
     pub pkg: String,
     pub exec: String,
+    /// The executable as installed in the ament index ([`Plan::use_installed`]); when `None`,
+    /// `exec` in the caller's binary directory.
+    pub installed: Option<PathBuf>,
     pub namespace: String,
     pub env: Vec<(String, String)>,
     pub params: Vec<(String, ParamValue)>,
@@ -85,12 +97,14 @@ impl NodePlan {
         n: &NodeDecl,
         vars: &BTreeMap<String, String>,
         env: &[(String, String)],
+        index: &AmentIndex,
     ) -> Result<NodePlan> {
+        let substitute = |t: &str| substitute(t, vars, Some(index));
         let mut params = Vec::new();
         for p in &n.param {
             let value = match &p.value {
                 Value::Bool(b) => ParamValue::Switch(*b),
-                Value::String(s) => ParamValue::Text(substitute(s, vars)?),
+                Value::String(s) => ParamValue::Text(substitute(s)?),
                 other => ParamValue::Text(
                     serde_yaml_ng::to_string(other)
                         .map_err(|e| Error::Invalid(e.to_string()))?
@@ -102,14 +116,15 @@ impl NodePlan {
         }
         let mut remaps = Vec::new();
         for r in &n.remap {
-            remaps.push((substitute(&r.from, vars)?, substitute(&r.to, vars)?));
+            remaps.push((substitute(&r.from)?, substitute(&r.to)?));
         }
         let secs = |t: Option<f64>, d: f64| Duration::from_secs_f64(t.unwrap_or(d));
         Ok(NodePlan {
             name: n.name.clone(),
             pkg: n.pkg.clone(),
             exec: n.exec.clone(),
-            namespace: substitute(n.namespace.as_deref().unwrap_or(""), vars)?,
+            installed: None,
+            namespace: substitute(n.namespace.as_deref().unwrap_or(""))?,
             env: env.to_vec(),
             params,
             remaps,
@@ -167,8 +182,11 @@ impl NodePlan {
         argv
     }
 
+    /// The installed executable if there is one, else `exec` in `bin_dir`.
     pub fn executable(&self, bin_dir: &Path) -> PathBuf {
-        bin_dir.join(&self.exec)
+        self.installed
+            .clone()
+            .unwrap_or_else(|| bin_dir.join(&self.exec))
     }
 
     /// The command that starts the node: its executable in `bin_dir`, its argv and the env of
@@ -251,6 +269,15 @@ impl Plan {
         }
         self.nodes.retain(|n| names.contains(&n.name.as_str()));
         Ok(self)
+    }
+
+    /// Each node whose package `index` holds with its `exec` runs that executable (as `ros2
+    /// run PKG EXEC` would); the others keep the binary directory.
+    pub fn use_installed(&mut self, index: &AmentIndex) -> &mut Plan {
+        for n in &mut self.nodes {
+            n.installed = index.executable(&n.pkg, &n.exec);
+        }
+        self
     }
 
     /// Every executable is there, before anything starts.
