@@ -5,7 +5,14 @@
 #                           [--reading corrected|spec]
 #                           [--lockstep | --rate HZ] [--bag-dir DIR] [--domain D]
 #                           [--targets N] [--max-steps N] [--sensor-noise SPEC]
-#                           [--secure [--keystore DIR]]
+#                           [--secure [--keystore DIR]] [--here] [--no-build]
+#
+# --here runs the nodes in the caller's own network namespace instead of a private one, so that
+# the user's own tools (`ros2 topic echo /robot/cmd_move`, rclpy, Foxglove) on this machine see
+# the run; the nodes stay localhost-only (their default: 127.0.0.1 locators). Without --here
+# the run is alone in a new namespace with only loopback. --domain D joins domain D even when
+# another participant uses it (with a notice); without --domain a free one is picked.
+# --no-build uses the binaries as they are (target/release) instead of building them first.
 #
 # --secure runs every node with DDS Security, as rcl does (ROS_SECURITY_ENABLE=true,
 # ROS_SECURITY_STRATEGY=Enforce, ROS_SECURITY_KEYSTORE): each node joins with its enclave
@@ -41,7 +48,7 @@ BIN="${CARGO_TARGET_DIR:-$ROOT/target}/release"
 # The domain bound, the RTPS port formula and the node names (generated from the code).
 source "$ROOT/launch_scripts/graph.env"
 
-usage() { sed -n '2,17p' "$SELF" | sed 's/^# \{0,1\}//' >&2; }
+usage() { sed -n '2,24p' "$SELF" | sed 's/^# \{0,1\}//' >&2; }
 die() { echo "train.sh: error: $*" >&2; exit 1; }
 bad_args() { echo "train.sh: $*" >&2; usage; exit 2; }
 
@@ -55,6 +62,8 @@ sensor_noise=off
 world=()
 secure=0
 keystore=""
+here=0
+build=1
 orig_args=("$@")
 while [[ $# -gt 0 ]]; do
     case "$1" in
@@ -70,6 +79,8 @@ while [[ $# -gt 0 ]]; do
             [[ $# -ge 2 && "$2" =~ ^[0-9]+$ ]] || bad_args "$1 needs a whole number"
             world+=("$1" "$2"); shift 2 ;;
         --secure) secure=1; shift ;;
+        --here) here=1; shift ;;
+        --no-build) build=0; shift ;;
         --keystore) [[ $# -ge 2 ]] || bad_args "--keystore needs a value"; keystore="$2"; shift 2 ;;
         -h|--help) usage; exit 0 ;;
         *) bad_args "unknown option $1" ;;
@@ -106,10 +117,11 @@ fi
 # --- Stage 1 (outside the namespace): build, check, re-run inside netns.sh. ---------------
 if [[ "${_KOHONAV_TRAIN_INNER:-}" != 1 ]]; then
     trap 'echo "train.sh: interrupted" >&2; exit 130' INT TERM
-    if command -v cargo > /dev/null; then
+    if (( build )) && command -v cargo > /dev/null; then
         "$ROOT/launch_scripts/setup_system.sh" || die "system libraries missing (launch_scripts/setup_system.sh)"
-        echo "train.sh: building the nodes (release)" >&2
-        (cd "$ROOT" && cargo build --release --quiet \
+        # cargo's own progress (a fresh machine builds for some minutes).
+        echo "train.sh: building the nodes (release; cargo build, a few minutes the first time)" >&2
+        (cd "$ROOT" && cargo build --release \
             -p kohonav -p kohonav_simulator -p kohonav_controller -p kohonav_recorder) \
             || die "cargo build failed"
     fi
@@ -124,11 +136,18 @@ if [[ "${_KOHONAV_TRAIN_INNER:-}" != 1 ]]; then
     recorder_help="$("$BIN/kohonav_recorder" --help 2>&1 || true)"
     [[ "$recorder_help" == *--out* ]] \
         || die "$BIN/kohonav_recorder does not take 'kohonav_recorder --domain D --out BAGDIR' yet: the recorder is not built or not finished"
-    _KOHONAV_TRAIN_INNER=1 exec "$ROOT/launch_scripts/netns.sh" "$SELF" "${orig_args[@]}"
+    if (( ! here )); then
+        _KOHONAV_TRAIN_INNER=1 exec "$ROOT/launch_scripts/netns.sh" "$SELF" "${orig_args[@]}"
+    fi
 fi
 
-# --- Stage 2 (inside the loopback-only namespace) -----------------------------------------
-[[ "${KOHONAV_NETNS:-}" == 1 ]] || die "not inside launch_scripts/netns.sh; refusing to start DDS"
+# --- Stage 2 (inside the loopback-only namespace, or with --here the caller's) ------------
+if (( here )); then
+    where="this network namespace, localhost only"
+else
+    [[ "${KOHONAV_NETNS:-}" == 1 ]] || die "not inside launch_scripts/netns.sh; refusing to start DDS"
+    where="loopback only"
+fi
 
 # A domain is taken when some participant has bound its discovery multicast port.
 domain_in_use() {
@@ -144,7 +163,7 @@ if [[ -z "$domain" ]]; then
     done
     [[ -n "$domain" ]] || die "found no free ROS domain in 100..=$KOHONAV_ROS_DOMAIN_MAX"
 elif domain_in_use "$domain"; then
-    die "ROS domain $domain is already in use in this namespace; pick another --domain"
+    echo "train.sh: notice: ROS domain $domain is already in use here; joining it (its other participants see this run)" >&2
 fi
 
 stamp="$(date +%Y%m%d-%H%M%S)"
@@ -153,7 +172,7 @@ run_dir="$bag_dir/train-$policy_name-seed$seed-$stamp"
 mkdir -p "$run_dir/logs" || die "cannot create $run_dir"
 run_dir="$(cd "$run_dir" && pwd)"
 logs="$run_dir/logs"
-echo "train.sh: policy $policy, seed $seed, ${clock[*]}, sensor noise $sensor_noise, ROS domain $domain (loopback only)" >&2
+echo "train.sh: policy $policy, seed $seed, ${clock[*]}, sensor noise $sensor_noise, ROS domain $domain ($where)" >&2
 echo "train.sh: run directory $run_dir" >&2
 
 if (( secure )); then
