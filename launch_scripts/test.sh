@@ -62,3 +62,5 @@ launch_scripts/netns.sh "${ros2_test[@]}"
 
 step "cargo test (release), in a loopback-only network namespace"
 launch_scripts/netns.sh cargo test --workspace --release --offline --no-fail-fast
+
+step "all green in $((SECONDS / 60)) min $((SECONDS % 60)) s"
