@@ -149,9 +149,9 @@ fn workspace(tools: Tools) -> &'static Path {
             None,
             "script -qec 'colcon build --cargo-args --release --offline' /dev/null",
         )
-            .current_dir(&ws)
-            .output()
-            .map_err(|e| e.to_string())?;
+        .current_dir(&ws)
+        .output()
+        .map_err(|e| e.to_string())?;
         eprintln!("colcon build: {:.1} s", start.elapsed().as_secs_f64());
         if !o.status.success() {
             return Err(format!(
@@ -338,7 +338,9 @@ fn ros2_launch_runs_train_to_mission_complete_as_kohonav_launch_does() {
     // Every step topic has the same count; the viewer markers are paced by wall-clock time
     // (kohonav_simulator --rays-rate), so their count is not a property of the run.
     let steps_only = |t: Vec<(String, u64)>| -> Vec<(String, u64)> {
-        t.into_iter().filter(|(name, _)| name != "/robot/sensor_rays").collect()
+        t.into_iter()
+            .filter(|(name, _)| name != "/robot/sensor_rays")
+            .collect()
     };
     assert_eq!(
         steps_only(topics2),
