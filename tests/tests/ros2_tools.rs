@@ -576,7 +576,7 @@ fn a_ros2_topic_echo_started_first_receives_the_moves_of_train_sh_here() {
             "--domain",
             &d.to_string(),
             "--rate",
-            "50",
+            "20",
             "--max-steps",
             "100",
         ])
@@ -602,9 +602,18 @@ fn a_ros2_topic_echo_started_first_receives_the_moves_of_train_sh_here() {
     std::thread::sleep(Duration::from_secs(1));
     echo.interrupt(Duration::from_secs(10));
     let echoed = std::fs::read_to_string(dir.join("echo.out")).unwrap();
-    let moves = echoed.matches("\nmove: ").count();
+    // Reliable from the moment the echo's reader matched (some time into the run, as discovery
+    // goes): every move after that, in order, up to the last one (steps 0..=99).
+    let steps: Vec<u64> = echoed
+        .lines()
+        .filter_map(|l| l.strip_prefix("step: ")?.trim().parse().ok())
+        .collect();
     assert!(
-        moves >= 50,
-        "ros2 topic echo got {moves} of the run's 100 moves:\n{echoed}\n{report}"
+        steps.len() >= 20 && steps.last() == Some(&99),
+        "ros2 topic echo got the moves of steps {steps:?} of 0..=99:\n{echoed}\n{report}"
+    );
+    assert!(
+        steps.windows(2).all(|w| w[1] == w[0] + 1),
+        "a gap in what ros2 topic echo got: {steps:?}"
     );
 }
