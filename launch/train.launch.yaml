@@ -1,11 +1,12 @@
 # The kohonav node stack of one training run: recorder, controller and simulator over DDS.
 #
 #   kohonav launch launch/train.launch.yaml domain:=D run_dir:=DIR [seed:=S] [policy:=P] ...
+#   ros2 launch kohonav train.launch.yaml domain:=D run_dir:=DIR [seed:=S] ...   (colcon install)
 #
 # launch_scripts/train.sh, kill_demo.sh, the benchmark (kohonav_bench) and the system tests
 # (tests/) all start the stack from this file. It is in ROS 2's YAML launch format (only keys
-# that launch's arg/set_env and launch_ros's node parse; not yet run by a real `ros2 launch`,
-# which this repository does not install); `kohonav launch` (cli/src/launch.rs) reads it
+# that launch's arg/set_env and launch_ros's node parse): the real `ros2 launch` runs it with
+# the same result (tests/tests/ros2_tools.rs), and `kohonav launch` (cli/src/launch/) reads it
 # without ROS 2 and, unlike ros2 launch, refuses any key it does not know.
 #
 # Shared values: the simulator and the controller take the same `seed`. The simulator builds
@@ -20,8 +21,9 @@
 # is the node's ROS name, `namespace` its namespace (and that of its topics), each `param:`
 # entry a parameter, which the node reads as its option of that name (`max_steps` is
 # `--max-steps`), each `remap:` entry ({from: robot/cmd_move, to: ...}) a topic remap. A
-# parameter whose value is empty after substitution is left out, so the node keeps its own
-# default (stated once, in its --help).
+# parameter whose value is empty after substitution keeps the node's own default (stated once,
+# in its --help): `kohonav launch` leaves it out, `ros2 launch` passes it as '' in its
+# parameter file, and the nodes take an empty string as not given.
 #
 # The end: the simulator is `on_exit: shutdown`, the launch ends when it exits (after
 # MISSION_COMPLETE, STUCK, --max-steps ...), when any node fails, or on Ctrl-C. The nodes still
