@@ -46,7 +46,7 @@ trap cleanup EXIT
 # STUCK halt); the victim is started here, outside the launcher, because the launcher ends the
 # run when one of its nodes dies, and this demo is about the run going on.
 launch=("$bin/kohonav" launch "$root/launch/train.launch.yaml" domain:="$domain" run_dir:="$out"
-    seed:=1 size:=300 targets:=300 stuck_steps:=0 --log-dir "$out")
+    seed:=1 size:=300 targets:=300 stuck_steps:=0 --log-dir "$out" --bin-dir "$bin")
 if [[ "$victim" == controller ]]; then
     "${launch[@]}" --nodes simulator 2>"$out/launch.log" &
     stack=$!

@@ -211,7 +211,8 @@ interrupted=0
 on_signal() { interrupted=1; kill -INT "$launch_pid" 2> /dev/null || true; }
 launch_pid=""
 trap on_signal INT TERM
-"$BIN/kohonav" launch "$ROOT/launch/train.launch.yaml" "${launch_args[@]}" --log-dir "$logs" \
+# --bin-dir: the nodes this script built, not an installed (colcon) copy on AMENT_PREFIX_PATH.
+"$BIN/kohonav" launch "$ROOT/launch/train.launch.yaml" "${launch_args[@]}" --log-dir "$logs" --bin-dir "$BIN" \
     2> "$logs/launch.log" < /dev/null &
 launch_pid=$!
 
