@@ -76,6 +76,34 @@ pub fn bin(name: &str) -> PathBuf {
     path
 }
 
+/// `kohonav experiment --policy kohonen --runs 1 --seed S --json`: run 0's steps per target,
+/// what `kohonav run --seed S` and a lockstep stack of seed S take. Panics unless the run is
+/// complete (no capped run).
+pub fn experiment_steps(seed: u64) -> Vec<u64> {
+    let out = std::process::Command::new(bin("kohonav"))
+        .args(["experiment", "--policy", "kohonen", "--runs", "1", "--json"])
+        .args(["--seed", &seed.to_string()])
+        .stderr(std::process::Stdio::null())
+        .output()
+        .expect("running kohonav experiment");
+    assert!(out.status.success(), "kohonav experiment failed");
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("experiment JSON");
+    let p = &v["policies"]["kohonen"];
+    assert_eq!(p["capped_runs"], 0, "seed {seed} must be a complete run");
+    p["per_run_steps"][0]
+        .as_array()
+        .expect("run 0's steps")
+        .iter()
+        .map(|x| x.as_u64().expect("a count"))
+        .collect()
+}
+
+/// A JSON file (a node's summary); panics naming the file if it is missing or not JSON.
+pub fn read_json(path: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
 /// The Python of the ROS 2 venv (`launch_scripts/setup_ros.sh` makes it).
 pub fn venv_python() -> PathBuf {
     let p = repo_root().join(".venv-ros/bin/python");

@@ -9,36 +9,12 @@
 
 use std::process::{Command, Stdio};
 
-use kohonav_tests::{bin, require_loopback_only, scratch_dir, train_launch_file};
-use serde_json::Value;
+use kohonav_tests::{
+    bin, experiment_steps, read_json as json, require_loopback_only, scratch_dir, train_launch_file,
+};
 
 /// Seed 4: a complete Kohonen run of 1445 steps, another world than the default seed 1.
 const SEED: u64 = 4;
-
-/// `kohonav experiment --policy kohonen --runs 1 --seed S --json`: run 0's steps per target.
-fn experiment_steps(seed: u64) -> Vec<u64> {
-    let out = Command::new(bin("kohonav"))
-        .args(["experiment", "--policy", "kohonen", "--runs", "1", "--json"])
-        .args(["--seed", &seed.to_string()])
-        .stderr(Stdio::null())
-        .output()
-        .expect("running kohonav experiment");
-    assert!(out.status.success(), "kohonav experiment failed");
-    let v: Value = serde_json::from_slice(&out.stdout).expect("experiment JSON");
-    let p = &v["policies"]["kohonen"];
-    assert_eq!(p["capped_runs"], 0, "seed {seed} must be a complete run");
-    p["per_run_steps"][0]
-        .as_array()
-        .expect("run 0's steps")
-        .iter()
-        .map(|x| x.as_u64().expect("a count"))
-        .collect()
-}
-
-fn json(path: &std::path::Path) -> Value {
-    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
-}
 
 #[test]
 fn the_launch_file_runs_the_stack_with_overridden_seed_and_domain() {
