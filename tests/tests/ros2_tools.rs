@@ -21,7 +21,9 @@ use std::process::{Command, Output, Stdio};
 use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
-use kohonav_tests::{Proc, bin, repo_root, require_loopback_only, scratch_dir};
+use kohonav_tests::{
+    Proc, bin, experiment_steps, read_json as json, repo_root, require_loopback_only, scratch_dir,
+};
 use serde_json::Value;
 
 /// Where `ros2` comes from (setup_ros.sh's finding).
@@ -167,20 +169,6 @@ fn workspace(tools: Tools) -> &'static Path {
     .unwrap_or_else(|e| panic!("{e}"))
 }
 
-/// `kohonav experiment --policy kohonen --runs 1 --seed S --json`: run 0's steps per target,
-/// what `kohonav run --seed S` takes.
-fn experiment_steps(seed: u64) -> Vec<u64> {
-    let out = Command::new(bin("kohonav"))
-        .args(["experiment", "--policy", "kohonen", "--runs", "1", "--json"])
-        .args(["--seed", &seed.to_string()])
-        .stderr(Stdio::null())
-        .output()
-        .expect("running kohonav experiment");
-    assert!(out.status.success(), "kohonav experiment failed");
-    let v: Value = serde_json::from_slice(&out.stdout).expect("experiment JSON");
-    numbers(&v["policies"]["kohonen"]["per_run_steps"][0])
-}
-
 fn numbers(v: &Value) -> Vec<u64> {
     v.as_array()
         .unwrap_or_else(|| panic!("not an array: {v}"))
@@ -189,37 +177,15 @@ fn numbers(v: &Value) -> Vec<u64> {
         .collect()
 }
 
-fn json(path: &Path) -> Value {
-    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
-}
-
-/// `kohonav bag info --json` of a run's bag: per-target steps and each topic's count.
+/// A run's bag as `kohonav bag info` reads it: per-target steps and each topic's count.
 fn bag_summary(bag: &Path) -> (Vec<u64>, Vec<(String, u64)>) {
-    let out = Command::new(bin("kohonav"))
-        .args(["bag", "info", "--json"])
-        .arg(bag)
-        .output()
-        .expect("running kohonav bag info");
-    assert!(
-        out.status.success(),
-        "kohonav bag info {}: {}",
-        bag.display(),
-        text(&out)
-    );
-    let v: Value = serde_json::from_slice(&out.stdout).expect("bag info JSON");
-    let topics = v["topics"]
-        .as_array()
-        .expect("topics")
-        .iter()
-        .map(|t| {
-            (
-                t["topic"].as_str().unwrap().to_string(),
-                t["count"].as_u64().unwrap(),
-            )
-        })
+    let info = kohonav::bag::info(bag).unwrap_or_else(|e| panic!("{}: {e:#}", bag.display()));
+    let topics = info
+        .topics
+        .into_iter()
+        .map(|t| (t.topic, t.count as u64))
         .collect();
-    (numbers(&v["steps_per_target"]), topics)
+    (info.steps_per_target, topics)
 }
 
 #[test]
@@ -603,17 +569,33 @@ fn a_ros2_topic_echo_started_first_receives_the_moves_of_train_sh_here() {
     echo.interrupt(Duration::from_secs(10));
     let echoed = std::fs::read_to_string(dir.join("echo.out")).unwrap();
     // Reliable from the moment the echo's reader matched (some time into the run, as discovery
-    // goes): every move after that, in order, up to the last one (steps 0..=99).
+    // goes): every move the controller published after that, in order, up to the last. At
+    // --rate a move that misses its tick is never sent, so the moves are the bag's, not 0..=99.
     let steps: Vec<u64> = echoed
         .lines()
         .filter_map(|l| l.strip_prefix("step: ")?.trim().parse().ok())
         .collect();
+    let run = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .find(|p| {
+            p.file_name()
+                .is_some_and(|n| n.to_string_lossy().starts_with("train-"))
+        })
+        .expect("train.sh's run directory");
+    let bag = kohonav_bag::Bag::open(&run.join("bag")).expect("the run's bag");
+    let recorded: Vec<u64> = bag
+        .on(kohonav_protocol::topics::CMD_MOVE.path)
+        .map(|r| {
+            kohonav_msgs::decode::<kohonav_msgs::Move>(&r.data)
+                .expect("a Move")
+                .step
+        })
+        .collect();
+    let first = steps.first().copied().unwrap_or(u64::MAX);
+    let tail: Vec<u64> = recorded.iter().copied().filter(|&k| k >= first).collect();
     assert!(
-        steps.len() >= 20 && steps.last() == Some(&99),
-        "ros2 topic echo got the moves of steps {steps:?} of 0..=99:\n{echoed}\n{report}"
-    );
-    assert!(
-        steps.windows(2).all(|w| w[1] == w[0] + 1),
-        "a gap in what ros2 topic echo got: {steps:?}"
+        steps.len() >= 20 && steps == tail,
+        "ros2 topic echo got the moves of steps {steps:?}; the bag's from there: {tail:?}\n{report}"
     );
 }
