@@ -14,11 +14,17 @@
 //! Without rustdds patches 3 and 4 (vendor/PATCHES.md) these runs stand still after SIGCONT:
 //! the stopped node's DDS threads end on EINTR, and after 60 s the peers never match again.
 //!
+//! The simulator and the controller wait for their two subscribers before the first step
+//! (`--wait-for-subscribers 2`), so the bag must hold every step of the run, from step 0.
+//! Without the wait a recorder that matched late under load (seen in CI and locally: first
+//! recorded move at the stop, step 504..508) missed the steps before it.
+//!
 //! The four runs go concurrently, on domains 190..=193 (the 60 s ones set the test's length).
 
 #[path = "rclpy_support/mod.rs"]
 mod support;
 
+use std::ops::Range;
 use std::process::Command;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
@@ -106,6 +112,7 @@ fn experiment_steps() -> Vec<u64> {
 /// a line for the test's output.
 fn stopped_run(who: &str, stop: Duration, domain: u16) -> String {
     let mut st = Stack::new(&format!("sigstop_{who}_{}s", stop.as_secs()), domain);
+    let case = format!("{who} stopped {} s", stop.as_secs());
     // An rclpy operator on the beacon topic from the start, until MISSION_COMPLETE.
     let mission_complete = Beacon::MISSION_COMPLETE.to_string();
     let probe = st.py_cmd(
@@ -113,7 +120,10 @@ fn stopped_run(who: &str, stop: Duration, domain: u16) -> String {
         &["--expect", &mission_complete, "--timeout", "180"],
     );
     st.spawn("probe", probe);
-    let mut plan = st.plan(&["recorder", "controller", "simulator"], &[("seed", "1")]);
+    let mut plan = st.plan(
+        &["recorder", "controller", "simulator"],
+        &[("seed", "1"), ("wait_for_subscribers", "2")],
+    );
     plan.node_mut("simulator")
         .unwrap()
         .args(&["--progress-every", &STOP_AT.to_string()]);
@@ -245,8 +255,8 @@ fn stopped_run(who: &str, stop: Duration, domain: u16) -> String {
         vec![u64::from(Beacon::MISSION_COMPLETE)]
     };
 
-    // The bag: every step from the stop on (at start-up the recorder may match the writers a
-    // few steps after the run began), and the same beacons.
+    // The bag: every step of the run (both writers waited for the recorder), and the same
+    // beacons.
     let bag = st.dir.join("bag");
     let (status, b) = st.run_py(
         "contents",
@@ -256,35 +266,24 @@ fn stopped_run(who: &str, stop: Duration, domain: u16) -> String {
     );
     assert!(status.success(), "mcap_contents.py failed\n{}", st.logs());
     assert_eq!(b["errors"], json!([]), "{}", b["errors"]);
-    let mut moved: Vec<u64> = b["moves"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|m| m[0].as_u64().unwrap())
-        .filter(|&k| k >= STOP_AT)
-        .collect();
-    moved.sort_unstable();
-    moved.dedup();
-    assert_eq!(
-        moved,
-        (STOP_AT..total).collect::<Vec<_>>(),
-        "the bag has a move for every step {STOP_AT}..{total}"
+    let moved = b["moves"].as_array().unwrap().iter().map(|m| &m[0]);
+    let missing = missing_steps(moved, total);
+    assert!(
+        missing.is_empty(),
+        "{case}: the bag has no move for steps {missing:?} of 0..{total}\n{}",
+        st.logs()
     );
     for frame in ["left", "ahead", "right"] {
-        let mut read: Vec<u64> = b["readings"]
+        let read = b["readings"]
             .as_array()
             .unwrap()
             .iter()
             .filter(|r| r[1] == json!(frame))
-            .map(|r| r[0].as_u64().unwrap())
-            .filter(|&k| (STOP_AT..total).contains(&k))
-            .collect();
-        read.sort_unstable();
-        read.dedup();
-        assert_eq!(
-            read.len() as u64,
-            total - STOP_AT,
-            "{frame} readings of steps {STOP_AT}..{total}"
+            .map(|r| &r[0]);
+        let missing = missing_steps(read, total);
+        assert!(
+            missing.is_empty(),
+            "{case}: the bag has no {frame} reading for steps {missing:?} of 0..{total}"
         );
     }
     let bag_reasons: Vec<u64> = b["beacons"]
@@ -302,6 +301,26 @@ fn stopped_run(who: &str, stop: Duration, domain: u16) -> String {
         stop.as_secs(),
         if same { "equal" } else { "differ from" }
     )
+}
+
+/// The steps of `0..total` that none of `steps` names, as ranges (`[500..508]`, not 8 numbers).
+fn missing_steps<'a>(steps: impl Iterator<Item = &'a Value>, total: u64) -> Vec<Range<u64>> {
+    let mut seen = vec![false; total as usize];
+    for k in steps {
+        let k = k.as_u64().unwrap_or_else(|| panic!("not a step: {k}"));
+        if let Some(s) = seen.get_mut(k as usize) {
+            *s = true;
+        }
+    }
+    let mut missing: Vec<Range<u64>> = Vec::new();
+    for (k, _) in seen.iter().enumerate().filter(|(_, s)| !**s) {
+        let k = k as u64;
+        match missing.last_mut() {
+            Some(r) if r.end == k => r.end = k + 1,
+            _ => missing.push(k..k + 1),
+        }
+    }
+    missing
 }
 
 fn u64s(v: &Value) -> Vec<u64> {
