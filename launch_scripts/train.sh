@@ -197,9 +197,11 @@ fi
 launch_args=(domain:="$domain" run_dir:="$run_dir" seed:="$seed" policy:="$policy"
     reading:="$reading" sensor_noise:="$sensor_noise")
 [[ "${clock[0]}" == --rate ]] && launch_args+=(rate:="${clock[1]}")
-# A secured participant authenticates with each peer (about a second) before it matches, and
-# the step topics are volatile: the simulator and the controller wait for both their readers.
-(( secure )) && launch_args+=(wait_for_subscribers:=2)
+# The step topics are volatile: a reader that matches late misses what came before. The
+# simulator and the controller wait (up to 10 s) for both their readers, the other node and
+# the recorder, so the bag starts at step 0: under load the recorder has matched seconds late
+# (a secured participant also authenticates with each peer first, about a second).
+launch_args+=(wait_for_subscribers:=2)
 for ((i = 0; i < ${#world[@]}; i += 2)); do
     case "${world[i]}" in
         --targets) launch_args+=(targets:="${world[i + 1]}") ;;
