@@ -43,7 +43,7 @@ launch:
   - arg: {name: stuck_steps, default: "", description: "STUCK after this many steps without a capture, 0: never (empty: the controller's default)"}
   - arg: {name: sensor_noise, default: "", description: "sigma=S,miss=P,swap=Q or off (empty: off)"}
   - arg: {name: namespace, default: "", description: "namespace of every node and topic (empty: none)"}
-  - arg: {name: wait_for_subscribers, default: "", description: "simulator and controller wait (up to 10 s) for this many subscribers of their step topics before the first step (empty: no wait; 2 in a secured run, whose peers match late)"}
+  - arg: {name: wait_for_subscribers, default: "", description: "simulator and controller wait (up to 10 s) for this many subscribers of their step topics before the first step (empty: no wait; train.sh passes 2, the other node and the recorder)"}
 
   - set_env: {name: ROS_DOMAIN_ID, value: $(var domain)}
 

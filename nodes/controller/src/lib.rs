@@ -385,8 +385,8 @@ pub async fn run(config: Config, mut shutdown: Shutdown) -> anyhow::Result<Summa
     let (pubs, subs) = open(&config, kind, reading)?;
     if config.wait_for_subscribers > 0 {
         let wanted = usize::try_from(config.wait_for_subscribers).unwrap_or(usize::MAX);
-        let counts = || vec![pubs.moves.subscription_count(&pubs.node)];
-        if !kohonav_node::wait_for_subscribers(wanted, counts).await {
+        let counts = || vec![(pubs.moves.subscription_count(&pubs.node), wanted)];
+        if !kohonav_node::wait_for_subscribers(counts).await {
             log::warn!(
                 "controller: --wait-for-subscribers {wanted}: the move topic does not have them after {} s; starting anyway",
                 kohonav_node::SUBSCRIBER_WAIT.as_secs()

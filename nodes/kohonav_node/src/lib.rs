@@ -132,14 +132,15 @@ pub fn limit_malloc_arenas() {
 /// How long a node waits for `--wait-for-subscribers` before it starts anyway (and warns).
 pub const SUBSCRIBER_WAIT: std::time::Duration = std::time::Duration::from_secs(10);
 
-/// Waits until `counts` (the matched subscriptions of each of a node's writers) are all at
-/// least `wanted`, up to [`SUBSCRIBER_WAIT`]: whether they got there. A recorded run needs it
-/// when peers match late (a secured participant authenticates with each peer first, about a
-/// second): the step topics are volatile, so what a reader misses before it matches is gone.
-pub async fn wait_for_subscribers(wanted: usize, counts: impl Fn() -> Vec<usize>) -> bool {
+/// Waits until `counts` (for each of a node's writers: its matched subscriptions, and how many
+/// it waits for) are all reached, up to [`SUBSCRIBER_WAIT`]: whether they got there. A recorded
+/// run needs it when peers match late (under load; a secured participant authenticates with
+/// each peer first, about a second): the step topics are volatile, so what a reader misses
+/// before it matches is gone.
+pub async fn wait_for_subscribers(counts: impl Fn() -> Vec<(usize, usize)>) -> bool {
     let start = std::time::Instant::now();
     loop {
-        if counts().iter().all(|&n| n >= wanted) {
+        if counts().iter().all(|&(have, want)| have >= want) {
             return true;
         }
         if start.elapsed() >= SUBSCRIBER_WAIT {

@@ -102,8 +102,9 @@ pub struct Args {
     /// After the last capture, wait up to SECS for the MISSION_COMPLETE beacon.
     #[arg(long, value_name = "SECS", default_value_t = 5.0, add = SECS)]
     pub finish_timeout: f64,
-    /// Before the first step, wait (up to 10 s) until every step topic has N matched
-    /// subscribers, e.g. 2 for a controller and a recorder (0: do not wait).
+    /// Before the first step, wait (up to 10 s) until the sensor and outcome topics have N
+    /// matched subscribers and the pose N - 1 (a controller does not read it), e.g. 2 for a
+    /// controller and a recorder (0: do not wait).
     #[arg(long, value_name = "N", default_value_t = 0)]
     pub wait_for_subscribers: u64,
 }
@@ -428,20 +429,23 @@ pub async fn run(config: Config, mut shutdown: Shutdown) -> anyhow::Result<Summa
         let wanted = usize::try_from(config.wait_for_subscribers).unwrap_or(usize::MAX);
         let pubs = &dds.pubs;
         let node = &dds.node;
+        // A controller reads the sensors and the outcome, not the pose: one subscriber fewer.
         let counts = || {
-            let mut c: Vec<usize> = pubs
+            let mut c: Vec<(usize, usize)> = pubs
                 .sensors
                 .iter()
-                .map(|p| p.subscription_count(node))
+                .map(|p| (p.subscription_count(node), wanted))
                 .collect();
-            c.push(pubs.outcome.subscription_count(node));
-            c.push(pubs.pose.subscription_count(node));
+            c.push((pubs.outcome.subscription_count(node), wanted));
+            c.push((pubs.pose.subscription_count(node), wanted - 1));
             c
         };
-        if !kohonav_node::wait_for_subscribers(wanted, counts).await {
+        if !kohonav_node::wait_for_subscribers(counts).await {
+            let have: Vec<String> = counts().iter().map(|(h, w)| format!("{h}/{w}")).collect();
             log::warn!(
-                "simulator: --wait-for-subscribers {wanted}: not every step topic has them after {} s; starting anyway",
-                kohonav_node::SUBSCRIBER_WAIT.as_secs()
+                "simulator: --wait-for-subscribers {wanted}: after {} s the sensors, outcome and pose have {} subscribers; starting anyway",
+                kohonav_node::SUBSCRIBER_WAIT.as_secs(),
+                have.join(" ")
             );
         }
     }
