@@ -11,6 +11,7 @@ use std::sync::{Arc, Mutex};
 
 use futures::StreamExt;
 use ros2_client::{MessageInfo, Subscription};
+
 use tokio::sync::mpsc as tmpsc;
 
 use kohonav_node::Warnings;
@@ -70,19 +71,20 @@ pub(crate) struct Receiver {
 }
 
 /// Takes one topic's samples and queues them for the writer, counting what is lost on the way
-/// (and, on the beacon topic with `stop_on_halt`, reporting the first halting beacon).
-pub(crate) async fn receive(r: Receiver) {
+/// (and, on the beacon topic with `stop_on_halt`, reporting the first halting beacon), until
+/// `stop` says so; then takes what the readers still hold, so that a sample DDS received
+/// before the stop is recorded even if its wake-up had not reached this task yet.
+pub(crate) async fn receive(r: Receiver, mut stop: tokio::sync::watch::Receiver<bool>) {
     let st = &r.stats.topics[r.topic];
     let mut warnings = Warnings::new("");
     let mut last_seq: HashMap<ros2_client::Gid, i64> = HashMap::new();
     let mut halted = false;
     let mut seen = SeenSamples::default();
     let dedup = r.subs.len() > 1;
-    let mut stream = futures::stream::select_all(r.subs.iter().map(|s| s.async_stream().boxed()));
-    while let Some(sample) = stream.next().await {
+    let mut handle = |sample: Result<(RawSample, MessageInfo), ros2_client::ReadError>| {
         let (RawSample(data), info) = match sample {
             // A writer both beacon readers match delivers each sample twice.
-            Ok((_, info)) if dedup && !seen.first(&info) => continue,
+            Ok((_, info)) if dedup && !seen.first(&info) => return,
             Ok(s) => s,
             Err(e) => {
                 st.receive_errors.fetch_add(1, Relaxed);
@@ -90,7 +92,7 @@ pub(crate) async fn receive(r: Receiver) {
                     "receive_error",
                     format_args!("a sample on {} could not be received: {e:?}", r.name),
                 );
-                continue;
+                return;
             }
         };
         r.stats.last_sample_ns.store(now_ns(), Relaxed);
@@ -105,6 +107,32 @@ pub(crate) async fn receive(r: Receiver) {
             halted = r.report_halt(&data);
         }
         r.enqueue(recv_ns, data, &mut warnings);
+    };
+    {
+        let mut stream =
+            futures::stream::select_all(r.subs.iter().map(|s| s.async_stream().boxed()));
+        loop {
+            tokio::select! {
+                sample = stream.next() => match sample {
+                    Some(sample) => handle(sample),
+                    None => break,
+                },
+                // A stop, or its sender gone: the recording is over either way.
+                _ = stop.changed() => break,
+            }
+        }
+    }
+    for sub in &r.subs {
+        loop {
+            match sub.take() {
+                Ok(Some(sample)) => handle(Ok(sample)),
+                Ok(None) => break,
+                Err(e) => {
+                    handle(Err(e));
+                    break;
+                }
+            }
+        }
     }
 }
 

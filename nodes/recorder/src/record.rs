@@ -54,7 +54,8 @@ impl Dds<'_> {
         })?;
         let dp = node.context().domain_participant();
         let subs = subscribe(&mut node, self.topics)?;
-        let tasks = self.spawn_receivers(subs, &dp);
+        let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
+        let tasks = self.spawn_receivers(subs, &dp, &stop_rx);
         let Dds {
             ns,
             topics,
@@ -85,11 +86,18 @@ impl Dds<'_> {
 
         let w = dp.discovered_writers();
         book.lock().unwrap_or_else(|e| e.into_inner()).refresh(&w);
-        for t in &tasks {
-            t.abort();
-        }
+        // Each task takes what its readers still hold, then ends (none blocks: the queue to
+        // the writer is only tried); one that has not ended after 2 s is aborted.
+        let _ = stop_tx.send(true);
         for t in tasks {
-            let _ = t.await;
+            let abort = t.abort_handle();
+            if tokio::time::timeout(Duration::from_secs(2), t)
+                .await
+                .is_err()
+            {
+                log::warn!("recorder: a receive task did not stop within 2 s; aborted");
+                abort.abort();
+            }
         }
         drop(dp);
         node.shutdown(Duration::from_secs(2)).await;
@@ -101,22 +109,26 @@ impl Dds<'_> {
         &self,
         subs: Vec<Vec<Subscription<RawSample>>>,
         dp: &rustdds::DomainParticipant,
+        stop: &tokio::sync::watch::Receiver<bool>,
     ) -> Vec<tokio::task::JoinHandle<()>> {
         let config = self.config;
         let mut tasks = Vec::new();
         for (i, sub) in subs.into_iter().enumerate() {
             let is_beacon = self.topics[i].spec.path == topics::BEACON.path;
-            tasks.push(tokio::spawn(receive(Receiver {
-                topic: i,
-                name: self.topics[i].name.clone(),
-                subs: sub,
-                tx: self.tx.clone(),
-                stats: self.stats.clone(),
-                book: self.book.clone(),
-                dp: dp.clone(),
-                halt: (is_beacon && config.stop_on_halt).then(|| self.ev_tx.clone()),
-                max_bytes: config.queue_bytes,
-            })));
+            tasks.push(tokio::spawn(receive(
+                Receiver {
+                    topic: i,
+                    name: self.topics[i].name.clone(),
+                    subs: sub,
+                    tx: self.tx.clone(),
+                    stats: self.stats.clone(),
+                    book: self.book.clone(),
+                    dp: dp.clone(),
+                    halt: (is_beacon && config.stop_on_halt).then(|| self.ev_tx.clone()),
+                    max_bytes: config.queue_bytes,
+                },
+                stop.clone(),
+            )));
         }
         tasks
     }
