@@ -52,6 +52,10 @@ pub const RAYS_RATE: FloatRange = FloatRange::closed(0.0, 100_000.0);
 
 /// The binary's name: the start of its log and error lines.
 pub const BINARY: &str = "kohonav_simulator";
+/// After the run, the writers stay up this long before they are dropped: a reader still
+/// missing the last samples (a datagram lost a few steps before the end) gets them by
+/// reliable repair, which rustdds heartbeats every 100 ms while a reader is behind.
+const END_LINGER: Duration = Duration::from_millis(500);
 
 #[derive(Debug, Parser)]
 #[command(
@@ -456,6 +460,7 @@ pub async fn run(config: Config, mut shutdown: Shutdown) -> anyhow::Result<Summa
         .stats
         .first_move_at
         .map_or(0.0, |t| t.elapsed().as_secs_f64());
+    tokio::time::sleep(END_LINGER).await;
     dds.shutdown().await;
     core.warnings.flush();
 
