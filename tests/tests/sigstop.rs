@@ -17,7 +17,9 @@
 //! The simulator and the controller wait for their two subscribers before the first step
 //! (`--wait-for-subscribers 2`), so the bag must hold every step of the run, from step 0.
 //! Without the wait a recorder that matched late under load (seen in CI and locally: first
-//! recorded move at the stop, step 504..508) missed the steps before it.
+//! recorded move at the stop, step 504..508) missed the steps before it. One limit: after a
+//! stop beyond the lease, the samples of the stop's step can be lost (written while the peers
+//! had dropped the stopped node); they may be missing only if the recorder counted them.
 //!
 //! The four runs go concurrently, on domains 190..=193 (the 60 s ones set the test's length).
 
@@ -266,12 +268,17 @@ fn stopped_run(who: &str, stop: Duration, domain: u16) -> String {
     );
     assert!(status.success(), "mcap_contents.py failed\n{}", st.logs());
     assert_eq!(b["errors"], json!([]), "{}", b["errors"]);
+    let metadata = std::fs::read_to_string(bag.join("metadata.yaml")).expect("metadata.yaml");
+    let beyond_lease = stop > Duration::from_secs(50);
     let moved = b["moves"].as_array().unwrap().iter().map(|m| &m[0]);
     let missing = missing_steps(moved, total);
-    assert!(
-        missing.is_empty(),
-        "{case}: the bag has no move for steps {missing:?} of 0..{total}\n{}",
-        st.logs()
+    check_recorded(
+        &case,
+        "/robot/cmd_move",
+        &missing,
+        &metadata,
+        beyond_lease,
+        &st,
     );
     for frame in ["left", "ahead", "right"] {
         let read = b["readings"]
@@ -281,10 +288,8 @@ fn stopped_run(who: &str, stop: Duration, domain: u16) -> String {
             .filter(|r| r[1] == json!(frame))
             .map(|r| &r[0]);
         let missing = missing_steps(read, total);
-        assert!(
-            missing.is_empty(),
-            "{case}: the bag has no {frame} reading for steps {missing:?} of 0..{total}"
-        );
+        let topic = format!("/robot/sensors/{frame}");
+        check_recorded(&case, &topic, &missing, &metadata, beyond_lease, &st);
     }
     let bag_reasons: Vec<u64> = b["beacons"]
         .as_array()
@@ -301,6 +306,43 @@ fn stopped_run(who: &str, stop: Duration, domain: u16) -> String {
         stop.as_secs(),
         if same { "equal" } else { "differ from" }
     )
+}
+
+/// Every step of `topic` is in the bag, but for one limit (README, "Faults"): after a stop
+/// beyond the 50 s lease, samples written at the stop (before it, or on waking before the
+/// peers matched again, the lockstep re-send included) can be lost. Those may be missing only
+/// if they are steps of the stop (within 50 of [`STOP_AT`]) and the recorder counted each as
+/// missed in DDS (metadata.yaml's `kohonav_recorder.missed_in_dds.TOPIC`): never silently.
+fn check_recorded(
+    case: &str,
+    topic: &str,
+    missing: &[Range<u64>],
+    metadata: &str,
+    beyond_lease: bool,
+    st: &Stack,
+) {
+    if missing.is_empty() {
+        return;
+    }
+    let key = format!("kohonav_recorder.missed_in_dds.{topic}: '");
+    let counted: u64 = metadata
+        .lines()
+        .find_map(|l| l.trim().strip_prefix(key.as_str()))
+        .and_then(|v| v.trim_end_matches('\'').parse().ok())
+        .unwrap_or(0);
+    let n: u64 = missing.iter().map(|r| r.end - r.start).sum();
+    let at_stop = missing
+        .iter()
+        .all(|r| r.start >= STOP_AT && r.end <= STOP_AT + 50);
+    assert!(
+        beyond_lease && at_stop && n <= counted,
+        "{case}: the bag has no {topic} sample for steps {missing:?} ({n}; the recorder counted \
+         {counted} missed in DDS)\n{}",
+        st.logs()
+    );
+    eprintln!(
+        "{case}: {topic}: steps {missing:?} lost at the stop, counted by the recorder ({counted} missed in DDS)"
+    );
 }
 
 /// The steps of `0..total` that none of `steps` names, as ranges (`[500..508]`, not 8 numbers).
