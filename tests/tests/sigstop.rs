@@ -85,31 +85,6 @@ fn stamp_ns(b: &Value) -> i64 {
     i(b, "stamp_sec") * 1_000_000_000 + i(b, "stamp_nanosec")
 }
 
-/// `kohonav experiment --runs 1 --seed 1`: the steps of each target of the seed-1 mission.
-fn experiment_steps() -> Vec<u64> {
-    let out = Command::new(kohonav_tests::bin("kohonav"))
-        .args([
-            "experiment",
-            "--policy",
-            "kohonen",
-            "--runs",
-            "1",
-            "--seed",
-            "1",
-        ])
-        .arg("--json")
-        .output()
-        .expect("kohonav experiment");
-    assert!(out.status.success(), "kohonav experiment failed");
-    let v: Value = serde_json::from_slice(&out.stdout).expect("experiment JSON");
-    v["policies"]["kohonen"]["mean_steps_per_target"]
-        .as_array()
-        .expect("means")
-        .iter()
-        .map(|m| m.as_f64().expect("captured") as u64)
-        .collect()
-}
-
 /// One recorded lockstep run in which `who` is stopped for `stop` at step [`STOP_AT`]; returns
 /// a line for the test's output.
 fn stopped_run(who: &str, stop: Duration, domain: u16) -> String {
@@ -299,7 +274,7 @@ fn stopped_run(who: &str, stop: Duration, domain: u16) -> String {
         .collect();
     assert_eq!(bag_reasons, reasons, "the bag's beacons: {}", b["beacons"]);
 
-    let same = u64s(&sim["steps_per_target"]) == experiment_steps();
+    let same = u64s(&sim["steps_per_target"]) == kohonav_tests::experiment_steps(1);
     format!(
         "{who} stopped {} s at step {STOP_AT}: mission complete after {total} steps ({acts} \
          moves), {timeout_line}; per-target steps {} the uninterrupted run's",

@@ -11,7 +11,6 @@ use std::sync::{Arc, Mutex};
 
 use futures::StreamExt;
 use ros2_client::{MessageInfo, Subscription};
-
 use tokio::sync::mpsc as tmpsc;
 
 use kohonav_node::Warnings;
