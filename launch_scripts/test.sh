@@ -9,7 +9,9 @@
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 
-step() { printf '\n== %s\n' "$*"; }
+# Each step says how much disk is left: a build that runs out of it fails deep inside rustc or the
+# linker ("Bus error", "No space left on device"), and this line shows where the space went.
+step() { printf '\n== %s  [disk free: %s]\n' "$*" "$(df -h --output=avail . | tail -1 | tr -d ' ')"; }
 
 step "ROS 2 venv (launch_scripts/setup_ros.sh)"
 launch_scripts/setup_ros.sh
