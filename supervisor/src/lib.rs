@@ -316,28 +316,61 @@ mod tests {
         }
     }
 
-    const WAITS_FOR_SIGINT: &str = "trap 'exit 0' INT\nwhile :; do sleep 0.02; done";
+    /// A fresh directory for one test's files.
+    fn test_dir(test: &str) -> PathBuf {
+        let dir =
+            std::env::temp_dir().join(format!("kohonav-supervisor-{test}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        dir
+    }
+
+    /// A shell that sets `trap`, then creates `ready`, then waits forever.
+    fn trapping(name: &str, trap: &str, ready: &Path) -> Child {
+        let script = format!(
+            "{trap}\n: > '{}'\nwhile :; do sleep 0.02; done",
+            ready.display()
+        );
+        sh(name, &script)
+    }
+
+    /// Waits until the child made `ready` (it has set its trap): a signal sent to a shell
+    /// still starting would meet the default action (under load a 0.1 s sleep was too short).
+    fn wait_ready(ready: &Path) {
+        let end = Instant::now() + Duration::from_secs(60);
+        while !ready.exists() {
+            assert!(
+                std::time::Instant::now() < end,
+                "{} never came",
+                ready.display()
+            );
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
 
     #[test]
     fn a_child_that_stops_on_sigint_gets_nothing_else() {
-        let mut c = sh("server", WAITS_FOR_SIGINT).with_grace(quick(5.0));
-        // Let the shell set its trap first.
-        std::thread::sleep(Duration::from_millis(100));
+        let dir = test_dir("sigint");
+        let ready = dir.join("ready");
+        let mut c = trapping("server", "trap 'exit 0' INT", &ready).with_grace(quick(5.0));
+        wait_ready(&ready);
         let s = c.stop().expect("reaped");
         assert!(s.success(), "{s}");
         let e = c.exit();
         assert_eq!(e.sent, ["SIGINT"]);
         assert!(e.ok());
         assert_eq!(e.to_string(), "server: exit status 0 after SIGINT");
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]
     fn a_child_deaf_to_sigint_gets_sigterm_then_one_deaf_to_both_sigkill() {
-        let mut deaf =
-            sh("deaf", "trap '' INT\nwhile :; do sleep 0.02; done").with_grace(quick(0.2));
-        let mut deafer =
-            sh("deafer", "trap '' INT TERM\nwhile :; do sleep 0.02; done").with_grace(quick(0.2));
-        std::thread::sleep(Duration::from_millis(100));
+        let dir = test_dir("deaf");
+        let (r1, r2) = (dir.join("deaf"), dir.join("deafer"));
+        let mut deaf = trapping("deaf", "trap '' INT", &r1).with_grace(quick(0.2));
+        let mut deafer = trapping("deafer", "trap '' INT TERM", &r2).with_grace(quick(0.2));
+        wait_ready(&r1);
+        wait_ready(&r2);
         deaf.stop();
         deafer.stop();
         let (e1, e2) = (deaf.exit(), deafer.exit());
@@ -350,6 +383,7 @@ mod tests {
         assert_eq!(e2.sent, ["SIGINT", "SIGTERM", "SIGKILL"]);
         assert_eq!(e2.signal, Some(libc::SIGKILL));
         assert!(!e2.ok());
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]
@@ -377,21 +411,19 @@ mod tests {
 
     #[test]
     fn children_are_stopped_one_after_another_in_the_order_given() {
-        let dir = std::env::temp_dir().join(format!("kohonav-supervisor-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).unwrap();
+        let dir = test_dir("order");
         let order = dir.join("order");
-        let mut children: Vec<Child> = ["first", "second", "third"]
+        let names = ["first", "second", "third"];
+        let mut children: Vec<Child> = names
             .iter()
             .map(|n| {
-                let script = format!(
-                    "trap 'echo {n} >> {}; exit 0' INT\nwhile :; do sleep 0.02; done",
-                    order.display()
-                );
-                sh(n, &script)
+                let trap = format!("trap 'echo {n} >> {}; exit 0' INT", order.display());
+                trapping(n, &trap, &dir.join(n))
             })
             .collect();
-        std::thread::sleep(Duration::from_millis(100));
+        for n in names {
+            wait_ready(&dir.join(n));
+        }
         stop_in_order(children.iter_mut().rev());
         let got = std::fs::read_to_string(&order).unwrap();
         assert_eq!(got, "third\nsecond\nfirst\n");

@@ -403,7 +403,15 @@ mod tests {
         report
     }
 
-    const WAITS_FOR_SIGINT: &str = "trap 'exit 0' INT\nwhile :; do sleep 0.02; done";
+    /// Sets its trap, then says so (`server.ready` beside the scripts), then waits.
+    const WAITS_FOR_SIGINT: &str =
+        "trap 'exit 0' INT\n: > \"$(dirname \"$0\")/server.ready\"\nwhile :; do sleep 0.02; done";
+
+    /// `body` once the node that waits for SIGINT has set its trap: the launch's stop must not
+    /// reach a shell still starting (under load that took more than the 0.1 s once slept).
+    fn after_ready(body: &str) -> String {
+        format!("until [ -e \"$(dirname \"$0\")/server.ready\" ]; do sleep 0.01; done\n{body}")
+    }
 
     #[test]
     fn the_shutdown_node_ends_the_launch_and_the_rest_stop_in_reverse_order() {
@@ -412,7 +420,10 @@ mod tests {
         let report = run_scripts(
             "shutdown",
             nodes,
-            &[("server", WAITS_FOR_SIGINT), ("quick", "sleep 0.1")],
+            &[
+                ("server", WAITS_FOR_SIGINT),
+                ("quick", &after_ready("sleep 0.1")),
+            ],
         );
         assert_eq!(report.end, End::Shutdown("driver".into()));
         assert!(report.success(), "{report}");
@@ -427,7 +438,10 @@ mod tests {
         let report = run_scripts(
             "failing",
             nodes,
-            &[("server", WAITS_FOR_SIGINT), ("bad", "sleep 0.2\nexit 3")],
+            &[
+                ("server", WAITS_FOR_SIGINT),
+                ("bad", &after_ready("sleep 0.2\nexit 3")),
+            ],
         );
         assert_eq!(report.end, End::Failed("bad".into()));
         assert!(!report.success());
@@ -447,8 +461,11 @@ mod tests {
             "deaf",
             nodes,
             &[
-                ("deaf", "trap '' INT\nwhile :; do sleep 0.02; done"),
-                ("quick", "sleep 0.2"),
+                (
+                    "deaf",
+                    "trap '' INT\n: > \"$(dirname \"$0\")/server.ready\"\nwhile :; do sleep 0.02; done",
+                ),
+                ("quick", &after_ready("sleep 0.2")),
             ],
         );
         let deaf = report.node("deaf").unwrap();
