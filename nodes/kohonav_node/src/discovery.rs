@@ -11,11 +11,15 @@
 //! | `OFF` | no discovery, static peers ignored | announces no address, joins no multicast group, sends SPDP nowhere; static peers ignored |
 //! | anything else | a warning, then LOCALHOST | an error |
 //!
-//! `ROS_STATIC_PEERS` is a `;`-separated list of addresses or host names. rustdds 0.15.1 has
-//! no initial-peers list (`DomainParticipantBuilder` offers only `with_only_networks` and
-//! `same_host_loopback`), so a kohonav participant can honour exactly the peers on this host
-//! (127.0.0.0/8, `localhost`, names that resolve only to those): LOCALHOST and SUBNET already
-//! send SPDP to 127.0.0.1's ports. Any other peer is an error, not a silent no-op.
+//! `ROS_STATIC_PEERS` is a `;`-separated list of addresses or host names. With LOCALHOST and
+//! SUBNET each becomes an initial peer of the participant (the vendored rustdds's
+//! `DomainParticipantBuilder::with_initial_peers`, vendor/PATCHES.md 13): SPDP goes to its first
+//! IPv4 address at the ports of participant ids 0..32, as rmw_fastrtps adds a peer without a
+//! port to Fast DDS's `initialPeersList`. With LOCALHOST a peer must be on this host
+//! (127.0.0.0/8, `localhost`, names that resolve only to those): the participant announces
+//! 127.0.0.1 only, which a peer on another host cannot answer (rmw_fastrtps announces every
+//! interface then; kohonav does not yet). A peer on another host needs SUBNET; under LOCALHOST
+//! it is an error, not a silent no-op.
 //!
 //! What OFF cannot do with rustdds 0.15.1: refuse a peer that contacts it. Its unicast sockets
 //! still bind 0.0.0.0, and an SPDP announcement that reaches them (a LOCALHOST peer probing
@@ -78,7 +82,7 @@ pub enum DiscoveryError {
     #[error("{PEERS_VAR}: {peer:?} {why}")]
     InvalidPeer { peer: String, why: String },
     #[error(
-        "{PEERS_VAR}: {0:?} is not on this host, and kohonav's DDS (rustdds 0.15.1) has no initial-peers setting to reach it; list only peers on this machine (127.0.0.1, localhost) or unset it"
+        "{PEERS_VAR}: {0:?} is not on this host, and with {RANGE_VAR}=LOCALHOST a kohonav participant announces 127.0.0.1 only, which a peer there cannot answer; set {RANGE_VAR}=SUBNET to reach it, or list only peers on this machine (127.0.0.1, localhost)"
     )]
     RemotePeer(String),
 }
@@ -87,8 +91,10 @@ pub enum DiscoveryError {
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Discovery {
     pub range: Range,
-    /// The static peers as given (all on this host).
+    /// The static peers as given (with LOCALHOST, all on this host).
     pub static_peers: Vec<String>,
+    /// The IPv4 address of each static peer (its first one).
+    pub peer_addrs: Vec<IpAddr>,
 }
 
 impl Discovery {
@@ -103,14 +109,16 @@ impl Discovery {
     pub fn parse(range: Option<&str>, peers: Option<&str>) -> Result<Discovery, DiscoveryError> {
         let range = Range::parse(range)?;
         let mut static_peers = Vec::new();
+        let mut peer_addrs = Vec::new();
         // rcutils_split drops empty tokens.
         for peer in peers.unwrap_or("").split(';').filter(|p| !p.is_empty()) {
-            check_peer(peer)?;
+            peer_addrs.push(check_peer(peer, range == Range::Localhost)?);
             static_peers.push(peer.to_string());
         }
         Ok(Discovery {
             range,
             static_peers,
+            peer_addrs,
         })
     }
 
@@ -125,6 +133,12 @@ impl Discovery {
                 self.range.name()
             );
         }
+        // rcl passes the static peers with LOCALHOST and SUBNET only.
+        let builder = if matches!(self.range, Range::Localhost | Range::Subnet) {
+            builder.with_initial_peers(self.peer_addrs.iter().copied())
+        } else {
+            builder
+        };
         if open_network || self.range.opens_network() {
             return builder;
         }
@@ -144,8 +158,9 @@ impl Discovery {
     }
 }
 
-/// A static peer kohonav can honour: an address or name of this host.
-fn check_peer(peer: &str) -> Result<(), DiscoveryError> {
+/// A static peer kohonav can honour, and its IPv4 address: an address or name (with
+/// `local_only`, of this host).
+fn check_peer(peer: &str, local_only: bool) -> Result<IpAddr, DiscoveryError> {
     let invalid = |why: &str| {
         Err(DiscoveryError::InvalidPeer {
             peer: peer.to_string(),
@@ -160,7 +175,9 @@ fn check_peer(peer: &str) -> Result<(), DiscoveryError> {
     }
     let addrs: Vec<IpAddr> = match peer.parse::<IpAddr>() {
         Ok(ip) => vec![ip],
-        Err(_) if peer.eq_ignore_ascii_case("localhost") => return Ok(()),
+        Err(_) if peer.eq_ignore_ascii_case("localhost") => {
+            return Ok(IpAddr::V4(std::net::Ipv4Addr::LOCALHOST));
+        }
         Err(_) => match (peer, 0).to_socket_addrs() {
             Ok(a) => a.map(|s| s.ip()).collect(),
             Err(e) => return invalid(&format!("is neither an IP address nor a known host ({e})")),
@@ -168,10 +185,14 @@ fn check_peer(peer: &str) -> Result<(), DiscoveryError> {
     };
     // rustdds' unicast transport is IPv4 only: ::1 is not reachable either.
     let on_this_host = |ip: &IpAddr| matches!(ip, IpAddr::V4(v4) if v4.is_loopback());
-    if addrs.is_empty() || !addrs.iter().all(on_this_host) {
+    if local_only && (addrs.is_empty() || !addrs.iter().all(on_this_host)) {
         return Err(DiscoveryError::RemotePeer(peer.to_string()));
     }
-    Ok(())
+    // As rmw_fastrtps: the first IPv4 address.
+    match addrs.iter().find(|ip| ip.is_ipv4()) {
+        Some(ip) if !ip.is_unspecified() => Ok(*ip),
+        _ => invalid("has no IPv4 address (kohonav's DDS unicast is IPv4 only)"),
+    }
 }
 
 #[cfg(test)]
@@ -217,7 +238,22 @@ mod tests {
         for remote in ["10.1.2.3", "192.168.0.7", "::1", "0.0.0.0"] {
             let e = Discovery::parse(None, Some(remote)).unwrap_err();
             assert_eq!(e, DiscoveryError::RemotePeer(remote.into()), "{remote}");
-            assert!(e.to_string().contains("rustdds 0.15.1"), "{e}");
+            assert!(e.to_string().contains("SUBNET to reach it"), "{e}");
+        }
+        // SUBNET: peers on other hosts are initial peers; IPv4 only.
+        let d = Discovery::parse(Some("SUBNET"), Some("10.1.2.3;localhost;192.168.0.7")).unwrap();
+        assert_eq!(
+            d.peer_addrs,
+            ["10.1.2.3", "127.0.0.1", "192.168.0.7"].map(|a| a.parse::<IpAddr>().unwrap())
+        );
+        for bad in ["::1", "0.0.0.0"] {
+            assert!(
+                matches!(
+                    Discovery::parse(Some("SUBNET"), Some(bad)),
+                    Err(DiscoveryError::InvalidPeer { .. })
+                ),
+                "{bad}"
+            );
         }
         for bad in ["127.0.0.1 ", "a b", &"x".repeat(300)] {
             assert!(
