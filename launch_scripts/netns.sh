@@ -6,7 +6,9 @@
 #   launch_scripts/netns.sh CMD [ARGS...]
 #
 # The namespace gets `lo` up, multicast on `lo`, and the route 224.0.0.0/4 via
-# `lo` (so multicast discovery works between processes inside it). CMD sees
+# `lo` (so multicast discovery works between processes inside it). With
+# KOHONAV_NETNS_MULTICAST=0 it gets neither (a default Linux host's loopback: no
+# MULTICAST flag, no multicast route), so that only unicast discovery works. CMD sees
 # KOHONAV_NETNS=1, ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and ROS_DISTRO=kilted.
 # Called again from inside such a namespace (KOHONAV_NETNS=1 and no interface
 # but lo), it runs CMD in that same namespace, so that processes started by CMD
@@ -42,8 +44,12 @@ if [[ "${_KOHONAV_NETNS_INIT:-}" == 1 ]]; then
     unset _KOHONAV_NETNS_INIT
     only_loopback || die "not in a fresh network namespace; refusing to run"
     ip link set lo up
-    ip link set lo multicast on
-    ip route add 224.0.0.0/4 dev lo
+    if [[ "${KOHONAV_NETNS_MULTICAST:-1}" == 0 ]]; then
+        ip link set lo multicast off
+    else
+        ip link set lo multicast on
+        ip route add 224.0.0.0/4 dev lo
+    fi
     export KOHONAV_NETNS=1
     exec "$@"
 fi
