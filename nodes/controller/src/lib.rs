@@ -16,6 +16,7 @@ use kohonav_msgs::{Beacon, Move as MoveMsg, Outcome as OutcomeMsg, SensorReading
 use kohonav_node::beacons::BeaconReaders;
 use kohonav_node::convert::move_msg;
 use kohonav_node::params::{POSITIVE_SECS, SECS};
+use kohonav_node::peers::{Peer, PeerWatch};
 use kohonav_node::shell::{self, StopReason, secs};
 use kohonav_node::shutdown::Shutdown;
 use kohonav_node::{
@@ -383,10 +384,23 @@ pub async fn run(config: Config, mut shutdown: Shutdown) -> anyhow::Result<Summa
     let kind = policy.kind();
     let reading = reading_of(&policy);
     let (pubs, subs) = open(&config, kind, reading)?;
+    let mut peers = pubs.node.peer_watch();
+    // A driver writes all four; one line names those that have no writer.
+    let mut needed: Vec<String> = topics::SENSORS
+        .iter()
+        .map(|t| pubs.node.resolve(t.path))
+        .collect();
+    needed.push(pubs.node.resolve(topics::OUTCOME.path));
+    peers.need(
+        needed,
+        Peer::Publisher,
+        "a driver, the simulator or a robot",
+        Instant::now(),
+    );
     if config.wait_for_subscribers > 0 {
         let wanted = usize::try_from(config.wait_for_subscribers).unwrap_or(usize::MAX);
         let counts = || vec![(pubs.moves.subscription_count(&pubs.node), wanted)];
-        if !kohonav_node::wait_for_subscribers(counts).await {
+        if !kohonav_node::wait_for_subscribers(counts, &pubs.node, &mut peers).await {
             log::warn!(
                 "controller: --wait-for-subscribers {wanted}: the move topic does not have them after {} s; starting anyway",
                 kohonav_node::SUBSCRIBER_WAIT.as_secs()
@@ -415,6 +429,7 @@ pub async fn run(config: Config, mut shutdown: Shutdown) -> anyhow::Result<Summa
             config.test_pause_before_rename,
         ),
         pubs,
+        peers,
         beacons: Vec::new(),
         sensor_timeouts: 0,
         last_fresh: None,
@@ -483,6 +498,8 @@ struct Steps {
     core: Core,
     saver: Saver,
     pubs: Pubs,
+    /// Says when the sensors or the outcome have no writer.
+    peers: PeerWatch,
     /// Beacons raised, in order (reason names).
     beacons: Vec<&'static str>,
     sensor_timeouts: u64,
@@ -558,7 +575,10 @@ impl Steps {
                 self.core.warnings.warn("undecodable_reading", e);
             }
             Event::Reading(sensor, Ok((msg, _))) => self.on_reading(sensor, &msg),
-            Event::Tick => self.check_sensor_timeout(sensor_timeout).await,
+            Event::Tick => {
+                self.peers.check(&self.pubs.node);
+                self.check_sensor_timeout(sensor_timeout).await;
+            }
         }
         if let Some(Halt::MissionComplete { step }) = halt {
             let detail = format!("every target captured (outcome of step {step})");

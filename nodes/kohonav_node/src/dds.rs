@@ -15,6 +15,7 @@ use crate::names::{MAX_DOMAIN, NameError, Namespace};
 use crate::options::DdsConfig;
 use crate::param_services;
 use crate::params::Parameters;
+use crate::peers::PeerWatch;
 use crate::qos;
 use crate::qos_watch::{Kind, QosWatch};
 use crate::ros_args::{self, Remap};
@@ -82,6 +83,8 @@ pub struct RosNode {
     /// The node's own name (`__node` applied) and the topic remaps, for [`RosNode::topic`].
     base_name: String,
     remaps: Vec<Remap>,
+    /// Domain and discovery in words, for [`RosNode::peer_watch`].
+    reach: String,
 }
 
 impl RosNode {
@@ -98,6 +101,12 @@ impl RosNode {
         )
         .map_err(Error::Security)?;
         let ctx = secured_context(config.domain, config.open_network, enclave.as_ref())?;
+        // secured_context read the same environment without error.
+        let reach = format!(
+            "domain {}, {}",
+            config.domain,
+            Discovery::from_env()?.describe(config.open_network)
+        );
         let node_name =
             NodeName::new(config.namespace.node_namespace(), base_name).map_err(|e| {
                 Error::Name {
@@ -151,7 +160,18 @@ impl RosNode {
             qos_watch,
             base_name: base_name.to_string(),
             remaps: config.remaps.clone(),
+            reach,
         })
+    }
+
+    /// The name `path` resolves to for this node (namespace and remaps applied).
+    pub fn resolve(&self, path: &str) -> String {
+        ros_args::resolve_topic(&self.remaps, &self.namespace, &self.base_name, path)
+    }
+
+    /// A [`PeerWatch`] for this node, its lines naming the node, the domain and discovery.
+    pub fn peer_watch(&self) -> PeerWatch {
+        PeerWatch::new(self.name.clone(), self.reach.clone())
     }
 
     pub fn node(&self) -> &Node {
@@ -176,7 +196,7 @@ impl RosNode {
     }
 
     fn topic<T: RosMessage>(&self, path: &str, qos: &QosProfile) -> Result<rustdds::Topic> {
-        let full = ros_args::resolve_topic(&self.remaps, &self.namespace, &self.base_name, path);
+        let full = self.resolve(path);
         let name = Name::parse(&full).map_err(|e| Error::Name {
             name: full.clone(),
             reason: e.to_string(),

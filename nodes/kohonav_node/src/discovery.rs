@@ -122,6 +122,26 @@ impl Discovery {
         })
     }
 
+    /// Where a participant built by [`Discovery::builder`] looks for peers, in words, for the
+    /// lines that say it found none: `discovery LOCALHOST (127.0.0.1 only), no static peers`.
+    pub fn describe(&self, open_network: bool) -> String {
+        let range = self.range.name();
+        let reach = match self.range {
+            _ if open_network => format!("discovery {range}, every interface (--network)"),
+            Range::Off => format!("discovery {range} (finds no peer)"),
+            Range::Localhost => format!("discovery {range} (127.0.0.1 only)"),
+            Range::Subnet | Range::SystemDefault => format!("discovery {range} (every interface)"),
+        };
+        let peers = if self.static_peers.is_empty() {
+            "no static peers".to_string()
+        } else if matches!(self.range, Range::Localhost | Range::Subnet) {
+            format!("static peers {}", self.static_peers.join(";"))
+        } else {
+            format!("static peers ignored with {range}")
+        };
+        format!("{reach}, {peers}")
+    }
+
     /// The participant builder for `domain`: `open_network` (`--network`) uses every
     /// interface whatever the range says.
     pub fn builder(&self, domain: u16, open_network: bool) -> DomainParticipantBuilder {
@@ -198,6 +218,27 @@ fn check_peer(peer: &str, local_only: bool) -> Result<IpAddr, DiscoveryError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn describe_says_range_and_static_peers() {
+        let d = |r: Option<&str>, p: Option<&str>| Discovery::parse(r, p).unwrap();
+        assert_eq!(
+            d(None, None).describe(false),
+            "discovery LOCALHOST (127.0.0.1 only), no static peers"
+        );
+        assert_eq!(
+            d(Some("SUBNET"), Some("127.0.0.1;localhost")).describe(false),
+            "discovery SUBNET (every interface), static peers 127.0.0.1;localhost"
+        );
+        assert_eq!(
+            d(Some("OFF"), Some("127.0.0.1")).describe(false),
+            "discovery OFF (finds no peer), static peers ignored with OFF"
+        );
+        assert_eq!(
+            d(None, None).describe(true),
+            "discovery LOCALHOST, every interface (--network), no static peers"
+        );
+    }
 
     #[test]
     fn ranges_as_rcl_names_them() {

@@ -19,7 +19,8 @@
 //! * [`logging`]: a tiny stderr logger for the `log` records of the nodes, ros2-client and
 //!   rustdds; [`rosout`]: the nodes' own records on `/rosout`, as rcl publishes them.
 //! * [`beacons`]: the two beacon readers (latched history, any reliable writer) as one stream.
-//! * [`qos_watch`]: a warning, like rclpy's, for a peer whose QoS cannot match the node's.
+//! * [`qos_watch`]: a warning, like rclpy's, for a peer whose QoS cannot match the node's;
+//!   [`peers`]: a warning when a topic the node needs has no peer at all.
 //! * [`fsutil::atomic_write`]: write-fsync-rename-fsync for state and summary files
 //!   (kohonav_bag's, re-exported).
 //! * [`params`]: every option of a node as a described, read-only ROS parameter, derived from
@@ -41,6 +42,7 @@ pub mod names;
 pub mod options;
 pub mod param_services;
 pub mod params;
+pub mod peers;
 pub mod qos;
 pub mod qos_watch;
 mod renewing;
@@ -136,13 +138,19 @@ pub const SUBSCRIBER_WAIT: std::time::Duration = std::time::Duration::from_secs(
 /// it waits for) are all reached, up to [`SUBSCRIBER_WAIT`]: whether they got there. A recorded
 /// run needs it when peers match late (under load; a secured participant authenticates with
 /// each peer first, about a second): the step topics are volatile, so what a reader misses
-/// before it matches is gone.
-pub async fn wait_for_subscribers(counts: impl Fn() -> Vec<(usize, usize)>) -> bool {
+/// before it matches is gone. `peers` goes on checking meanwhile, so a peer that never comes
+/// is said within [`peers::WARN_AFTER`], not only after the wait.
+pub async fn wait_for_subscribers(
+    counts: impl Fn() -> Vec<(usize, usize)>,
+    node: &RosNode,
+    peers: &mut peers::PeerWatch,
+) -> bool {
     let start = std::time::Instant::now();
     loop {
         if counts().iter().all(|&(have, want)| have >= want) {
             return true;
         }
+        peers.check(node);
         if start.elapsed() >= SUBSCRIBER_WAIT {
             return false;
         }

@@ -25,6 +25,7 @@ use kohonav_msgs::{Move as MoveMsg, SensorReading};
 use kohonav_node::beacons::BeaconReaders;
 use kohonav_node::convert::{map_msg, outcome_msg, pose_msg, reading_msg, targets_msg};
 use kohonav_node::params::{FloatRange, IntRange, SECS};
+use kohonav_node::peers::{Peer, PeerWatch};
 pub use kohonav_node::shell::StopReason;
 use kohonav_node::shell::{self, secs};
 use kohonav_node::shutdown::Shutdown;
@@ -428,6 +429,13 @@ pub async fn run(config: Config, mut shutdown: Shutdown) -> anyhow::Result<Summa
     let targets_total = world.targets_remaining();
     let mut core = Core::new(world, config.rules());
     log_start(&config, targets_total);
+    let mut peers = dds.node.peer_watch();
+    peers.need(
+        vec![dds.node.resolve(topics::CMD_MOVE.path)],
+        Peer::Publisher,
+        "a controller's moves",
+        Instant::now(),
+    );
 
     if config.wait_for_subscribers > 0 {
         let wanted = usize::try_from(config.wait_for_subscribers).unwrap_or(usize::MAX);
@@ -444,7 +452,7 @@ pub async fn run(config: Config, mut shutdown: Shutdown) -> anyhow::Result<Summa
             c.push((pubs.pose.subscription_count(node), wanted - 1));
             c
         };
-        if !kohonav_node::wait_for_subscribers(counts).await {
+        if !kohonav_node::wait_for_subscribers(counts, node, &mut peers).await {
             let have: Vec<String> = counts().iter().map(|(h, w)| format!("{h}/{w}")).collect();
             log::warn!(
                 "simulator: --wait-for-subscribers {wanted}: after {} s the sensors, outcome and pose have {} subscribers; starting anyway",
@@ -454,7 +462,7 @@ pub async fn run(config: Config, mut shutdown: Shutdown) -> anyhow::Result<Summa
         }
     }
     let start = Instant::now();
-    let stop = serve(&mut dds, &mut core, &config, &mut shutdown).await;
+    let stop = serve(&mut dds, &mut core, &config, &mut shutdown, &mut peers).await;
     let elapsed = start.elapsed().as_secs_f64();
     let moving = core
         .stats
@@ -495,6 +503,7 @@ async fn serve(
     core: &mut Core,
     config: &Config,
     shutdown: &mut Shutdown,
+    peers: &mut PeerWatch,
 ) -> StopReason {
     let mut moves = pin!(dds.moves.async_stream());
     let mut beacons = pin!(dds.beacons.stream());
@@ -538,6 +547,7 @@ async fn serve(
             _ = house.tick() => {
                 let d = core.poll(Instant::now());
                 progress.timed(core);
+                peers.check(&dds.node);
                 d
             }
         };
