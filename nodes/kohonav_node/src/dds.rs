@@ -102,10 +102,11 @@ impl RosNode {
         .map_err(Error::Security)?;
         let ctx = secured_context(config.domain, config.open_network, enclave.as_ref())?;
         // secured_context read the same environment without error.
+        let discovery = Discovery::from_env()?;
         let reach = format!(
             "domain {}, {}",
             config.domain,
-            Discovery::from_env()?.describe(config.open_network)
+            discovery.describe(config.open_network)
         );
         let node_name =
             NodeName::new(config.namespace.node_namespace(), base_name).map_err(|e| {
@@ -129,7 +130,13 @@ impl RosNode {
         let qos_watch = QosWatch::start(ctx.domain_participant(), name.clone());
         let parameters = param_services::serve(&mut node, parameters)?;
         if config.open_network {
-            log::warn!("{name}: DDS is open to every network interface (--network)");
+            // Said with its cause: --network, or the discovery range the environment sets.
+            let why = if discovery.range.opens_network() {
+                format!("{}={}", crate::discovery::RANGE_VAR, discovery.range.name())
+            } else {
+                "--network".to_string()
+            };
+            log::warn!("{name}: DDS is open to every network interface ({why})");
         }
         log::info!(
             "{name}: domain {}, {}",

@@ -127,10 +127,10 @@ impl Discovery {
     pub fn describe(&self, open_network: bool) -> String {
         let range = self.range.name();
         let reach = match self.range {
+            Range::Subnet | Range::SystemDefault => format!("discovery {range} (every interface)"),
             _ if open_network => format!("discovery {range}, every interface (--network)"),
             Range::Off => format!("discovery {range} (finds no peer)"),
             Range::Localhost => format!("discovery {range} (127.0.0.1 only)"),
-            Range::Subnet | Range::SystemDefault => format!("discovery {range} (every interface)"),
         };
         let peers = if self.static_peers.is_empty() {
             "no static peers".to_string()
@@ -237,6 +237,10 @@ mod tests {
         assert_eq!(
             d(None, None).describe(true),
             "discovery LOCALHOST, every interface (--network), no static peers"
+        );
+        assert_eq!(
+            d(Some("SUBNET"), None).describe(true),
+            "discovery SUBNET (every interface), no static peers"
         );
     }
 
