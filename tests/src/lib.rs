@@ -185,6 +185,30 @@ impl Run {
         }
     }
 
+    /// A run in the namespace of launch_scripts/hosts.sh's bridge (which has the bridge and
+    /// its veths besides loopback, and nothing that leaves the machine): checked by the
+    /// interfaces being only those.
+    pub fn new_beside_hosts(name: &str) -> Run {
+        let dev = std::fs::read_to_string("/proc/net/dev").expect("/proc/net/dev readable");
+        for iface in dev.lines().skip(2).filter_map(|l| l.split(':').next()) {
+            let iface = iface.trim();
+            let ours = iface == "lo"
+                || iface == "br0"
+                || iface
+                    .strip_prefix('h')
+                    .is_some_and(|k| k.parse::<u32>().is_ok());
+            assert!(
+                ours,
+                "refusing to start DDS beside interface {iface}: not hosts.sh's"
+            );
+        }
+        Run {
+            dir: scratch_dir(name),
+            domain: 0,
+            procs: Vec::new(),
+        }
+    }
+
     pub fn path(&self, file: &str) -> PathBuf {
         self.dir.join(file)
     }
@@ -200,6 +224,15 @@ impl Run {
             .stdin(std::process::Stdio::null());
         self.log_to(&mut cmd, log);
         self.procs.push(Proc::spawn(log, &mut cmd));
+        self.procs.len() - 1
+    }
+
+    /// Starts `cmd` as it is (another program, or a binary under `nsenter` on one of
+    /// launch_scripts/hosts.sh's hosts), logging like [`Run::spawn`]; its index.
+    pub fn spawn_command(&mut self, log: &str, cmd: &mut Command) -> usize {
+        cmd.stdin(std::process::Stdio::null());
+        self.log_to(cmd, log);
+        self.procs.push(Proc::spawn(log, cmd));
         self.procs.len() - 1
     }
 

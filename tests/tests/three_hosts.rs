@@ -1,0 +1,153 @@
+//! Across hosts: one robot's simulator, controller and recorder each on its own "host"
+//! (launch_scripts/hosts.sh: three network namespaces on a bridge, no route out of the
+//! machine), once with multicast (`ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET`) and once
+//! unicast-only (no multicast on the hosts' interface; each node lists the other two hosts in
+//! `ROS_STATIC_PEERS`, rustdds patch 13's initial peers). Seed 1's mission completes with
+//! the headless twin's steps per target, and the bag on the third host holds every move.
+
+use std::collections::BTreeSet;
+use std::process::Command;
+use std::time::Duration;
+
+use kohonav_tests::{Proc, Run, bin, experiment_steps, repo_root};
+
+/// Set in the re-run beside the hosts.
+const INNER: &str = "KOHONAV_TEST_THREE_HOSTS";
+
+/// The hosts' addresses (launch_scripts/hosts.sh).
+const ADDR: [&str; 3] = ["10.77.0.1", "10.77.0.2", "10.77.0.3"];
+
+/// The pid of each host (KOHONAV_HOST_PIDS) if this is the re-run; otherwise re-runs `test`
+/// of this binary beside three hosts, `multicast` or not, and asserts that it passed.
+fn beside_three_hosts(test: &str, multicast: bool) -> Option<Vec<String>> {
+    if std::env::var_os(INNER).is_some() {
+        let pids: Vec<String> = std::env::var("KOHONAV_HOST_PIDS")
+            .expect("KOHONAV_HOST_PIDS from hosts.sh")
+            .split_whitespace()
+            .map(String::from)
+            .collect();
+        assert_eq!(pids.len(), 3);
+        return Some(pids);
+    }
+    kohonav_tests::require_loopback_only();
+    let exe = std::env::current_exe().expect("test binary");
+    let mut cmd = Command::new(repo_root().join("launch_scripts/hosts.sh"));
+    cmd.arg("3")
+        .arg(exe)
+        .args(["--exact", test, "--nocapture", "--test-threads", "1"])
+        .env("KOHONAV_HOSTS_MULTICAST", if multicast { "1" } else { "0" })
+        .env(INNER, "1");
+    let mut child = Proc::spawn(test, &mut cmd);
+    let status = child
+        .wait_timeout(Duration::from_secs(600))
+        .unwrap_or_else(|| panic!("{test}: still running after 600 s"));
+    assert!(status.success(), "{test} beside three hosts: {status}");
+    None
+}
+
+/// `binary args` on host `host` (0-based) with discovery across the subnet, and with the
+/// other hosts as static peers if `unicast`.
+fn on_host(pids: &[String], host: usize, unicast: bool, binary: &str, args: &[&str]) -> Command {
+    let mut cmd = Command::new("nsenter");
+    cmd.args(["-t", &pids[host], "-n"])
+        .arg(bin(binary))
+        .args(["--domain", "0"])
+        .args(args)
+        .env("ROS_DISTRO", "kilted")
+        .env("ROS_AUTOMATIC_DISCOVERY_RANGE", "SUBNET")
+        .env_remove("ROS_DOMAIN_ID")
+        .env_remove("ROS_STATIC_PEERS");
+    if unicast {
+        let others: Vec<&str> = (0..3).filter(|&h| h != host).map(|h| ADDR[h]).collect();
+        cmd.env("ROS_STATIC_PEERS", others.join(";"));
+    }
+    cmd
+}
+
+fn one_robot_on_three_hosts(name: &str, unicast: bool) {
+    let pids = beside_three_hosts(name, !unicast);
+    let Some(pids) = pids else { return };
+    // Each host has its own eth0; the run's files are on the shared file system.
+    let mut run = Run::new_beside_hosts(name);
+    let bag = run.path("bag");
+    let sim_json = run.path("sim.json");
+    let wait = ["--wait-for-subscribers", "2"];
+    let rec = run.spawn_command(
+        "recorder",
+        &mut on_host(
+            &pids,
+            2,
+            unicast,
+            "kohonav_recorder",
+            &["--out", bag.to_str().unwrap()],
+        ),
+    );
+    let ctl = run.spawn_command(
+        "controller",
+        &mut on_host(
+            &pids,
+            1,
+            unicast,
+            "kohonav_controller",
+            &[&["--seed", "1"][..], &wait].concat(),
+        ),
+    );
+    let sim_args = [
+        &["--seed", "1", "--summary", sim_json.to_str().unwrap()][..],
+        &wait,
+    ]
+    .concat();
+    let sim = run.spawn_command(
+        "simulator",
+        &mut on_host(&pids, 0, unicast, "kohonav_simulator", &sim_args),
+    );
+    run.expect_exit_ok(sim, Duration::from_secs(240));
+    run.expect_exit_ok(ctl, Duration::from_secs(30));
+    // The recorder stops on MISSION_COMPLETE too.
+    run.expect_exit_ok(rec, Duration::from_secs(30));
+
+    let summary = run.json("sim.json");
+    assert_eq!(summary["stop_reason"], "mission_complete", "{summary}");
+    let twin = experiment_steps(1);
+    assert_eq!(
+        summary["steps_per_target"],
+        serde_json::json!(twin),
+        "{summary}"
+    );
+    let steps: u64 = twin.iter().sum();
+    let bag = kohonav_bag::Bag::open(&bag).expect("the bag");
+    let moves: BTreeSet<u64> = bag
+        .on(kohonav_protocol::topics::CMD_MOVE.path)
+        .map(|r| {
+            kohonav_msgs::decode::<kohonav_msgs::Move>(&r.data)
+                .expect("a Move")
+                .step
+        })
+        .collect();
+    let missing: Vec<u64> = (0..steps).filter(|k| !moves.contains(k)).collect();
+    assert!(
+        missing.is_empty(),
+        "the bag lacks the moves of steps {missing:?}"
+    );
+    for node in ["simulator", "controller", "recorder"] {
+        let log = run.log(node);
+        assert!(
+            log.contains("ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET"),
+            "{node} did not say why it opened the network:\n{log}"
+        );
+        assert!(!log.contains("panicked"), "{node}:\n{log}");
+    }
+}
+
+#[test]
+fn one_robot_on_three_hosts_with_multicast() {
+    one_robot_on_three_hosts("one_robot_on_three_hosts_with_multicast", false);
+}
+
+#[test]
+fn one_robot_on_three_hosts_unicast_only_through_static_peers() {
+    one_robot_on_three_hosts(
+        "one_robot_on_three_hosts_unicast_only_through_static_peers",
+        true,
+    );
+}
