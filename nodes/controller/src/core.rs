@@ -107,6 +107,11 @@ impl Core {
         }
     }
 
+    /// Names the node in every line from now on: its fully qualified name (`/r3/controller`).
+    pub fn set_name(&mut self, name: &str) {
+        self.warnings.set_prefix(name);
+    }
+
     pub fn policy(&self) -> &AnyPolicy {
         &self.policy
     }
@@ -150,7 +155,10 @@ impl Core {
             None => {
                 self.stats.syncs += 1;
                 self.stats.first_step.get_or_insert(step);
-                log::info!("controller: following the driver from step {step}");
+                log::info!(
+                    "{}: following the driver from step {step}",
+                    self.warnings.prefix()
+                );
                 self.sync.insert(StepJoin::at(step))
             }
         };

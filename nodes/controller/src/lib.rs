@@ -258,6 +258,8 @@ impl shell::Summary for Summary {
 /// (seen: up to 76 ms, i.e. hundreds of lockstep steps). The file I/O runs on a blocking
 /// thread so the DDS tasks keep running meanwhile.
 struct Saver {
+    /// The node's name, for the log lines.
+    name: String,
     path: Option<PathBuf>,
     every: u64,
     acts_since: u64,
@@ -269,8 +271,14 @@ struct Saver {
 }
 
 impl Saver {
-    fn new(path: Option<PathBuf>, every: u64, pause_before_rename: Option<Duration>) -> Saver {
+    fn new(
+        name: &str,
+        path: Option<PathBuf>,
+        every: u64,
+        pause_before_rename: Option<Duration>,
+    ) -> Saver {
         Saver {
+            name: name.to_string(),
             path,
             every,
             acts_since: 0,
@@ -289,11 +297,12 @@ impl Saver {
         let p = path.clone();
         let pause = self.pause_before_rename;
         let steps = learner_steps(policy);
+        let name = self.name.clone();
         tokio::task::spawn_blocking(move || {
             fsutil::atomic_write_with(&p, &bytes, || {
                 if let Some(pause) = pause {
                     log::warn!(
-                        "controller: test pause before the rename: {} holds the save of {steps} \
+                        "{name}: test pause before the rename: {} holds the save of {steps} \
                          learner steps; renaming in {:.1} s",
                         fsutil::tmp_path(&p).display(),
                         pause.as_secs_f64()
@@ -327,7 +336,8 @@ impl Saver {
         self.write(policy).await?;
         if let Some(path) = &self.path {
             log::info!(
-                "controller: learned state saved to {} ({} saves, longest {:.1} ms)",
+                "{}: learned state saved to {} ({} saves, longest {:.1} ms)",
+                self.name,
                 path.display(),
                 self.saves,
                 self.longest.as_secs_f64() * 1e3
@@ -338,6 +348,7 @@ impl Saver {
 }
 
 async fn publish_beacon(
+    name: &str,
     publisher: &Publisher<Beacon>,
     beacons: &mut Vec<&'static str>,
     reason: u8,
@@ -345,7 +356,7 @@ async fn publish_beacon(
     detail: String,
 ) {
     log::info!(
-        "controller: raising {} at step {step}: {detail}",
+        "{name}: raising {} at step {step}: {detail}",
         beacon::name(reason).unwrap_or("UNKNOWN")
     );
     beacons.push(beacon::key(reason).unwrap_or("unknown"));
@@ -356,7 +367,7 @@ async fn publish_beacon(
         detail,
     };
     if let Err(e) = publisher.async_publish(b).await {
-        log::error!("controller: publishing a beacon failed: {e}");
+        log::error!("{name}: publishing a beacon failed: {e}");
     }
 }
 
@@ -402,7 +413,8 @@ pub async fn run(config: Config, mut shutdown: Shutdown) -> anyhow::Result<Summa
         let counts = || vec![(pubs.moves.subscription_count(&pubs.node), wanted)];
         if !kohonav_node::wait_for_subscribers(counts, &pubs.node, &mut peers).await {
             log::warn!(
-                "controller: --wait-for-subscribers {wanted}: the move topic does not have them after {} s; starting anyway",
+                "{}: --wait-for-subscribers {wanted}: the move topic does not have them after {} s; starting anyway",
+                pubs.node.name(),
                 kohonav_node::SUBSCRIBER_WAIT.as_secs()
             );
         }
@@ -421,9 +433,12 @@ pub async fn run(config: Config, mut shutdown: Shutdown) -> anyhow::Result<Summa
         config.stuck_steps,
         config.sensor_timeout
     );
+    let mut core = Core::new(policy, config.stuck_steps);
+    core.set_name(pubs.node.name());
     let mut steps = Steps {
-        core: Core::new(policy, config.stuck_steps),
+        core,
         saver: Saver::new(
+            pubs.node.name(),
             config.state.clone(),
             config.save_every,
             config.test_pause_before_rename,
@@ -662,7 +677,16 @@ impl Steps {
     }
 
     async fn beacon(&mut self, reason: u8, step: u64, detail: String) {
-        publish_beacon(&self.pubs.beacon, &mut self.beacons, reason, step, detail).await;
+        let name = self.pubs.node.name();
+        publish_beacon(
+            name,
+            &self.pubs.beacon,
+            &mut self.beacons,
+            reason,
+            step,
+            detail,
+        )
+        .await;
     }
 
     /// After the stop: lingers so a halting beacon is delivered, saves the final state (a

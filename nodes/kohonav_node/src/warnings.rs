@@ -23,8 +23,8 @@ struct Entry {
 pub struct Warnings {
     entries: Vec<Entry>,
     interval: Duration,
-    /// Prefix of every logged line (the node's name).
-    prefix: &'static str,
+    /// Prefix of every logged line (the node's fully qualified name, e.g. `/r3/simulator`).
+    prefix: String,
 }
 
 impl Default for Warnings {
@@ -34,20 +34,35 @@ impl Default for Warnings {
 }
 
 impl Warnings {
-    pub fn new(prefix: &'static str) -> Warnings {
+    pub fn new(prefix: impl Into<String>) -> Warnings {
         Warnings::with_interval(prefix, Duration::from_secs(1))
     }
 
-    pub fn with_interval(prefix: &'static str, interval: Duration) -> Warnings {
+    pub fn with_interval(prefix: impl Into<String>, interval: Duration) -> Warnings {
         Warnings {
             entries: Vec::new(),
             interval,
-            prefix,
+            prefix: prefix.into(),
         }
     }
 
+    /// What every line starts with: the node's name.
+    pub fn prefix(&self) -> &str {
+        &self.prefix
+    }
+
+    /// Prefixes the lines from now on with `prefix` (the node's name once it has one).
+    pub fn set_prefix(&mut self, prefix: impl Into<String>) {
+        self.prefix = prefix.into();
+    }
+
     fn entry(&mut self, kind: &'static str) -> &mut Entry {
-        let i = match self.entries.iter().position(|e| e.kind == kind) {
+        let i = self.index(kind);
+        &mut self.entries[i]
+    }
+
+    fn index(&mut self, kind: &'static str) -> usize {
+        match self.entries.iter().position(|e| e.kind == kind) {
             Some(i) => i,
             None => {
                 self.entries.push(Entry {
@@ -58,16 +73,16 @@ impl Warnings {
                 });
                 self.entries.len() - 1
             }
-        };
-        &mut self.entries[i]
+        }
     }
 
     /// Counts one `kind` and logs it unless a line of this kind went out less than the interval
     /// ago. Returns whether it logged.
     pub fn warn(&mut self, kind: &'static str, detail: impl Display) -> bool {
         let now = Instant::now();
-        let (interval, prefix) = (self.interval, self.prefix);
-        let e = self.entry(kind);
+        let interval = self.interval;
+        let i = self.index(kind);
+        let (prefix, e) = (&self.prefix, &mut self.entries[i]);
         e.total += 1;
         let due = e
             .last_logged
@@ -115,7 +130,7 @@ impl Warnings {
 
     /// Logs one line per kind whose last occurrences were suppressed (call at exit).
     pub fn flush(&mut self) {
-        let prefix = self.prefix;
+        let prefix = &self.prefix;
         let sep = if prefix.is_empty() { "" } else { ": " };
         for e in &mut self.entries {
             if e.suppressed > 0 {

@@ -102,6 +102,7 @@ pub struct Core {
 }
 
 impl Core {
+    /// Its lines (and its warnings') start with `NODE` until [`Core::set_name`].
     pub fn new(mut world: World, rules: Rules) -> Core {
         let targets = world.targets_remaining() as usize;
         Core {
@@ -119,6 +120,11 @@ impl Core {
             },
             warnings: Warnings::new(NODE),
         }
+    }
+
+    /// Names the node in every line from now on: its fully qualified name (`/r3/simulator`).
+    pub fn set_name(&mut self, name: &str) {
+        self.warnings.set_prefix(name);
     }
 
     /// Step 0 goes out at `now` (with the targets).
@@ -191,7 +197,8 @@ impl Core {
         if let Some(t) = self.finished_at {
             if now.duration_since(t) >= self.rules.finish_timeout {
                 log::warn!(
-                    "{NODE}: every target captured but no {} beacon within {:?}; stopping",
+                    "{}: every target captured but no {} beacon within {:?}; stopping",
+                    self.warnings.prefix(),
                     Reason::MissionComplete.name(),
                     self.rules.finish_timeout
                 );
@@ -214,7 +221,8 @@ impl Core {
         }
         if let Some(reason) = StopReason::from_beacon(b.reason) {
             log::info!(
-                "{NODE}: beacon {} (step {}, {:?}), stopping",
+                "{}: beacon {} (step {}, {:?}), stopping",
+                self.warnings.prefix(),
                 reason.as_str(),
                 b.step,
                 b.detail
@@ -222,7 +230,8 @@ impl Core {
             return Decision::Stop(reason);
         }
         log::info!(
-            "{NODE}: beacon {} from the controller ({:?})",
+            "{}: beacon {} from the controller ({:?})",
+            self.warnings.prefix(),
             Reason::SensorTimeout.name(),
             b.detail
         );
@@ -283,7 +292,8 @@ impl Core {
         if self.world.targets_remaining() == 0 && self.finished_at.is_none() {
             self.finished_at = Some(now);
             log::info!(
-                "{NODE}: every target captured at step {step}; waiting for {}",
+                "{}: every target captured at step {step}; waiting for {}",
+                self.warnings.prefix(),
                 Reason::MissionComplete.name()
             );
         }

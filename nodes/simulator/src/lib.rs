@@ -428,7 +428,8 @@ pub async fn run(config: Config, mut shutdown: Shutdown) -> anyhow::Result<Summa
     let mut dds = Dds::new(&config)?;
     let targets_total = world.targets_remaining();
     let mut core = Core::new(world, config.rules());
-    log_start(&config, targets_total);
+    core.set_name(dds.node.name());
+    log_start(dds.node.name(), &config, targets_total);
     let mut peers = dds.node.peer_watch();
     peers.need(
         vec![dds.node.resolve(topics::CMD_MOVE.path)],
@@ -455,7 +456,8 @@ pub async fn run(config: Config, mut shutdown: Shutdown) -> anyhow::Result<Summa
         if !kohonav_node::wait_for_subscribers(counts, node, &mut peers).await {
             let have: Vec<String> = counts().iter().map(|(h, w)| format!("{h}/{w}")).collect();
             log::warn!(
-                "simulator: --wait-for-subscribers {wanted}: after {} s the sensors, outcome and pose have {} subscribers; starting anyway",
+                "{}: --wait-for-subscribers {wanted}: after {} s the sensors, outcome and pose have {} subscribers; starting anyway",
+                node.name(),
                 kohonav_node::SUBSCRIBER_WAIT.as_secs(),
                 have.join(" ")
             );
@@ -477,9 +479,9 @@ pub async fn run(config: Config, mut shutdown: Shutdown) -> anyhow::Result<Summa
     Ok(summary)
 }
 
-fn log_start(config: &Config, targets_total: u32) {
+fn log_start(name: &str, config: &Config, targets_total: u32) {
     log::info!(
-        "{NODE}: seed {}, {}x{} world, {} targets, {} walls, {}, sensor noise {}",
+        "{name}: seed {}, {}x{} world, {} targets, {} walls, {}, sensor noise {}",
         config.seed,
         config.world.width,
         config.world.height,
@@ -532,7 +534,7 @@ async fn serve(
         decision = tokio::select! {
             biased;
             sig = shutdown.recv() => {
-                log::info!("{NODE}: {sig}, stopping");
+                log::info!("{}: {sig}, stopping", dds.node.name());
                 Decision::Stop(StopReason::from_signal(sig))
             }
             Some(r) = beacons.next() => match r {
@@ -566,7 +568,8 @@ fn carry_out(
         Decision::Wait => {}
         Decision::Resend => {
             log::debug!(
-                "{NODE}: no move for step {} yet, publishing it again",
+                "{}: no move for step {} yet, publishing it again",
+                node.name(),
                 core.step()
             );
             pubs.step(node, core, false);
@@ -584,7 +587,7 @@ fn carry_out(
             }
             progress.every(core);
             pubs.last_outcome(node, core);
-            log::info!("{NODE}: --max-steps {} reached", core.step());
+            log::info!("{}: --max-steps {} reached", node.name(), core.step());
             return Some(StopReason::MaxSteps);
         }
         Decision::Stop(reason) => return Some(reason),
