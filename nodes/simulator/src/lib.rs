@@ -25,6 +25,7 @@ use kohonav_msgs::{Move as MoveMsg, SensorReading};
 use kohonav_node::beacons::BeaconReaders;
 use kohonav_node::convert::{map_msg, outcome_msg, pose_msg, reading_msg, targets_msg};
 use kohonav_node::params::{FloatRange, IntRange, SECS};
+use kohonav_node::peers::{Peer, PeerWatch};
 pub use kohonav_node::shell::StopReason;
 use kohonav_node::shell::{self, secs};
 use kohonav_node::shutdown::Shutdown;
@@ -427,7 +428,15 @@ pub async fn run(config: Config, mut shutdown: Shutdown) -> anyhow::Result<Summa
     let mut dds = Dds::new(&config)?;
     let targets_total = world.targets_remaining();
     let mut core = Core::new(world, config.rules());
-    log_start(&config, targets_total);
+    core.set_name(dds.node.name());
+    log_start(dds.node.name(), &config, targets_total);
+    let mut peers = dds.node.peer_watch();
+    peers.need(
+        vec![dds.node.resolve(topics::CMD_MOVE.path)],
+        Peer::Publisher,
+        "a controller's moves",
+        Instant::now(),
+    );
 
     if config.wait_for_subscribers > 0 {
         let wanted = usize::try_from(config.wait_for_subscribers).unwrap_or(usize::MAX);
@@ -444,17 +453,18 @@ pub async fn run(config: Config, mut shutdown: Shutdown) -> anyhow::Result<Summa
             c.push((pubs.pose.subscription_count(node), wanted - 1));
             c
         };
-        if !kohonav_node::wait_for_subscribers(counts).await {
+        if !kohonav_node::wait_for_subscribers(counts, node, &mut peers).await {
             let have: Vec<String> = counts().iter().map(|(h, w)| format!("{h}/{w}")).collect();
             log::warn!(
-                "simulator: --wait-for-subscribers {wanted}: after {} s the sensors, outcome and pose have {} subscribers; starting anyway",
+                "{}: --wait-for-subscribers {wanted}: after {} s the sensors, outcome and pose have {} subscribers; starting anyway",
+                node.name(),
                 kohonav_node::SUBSCRIBER_WAIT.as_secs(),
                 have.join(" ")
             );
         }
     }
     let start = Instant::now();
-    let stop = serve(&mut dds, &mut core, &config, &mut shutdown).await;
+    let stop = serve(&mut dds, &mut core, &config, &mut shutdown, &mut peers).await;
     let elapsed = start.elapsed().as_secs_f64();
     let moving = core
         .stats
@@ -469,9 +479,9 @@ pub async fn run(config: Config, mut shutdown: Shutdown) -> anyhow::Result<Summa
     Ok(summary)
 }
 
-fn log_start(config: &Config, targets_total: u32) {
+fn log_start(name: &str, config: &Config, targets_total: u32) {
     log::info!(
-        "{NODE}: seed {}, {}x{} world, {} targets, {} walls, {}, sensor noise {}",
+        "{name}: seed {}, {}x{} world, {} targets, {} walls, {}, sensor noise {}",
         config.seed,
         config.world.width,
         config.world.height,
@@ -495,6 +505,7 @@ async fn serve(
     core: &mut Core,
     config: &Config,
     shutdown: &mut Shutdown,
+    peers: &mut PeerWatch,
 ) -> StopReason {
     let mut moves = pin!(dds.moves.async_stream());
     let mut beacons = pin!(dds.beacons.stream());
@@ -523,7 +534,7 @@ async fn serve(
         decision = tokio::select! {
             biased;
             sig = shutdown.recv() => {
-                log::info!("{NODE}: {sig}, stopping");
+                log::info!("{}: {sig}, stopping", dds.node.name());
                 Decision::Stop(StopReason::from_signal(sig))
             }
             Some(r) = beacons.next() => match r {
@@ -538,6 +549,7 @@ async fn serve(
             _ = house.tick() => {
                 let d = core.poll(Instant::now());
                 progress.timed(core);
+                peers.check(&dds.node);
                 d
             }
         };
@@ -556,7 +568,8 @@ fn carry_out(
         Decision::Wait => {}
         Decision::Resend => {
             log::debug!(
-                "{NODE}: no move for step {} yet, publishing it again",
+                "{}: no move for step {} yet, publishing it again",
+                node.name(),
                 core.step()
             );
             pubs.step(node, core, false);
@@ -574,7 +587,7 @@ fn carry_out(
             }
             progress.every(core);
             pubs.last_outcome(node, core);
-            log::info!("{NODE}: --max-steps {} reached", core.step());
+            log::info!("{}: --max-steps {} reached", node.name(), core.step());
             return Some(StopReason::MaxSteps);
         }
         Decision::Stop(reason) => return Some(reason),
