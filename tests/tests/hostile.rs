@@ -666,8 +666,8 @@ const SOAK_MAX_SLOPE_MIB_S: f64 = 1.5;
 /// warm-up) at most SOAK_MAX_SLOPE_MIB_S, and at most two glibc heaps mapped per node in any
 /// sample (the nodes cap glibc at two arenas, `kohonav_node::limit_malloc_arenas`; without the
 /// cap each node maps four or five, and that is what made RSS creep for minutes); also its own
-/// verdict, the step-rate bound (last third at most 40% slower than the first here; 30% is the
-/// command's default) and no loss.
+/// verdict, the step-rate bound (steps per CPU-second of the three nodes: last third at most
+/// 40% slower than the first here; 30% is the command's default) and no loss.
 #[test]
 fn short_soak_holds_its_bounds() {
     let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
@@ -683,7 +683,7 @@ fn short_soak_holds_its_bounds() {
             "1",
             "--domain",
             "64",
-            // The machine's two cores are shared: another process can slow a few windows.
+            // The machine's two cores are shared: contention can cost a few windows some CPU.
             "--max-rate-decay-pct",
             "40",
         ])

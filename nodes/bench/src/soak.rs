@@ -20,7 +20,11 @@
 //!   (the first half is warm-up: DDS caches, the latched map, the learner; a leak keeps
 //!   growing);
 //! * the median step rate of the windows in the last third of the run is more than
-//!   `--max-rate-decay-pct` percent below that of the first third;
+//!   `--max-rate-decay-pct` percent below that of the first third. The rate is steps per
+//!   CPU-second of the three nodes together (utime + stime, `/proc/PID/stat`): what a leak or
+//!   a growing structure costs shows there, while another process on the machine, which slows
+//!   the wall-clock rate (a 20 s soak beside a build fell from 2598 to 731 steps/s), does not.
+//!   The wall-clock rates are reported beside it;
 //! * the recorder lost a message, reported one received but not recorded, or exited badly;
 //! * a node exited before the end, or the mission ended early (world exhausted).
 
@@ -71,7 +75,8 @@ pub struct SoakArgs {
     /// ... plus this many MiB.
     #[arg(long, default_value_t = 8.0)]
     max_rss_growth_mib: f64,
-    /// Rate bound: the last windows may be at most this many percent slower than the first.
+    /// Rate bound: the last windows may be at most this many percent slower than the first
+    /// (steps per CPU-second of the three nodes).
     #[arg(long, default_value_t = 30.0)]
     max_rate_decay_pct: f64,
     /// Where to keep logs, summaries and the bag (default: target/bench-soak).
@@ -140,6 +145,18 @@ impl Node {
         Some(heaps as u64)
     }
 
+    /// CPU time the process has used so far (user + system), seconds.
+    fn cpu_s(&self) -> Option<f64> {
+        let s = std::fs::read_to_string(format!("/proc/{}/stat", self.child.pid())).ok()?;
+        // After the command name (which may hold spaces, in parentheses): state is field 3,
+        // utime and stime fields 14 and 15, in clock ticks.
+        let fields: Vec<&str> = s.rsplit_once(')')?.1.split_whitespace().collect();
+        let ticks: u64 = fields.get(11)?.parse::<u64>().ok()? + fields.get(12)?.parse::<u64>().ok()?;
+        // SAFETY: sysconf only reads a system constant.
+        let per_s = unsafe { libc::sysconf(libc::_SC_CLK_TCK) };
+        (per_s > 0).then(|| ticks as f64 / per_s as f64)
+    }
+
     fn rss_kib(&self) -> Option<u64> {
         let s = std::fs::read_to_string(format!("/proc/{}/status", self.child.pid())).ok()?;
         s.lines()
@@ -160,7 +177,8 @@ fn spawn(name: &'static str, plan: &Plan, bins: &Path, work: &Path) -> Result<No
 }
 
 /// The nodes of launch/train.launch.yaml for the soak: its policy and seed, the big world,
-/// progress lines every second, no STUCK halt, and no state file (the soak times the run).
+/// progress lines every 0.1 s (so that the step read at a sample is at most 0.1 s old), no
+/// STUCK halt, and no state file (the soak times the run).
 fn stack(args: &SoakArgs, size: u32, work: &Path, bins: &Path) -> Result<Plan> {
     let file = crate::repo_root().join("launch/train.launch.yaml");
     let launch_args = [
@@ -179,7 +197,7 @@ fn stack(args: &SoakArgs, size: u32, work: &Path, bins: &Path) -> Result<Plan> {
         .args(&["--stuck-steps", "0"]);
     plan.node_mut("simulator")?
         .args(&["--size", &size.to_string()])
-        .args(&["--progress-interval", "1"]);
+        .args(&["--progress-interval", "0.1"]);
     plan.check_executables(bins)?;
     Ok(plan)
 }
@@ -338,6 +356,8 @@ struct Watch {
     samples: Vec<Value>,
     rss: BTreeMap<&'static str, Vec<u64>>,
     points: Vec<(f64, u64)>,
+    /// (CPU seconds of the three nodes, the simulator's step) at each sample with a new step.
+    cpu_points: Vec<(f64, u64)>,
     failure: Option<String>,
 }
 
@@ -353,6 +373,7 @@ fn watch(
         samples: Vec::new(),
         rss: BTreeMap::new(),
         points: Vec::new(),
+        cpu_points: Vec::new(),
         failure: None,
     };
     loop {
@@ -389,12 +410,20 @@ fn sample_row(nodes: &Nodes, t_start: Instant, w: &mut Watch) -> Value {
             row["heaps"][n.name] = json!(h);
         }
     }
+    let cpu: Option<f64> = [&nodes.recorder, &nodes.controller, &nodes.simulator]
+        .iter()
+        .map(|n| n.cpu_s())
+        .sum();
     let points = &mut w.points;
     if let Some(p) = last_progress(&nodes.simulator.log)
         && points.last().is_none_or(|q| q.0 < p.0)
     {
         points.push(p);
         row["step"] = json!(p.1);
+        if let Some(c) = cpu {
+            w.cpu_points.push((c, p.1));
+            row["cpu_s"] = json!(c);
+        }
     }
     if let Some(w) = points
         .len()
@@ -470,51 +499,72 @@ fn judge_rss(
     rss_out
 }
 
-/// The step rate of the first and last thirds of the run.
+/// The step rate of the first and last thirds of the run: steps per CPU-second of the three
+/// nodes (judged) and per wall-clock second (reported).
 struct RateDecay {
+    /// Steps per CPU-second, per window between samples.
     windows: Vec<f64>,
     first: f64,
     last: f64,
     decay_pct: f64,
+    wall_windows: Vec<f64>,
+    wall_first: f64,
+    wall_last: f64,
 }
 
-/// The windows (between the simulator's progress lines at the samples) of the first third of
-/// the run vs those of the last third.
-fn judge_rate(args: &SoakArgs, points: &[(f64, u64)], problems: &mut Vec<String>) -> RateDecay {
-    let rates: Vec<f64> = points
+/// The window rates `Δstep / Δx` of (x, step) points.
+fn window_rates(points: &[(f64, u64)]) -> Vec<f64> {
+    points
         .windows(2)
+        .filter(|w| w[1].0 > w[0].0)
         .map(|w| (w[1].1 - w[0].1) as f64 / (w[1].0 - w[0].0))
-        .collect();
-    // Medians of the windows in each third: one window slowed by another process on the
-    // machine does not decide it.
+        .collect()
+}
+
+/// The medians of the windows of the first and the last third: one odd window does not
+/// decide it.
+fn thirds(rates: &[f64]) -> (f64, f64) {
     let median = |v: &[f64]| {
         let mut v = v.to_vec();
         v.sort_by(f64::total_cmp);
         v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
     };
     let third = rates.len() / 3;
-    let (first_rate, last_rate) = if third >= 1 {
-        (
-            median(&rates[..third]),
-            median(&rates[rates.len() - third..]),
-        )
+    if third >= 1 {
+        (median(&rates[..third]), median(&rates[rates.len() - third..]))
     } else {
         (f64::NAN, f64::NAN)
-    };
+    }
+}
+
+/// The CPU windows of the first third of the run vs those of the last third.
+fn judge_rate(
+    args: &SoakArgs,
+    points: &[(f64, u64)],
+    cpu_points: &[(f64, u64)],
+    problems: &mut Vec<String>,
+) -> RateDecay {
+    let rates = window_rates(cpu_points);
+    let (first_rate, last_rate) = thirds(&rates);
     let decay_pct = 100.0 * (1.0 - last_rate / first_rate);
     if !decay_pct.is_finite() {
         problems.push("too few step-rate samples: run longer".into());
     } else if decay_pct > args.max_rate_decay_pct {
         problems.push(format!(
-            "step rate fell {decay_pct:.1}% ({first_rate:.0} → {last_rate:.0} steps/s), more than {}%",
+            "step rate fell {decay_pct:.1}% ({first_rate:.0} → {last_rate:.0} steps per CPU-second), more than {}%",
             args.max_rate_decay_pct
         ));
     }
+    let wall_windows = window_rates(points);
+    let (wall_first, wall_last) = thirds(&wall_windows);
     RateDecay {
         windows: rates,
         first: first_rate,
         last: last_rate,
         decay_pct,
+        wall_windows,
+        wall_first,
+        wall_last,
     }
 }
 
@@ -591,7 +641,7 @@ pub fn run(args: SoakArgs) -> Result<()> {
 
     let mut problems: Vec<String> = watched.failure.into_iter().collect();
     let rss_out = judge_rss(&args, &watched.rss, &mut problems);
-    let rate = judge_rate(&args, &watched.points, &mut problems);
+    let rate = judge_rate(&args, &watched.points, &watched.cpu_points, &mut problems);
     judge_end(&statuses, &sim, &loss, rec_dropped, &mut problems);
 
     let report = json!({
@@ -600,11 +650,15 @@ pub fn run(args: SoakArgs) -> Result<()> {
         "steps_per_s_whole_run": sim["steps_per_s"],
         "rss": rss_out,
         "rate": {
+            "basis": "steps per CPU-second of simulator, controller and recorder",
             "windows": rate.windows,
-            "first_steps_per_s": rate.first,
-            "last_steps_per_s": rate.last,
+            "first_steps_per_cpu_s": rate.first,
+            "last_steps_per_cpu_s": rate.last,
             "decay_pct": rate.decay_pct,
             "max_decay_pct": args.max_rate_decay_pct,
+            "wall_windows": rate.wall_windows,
+            "first_steps_per_s": rate.wall_first,
+            "last_steps_per_s": rate.wall_last,
         },
         "recorder": {
             "published": loss.expected,
@@ -662,8 +716,13 @@ fn print_summary(
         );
     }
     println!(
-        "  step rate: first third {:.0} steps/s, last third {:.0} steps/s ({:+.1}% decay, bound {}%)",
-        rate.first, rate.last, rate.decay_pct, args.max_rate_decay_pct
+        "  step rate: first third {:.0}, last third {:.0} steps per CPU-second ({:+.1}% decay, bound {}%); wall clock {:.0} and {:.0} steps/s",
+        rate.first,
+        rate.last,
+        rate.decay_pct,
+        args.max_rate_decay_pct,
+        rate.wall_first,
+        rate.wall_last
     );
     println!(
         "  recorder: {} of {} step messages recorded, {} lost{}",
