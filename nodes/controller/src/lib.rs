@@ -591,7 +591,7 @@ impl Steps {
             }
             Event::Reading(sensor, Ok((msg, _))) => self.on_reading(sensor, &msg),
             Event::Tick => {
-                self.peers.check(&self.pubs.node);
+                self.peers.check(self.pubs.node.node());
                 self.check_sensor_timeout(sensor_timeout).await;
             }
         }

@@ -150,7 +150,7 @@ pub async fn wait_for_subscribers(
         if counts().iter().all(|&(have, want)| have >= want) {
             return true;
         }
-        peers.check(node);
+        peers.check(node.node());
         if start.elapsed() >= SUBSCRIBER_WAIT {
             return false;
         }

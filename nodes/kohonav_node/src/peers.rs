@@ -251,8 +251,9 @@ impl PeerWatch {
     /// Counts each needed topic's peers on `node`'s graph (endpoints discovered on the topic,
     /// as `ros2 topic info` counts them; a peer whose QoS cannot match is the QoS watch's
     /// warning) and logs what [`PeerWatch::update`] says; does nothing if the last count was
-    /// less than [`CHECK_EVERY`] ago. Call it from the node's housekeeping tick.
-    pub fn check(&mut self, node: &crate::RosNode) {
+    /// less than [`CHECK_EVERY`] ago. Call it from the node's housekeeping tick, with its
+    /// ros2-client node (`RosNode::node`).
+    pub fn check(&mut self, node: &ros2_client::Node) {
         let now = Instant::now();
         if self.last_check.is_some_and(|t| now - t < CHECK_EVERY) {
             return;
@@ -265,8 +266,8 @@ impl PeerWatch {
                 n.topics
                     .iter()
                     .map(|t| match n.peer {
-                        Peer::Publisher => node.node().publisher_count(t),
-                        Peer::Subscriber => node.node().subscription_count(t),
+                        Peer::Publisher => node.publisher_count(t),
+                        Peer::Subscriber => node.subscription_count(t),
                     })
                     .collect()
             })

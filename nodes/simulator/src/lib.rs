@@ -549,7 +549,7 @@ async fn serve(
             _ = house.tick() => {
                 let d = core.poll(Instant::now());
                 progress.timed(core);
-                peers.check(&dds.node);
+                peers.check(dds.node.node());
                 d
             }
         };
