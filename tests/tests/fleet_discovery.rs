@@ -136,12 +136,16 @@ fn a_node_without_its_peer_says_so_within_five_seconds() {
     let mut run = Run::new("fleet_no_peer", 42);
     let r7 = ["--ros-args", "-r", "__ns:=/r7"];
     let r8 = ["--ros-args", "-r", "__ns:=/r8"];
-    // Robot 7's simulator without a controller, robot 8's controller without a driver.
-    let sim = run.spawn(
-        "sim7",
-        "kohonav_simulator",
-        &[&["--max-steps", "50"][..], &r7].concat(),
-    );
+    // Robot 7's simulator without a controller, robot 8's controller without a driver. Robot
+    // 7's run, once its controller comes, is 10 000 lockstep steps in a big world (at most
+    // 4000 steps/s here: 2.5 s or more), so that its once-a-second check of the peers runs
+    // while the controller is there; a 50-step run was over before the next check.
+    let sim7 = [
+        &["--size", "300", "--targets", "300", "--max-steps", "10000"][..],
+        &r7,
+    ]
+    .concat();
+    let sim = run.spawn("sim7", "kohonav_simulator", &sim7);
     run.spawn("ctl8", "kohonav_controller", &r8);
     // The seconds in the line are when it was checked (once a second): not matched here.
     let no_moves = [

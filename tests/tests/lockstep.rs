@@ -260,7 +260,10 @@ fn operator_halt_stops_controller_and_simulator() {
     // move came within the 10 ms period, so that the robot did not stand still, is speed: in
     // a CI run beside heavy load all 79 steps stood still while the controller acted on them.)
     let (steps, acts) = (s["steps"].as_u64().unwrap(), c["acts"].as_u64().unwrap());
-    assert!(acts * 2 > steps, "the controller acted on {acts} of {steps} steps");
+    assert!(
+        acts * 2 > steps,
+        "the controller acted on {acts} of {steps} steps"
+    );
 }
 
 /// SENSOR_TIMEOUT when the driver dies; the controller carries on by itself with a new one.

@@ -151,7 +151,8 @@ impl Node {
         // After the command name (which may hold spaces, in parentheses): state is field 3,
         // utime and stime fields 14 and 15, in clock ticks.
         let fields: Vec<&str> = s.rsplit_once(')')?.1.split_whitespace().collect();
-        let ticks: u64 = fields.get(11)?.parse::<u64>().ok()? + fields.get(12)?.parse::<u64>().ok()?;
+        let ticks: u64 =
+            fields.get(11)?.parse::<u64>().ok()? + fields.get(12)?.parse::<u64>().ok()?;
         // SAFETY: sysconf only reads a system constant.
         let per_s = unsafe { libc::sysconf(libc::_SC_CLK_TCK) };
         (per_s > 0).then(|| ticks as f64 / per_s as f64)
@@ -531,7 +532,10 @@ fn thirds(rates: &[f64]) -> (f64, f64) {
     };
     let third = rates.len() / 3;
     if third >= 1 {
-        (median(&rates[..third]), median(&rates[rates.len() - third..]))
+        (
+            median(&rates[..third]),
+            median(&rates[rates.len() - third..]),
+        )
     } else {
         (f64::NAN, f64::NAN)
     }
