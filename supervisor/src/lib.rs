@@ -11,6 +11,7 @@
 use std::fmt;
 use std::fs::File;
 use std::io;
+use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitStatus};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -115,6 +116,23 @@ pub struct Child {
 impl Child {
     /// Starts `cmd` as the child `name` (stopped with [`Grace::default`]).
     pub fn spawn(name: &str, cmd: &mut Command) -> Result<Child> {
+        // The child starts with SIGINT, SIGTERM and SIGQUIT at their default action and
+        // unblocked, whatever this process inherited: a background job of a non-interactive
+        // shell (train.sh's `kohonav launch ... &`) starts with SIGINT ignored, passes that on,
+        // and a shell child cannot even trap it, so the stop's SIGINT would not reach it.
+        // SAFETY: between fork and exec the closure calls only async-signal-safe functions
+        // (sigemptyset, sigprocmask, signal) on memory of its own stack.
+        unsafe {
+            cmd.pre_exec(|| {
+                let mut none: libc::sigset_t = std::mem::zeroed();
+                libc::sigemptyset(&mut none);
+                libc::sigprocmask(libc::SIG_SETMASK, &none, std::ptr::null_mut());
+                for sig in [libc::SIGINT, libc::SIGTERM, libc::SIGQUIT] {
+                    libc::signal(sig, libc::SIG_DFL);
+                }
+                Ok(())
+            });
+        }
         let child = cmd.spawn().map_err(|source| Error::Start {
             program: PathBuf::from(cmd.get_program()),
             source,
@@ -360,6 +378,23 @@ mod tests {
         assert_eq!(e.sent, ["SIGINT"]);
         assert!(e.ok());
         assert_eq!(e.to_string(), "server: exit status 0 after SIGINT");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// A background job of a non-interactive shell starts with SIGINT ignored (seen: a cold CI
+    /// run started with `setsid ... &` failed 4 stop tests): the child must not inherit that.
+    #[test]
+    fn a_child_stops_on_sigint_even_when_this_process_ignores_it() {
+        let dir = test_dir("ignored");
+        let ready = dir.join("ready");
+        // SAFETY: sets and restores this process's SIGINT disposition; no handler involved.
+        let old = unsafe { libc::signal(libc::SIGINT, libc::SIG_IGN) };
+        let mut c = trapping("server", "trap 'exit 0' INT", &ready).with_grace(quick(5.0));
+        unsafe { libc::signal(libc::SIGINT, old) };
+        wait_ready(&ready);
+        let s = c.stop().expect("reaped");
+        assert!(s.success(), "{s}");
+        assert_eq!(c.exit().sent, ["SIGINT"]);
         let _ = std::fs::remove_dir_all(&dir);
     }
 

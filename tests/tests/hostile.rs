@@ -77,7 +77,11 @@ fn check_rate_limited(log: &str, node: &str) -> BTreeMap<String, usize> {
             .last()
             .and_then(|x| x.parse().ok())
             .unwrap_or_else(|| panic!("{node}: no time in warning line {l:?}"));
-        let rest = rest.strip_prefix(&format!("{node}: ")).unwrap_or(rest);
+        // The lines name the node (`/controller: `; before: `controller: `).
+        let rest = rest
+            .strip_prefix(&format!("/{node}: "))
+            .or_else(|| rest.strip_prefix(&format!("{node}: ")))
+            .unwrap_or(rest);
         let (kind, detail) = rest
             .split_once(": ")
             .unwrap_or_else(|| panic!("{node}: no kind in warning line {l:?}"));

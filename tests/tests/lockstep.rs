@@ -218,7 +218,7 @@ fn bad_moves_are_dropped_and_counted() {
         assert_eq!(m[kind], n, "{kind} in {m}\n{}", run.logs());
     }
     let log = run.log("simulator");
-    assert!(log.contains("warn: simulator: bad_move"), "{log}");
+    assert!(log.contains("warn: /simulator: bad_move"), "{log}");
 }
 
 /// OPERATOR_HALT from an operator's tool stops both nodes cleanly (real-time clock, so the
