@@ -229,22 +229,32 @@ fn finish_training(st: &mut Stack, expected: &[u64]) -> (Value, Value) {
 }
 
 /// No foreign or odd message reached either node: all the nodes counted is what the
-/// simulator's own re-sends of a step (`resends`) cause, a re-answered move (stale by then)
-/// and the re-sent step's readings and outcome (duplicates to the controller).
+/// simulator's own re-sends of a step (`resends`) cause. A re-send is four messages (the
+/// previous step's outcome and the three readings), each counted once by the controller (a
+/// stale or duplicate outcome, a reading of the answered step or a duplicate reading); its
+/// answer, the move sent again (`move_resent`), is the controller's own and follows only a
+/// reading of the step it answered.
 fn assert_only_own_messages(sim: &Value, ctl: &Value) {
     assert_no_foreign_move(sim);
     let resends = u(sim, "resends");
-    let benign = [
+    let received = [
         "stale_outcome",
         "duplicate_reading",
         "reading_of_answered_step",
-        "move_resent",
         "duplicate_outcome",
     ];
-    let dup = counted(ctl, &benign);
+    let answered = "move_resent";
+    counted(ctl, &[&received[..], &[answered]].concat());
+    let dup: u64 = received.iter().map(|k| count_of(ctl, k)).sum();
     assert!(
         dup <= 4 * resends,
         "{dup} duplicates, {resends} re-sends: {ctl}"
+    );
+    let again = count_of(ctl, answered);
+    let of_answered = count_of(ctl, "reading_of_answered_step");
+    assert!(
+        again <= of_answered,
+        "{again} moves sent again, {of_answered} readings of answered steps: {ctl}"
     );
 }
 
@@ -268,6 +278,11 @@ fn counted(v: &Value, allowed: &[&str]) -> u64 {
         assert!(allowed.contains(&k.as_str()), "counted {k}: {v}");
     }
     m.values().map(|n| n.as_u64().unwrap()).sum()
+}
+
+/// How many `kind` messages summary `v` counted (none: 0).
+fn count_of(v: &Value, kind: &str) -> u64 {
+    v["messages"][kind].as_u64().unwrap_or(0)
 }
 
 /// A secured node logs its enclave once it is up.
