@@ -217,8 +217,8 @@ fn invalid_values_are_refused() {
         ),
         (
             "ROS_STATIC_PEERS",
-            "10.1.2.3",
-            "ROS_STATIC_PEERS: \"10.1.2.3\" is not on this host",
+            "::1",
+            "ROS_STATIC_PEERS: \"::1\" has no IPv4 address",
         ),
         (
             "ROS_STATIC_PEERS",

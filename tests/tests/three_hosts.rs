@@ -1,9 +1,11 @@
 //! Across hosts: one robot's simulator, controller and recorder each on its own "host"
 //! (launch_scripts/hosts.sh: three network namespaces on a bridge, no route out of the
-//! machine), once with multicast (`ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET`) and once
+//! machine), once with multicast (`ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET`) and twice
 //! unicast-only (no multicast on the hosts' interface; each node lists the other two hosts in
-//! `ROS_STATIC_PEERS`, rustdds patch 13's initial peers). Seed 1's mission completes with
-//! the headless twin's steps per target, and the bag on the third host holds every move.
+//! `ROS_STATIC_PEERS`, rustdds patch 13's initial peers): with SUBNET, and with the default
+//! LOCALHOST range (every interface's address announced to the peers, multicast on 127.0.0.1
+//! only: patch 15, as rmw_fastrtps). Seed 1's mission completes with the headless twin's
+//! steps per target, and the bag on the third host holds every move.
 
 use std::collections::BTreeSet;
 use std::process::Command;
@@ -45,27 +47,40 @@ fn beside_three_hosts(test: &str, multicast: bool) -> Option<Vec<String>> {
     None
 }
 
-/// `binary args` on host `host` (0-based) with discovery across the subnet, and with the
-/// other hosts as static peers if `unicast`.
-fn on_host(pids: &[String], host: usize, unicast: bool, binary: &str, args: &[&str]) -> Command {
+/// How the nodes find each other across the hosts.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Reach {
+    /// SUBNET, multicast on the hosts' interface.
+    Multicast,
+    /// SUBNET, no multicast; the other hosts in `ROS_STATIC_PEERS`.
+    StaticPeers,
+    /// LOCALHOST (the range unset), no multicast; the other hosts in `ROS_STATIC_PEERS`.
+    LocalhostStaticPeers,
+}
+
+/// `binary args` on host `host` (0-based), reaching the others as `reach` says.
+fn on_host(pids: &[String], host: usize, reach: Reach, binary: &str, args: &[&str]) -> Command {
     let mut cmd = Command::new("nsenter");
     cmd.args(["-t", &pids[host], "-n"])
         .arg(bin(binary))
         .args(["--domain", "0"])
         .args(args)
         .env("ROS_DISTRO", "kilted")
-        .env("ROS_AUTOMATIC_DISCOVERY_RANGE", "SUBNET")
+        .env_remove("ROS_AUTOMATIC_DISCOVERY_RANGE")
         .env_remove("ROS_DOMAIN_ID")
         .env_remove("ROS_STATIC_PEERS");
-    if unicast {
+    if reach != Reach::LocalhostStaticPeers {
+        cmd.env("ROS_AUTOMATIC_DISCOVERY_RANGE", "SUBNET");
+    }
+    if reach != Reach::Multicast {
         let others: Vec<&str> = (0..3).filter(|&h| h != host).map(|h| ADDR[h]).collect();
         cmd.env("ROS_STATIC_PEERS", others.join(";"));
     }
     cmd
 }
 
-fn one_robot_on_three_hosts(name: &str, unicast: bool) {
-    let pids = beside_three_hosts(name, !unicast);
+fn one_robot_on_three_hosts(name: &str, reach: Reach) {
+    let pids = beside_three_hosts(name, reach == Reach::Multicast);
     let Some(pids) = pids else { return };
     // Each host has its own eth0; the run's files are on the shared file system.
     let mut run = Run::new_beside_hosts(name);
@@ -77,7 +92,7 @@ fn one_robot_on_three_hosts(name: &str, unicast: bool) {
         &mut on_host(
             &pids,
             2,
-            unicast,
+            reach,
             "kohonav_recorder",
             &["--out", bag.to_str().unwrap()],
         ),
@@ -87,7 +102,7 @@ fn one_robot_on_three_hosts(name: &str, unicast: bool) {
         &mut on_host(
             &pids,
             1,
-            unicast,
+            reach,
             "kohonav_controller",
             &[&["--seed", "1"][..], &wait].concat(),
         ),
@@ -99,7 +114,7 @@ fn one_robot_on_three_hosts(name: &str, unicast: bool) {
     .concat();
     let sim = run.spawn_command(
         "simulator",
-        &mut on_host(&pids, 0, unicast, "kohonav_simulator", &sim_args),
+        &mut on_host(&pids, 0, reach, "kohonav_simulator", &sim_args),
     );
     run.expect_exit_ok(sim, Duration::from_secs(240));
     run.expect_exit_ok(ctl, Duration::from_secs(30));
@@ -129,25 +144,50 @@ fn one_robot_on_three_hosts(name: &str, unicast: bool) {
         missing.is_empty(),
         "the bag lacks the moves of steps {missing:?}"
     );
-    for node in ["simulator", "controller", "recorder"] {
+    for (host, node) in ["simulator", "controller", "recorder"]
+        .into_iter()
+        .enumerate()
+    {
         let log = run.log(node);
-        assert!(
-            log.contains("ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET"),
-            "{node} did not say why it opened the network:\n{log}"
-        );
+        if reach == Reach::LocalhostStaticPeers {
+            let others: Vec<&str> = (0..3).filter(|&h| h != host).map(|h| ADDR[h]).collect();
+            let says = format!(
+                "ROS_STATIC_PEERS lists peers on other hosts ({}): every interface's address is announced to them",
+                others.join(";")
+            );
+            assert!(log.contains(&says), "{node} did not say `{says}`:\n{log}");
+            assert!(
+                !log.contains("open to every network interface"),
+                "{node}:\n{log}"
+            );
+        } else {
+            assert!(
+                log.contains("ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET"),
+                "{node} did not say why it opened the network:\n{log}"
+            );
+        }
         assert!(!log.contains("panicked"), "{node}:\n{log}");
     }
 }
 
 #[test]
 fn one_robot_on_three_hosts_with_multicast() {
-    one_robot_on_three_hosts("one_robot_on_three_hosts_with_multicast", false);
+    one_robot_on_three_hosts("one_robot_on_three_hosts_with_multicast", Reach::Multicast);
 }
 
 #[test]
 fn one_robot_on_three_hosts_unicast_only_through_static_peers() {
     one_robot_on_three_hosts(
         "one_robot_on_three_hosts_unicast_only_through_static_peers",
-        true,
+        Reach::StaticPeers,
+    );
+}
+
+/// The default range (LOCALHOST) with the other hosts as static peers, as Kilted's rmw allows.
+#[test]
+fn one_robot_on_three_hosts_localhost_with_static_peers() {
+    one_robot_on_three_hosts(
+        "one_robot_on_three_hosts_localhost_with_static_peers",
+        Reach::LocalhostStaticPeers,
     );
 }

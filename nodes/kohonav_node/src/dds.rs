@@ -138,11 +138,21 @@ impl RosNode {
             };
             log::warn!("{name}: DDS is open to every network interface ({why})");
         }
+        let reach_peers = !config.open_network && discovery.announces_every_interface_to_peers();
+        if reach_peers {
+            log::warn!(
+                "{name}: {} lists peers on other hosts ({}): every interface's address is announced to them; multicast stays on 127.0.0.1",
+                crate::discovery::PEERS_VAR,
+                discovery.remote_peers.join(";")
+            );
+        }
         log::info!(
             "{name}: domain {}, {}",
             config.domain,
             if config.open_network {
                 "all interfaces"
+            } else if reach_peers {
+                "loopback, and unicast to static peers on other hosts"
             } else {
                 "loopback only"
             }

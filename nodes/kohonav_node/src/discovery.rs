@@ -5,7 +5,7 @@
 //! | `ROS_AUTOMATIC_DISCOVERY_RANGE` | rcl + rmw (Fast DDS, Cyclone DDS) | a kohonav participant (rustdds 0.15.1) |
 //! |---|---|---|
 //! | unset or empty | LOCALHOST | LOCALHOST (the project's default) |
-//! | `LOCALHOST` | this host only | announces and multicasts on 127.0.0.1 only, SPDP also to 127.0.0.1's well-known ports |
+//! | `LOCALHOST` | this host only (and the static peers) | announces and multicasts on 127.0.0.1 only, SPDP also to 127.0.0.1's well-known ports; with a static peer on another host it announces every interface's address (multicast still on 127.0.0.1 only) |
 //! | `SUBNET` | multicast on the network | every interface, as `--network` |
 //! | `SYSTEM_DEFAULT` | the DDS's own default, static peers ignored | rustdds's defaults: every interface; static peers ignored |
 //! | `OFF` | no discovery, static peers ignored | announces no address, joins no multicast group, sends SPDP nowhere; static peers ignored |
@@ -15,11 +15,12 @@
 //! SUBNET each becomes an initial peer of the participant (the vendored rustdds's
 //! `DomainParticipantBuilder::with_initial_peers`, vendor/PATCHES.md 13): SPDP goes to its first
 //! IPv4 address at the ports of participant ids 0..32, as rmw_fastrtps adds a peer without a
-//! port to Fast DDS's `initialPeersList`. With LOCALHOST a peer must be on this host
-//! (127.0.0.0/8, `localhost`, names that resolve only to those): the participant announces
-//! 127.0.0.1 only, which a peer on another host cannot answer (rmw_fastrtps announces every
-//! interface then; kohonav does not yet). A peer on another host needs SUBNET; under LOCALHOST
-//! it is an error, not a silent no-op.
+//! port to Fast DDS's `initialPeersList`. With LOCALHOST and a peer on another host (not
+//! 127.0.0.0/8, `localhost` or a name that resolves only to those), the participant announces
+//! the unicast address of every interface, so that the peer can answer, while it multicasts on
+//! 127.0.0.1 only (vendor/PATCHES.md 15): as rmw_fastrtps, whose LOCALHOST participant has no
+//! multicast locator and a UDP transport without an interface whitelist, its initial peers
+//! 127.0.0.1 and the static peers. Such a participant says so in a warning at start-up.
 //!
 //! What OFF cannot do with rustdds 0.15.1: refuse a peer that contacts it. Its unicast sockets
 //! still bind 0.0.0.0, and an SPDP announcement that reaches them (a LOCALHOST peer probing
@@ -81,10 +82,6 @@ pub enum DiscoveryError {
     InvalidRange(String),
     #[error("{PEERS_VAR}: {peer:?} {why}")]
     InvalidPeer { peer: String, why: String },
-    #[error(
-        "{PEERS_VAR}: {0:?} is not on this host, and with {RANGE_VAR}=LOCALHOST a kohonav participant announces 127.0.0.1 only, which a peer there cannot answer; set {RANGE_VAR}=SUBNET to reach it, or list only peers on this machine (127.0.0.1, localhost)"
-    )]
-    RemotePeer(String),
 }
 
 /// The discovery environment of a process.
@@ -95,6 +92,8 @@ pub struct Discovery {
     pub static_peers: Vec<String>,
     /// The IPv4 address of each static peer (its first one).
     pub peer_addrs: Vec<IpAddr>,
+    /// The static peers that are not on this host.
+    pub remote_peers: Vec<String>,
 }
 
 impl Discovery {
@@ -110,16 +109,28 @@ impl Discovery {
         let range = Range::parse(range)?;
         let mut static_peers = Vec::new();
         let mut peer_addrs = Vec::new();
+        let mut remote_peers = Vec::new();
         // rcutils_split drops empty tokens.
         for peer in peers.unwrap_or("").split(';').filter(|p| !p.is_empty()) {
-            peer_addrs.push(check_peer(peer, range == Range::Localhost)?);
+            let (addr, on_this_host) = check_peer(peer)?;
+            peer_addrs.push(addr);
             static_peers.push(peer.to_string());
+            if !on_this_host {
+                remote_peers.push(peer.to_string());
+            }
         }
         Ok(Discovery {
             range,
             static_peers,
             peer_addrs,
+            remote_peers,
         })
+    }
+
+    /// LOCALHOST with a static peer on another host: multicast on 127.0.0.1, the unicast
+    /// address of every interface announced.
+    pub fn announces_every_interface_to_peers(&self) -> bool {
+        self.range == Range::Localhost && !self.remote_peers.is_empty()
     }
 
     /// Where a participant built by [`Discovery::builder`] looks for peers, in words, for the
@@ -130,6 +141,9 @@ impl Discovery {
             Range::Subnet | Range::SystemDefault => format!("discovery {range} (every interface)"),
             _ if open_network => format!("discovery {range}, every interface (--network)"),
             Range::Off => format!("discovery {range} (finds no peer)"),
+            Range::Localhost if self.announces_every_interface_to_peers() => format!(
+                "discovery {range} (multicast on 127.0.0.1, every interface's address announced to static peers on other hosts)"
+            ),
             Range::Localhost => format!("discovery {range} (127.0.0.1 only)"),
         };
         let peers = if self.static_peers.is_empty() {
@@ -171,6 +185,9 @@ impl Discovery {
                     .with_only_networks(std::iter::empty::<IpAddr>())
                     .same_host_loopback(false)
             }
+            Range::Localhost if self.announces_every_interface_to_peers() => builder
+                .with_multicast_networks([IpAddr::V4(std::net::Ipv4Addr::LOCALHOST)])
+                .same_host_loopback(true),
             _ => builder
                 .with_only_networks([IpAddr::V4(std::net::Ipv4Addr::LOCALHOST)])
                 .same_host_loopback(true),
@@ -178,9 +195,9 @@ impl Discovery {
     }
 }
 
-/// A static peer kohonav can honour, and its IPv4 address: an address or name (with
-/// `local_only`, of this host).
-fn check_peer(peer: &str, local_only: bool) -> Result<IpAddr, DiscoveryError> {
+/// A static peer kohonav can honour (an address or a name): its IPv4 address, and whether it
+/// is on this host.
+fn check_peer(peer: &str) -> Result<(IpAddr, bool), DiscoveryError> {
     let invalid = |why: &str| {
         Err(DiscoveryError::InvalidPeer {
             peer: peer.to_string(),
@@ -196,7 +213,7 @@ fn check_peer(peer: &str, local_only: bool) -> Result<IpAddr, DiscoveryError> {
     let addrs: Vec<IpAddr> = match peer.parse::<IpAddr>() {
         Ok(ip) => vec![ip],
         Err(_) if peer.eq_ignore_ascii_case("localhost") => {
-            return Ok(IpAddr::V4(std::net::Ipv4Addr::LOCALHOST));
+            return Ok((IpAddr::V4(std::net::Ipv4Addr::LOCALHOST), true));
         }
         Err(_) => match (peer, 0).to_socket_addrs() {
             Ok(a) => a.map(|s| s.ip()).collect(),
@@ -205,12 +222,10 @@ fn check_peer(peer: &str, local_only: bool) -> Result<IpAddr, DiscoveryError> {
     };
     // rustdds' unicast transport is IPv4 only: ::1 is not reachable either.
     let on_this_host = |ip: &IpAddr| matches!(ip, IpAddr::V4(v4) if v4.is_loopback());
-    if local_only && (addrs.is_empty() || !addrs.iter().all(on_this_host)) {
-        return Err(DiscoveryError::RemotePeer(peer.to_string()));
-    }
+    let local = !addrs.is_empty() && addrs.iter().all(on_this_host);
     // As rmw_fastrtps: the first IPv4 address.
     match addrs.iter().find(|ip| ip.is_ipv4()) {
-        Some(ip) if !ip.is_unspecified() => Ok(*ip),
+        Some(ip) if !ip.is_unspecified() => Ok((*ip, local)),
         _ => invalid("has no IPv4 address (kohonav's DDS unicast is IPv4 only)"),
     }
 }
@@ -270,7 +285,7 @@ mod tests {
     }
 
     #[test]
-    fn static_peers_on_this_host_only() {
+    fn static_peers_here_and_on_other_hosts() {
         let d = Discovery::parse(Some("OFF"), Some("127.0.0.1;;localhost;127.0.0.2;")).unwrap();
         assert_eq!(d.range, Range::Off);
         assert_eq!(d.static_peers, ["127.0.0.1", "localhost", "127.0.0.2"]);
@@ -280,11 +295,20 @@ mod tests {
                 .static_peers
                 .is_empty()
         );
-        for remote in ["10.1.2.3", "192.168.0.7", "::1", "0.0.0.0"] {
-            let e = Discovery::parse(None, Some(remote)).unwrap_err();
-            assert_eq!(e, DiscoveryError::RemotePeer(remote.into()), "{remote}");
-            assert!(e.to_string().contains("SUBNET to reach it"), "{e}");
-        }
+        // LOCALHOST: a peer on another host is an initial peer too, and every interface's
+        // address is announced (multicast stays on 127.0.0.1).
+        let d = Discovery::parse(None, Some("10.1.2.3;127.0.0.1")).unwrap();
+        assert_eq!(d.remote_peers, ["10.1.2.3"]);
+        assert!(d.announces_every_interface_to_peers());
+        assert_eq!(
+            d.describe(false),
+            "discovery LOCALHOST (multicast on 127.0.0.1, every interface's address announced to \
+             static peers on other hosts), static peers 10.1.2.3;127.0.0.1"
+        );
+        let local = Discovery::parse(None, Some("localhost;127.0.0.2")).unwrap();
+        assert!(local.remote_peers.is_empty() && !local.announces_every_interface_to_peers());
+        let subnet = Discovery::parse(Some("SUBNET"), Some("10.1.2.3")).unwrap();
+        assert!(!subnet.announces_every_interface_to_peers());
         // SUBNET: peers on other hosts are initial peers; IPv4 only.
         let d = Discovery::parse(Some("SUBNET"), Some("10.1.2.3;localhost;192.168.0.7")).unwrap();
         assert_eq!(
