@@ -1,6 +1,6 @@
 //! Reading MCAP files with kohonav's own bounds-checked record parser.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
 use crate::{Error, Result, io};
@@ -82,11 +82,84 @@ impl Bag {
         })
     }
 
-    /// Records whose topic ends with `suffix` (so a namespaced bag reads the same).
+    /// Records whose topic ends with `suffix` (so a namespaced bag reads the same). A bag of
+    /// several robots mixes theirs: take one robot's view first ([`Bag::robot`]).
     pub fn on<'a>(&'a self, suffix: &'a str) -> impl Iterator<Item = &'a Record> + 'a {
         self.records
             .iter()
             .filter(move |r| r.topic.ends_with(suffix))
+    }
+
+    /// The robots recorded: the namespaces in which any of `robot_paths` (a robot's topics
+    /// without namespace, e.g. `/robot/cmd_move`) was recorded, sorted; `""` for a robot
+    /// recorded without namespace.
+    pub fn robots(&self, robot_paths: &[&str]) -> Vec<String> {
+        let mut robots = BTreeSet::new();
+        for r in &self.records {
+            for path in robot_paths {
+                if let Some(ns) = r.topic.strip_suffix(path) {
+                    robots.insert(ns.to_string());
+                }
+            }
+        }
+        robots.into_iter().collect()
+    }
+
+    /// One robot's view of the bag: `robot` (`r3` or `/r3`, one of [`Bag::robots`]), or the only
+    /// robot when `None`. The records under another robot's namespace are left out; topics
+    /// outside every robot's namespace (a fleet's shared map and targets) stay.
+    pub fn robot(mut self, robot: Option<&str>, robot_paths: &[&str]) -> Result<Bag> {
+        let robots = self.robots(robot_paths);
+        let shown = |r: &[String]| {
+            r.iter()
+                .map(|n| if n.is_empty() { "/" } else { n.as_str() })
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        let chosen = match robot {
+            Some(name) => {
+                let ns = match name.trim_end_matches('/') {
+                    "" => String::new(),
+                    n if n.starts_with('/') => n.to_string(),
+                    n => format!("/{n}"),
+                };
+                if !robots.contains(&ns) {
+                    return Err(Error::Bag(format!(
+                        "{}: no robot {name:?} recorded (robots: {})",
+                        self.mcap_path.display(),
+                        shown(&robots)
+                    )));
+                }
+                ns
+            }
+            None => match robots.as_slice() {
+                [] => return Ok(self),
+                [only] => only.clone(),
+                many => {
+                    return Err(Error::Bag(format!(
+                        "{} holds {} robots ({}): choose one (--robot)",
+                        self.mcap_path.display(),
+                        many.len(),
+                        shown(many)
+                    )));
+                }
+            },
+        };
+        // A record belongs to the robot of the longest namespace its topic is under.
+        let mut prefixes: Vec<(String, bool)> = robots
+            .iter()
+            .map(|ns| (format!("{ns}/"), *ns == chosen))
+            .collect();
+        prefixes.sort_by_key(|(p, _)| std::cmp::Reverse(p.len()));
+        let keep = |topic: &str| {
+            prefixes
+                .iter()
+                .find(|(p, _)| topic.starts_with(p.as_str()))
+                .is_none_or(|(_, mine)| *mine)
+        };
+        self.records.retain(|r| keep(&r.topic));
+        self.offered_qos.retain(|topic, _| keep(topic));
+        Ok(self)
     }
 }
 
@@ -385,4 +458,92 @@ pub fn read_records(bytes: &[u8]) -> ReadRecords {
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn bag(topics: &[&str]) -> Bag {
+        let records = topics
+            .iter()
+            .enumerate()
+            .map(|(i, t)| Record {
+                topic: t.to_string(),
+                type_name: "t".into(),
+                log_time: i as u64,
+                data: vec![],
+                channel_id: 0,
+                sequence: i as u32,
+                publish_time: 0,
+            })
+            .collect();
+        Bag {
+            mcap_path: PathBuf::from("fleet.mcap"),
+            records,
+            offered_qos: BTreeMap::new(),
+        }
+    }
+
+    const ROBOT: &[&str] = &["/robot/cmd_move", "/robot/outcome"];
+
+    fn topics(b: &Bag) -> Vec<&str> {
+        b.records.iter().map(|r| r.topic.as_str()).collect()
+    }
+
+    #[test]
+    fn one_robots_view_of_a_fleet_bag() {
+        let fleet = bag(&[
+            "/map",
+            "/r1/robot/cmd_move",
+            "/r2/robot/cmd_move",
+            "/r10/robot/outcome",
+            "/r1/robot/pose",
+            "/r10/robot/pose",
+        ]);
+        assert_eq!(fleet.robots(ROBOT), ["/r1", "/r10", "/r2"]);
+        let r1 = fleet.clone().robot(Some("r1"), ROBOT).unwrap();
+        assert_eq!(
+            topics(&r1),
+            ["/map", "/r1/robot/cmd_move", "/r1/robot/pose"]
+        );
+        let r10 = fleet.clone().robot(Some("/r10/"), ROBOT).unwrap();
+        assert_eq!(
+            topics(&r10),
+            ["/map", "/r10/robot/outcome", "/r10/robot/pose"]
+        );
+        let e = fleet.clone().robot(None, ROBOT).unwrap_err().to_string();
+        assert_eq!(
+            e,
+            "fleet.mcap holds 3 robots (/r1, /r10, /r2): choose one (--robot)"
+        );
+        let e = fleet.robot(Some("r3"), ROBOT).unwrap_err().to_string();
+        assert_eq!(
+            e,
+            "fleet.mcap: no robot \"r3\" recorded (robots: /r1, /r10, /r2)"
+        );
+    }
+
+    #[test]
+    fn a_single_robot_bag_is_its_own_view() {
+        let one = bag(&["/map", "/robot/cmd_move", "/robot/pose"]);
+        assert_eq!(one.robots(ROBOT), [""]);
+        assert_eq!(
+            topics(&one.clone().robot(None, ROBOT).unwrap()),
+            topics(&one)
+        );
+        assert_eq!(
+            topics(&one.clone().robot(Some("/"), ROBOT).unwrap()),
+            topics(&one)
+        );
+        let nested = bag(&["/site/r3/robot/cmd_move", "/site/r3/map"]);
+        assert_eq!(nested.robots(ROBOT), ["/site/r3"]);
+        assert_eq!(
+            topics(&nested.clone().robot(None, ROBOT).unwrap()),
+            topics(&nested)
+        );
+        let none = bag(&["/map"]);
+        assert!(none.robots(ROBOT).is_empty());
+        assert_eq!(topics(&none.robot(None, ROBOT).unwrap()), ["/map"]);
+    }
 }

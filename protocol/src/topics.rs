@@ -256,6 +256,15 @@ pub const ALL: [TopicSpec; SENSOR_COUNT + 7] = {
 };
 
 /// The spec of a topic named without namespace (`/robot/pose` or `robot/pose`).
+/// A robot's own topics (`/robot/...`), by which a bag's robots are told apart
+/// (`kohonav_bag::Bag::robots`); the `/world/...` topics are not a robot's.
+pub fn robot_paths() -> Vec<&'static str> {
+    ALL.iter()
+        .map(|t| t.path)
+        .filter(|p| p.starts_with("/robot/"))
+        .collect()
+}
+
 pub fn find(name: &str) -> Option<&'static TopicSpec> {
     let name = name.trim();
     ALL.iter()
