@@ -31,7 +31,9 @@ pub struct BeaconInfo {
     pub detail: String,
 }
 
-/// What `kohonav bag info` reports.
+/// What `kohonav bag info` reports. For a bag of several robots (a fleet) the counts are the
+/// fleet's: moves, captures and collisions summed, and steps per target counted over the
+/// world steps of every robot's captures; `robots` has each robot's own.
 #[derive(Debug, Clone, Serialize)]
 pub struct BagInfo {
     pub path: String,
@@ -46,6 +48,24 @@ pub struct BagInfo {
     pub beacons: Vec<BeaconInfo>,
     /// Messages on the robot's topics that did not decode as their type.
     pub undecodable: usize,
+    /// Each robot's moves, captures, collisions and steps per target.
+    pub robots: Vec<RobotInfo>,
+}
+
+/// One robot's part of a bag.
+#[derive(Debug, Clone, Serialize)]
+pub struct RobotInfo {
+    /// Its namespace (`/r3`; `/` for none).
+    pub robot: String,
+    pub steps: usize,
+    pub captures: usize,
+    pub collisions: usize,
+    pub steps_per_target: Vec<u64>,
+}
+
+/// The bag at `path` as robot `robot` (`r3`, `/r3`) recorded it, or its only robot.
+pub fn open_robot(path: &Path, robot: Option<&str>) -> anyhow::Result<Bag> {
+    Ok(Bag::open(path)?.robot(robot, &topics::robot_paths())?)
 }
 
 /// The reason's `Beacon.msg` name, or `UNKNOWN(code)`.
@@ -79,8 +99,59 @@ pub fn steps_per_target(outcomes: &BTreeMap<u64, Outcome>) -> Vec<u64> {
     tally.into_vec()
 }
 
-pub fn info(path: &Path) -> anyhow::Result<BagInfo> {
-    let bag = Bag::open(path)?;
+/// What a bag holds: with `robot`, that robot's view ([`open_robot`]); otherwise every robot.
+pub fn info(path: &Path, robot: Option<&str>) -> anyhow::Result<BagInfo> {
+    let mut bag = Bag::open(path)?;
+    if robot.is_some() {
+        bag = bag.robot(robot, &topics::robot_paths())?;
+    }
+    let robots = bag.robots(&topics::robot_paths());
+    if robots.len() <= 1 {
+        return info_of_one(&bag);
+    }
+    let mut fleet: Option<BagInfo> = None;
+    let mut capture_steps = Vec::new();
+    for ns in &robots {
+        let view = bag.clone().robot(Some(ns), &topics::robot_paths())?;
+        let one = info_of_one(&view)?;
+        let mut undecodable = 0;
+        capture_steps.extend(
+            outcomes(&view, &mut undecodable)
+                .into_iter()
+                .filter(|(_, o)| o.result == Outcome::CAPTURE)
+                .map(|(step, _)| step),
+        );
+        match &mut fleet {
+            None => fleet = Some(one),
+            Some(f) => {
+                f.steps += one.steps;
+                f.captures += one.captures;
+                f.collisions += one.collisions;
+                f.beacons.extend(one.beacons);
+                f.robots.extend(one.robots);
+            }
+        }
+    }
+    let mut fleet = fleet.expect("two robots or more");
+    // The whole bag's messages, topics and decoding problems, not the first robot's view's.
+    let whole = info_of_one(&bag)?;
+    fleet.messages = whole.messages;
+    fleet.topics = whole.topics;
+    fleet.duration_s = whole.duration_s;
+    fleet.undecodable = whole.undecodable;
+    capture_steps.sort_unstable();
+    let mut tally = StepsPerTarget::default();
+    for step in capture_steps {
+        tally.capture(step);
+    }
+    fleet.steps_per_target = tally.into_vec();
+    fleet.beacons.sort_by_key(|b| b.step);
+    Ok(fleet)
+}
+
+/// [`info`] of a bag of one robot (or none). Each robot topic is read by its suffix, so a bag
+/// of several robots would mix theirs: [`info`] gives this one robot's view at a time.
+fn info_of_one(bag: &Bag) -> anyhow::Result<BagInfo> {
     let mut topics: BTreeMap<&str, TopicInfo> = BTreeMap::new();
     for r in &bag.records {
         topics
@@ -96,7 +167,7 @@ pub fn info(path: &Path) -> anyhow::Result<BagInfo> {
         (lo.min(r.log_time), hi.max(r.log_time))
     });
     let mut undecodable = 0;
-    let outcomes = outcomes(&bag, &mut undecodable);
+    let outcomes = outcomes(bag, &mut undecodable);
     let mut steps = 0;
     for r in bag.on(topics::CMD_MOVE.path) {
         match decode::<Move>(&r.data) {
@@ -121,23 +192,31 @@ pub fn info(path: &Path) -> anyhow::Result<BagInfo> {
             .filter(|r| decode::<SensorReading>(&r.data).is_err())
             .count();
     }
+    let count = |result: u8| outcomes.values().filter(|o| o.result == result).count();
+    let (captures, collisions) = (count(Outcome::CAPTURE), count(Outcome::COLLISION));
+    let steps_per_target = steps_per_target(&outcomes);
     Ok(BagInfo {
         path: bag.mcap_path.display().to_string(),
         messages: bag.records.len(),
         topics: topics.into_values().collect(),
         duration_s: if hi > lo { (hi - lo) as f64 / 1e9 } else { 0.0 },
         steps,
-        captures: outcomes
-            .values()
-            .filter(|o| o.result == Outcome::CAPTURE)
-            .count(),
-        collisions: outcomes
-            .values()
-            .filter(|o| o.result == Outcome::COLLISION)
-            .count(),
-        steps_per_target: steps_per_target(&outcomes),
+        captures,
+        collisions,
+        steps_per_target: steps_per_target.clone(),
         beacons,
         undecodable,
+        robots: bag
+            .robots(&topics::robot_paths())
+            .into_iter()
+            .map(|ns| RobotInfo {
+                robot: if ns.is_empty() { "/".into() } else { ns },
+                steps,
+                captures,
+                collisions,
+                steps_per_target: steps_per_target.clone(),
+            })
+            .collect(),
     })
 }
 
@@ -167,6 +246,16 @@ pub fn info_text(info: &BagInfo) -> String {
         let _ = writeln!(s, "  {:<24} {:<36} {:>7}", t.topic, t.type_name, t.count);
     }
     let _ = writeln!(s, "steps per target: {:?}", info.steps_per_target);
+    if info.robots.len() > 1 {
+        let _ = writeln!(s, "robots:");
+        for r in &info.robots {
+            let _ = writeln!(
+                s,
+                "  {:<12} {:>7} moves {:>4} captures {:>5} collisions, steps per target {:?}",
+                r.robot, r.steps, r.captures, r.collisions, r.steps_per_target
+            );
+        }
+    }
     let _ = writeln!(s, "beacons:");
     for b in &info.beacons {
         let _ = writeln!(s, "  step {:>7} {:<17} {}", b.step, b.reason, b.detail);

@@ -115,7 +115,7 @@ fn reads_every_message_of_a_written_bag() {
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("small.mcap");
     std::fs::write(&path, small_bag(Some(64))).unwrap();
-    let i = info(&path).unwrap();
+    let i = info(&path, None).unwrap();
     assert_eq!((i.messages, i.captures, i.collisions), (12, 1, 0));
     assert_eq!(i.steps_per_target, vec![2]);
     assert_eq!(i.topics.len(), 4);

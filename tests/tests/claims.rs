@@ -289,7 +289,7 @@ fn full_seed1_train_run_replays_move_for_move() {
     // The bag holds the whole run: every move, the readings of every step and the one after
     // the last move, every outcome (a step the simulator re-sent is in it twice). The replay
     // below checks that no step is missing.
-    let info = kohonav::bag::info(&bag).unwrap();
+    let info = kohonav::bag::info(&bag, None).unwrap();
     let count = |topic: &str| {
         info.topics
             .iter()

@@ -90,7 +90,7 @@ fn evaluate(bag: &Path, policy: &str) -> Value {
 }
 
 fn recorded_moves(bag: &Path) -> u64 {
-    kohonav::bag::info(bag).unwrap().steps as u64
+    kohonav::bag::info(bag, None).unwrap().steps as u64
 }
 
 #[test]

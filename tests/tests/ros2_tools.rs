@@ -179,7 +179,7 @@ fn numbers(v: &Value) -> Vec<u64> {
 
 /// A run's bag as `kohonav bag info` reads it: per-target steps and each topic's count.
 fn bag_summary(bag: &Path) -> (Vec<u64>, Vec<(String, u64)>) {
-    let info = kohonav::bag::info(bag).unwrap_or_else(|e| panic!("{}: {e:#}", bag.display()));
+    let info = kohonav::bag::info(bag, None).unwrap_or_else(|e| panic!("{}: {e:#}", bag.display()));
     let topics = info
         .topics
         .into_iter()

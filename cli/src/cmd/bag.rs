@@ -16,6 +16,10 @@ pub enum BagCommand {
         bag: PathBuf,
         #[arg(long)]
         json: bool,
+        /// Only this robot of a fleet bag (`r3` or `/r3`); default: the fleet's totals and
+        /// each robot's.
+        #[arg(long)]
+        robot: Option<String>,
     },
     /// Run a learner over the bag's sensor and outcome stream, without DDS, and compare its
     /// moves with the recorded ones.
@@ -34,6 +38,10 @@ pub enum BagCommand {
         state: Option<PathBuf>,
         #[arg(long)]
         json: bool,
+        /// One robot of a fleet bag: its namespace (`r3` or `/r3`). A bag of one robot needs
+        /// none.
+        #[arg(long)]
+        robot: Option<String>,
         #[command(flatten)]
         reading: ReadingArgs,
     },
@@ -42,6 +50,10 @@ pub enum BagCommand {
         bag: PathBuf,
         #[arg(long)]
         out: PathBuf,
+        /// One robot of a fleet bag: its namespace (`r3` or `/r3`). A bag of one robot needs
+        /// none.
+        #[arg(long)]
+        robot: Option<String>,
     },
     /// Complete the bag of a recorder that died (kill -9, power loss): keep every message of
     /// every complete chunk, drop the incomplete trailing one, write summary, index and
@@ -58,8 +70,12 @@ pub enum BagCommand {
 pub fn bag(what: BagCommand) -> anyhow::Result<()> {
     use kohonav::bag;
     match what {
-        BagCommand::Info { bag: path, json } => {
-            let info = bag::info(&path)?;
+        BagCommand::Info {
+            bag: path,
+            json,
+            robot,
+        } => {
+            let info = bag::info(&path, robot.as_deref())?;
             if json {
                 println!("{}", serde_json::to_string_pretty(&info)?);
             } else {
@@ -72,6 +88,7 @@ pub fn bag(what: BagCommand) -> anyhow::Result<()> {
             seed,
             state,
             json,
+            robot,
             reading,
         } => {
             let (kind, rules) = policy.single()?;
@@ -83,7 +100,7 @@ pub fn bag(what: BagCommand) -> anyhow::Result<()> {
                     RunSeeds::new(seed, 0).policy,
                 )?,
             };
-            let bag = bag::Bag::open(&path)?;
+            let bag = bag::open_robot(&path, robot.as_deref())?;
             let e = bag::evaluate(&bag, learner)?;
             if json {
                 println!("{}", serde_json::to_string_pretty(&e)?);
@@ -106,9 +123,16 @@ pub fn bag(what: BagCommand) -> anyhow::Result<()> {
                 }
             }
         }
-        BagCommand::Plot { bag: path, out } => {
-            let bag = bag::Bag::open(&path)?;
-            let title = format!("{}", path.display());
+        BagCommand::Plot {
+            bag: path,
+            out,
+            robot,
+        } => {
+            let bag = bag::open_robot(&path, robot.as_deref())?;
+            let title = match &robot {
+                Some(r) => format!("{} ({r})", path.display()),
+                None => format!("{}", path.display()),
+            };
             write_file(&out, &kohonav::bag_plot::bag_svg(&bag, &title)?)?;
             eprintln!("run drawn to {}", out.display());
         }

@@ -72,6 +72,10 @@ pub struct Args {
     /// Only these topics (protocol names, e.g. /robot/pose); default: all.
     #[arg(long, value_delimiter = ',')]
     pub topics: Vec<String>,
+    /// The robot of a fleet bag to replay (its namespace, `r3` or `/r3`), published under
+    /// this node's namespace; a bag of one robot needs none.
+    #[arg(long, value_name = "NAMESPACE")]
+    pub robot: Option<String>,
     /// Start again from the beginning after the end, until interrupted.
     #[arg(long = "loop")]
     pub repeat: bool,
@@ -131,6 +135,8 @@ pub struct Config {
     /// `None`: as fast as possible.
     pub rate: Option<f64>,
     pub topics: Vec<String>,
+    /// `--robot`: one robot's view of a fleet bag.
+    pub robot: Option<String>,
     pub repeat: bool,
     pub start_offset: Duration,
     pub compare: bool,
@@ -176,6 +182,7 @@ impl Config {
             bag_path: args.bag,
             rate,
             topics: args.topics,
+            robot: args.robot,
             repeat: args.repeat,
             start_offset,
             compare: args.compare,
@@ -210,7 +217,8 @@ impl shell::Summary for Summary {
 /// Opens the bag and replays it until its end (or `shutdown`); prints the summary to stderr
 /// and writes it to `config.summary`. [`shell::main`] runs it.
 pub async fn run(config: Config, shutdown: Shutdown) -> anyhow::Result<Summary> {
-    let bag = Bag::open(&config.bag_path)?;
+    let bag =
+        Bag::open(&config.bag_path)?.robot(config.robot.as_deref(), &topics::robot_paths())?;
     let summary = replay(&config, &bag, shutdown).await?;
     shell::report(&summary, config.summary.as_deref())?;
     Ok(summary)
