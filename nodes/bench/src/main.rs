@@ -14,6 +14,9 @@
 //!    (fixed) again with every participant secured (a keystore made with `kohonav security`
 //!    in the work directory), in the same repetitions, and the secured/unsecured ratios.
 //!
+//! `kohonav_bench fleet` (see `fleet.rs`) is the scale curve: 1 to 64 robots, one fleet
+//! simulator or a stack per robot, the cost per robot.
+//!
 //! `kohonav_bench soak --minutes M` (see `soak.rs`) runs the stack for M minutes and checks
 //! the nodes' resident memory, the step-rate trend and the recorder's loss.
 //!
@@ -22,6 +25,7 @@
 //! possible. The other subcommands are the benchmark's own peer processes.
 
 mod dds;
+mod fleet;
 mod pingpong;
 mod probe;
 mod soak;
@@ -50,6 +54,9 @@ enum Cmd {
     /// A long lockstep run (simulator + controller + recorder): RSS, step-rate trend, loss.
     #[command(allow_negative_numbers = true)]
     Soak(soak::SoakArgs),
+    /// The scale curve: N robots (one fleet simulator, or a stack each), cost per robot.
+    #[command(allow_negative_numbers = true)]
+    Fleet(fleet::FleetArgs),
     /// Peer process: answers /bench/cmd with `fan` replies, or with `--step` a Move on
     /// /robot/cmd_move with a step's messages (started by `dds`).
     #[command(hide = true, allow_negative_numbers = true)]
@@ -191,6 +198,7 @@ fn run(cli: Cli) -> Result<()> {
     match &cli.command {
         Cmd::Dds(args) => args.check()?,
         Cmd::Soak(args) => args.check()?,
+        Cmd::Fleet(args) => args.check()?,
         Cmd::PongServer { .. } | Cmd::ProbeController { .. } | Cmd::PingClient { .. } => {}
     }
     // Every subcommand opens DDS.
@@ -202,6 +210,7 @@ fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Cmd::Dds(args) => dds::run(args),
         Cmd::Soak(args) => soak::run(args),
+        Cmd::Fleet(args) => fleet::run(args),
         Cmd::PongServer {
             domain,
             fan,
