@@ -23,4 +23,4 @@ pub use sensors::{
     Kind, Reading, Readings, SENSOR_COUNT, SENSOR_NAMES, scale_and_mask, scale_reading,
 };
 pub use tally::StepsPerTarget;
-pub use world::{Cell, Move, Outcome, World};
+pub use world::{Cell, MAX_ROBOTS, Move, Outcome, World};

@@ -8,14 +8,14 @@ use crate::{Cell, World};
 const CELL_PX: u32 = 12;
 
 impl World {
-    /// One line per row: `#` wall, `o` target, `.` free, the robot as an arrow of its heading.
-    /// [`World::from_text`] reads it back.
+    /// One line per row: `#` wall, `o` target, `.` free, each robot as an arrow of its
+    /// heading. [`World::from_text`] reads a one-robot world back.
     pub fn render_text(&self) -> String {
-        let robot = self.robot();
         let mut out = String::with_capacity(self.cells().len() * 2);
         for y in 0..self.height() {
             for x in 0..self.width() {
-                let ch = if (x, y) == (robot.x, robot.y) {
+                let robot = self.robots().iter().find(|r| (r.x, r.y) == (x, y));
+                let ch = if let Some(robot) = robot {
                     robot.heading.arrow()
                 } else {
                     match self.cell(x, y) {
@@ -31,7 +31,7 @@ impl World {
         out
     }
 
-    /// A standalone SVG: walls black, targets grey circles, the robot a triangle with its
+    /// A standalone SVG: walls black, targets grey circles, each robot a triangle with its
     /// three lines of sight drawn to the first object each one sees.
     pub fn render_svg(&self) -> String {
         let (w, h) = (self.width() * CELL_PX, self.height() * CELL_PX);
@@ -68,39 +68,40 @@ impl World {
                 }
             }
         }
-        let robot = self.robot();
-        let (cx, cy) = (
-            f64::from(robot.x) * c + c / 2.0,
-            f64::from(robot.y) * c + c / 2.0,
-        );
-        for heading in [robot.heading.left(), robot.heading, robot.heading.right()] {
-            let reading = self.look(heading);
-            let cells = if reading.distance.is_nan() {
-                f64::from(self.sensor_range())
-            } else {
-                f64::from(reading.distance) + 1.0
-            };
-            let (dx, dy) = heading.delta();
-            // Drawn unwrapped: a line that leaves the picture continues on the opposite edge.
+        for (k, &robot) in self.robots().iter().enumerate() {
+            let (cx, cy) = (
+                f64::from(robot.x) * c + c / 2.0,
+                f64::from(robot.y) * c + c / 2.0,
+            );
+            for heading in [robot.heading.left(), robot.heading, robot.heading.right()] {
+                let reading = self.look_of(k, heading);
+                let cells = if reading.distance.is_nan() {
+                    f64::from(self.sensor_range())
+                } else {
+                    f64::from(reading.distance) + 1.0
+                };
+                let (dx, dy) = heading.delta();
+                // Drawn unwrapped: a line that leaves the picture continues on the opposite edge.
+                let _ = writeln!(
+                    svg,
+                    r#"<line class="sight" x1="{cx}" y1="{cy}" x2="{}" y2="{}" stroke="red" stroke-width="1" stroke-dasharray="3,2"/>"#,
+                    cx + f64::from(dx) * cells * c,
+                    cy + f64::from(dy) * cells * c
+                );
+            }
+            // Triangle pointing along the heading (SVG y grows downwards, like the grid's).
+            let yaw = robot.heading.yaw();
+            let point =
+                |angle: f64, radius: f64| (cx + radius * angle.cos(), cy - radius * angle.sin());
+            let tip = point(yaw, c * 0.6);
+            let l = point(yaw + 2.5, c * 0.5);
+            let r = point(yaw - 2.5, c * 0.5);
             let _ = writeln!(
                 svg,
-                r#"<line class="sight" x1="{cx}" y1="{cy}" x2="{}" y2="{}" stroke="red" stroke-width="1" stroke-dasharray="3,2"/>"#,
-                cx + f64::from(dx) * cells * c,
-                cy + f64::from(dy) * cells * c
+                r#"<polygon class="robot" points="{:.1},{:.1} {:.1},{:.1} {:.1},{:.1}" fill="blue"/>"#,
+                tip.0, tip.1, l.0, l.1, r.0, r.1
             );
         }
-        // Triangle pointing along the heading (SVG y grows downwards, like the grid's).
-        let yaw = robot.heading.yaw();
-        let point =
-            |angle: f64, radius: f64| (cx + radius * angle.cos(), cy - radius * angle.sin());
-        let tip = point(yaw, c * 0.6);
-        let l = point(yaw + 2.5, c * 0.5);
-        let r = point(yaw - 2.5, c * 0.5);
-        let _ = writeln!(
-            svg,
-            r#"<polygon class="robot" points="{:.1},{:.1} {:.1},{:.1} {:.1},{:.1}" fill="blue"/>"#,
-            tip.0, tip.1, l.0, l.1, r.0, r.1
-        );
         svg.push_str("</svg>\n");
         svg
     }

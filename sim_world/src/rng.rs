@@ -44,6 +44,21 @@ pub fn unit_f64(rng: &mut KohonavRng) -> f64 {
     (rng.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
 }
 
+/// Robot `robot`'s own seed of a stream whose seed is `seed`, for a world of several robots:
+/// robot 0's is `seed` itself (so a one-robot world is today's), robot k ≥ 1's is the next
+/// SplitMix64 output from the state `seed ⊕ "robotsid" ⊕ k·0x9E37_79B9_7F4A_7C15`. Used for
+/// each robot's sensor-noise stream (of the world seed) and each robot's policy seed (of the
+/// run's policy seed), so the nodes of robot `rK` (index K − 1) derive the same seeds.
+pub fn robot_seed(seed: u64, robot: usize) -> u64 {
+    if robot == 0 {
+        return seed;
+    }
+    // "robotsid" in ASCII.
+    let mut state =
+        seed ^ 0x726f_626f_7473_6964 ^ (robot as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    splitmix64(&mut state)
+}
+
 /// The seeds of one training run. Run `r` of an experiment with seed `S` uses
 /// `RunSeeds::new(S, r)`; a single node-stack run with seed `S` is run 0, so
 /// `kohonav experiment --runs 1 --seed S` and the DDS stack with `--seed S` see the same world
@@ -92,5 +107,20 @@ mod tests {
         assert_eq!(RunSeeds::new(1, 0), RunSeeds::new(1, 0));
         assert_ne!(RunSeeds::new(1, 0), RunSeeds::new(1, 1));
         assert_ne!(RunSeeds::new(1, 0), RunSeeds::new(2, 0));
+    }
+
+    #[test]
+    fn robot_seeds_are_the_seed_for_robot_0_and_distinct_for_the_others() {
+        assert_eq!(robot_seed(12345, 0), 12345);
+        let seeds: Vec<u64> = (0..64).map(|k| robot_seed(12345, k)).collect();
+        let mut unique = seeds.clone();
+        unique.sort_unstable();
+        unique.dedup();
+        assert_eq!(unique.len(), seeds.len(), "{seeds:?}");
+        assert_ne!(robot_seed(1, 1), robot_seed(2, 1));
+        // Pinned: the nodes and the headless twin must derive these forever.
+        // (Computed independently from the formula in the doc comment.)
+        assert_eq!(robot_seed(1, 1), 0x9f82_0b85_dd39_1270);
+        assert_eq!(robot_seed(1, 2), 0xd574_8a73_76cf_0580);
     }
 }

@@ -3,10 +3,10 @@ use std::collections::VecDeque;
 use serde::{Deserialize, Serialize};
 
 use crate::noise::{NoisySensors, SensorNoise};
-use crate::rng::{KohonavRng, below};
+use crate::rng::{KohonavRng, below, robot_seed};
 use crate::{Error, Heading, Pose, Reading, Readings, Result, WorldConfig};
 
-/// Contents of one grid cell. The robot is not a cell content: its cell is always `Free`.
+/// Contents of one grid cell. A robot is not a cell content: its cell is always `Free`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub enum Cell {
     Free,
@@ -55,30 +55,57 @@ impl Outcome {
     }
 }
 
-/// A grid world with its robot. Moving ahead onto a target captures it and the robot enters
-/// the vacated cell (the paper leaves this open; kohonav always enters: docs/algorithm.md). Moving ahead into a wall is
-/// a collision and the robot stays where it is.
+/// A grid world with its robots (one, unless placed with [`World::generate_fleet`] or
+/// [`World::add_robot`]). Moving ahead onto a target captures it and the robot enters the
+/// vacated cell (the paper leaves this open; kohonav always enters: docs/algorithm.md). Moving
+/// ahead into a wall, or into another robot's cell, is a collision and the robot stays where it
+/// is. Another robot reads on a sensor as a wall. The methods without a robot index
+/// ([`World::robot`], [`World::look`], [`World::sense`], [`World::observe`], [`World::apply`])
+/// are robot 0's; with one robot they are the whole world.
 ///
-/// A world may carry a sensor-noise model ([`World::set_sensor_noise`]): [`World::observe`]
-/// is then what the robot is told, while [`World::sense`] and every move stay the truth.
+/// A world may carry a sensor-noise model ([`World::set_sensor_noise`]), one stream per robot:
+/// [`World::observe`] is then what a robot is told, while [`World::sense`] and every move stay
+/// the truth.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct World {
     width: u32,
     height: u32,
     sensor_range: u32,
     cells: Vec<Cell>,
-    robot: Pose,
+    /// Robot `k`'s pose at index `k`; never empty, no two on one cell, each on a free cell.
+    robots: Vec<Pose>,
     targets_remaining: u32,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    noise: Option<NoisySensors>,
+    /// Empty without noise; otherwise robot `k`'s model at index `k`.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    noise: Vec<NoisySensors>,
 }
+
+/// The most robots one world holds (a bound against typos, far above what a grid of the
+/// paper's size can move in).
+pub const MAX_ROBOTS: u32 = 1024;
 
 impl World {
     /// Draws walls, the robot's start and the targets. Every target is on a distinct free cell
     /// that the robot can reach from its start; layouts in which too few cells are reachable
     /// are redrawn, up to `max_layout_attempts` times.
     pub fn generate(config: &WorldConfig, rng: &mut KohonavRng) -> Result<World> {
+        World::generate_fleet(config, 1, rng)
+    }
+
+    /// [`World::generate`] with `robots` robots. Robot 0 and the targets are drawn exactly as
+    /// by [`World::generate`] (one robot: the same world, the same stream position). Robots
+    /// 1.. continue the targets' partial Fisher–Yates shuffle over the cells reachable from
+    /// robot 0's start, from the same stream: each takes a distinct reachable free cell (not a
+    /// target, not another robot's) and then draws its heading. A layout is redrawn unless
+    /// the targets and robots 1.. all fit on its reachable cells.
+    pub fn generate_fleet(
+        config: &WorldConfig,
+        robots: u32,
+        rng: &mut KohonavRng,
+    ) -> Result<World> {
         config.validate()?;
+        check_robot_count(config, robots)?;
+        let others = robots as usize - 1;
         let mut best = 0;
         for _ in 0..config.max_layout_attempts {
             let cells = draw_walls(config, rng);
@@ -95,26 +122,37 @@ impl World {
                 height: config.height,
                 sensor_range: config.sensor_range,
                 cells,
-                robot: Pose {
+                robots: vec![Pose {
                     x: (start % config.width as usize) as u32,
                     y: (start / config.width as usize) as u32,
                     heading,
-                },
+                }],
                 targets_remaining: 0,
-                noise: None,
+                noise: Vec::new(),
             };
             let mut reachable = world.reachable_from(start);
             reachable.retain(|&i| i != start);
             best = best.max(reachable.len());
-            if reachable.len() < config.targets as usize {
+            if reachable.len() < config.targets as usize + others {
                 continue;
             }
-            // Partial Fisher–Yates over the reachable cells in index order.
+            // Partial Fisher–Yates over the reachable cells in index order: the targets, then
+            // the cells of robots 1.. (each followed by its heading's draw).
             reachable.sort_unstable();
-            for k in 0..config.targets as usize {
+            let targets = config.targets as usize;
+            for k in 0..targets + others {
                 let j = k + below(rng, (reachable.len() - k) as u32) as usize;
                 reachable.swap(k, j);
-                world.cells[reachable[k]] = Cell::Target;
+                let i = reachable[k];
+                if k < targets {
+                    world.cells[i] = Cell::Target;
+                } else {
+                    world.robots.push(Pose {
+                        x: (i % config.width as usize) as u32,
+                        y: (i / config.width as usize) as u32,
+                        heading: Heading::from_index(below(rng, 8) as u8),
+                    });
+                }
             }
             world.targets_remaining = config.targets;
             return Ok(world);
@@ -123,6 +161,7 @@ impl World {
             attempts: config.max_layout_attempts,
             reachable: best,
             targets: config.targets as usize,
+            robots: others,
         })
     }
 
@@ -193,10 +232,39 @@ impl World {
             height: height as u32,
             sensor_range,
             cells,
-            robot,
+            robots: vec![robot],
             targets_remaining,
-            noise: None,
+            noise: Vec::new(),
         })
+    }
+
+    /// Adds a robot at `pose` (scripted fleets; [`World::generate_fleet`] draws them) and
+    /// returns its index. Refused on a wall, a target or another robot's cell, outside the
+    /// grid, beyond [`MAX_ROBOTS`], and once the sensors have noise (set it after the robots,
+    /// so that each gets its stream).
+    pub fn add_robot(&mut self, pose: Pose) -> Result<usize> {
+        let bad = |m: String| Err(Error::InvalidRobot(m));
+        if pose.x >= self.width || pose.y >= self.height {
+            return bad(format!(
+                "({}, {}) is outside the {}x{} grid",
+                pose.x, pose.y, self.width, self.height
+            ));
+        }
+        if self.robots.len() >= MAX_ROBOTS as usize {
+            return bad(format!("a world holds at most {MAX_ROBOTS} robots"));
+        }
+        if !self.noise.is_empty() {
+            return bad("add robots before giving the sensors noise".into());
+        }
+        match self.cell(pose.x, pose.y) {
+            Cell::Free => {}
+            cell => return bad(format!("({}, {}) is a {cell:?} cell", pose.x, pose.y)),
+        }
+        if let Some(k) = self.robot_at(pose.x, pose.y, usize::MAX) {
+            return bad(format!("({}, {}) is robot {k}'s cell", pose.x, pose.y));
+        }
+        self.robots.push(pose);
+        Ok(self.robots.len() - 1)
     }
 
     pub fn width(&self) -> u32 {
@@ -211,8 +279,44 @@ impl World {
         self.sensor_range
     }
 
+    /// Robot 0's pose.
     pub fn robot(&self) -> Pose {
-        self.robot
+        self.robots[0]
+    }
+
+    /// Every robot's pose, robot `k` at index `k`.
+    pub fn robots(&self) -> &[Pose] {
+        &self.robots
+    }
+
+    /// How many robots the world holds (at least 1).
+    pub fn robot_count(&self) -> usize {
+        self.robots.len()
+    }
+
+    /// The robot other than `except` standing on `(x, y)`, if any.
+    fn robot_at(&self, x: u32, y: u32, except: usize) -> Option<usize> {
+        // One robot asking: no other can be there (the common case, kept cheap).
+        if self.robots.len() == 1 && except == 0 {
+            return None;
+        }
+        self.robots
+            .iter()
+            .enumerate()
+            .find(|&(k, p)| k != except && p.x == x && p.y == y)
+            .map(|(k, _)| k)
+    }
+
+    /// A robot index, or a clear error.
+    fn check_robot(&self, robot: usize) -> Result<()> {
+        if robot < self.robots.len() {
+            Ok(())
+        } else {
+            Err(Error::InvalidRobot(format!(
+                "robot {robot} does not exist (the world holds {})",
+                self.robots.len()
+            )))
+        }
     }
 
     pub fn targets_remaining(&self) -> u32 {
@@ -255,13 +359,27 @@ impl World {
         (nx as u32, ny as u32)
     }
 
-    /// What one sensor sees along `heading` from the robot: the first wall or target within
-    /// `sensor_range` cells, with the number of free cells before it; otherwise `EMPTY`.
+    /// What one of robot 0's sensors sees along `heading` ([`World::look_from`] of robot 0).
     pub fn look(&self, heading: Heading) -> Reading {
-        let Pose { x, y, .. } = self.robot;
+        self.look_of(0, heading)
+    }
+
+    /// What one sensor of robot `robot` sees along `heading`: the first wall, target or other
+    /// robot within `sensor_range` cells, with the number of free cells before it (another
+    /// robot reads as a wall); otherwise `EMPTY`.
+    pub fn look_from(&self, robot: usize, heading: Heading) -> Result<Reading> {
+        self.check_robot(robot)?;
+        Ok(self.look_of(robot, heading))
+    }
+
+    pub(crate) fn look_of(&self, robot: usize, heading: Heading) -> Reading {
+        let Pose { x, y, .. } = self.robots[robot];
         for k in 1..=self.sensor_range {
             let (cx, cy) = self.offset(x, y, heading, k);
             match self.cell(cx, cy) {
+                Cell::Free if self.robot_at(cx, cy, robot).is_some() => {
+                    return Reading::wall(k - 1);
+                }
                 Cell::Free => {}
                 Cell::Wall => return Reading::wall(k - 1),
                 Cell::Target => return Reading::target(k - 1),
@@ -270,31 +388,59 @@ impl World {
         Reading::EMPTY
     }
 
-    /// Left, ahead and right readings: the truth, whatever noise the world's sensors have.
-    pub fn sense(&self) -> Readings {
-        let h = self.robot.heading;
-        [self.look(h.left()), self.look(h), self.look(h.right())]
+    fn sense_of(&self, robot: usize) -> Readings {
+        let h = self.robots[robot].heading;
+        [
+            self.look_of(robot, h.left()),
+            self.look_of(robot, h),
+            self.look_of(robot, h.right()),
+        ]
     }
 
-    /// What the robot's sensors report this step: [`World::sense`] through the noise model when
-    /// the world has one (each call draws the next readings' noise), the truth otherwise.
-    pub fn observe(&mut self) -> Readings {
-        let truth = self.sense();
-        match &mut self.noise {
+    /// Robot 0's left, ahead and right readings: the truth, whatever noise the world's sensors
+    /// have.
+    pub fn sense(&self) -> Readings {
+        self.sense_of(0)
+    }
+
+    /// Every robot's true readings, robot `k` at index `k`.
+    pub fn sense_all(&self) -> Vec<Readings> {
+        (0..self.robots.len()).map(|k| self.sense_of(k)).collect()
+    }
+
+    fn observe_of(&mut self, robot: usize) -> Readings {
+        let truth = self.sense_of(robot);
+        match self.noise.get_mut(robot) {
             Some(model) => model.corrupt_all(truth),
             None => truth,
         }
     }
 
+    /// What robot 0's sensors report this step: [`World::sense`] through the noise model when
+    /// the world has one (each call draws the next readings' noise), the truth otherwise.
+    pub fn observe(&mut self) -> Readings {
+        self.observe_of(0)
+    }
+
+    /// What every robot's sensors report this step (the first half of a world step), robot `k`
+    /// at index `k`, each through its own noise stream.
+    pub fn observe_all(&mut self) -> Vec<Readings> {
+        (0..self.robots.len()).map(|k| self.observe_of(k)).collect()
+    }
+
     /// Gives the sensors `noise`, drawn from the noise stream of the world's seed
-    /// (`world_seed`, the seed the world was generated from: [`crate::noise_stream_seed`]).
-    /// No noise removes the model, so the world reads exactly as one that never had any.
+    /// (`world_seed`, the seed the world was generated from: [`crate::noise_stream_seed`]);
+    /// robot `k` draws from the noise stream of [`crate::rng::robot_seed`]`(world_seed, k)`,
+    /// so robot 0's is the world seed's own. No noise removes the model, so the world reads
+    /// exactly as one that never had any.
     pub fn set_sensor_noise(&mut self, noise: SensorNoise, world_seed: u64) -> Result<()> {
         noise.validate()?;
         self.noise = if noise.is_off() {
-            None
+            Vec::new()
         } else {
-            Some(NoisySensors::new(noise, world_seed, self.sensor_range)?)
+            (0..self.robots.len())
+                .map(|k| NoisySensors::new(noise, robot_seed(world_seed, k), self.sensor_range))
+                .collect::<Result<_>>()?
         };
         Ok(())
     }
@@ -302,13 +448,43 @@ impl World {
     /// The noise the sensors have ([`SensorNoise::NONE`] when none).
     pub fn sensor_noise(&self) -> SensorNoise {
         self.noise
-            .as_ref()
+            .first()
             .map_or(SensorNoise::NONE, NoisySensors::noise)
     }
 
-    /// Applies one move and reports what it led to.
+    /// Applies one move of robot 0 and reports what it led to.
     pub fn apply(&mut self, mv: Move) -> Outcome {
-        let pose = &mut self.robot;
+        self.apply_of(0, mv)
+    }
+
+    /// The second half of a world step: robot `k`'s move is `moves[k]`, and the moves are
+    /// applied in robot order 0, 1, ..., so a later robot's move meets the earlier robots'
+    /// new cells (and the targets they captured are gone). Every move of the step is applied,
+    /// even after the last target went. One outcome per robot, in robot order.
+    pub fn apply_all(&mut self, moves: &[Move]) -> Result<Vec<Outcome>> {
+        if moves.len() != self.robots.len() {
+            return Err(Error::InvalidRobot(format!(
+                "{} moves for {} robots: a world step takes one move per robot",
+                moves.len(),
+                self.robots.len()
+            )));
+        }
+        Ok(moves
+            .iter()
+            .enumerate()
+            .map(|(k, &mv)| self.apply_of(k, mv))
+            .collect())
+    }
+
+    /// Applies one move of robot `robot` alone (a scripted step; a world step is
+    /// [`World::apply_all`]).
+    pub fn apply_robot(&mut self, robot: usize, mv: Move) -> Result<Outcome> {
+        self.check_robot(robot)?;
+        Ok(self.apply_of(robot, mv))
+    }
+
+    fn apply_of(&mut self, robot: usize, mv: Move) -> Outcome {
+        let pose = &mut self.robots[robot];
         match mv {
             Move::Left => {
                 pose.heading = pose.heading.left();
@@ -322,11 +498,15 @@ impl World {
                 let Pose { x, y, heading } = *pose;
                 let (nx, ny) = self.offset(x, y, heading, 1);
                 let i = self.index(nx, ny);
+                if self.robot_at(nx, ny, robot).is_some() {
+                    return Outcome::Collision;
+                }
                 match self.cells[i] {
                     Cell::Wall => Outcome::Collision,
                     cell => {
-                        self.robot.x = nx;
-                        self.robot.y = ny;
+                        let pose = &mut self.robots[robot];
+                        pose.x = nx;
+                        pose.y = ny;
                         if cell == Cell::Target {
                             self.cells[i] = Cell::Free;
                             self.targets_remaining -= 1;
@@ -365,9 +545,10 @@ impl World {
         order
     }
 
-    /// Whether every remaining target can be reached from the robot's cell.
+    /// Whether every remaining target can be reached from robot 0's cell (through walls only:
+    /// robots move, so they do not cut a path for good).
     pub fn all_targets_reachable(&self) -> bool {
-        let start = self.index(self.robot.x, self.robot.y);
+        let start = self.index(self.robots[0].x, self.robots[0].y);
         let reach = self.reachable_from(start);
         let reached = reach
             .iter()
@@ -375,6 +556,25 @@ impl World {
             .count();
         reached == self.targets_remaining as usize
     }
+}
+
+/// At least one robot, at most [`MAX_ROBOTS`], and room for all of them beside the targets.
+fn check_robot_count(config: &WorldConfig, robots: u32) -> Result<()> {
+    let bad = |m: String| Err(Error::InvalidConfig(m));
+    if !(1..=MAX_ROBOTS).contains(&robots) {
+        return bad(format!("robots must be 1..={MAX_ROBOTS}, got {robots}"));
+    }
+    if config.targets as usize + robots as usize > config.cells() {
+        return bad(format!(
+            "world too small for its targets and robots: {} targets and {robots} robots need \
+             more than the {} cells of a {}x{} grid",
+            config.targets,
+            config.cells(),
+            config.width,
+            config.height
+        ));
+    }
+    Ok(())
 }
 
 /// Lays `count` straight walls of random start, orientation and length on an empty torus.
