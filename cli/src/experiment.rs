@@ -1,10 +1,10 @@
 //! N independent training runs per policy, in parallel, summarised as the paper's Figure 5.
 
-use learners::training::{RunResult, run_in};
+use learners::training::{FleetResult, RunResult, run_fleet, run_in};
 use learners::{AnyPolicy, PolicyKind, PolicyParams};
 use rayon::prelude::*;
 use serde::Serialize;
-use sim_world::rng::rng_from_seed;
+use sim_world::rng::{rng_from_seed, robot_seed};
 use sim_world::{RunSeeds, SensorNoise, World, WorldConfig};
 
 use crate::paper::{SEGMENTS, paper_segments};
@@ -28,6 +28,8 @@ pub struct ExperimentConfig {
     /// Noise on what the robot's sensors report (none by default).
     pub sensor_noise: SensorNoise,
     pub params: PolicyParams,
+    /// Robots in each run's world, each with its own learner (1: the paper's one robot).
+    pub robots: u32,
 }
 
 impl ExperimentConfig {
@@ -40,6 +42,7 @@ impl ExperimentConfig {
             world: WorldConfig::default(),
             sensor_noise: SensorNoise::NONE,
             params: PolicyParams::default(),
+            robots: 1,
         }
     }
 
@@ -48,6 +51,12 @@ impl ExperimentConfig {
         anyhow::ensure!(self.runs > 0, "--runs must be at least 1");
         anyhow::ensure!(!self.policies.is_empty(), "no policy chosen");
         anyhow::ensure!(self.step_cap > 0, "--step-cap must be at least 1");
+        anyhow::ensure!(
+            (1..=sim_world::MAX_ROBOTS).contains(&self.robots),
+            "--robots must be 1..={}, got {}",
+            sim_world::MAX_ROBOTS,
+            self.robots
+        );
         self.world.validate()?;
         self.sensor_noise.validate()?;
         self.params.validate()?;
@@ -230,6 +239,95 @@ pub fn run_experiment(
             summary: Summary::of(&runs, targets),
             plausibility: paper_plausibility(kind, &runs, targets, config.seed),
             runs,
+        })
+        .collect())
+}
+
+/// The world of `seeds` with `config.robots` robots ([`World::generate_fleet`]), its sensors
+/// given `config.sensor_noise` (robot k from the noise stream of `robot_seed(world, k)`). One
+/// robot: [`world_of`]'s world.
+pub fn fleet_world_of(config: &ExperimentConfig, seeds: RunSeeds) -> anyhow::Result<World> {
+    let mut world = World::generate_fleet(
+        &config.world,
+        config.robots,
+        &mut rng_from_seed(seeds.world),
+    )?;
+    world.set_sensor_noise(config.sensor_noise, seeds.world)?;
+    Ok(world)
+}
+
+/// The learners of a fleet: robot k's is seeded with `robot_seed(seeds.policy, k)` (robot 0's
+/// with the run's own policy seed), as the controller of robot `r{k+1}` seeds its learner.
+pub fn fleet_policies(
+    config: &ExperimentConfig,
+    kind: PolicyKind,
+    seeds: RunSeeds,
+) -> anyhow::Result<Vec<AnyPolicy>> {
+    (0..config.robots as usize)
+        .map(|k| {
+            Ok(AnyPolicy::new(
+                kind,
+                &config.params,
+                robot_seed(seeds.policy, k),
+            )?)
+        })
+        .collect()
+}
+
+/// One training run of a fleet of `config.robots` robots of `kind` in the world of `seeds`
+/// ([`run_fleet`]): with one robot, [`training_run`]'s run as its robot 0 and its fleet.
+pub fn fleet_run(
+    config: &ExperimentConfig,
+    kind: PolicyKind,
+    seeds: RunSeeds,
+) -> anyhow::Result<FleetResult> {
+    let mut world = fleet_world_of(config, seeds)?;
+    let mut policies = fleet_policies(config, kind, seeds)?;
+    Ok(run_fleet(&mut world, &mut policies, config.step_cap)?)
+}
+
+/// A policy's fleet runs summarised: the fleet as one learner, and each robot on its own.
+#[derive(Debug, Clone)]
+pub struct FleetOutcome {
+    /// The fleet's runs ([`FleetResult::fleet`]), counted in robot steps.
+    pub fleet: PolicyOutcome,
+    /// Robot k's runs at index k, in its own steps; no plausibility (a robot of a fleet does
+    /// not hunt the paper's 40 targets alone).
+    pub robots: Vec<PolicyOutcome>,
+}
+
+/// Every (policy, run) pair of `config` as a fleet run ([`fleet_run`]), summarised for the
+/// fleet and for each robot.
+pub fn run_fleet_experiment(
+    config: &ExperimentConfig,
+    tick: &(dyn Fn() + Sync),
+) -> anyhow::Result<Vec<FleetOutcome>> {
+    let per_policy = paired_runs(config, tick, |kind, seeds| fleet_run(config, kind, seeds))?;
+    let targets = config.world.targets as usize;
+    Ok(per_policy
+        .into_iter()
+        .map(|(kind, runs)| {
+            let fleet: Vec<RunResult> = runs.iter().map(|r| r.fleet.clone()).collect();
+            let robots = (0..config.robots as usize)
+                .map(|k| {
+                    let own: Vec<RunResult> = runs.iter().map(|r| r.robots[k].clone()).collect();
+                    PolicyOutcome {
+                        kind,
+                        summary: Summary::of(&own, targets),
+                        plausibility: None,
+                        runs: own,
+                    }
+                })
+                .collect();
+            FleetOutcome {
+                fleet: PolicyOutcome {
+                    kind,
+                    summary: Summary::of(&fleet, targets),
+                    plausibility: paper_plausibility(kind, &fleet, targets, config.seed),
+                    runs: fleet,
+                },
+                robots,
+            }
         })
         .collect())
 }

@@ -93,6 +93,11 @@ enum Command {
         /// readings are then those `kohonav_simulator --sensor-noise` publishes.
         #[arg(long, value_name = "SPEC", default_value = "off")]
         sensor_noise: SensorNoise,
+        /// Robots in the one world, each with its own learner (robot rK's seeded with
+        /// robot_seed(policy seed, K-1): docs/algorithm.md, "Many robots in one world"); the
+        /// run of `kohonav_simulator --robots N`.
+        #[arg(long, default_value_t = 1)]
+        robots: u32,
     },
     /// Read recorded bags: what is in them, a learner over their sensor stream, a picture;
     /// recover the bag of a recorder that died.
@@ -154,7 +159,16 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             state_out,
             reading,
             sensor_noise,
-        } => cmd::run::run_once(policy, seed, step_cap, state_out, &reading, sensor_noise),
+            robots,
+        } => cmd::run::run_once(
+            policy,
+            seed,
+            step_cap,
+            state_out,
+            &reading,
+            sensor_noise,
+            robots,
+        ),
         Command::Bag { what } => cmd::bag::bag(what),
         Command::Network { what } => cmd::network::network(what),
         Command::Experiment(args) => cmd::experiment::experiment(args),

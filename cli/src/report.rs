@@ -5,7 +5,7 @@ use std::fmt::Write;
 use learners::PolicyKind;
 use serde_json::{Map, Value, json};
 
-use crate::experiment::{ExperimentConfig, PolicyOutcome};
+use crate::experiment::{ExperimentConfig, FleetOutcome, PolicyOutcome};
 use crate::paper::{SEGMENTS, paper_segments};
 
 fn cell(e: Option<crate::stats::Estimate>) -> String {
@@ -19,6 +19,11 @@ fn cell(e: Option<crate::stats::Estimate>) -> String {
 /// The paper's Figure 5 as a text table: each policy's mean steps per target per segment with
 /// its 95% interval, beside the paper's number.
 pub fn table(config: &ExperimentConfig, outcomes: &[PolicyOutcome]) -> String {
+    table_with(config, outcomes, true)
+}
+
+/// [`table`], with or without the plausibility block (a robot of a fleet has none).
+fn table_with(config: &ExperimentConfig, outcomes: &[PolicyOutcome], plausibility: bool) -> String {
     let mut out = String::new();
     let _ = writeln!(
         out,
@@ -46,24 +51,8 @@ pub fn table(config: &ExperimentConfig, outcomes: &[PolicyOutcome]) -> String {
         }
         let _ = writeln!(out, "{row}");
     }
-    let _ = writeln!(
-        out,
-        "\nPlausibility of the paper's 10-run means: the fraction of {} seeded draws of {} distinct runs whose mean is at or below the paper's figure",
-        crate::experiment::PLAUSIBILITY_DRAWS,
-        crate::experiment::PAPER_RUNS
-    );
-    let labels = SEGMENTS.iter().map(|s| s.label).chain(["all five at once"]);
-    for (i, label) in labels.enumerate() {
-        let mut row = format!("{label:<16}");
-        for o in outcomes {
-            let f = o
-                .plausibility
-                .as_ref()
-                .map(|p| p.per_statistic.get(i).copied().unwrap_or(p.all_at_once));
-            let text = f.map_or("-".into(), |f| format!("{f:.3}"));
-            let _ = write!(row, " | {:>8} {text:>6}", o.kind.name());
-        }
-        let _ = writeln!(out, "{row}");
+    if plausibility {
+        plausibility_block(&mut out, outcomes);
     }
     if config.policies.iter().any(|k| k.is_kohonen()) {
         let k = &config.params.kohonen;
@@ -116,6 +105,29 @@ pub fn table(config: &ExperimentConfig, outcomes: &[PolicyOutcome]) -> String {
         );
     }
     out
+}
+
+/// The table's plausibility rows.
+fn plausibility_block(out: &mut String, outcomes: &[PolicyOutcome]) {
+    let _ = writeln!(
+        out,
+        "\nPlausibility of the paper's 10-run means: the fraction of {} seeded draws of {} distinct runs whose mean is at or below the paper's figure",
+        crate::experiment::PLAUSIBILITY_DRAWS,
+        crate::experiment::PAPER_RUNS
+    );
+    let labels = SEGMENTS.iter().map(|s| s.label).chain(["all five at once"]);
+    for (i, label) in labels.enumerate() {
+        let mut row = format!("{label:<16}");
+        for o in outcomes {
+            let f = o
+                .plausibility
+                .as_ref()
+                .map(|p| p.per_statistic.get(i).copied().unwrap_or(p.all_at_once));
+            let text = f.map_or("-".into(), |f| format!("{f:.3}"));
+            let _ = write!(row, " | {:>8} {text:>6}", o.kind.name());
+        }
+        let _ = writeln!(out, "{row}");
+    }
 }
 
 /// The `--json` document: `{"runs", "seed", "policies": {name: {...}}}`.
@@ -181,5 +193,47 @@ pub fn json(config: &ExperimentConfig, outcomes: &[PolicyOutcome]) -> Value {
             "text": r.to_text(),
         })),
         "policies": policies,
+    })
+}
+
+/// A fleet experiment (`--robots N`, N > 1) as text: a line on what the fleet's and a robot's
+/// steps count, then [`table`] for the fleet and for each robot `r1` … `rN`.
+pub fn fleet_table(config: &ExperimentConfig, outcomes: &[FleetOutcome]) -> String {
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "Fleet of {} robots in one world, each with its own learner (docs/algorithm.md, \"Many robots in one world\"). \
+         The fleet counts robot steps (every robot's moves) from the previous capture by any robot; \
+         a robot counts its own steps from its own previous capture.",
+        config.robots
+    );
+    let fleet: Vec<PolicyOutcome> = outcomes.iter().map(|o| o.fleet.clone()).collect();
+    let _ = writeln!(out, "\n== fleet ==");
+    out.push_str(&table(config, &fleet));
+    for k in 0..config.robots as usize {
+        let own: Vec<PolicyOutcome> = outcomes.iter().map(|o| o.robots[k].clone()).collect();
+        let _ = writeln!(
+            out,
+            "\n== r{} == (its own captures only: no plausibility against the paper's lone robot)",
+            k + 1
+        );
+        out.push_str(&table_with(config, &own, false));
+    }
+    out
+}
+
+/// The `--json` document of a fleet experiment: `{"robots", "fleet": json, "per_robot":
+/// {"r1": json, ...}}`, each part [`json`]'s document.
+pub fn fleet_json(config: &ExperimentConfig, outcomes: &[FleetOutcome]) -> Value {
+    let fleet: Vec<PolicyOutcome> = outcomes.iter().map(|o| o.fleet.clone()).collect();
+    let mut per_robot = Map::new();
+    for k in 0..config.robots as usize {
+        let own: Vec<PolicyOutcome> = outcomes.iter().map(|o| o.robots[k].clone()).collect();
+        per_robot.insert(format!("r{}", k + 1), json(config, &own));
+    }
+    json!({
+        "robots": config.robots,
+        "fleet": json(config, &fleet),
+        "per_robot": per_robot,
     })
 }
