@@ -15,7 +15,7 @@ use futures::StreamExt;
 use kohonav_msgs::{Beacon, Move as MoveMsg, Outcome as OutcomeMsg, SensorReading};
 use kohonav_node::beacons::BeaconReaders;
 use kohonav_node::convert::move_msg;
-use kohonav_node::params::{POSITIVE_SECS, SECS};
+use kohonav_node::params::{IntRange, POSITIVE_SECS, SECS};
 use kohonav_node::peers::{Peer, PeerWatch};
 use kohonav_node::shell::{self, StopReason, secs};
 use kohonav_node::shutdown::Shutdown;
@@ -27,11 +27,15 @@ use learners::kohonen::ReadingPreset;
 use learners::{AnyPolicy, KohonenParams, PolicyKind, PolicyParams, PolicySpec, RuleSet};
 use ros2_client::{MessageInfo, Publisher, ReadResult, Subscription};
 use serde::Serialize;
+use sim_world::rng::robot_seed;
 use sim_world::{Move, RunSeeds};
 
 use crate::core::{Core, Halt, ReadingEffect};
 
 const NODE: &str = "controller";
+
+/// `--robot`: robot r1 .. r`MAX_ROBOTS` of a fleet.
+pub const ROBOT: IntRange = IntRange::new(1, sim_world::MAX_ROBOTS as i64);
 
 /// The binary's name: the start of its log and error lines.
 pub const BINARY: &str = "kohonav_controller";
@@ -65,6 +69,10 @@ pub struct Args {
     /// Seed: the policy is seeded as run 0 of `kohonav experiment --seed S`.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Robot rK of a fleet (`kohonav run --robots N`): the learner's seed is robot K's,
+    /// robot_seed(run 0's policy seed, K - 1) (docs/algorithm.md); 1: a lone robot's.
+    #[arg(long, value_name = "K", default_value_t = 1, add = ROBOT)]
+    pub robot: u32,
     /// kohonen, kohonen-dither, kohonen-gate, kohonen-2d, lion, fixed or rules:FILE (rules read
     /// from a network by `kohonav network rules`) [default: kohonen, or the policy of the
     /// --resume state].
@@ -117,6 +125,8 @@ impl kohonav_node::shell::NodeArgs for Args {
 pub struct Config {
     pub dds: DdsConfig,
     pub seed: u64,
+    /// Robot rK of a fleet (1: a lone robot).
+    pub robot: u32,
     /// None: kohonen, or the resumed state's policy.
     pub policy: Option<PolicyKind>,
     pub params: PolicyParams,
@@ -154,6 +164,7 @@ impl Config {
         Ok(Config {
             dds: args.dds.resolve()?,
             seed: args.seed,
+            robot: args.robot,
             policy: args.policy.as_ref().map(PolicySpec::kind),
             params: PolicyParams {
                 kohonen: KohonenParams::preset(args.reading),
@@ -193,11 +204,14 @@ impl Config {
             fsutil::check_writable_location(p).context("--state")?;
         }
         let kind = self.policy.unwrap_or(PolicyKind::Kohonen);
-        Ok(AnyPolicy::new(
-            kind,
-            &self.params,
-            RunSeeds::new(self.seed, 0).policy,
-        )?)
+        Ok(AnyPolicy::new(kind, &self.params, self.policy_seed())?)
+    }
+
+    /// The learner's seed: run 0's policy seed of `--seed`, robot `--robot`'s own
+    /// (`robot_seed(policy, K - 1)`, the seed `kohonav run --robots N` gives robot rK).
+    pub fn policy_seed(&self) -> u64 {
+        let k = self.robot.saturating_sub(1) as usize;
+        robot_seed(RunSeeds::new(self.seed, 0).policy, k)
     }
 
     /// Every option as a read-only ROS parameter, with the values the run uses: `policy` and
@@ -428,7 +442,10 @@ pub async fn run(config: Config, mut shutdown: Shutdown) -> anyhow::Result<Summa
                 config.state.as_ref().expect("validated").display()
             )
         } else {
-            format!(", seed {}", config.seed)
+            match config.robot {
+                1 => format!(", seed {}", config.seed),
+                k => format!(", seed {} as robot r{k}", config.seed),
+            }
         },
         config.stuck_steps,
         config.sensor_timeout
@@ -784,6 +801,12 @@ mod tests {
         let c = config(&["--domain", "0"]).unwrap();
         assert_eq!(c.dds, DdsConfig::local(0));
         assert_eq!((c.seed, c.policy, c.resume), (1, None, false));
+        assert_eq!(c.robot, 1);
+        assert_eq!(
+            c.policy_seed(),
+            RunSeeds::new(1, 0).policy,
+            "a lone robot's"
+        );
         assert_eq!((c.stuck_steps, c.save_every), (20_000, 1000));
         assert_eq!(c.sensor_timeout, Duration::from_secs(2));
         assert_eq!(c.linger, Duration::from_secs(1));
@@ -792,6 +815,36 @@ mod tests {
             KohonenParams::preset(ReadingPreset::Corrected)
         );
         assert_eq!(c.validate().unwrap().kind(), PolicyKind::Kohonen);
+    }
+
+    #[test]
+    fn robot_k_is_seeded_as_robot_k_of_the_headless_fleet() {
+        for (robot, kind) in [(1, "kohonen"), (2, "kohonen"), (3, "lion")] {
+            let c = config(&[
+                "--domain",
+                "0",
+                "--seed",
+                "5",
+                "--robot",
+                &robot.to_string(),
+                "--policy",
+                kind,
+            ])
+            .unwrap();
+            let k = robot as usize - 1;
+            let seed = robot_seed(RunSeeds::new(5, 0).policy, k);
+            assert_eq!(c.policy_seed(), seed);
+            let kind: PolicyKind = kind.parse().unwrap();
+            let want = AnyPolicy::new(kind, &c.params, seed).unwrap();
+            assert_eq!(
+                learners::state::to_bytes(&c.validate().unwrap()),
+                learners::state::to_bytes(&want),
+                "robot {robot}"
+            );
+        }
+        let one = config(&["--domain", "0", "--seed", "5"]).unwrap();
+        let two = config(&["--domain", "0", "--seed", "5", "--robot", "2"]).unwrap();
+        assert_ne!(one.policy_seed(), two.policy_seed());
     }
 
     #[test]
@@ -813,6 +866,10 @@ mod tests {
             (
                 &["--stuck-steps", "9223372036854775808"][..],
                 "'--stuck-steps <N>'",
+            ),
+            (
+                &["--robot", "0"][..],
+                "invalid value '0' for '--robot <K>': must be in 1..=1024",
             ),
         ] {
             let e = config(args).unwrap_err();
