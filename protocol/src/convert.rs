@@ -164,7 +164,11 @@ pub fn targets_msg(world: &World, stamp: Time) -> PoseArray {
 
 /// The robot's pose: its cell's centre, heading as yaw.
 pub fn pose_msg(world: &World, stamp: Time) -> PoseStamped {
-    let r = world.robot();
+    robot_pose_msg(world, world.robot(), stamp)
+}
+
+/// The pose `r` of one robot of `world` (a fleet's robot), as [`pose_msg`] writes robot 0's.
+pub fn robot_pose_msg(world: &World, r: sim_world::Pose, stamp: Time) -> PoseStamped {
     PoseStamped {
         header: Header::new(stamp, MAP_FRAME),
         pose: Pose {

@@ -130,6 +130,19 @@ impl<T: Stamped> Topic<T> {
     }
 }
 
+impl<T> Topic<T> {
+    /// This topic under `prefix` (`/r2` and `/robot/pose`: `/r2/robot/pose`, still relative to
+    /// the node's namespace), for one robot of a fleet. The name is made once per robot at
+    /// start-up and lives as long as the process (topic names are `&'static str`).
+    pub fn under(self, prefix: &str) -> Topic<T> {
+        let path: &'static str = Box::leak(format!("{prefix}{}", self.spec.path).into_boxed_str());
+        Topic {
+            spec: TopicSpec { path, ..self.spec },
+            message: PhantomData,
+        }
+    }
+}
+
 /// A message with a stamp the recorder files it under.
 pub trait Stamped: RosMessage {
     fn stamp(&self) -> Time;
@@ -322,6 +335,19 @@ mod tests {
             );
             assert_eq!(SensorReading::FRAME_IDS[i], sim_world::SENSOR_NAMES[i]);
         }
+    }
+
+    #[test]
+    fn a_fleet_robots_topics_are_the_protocols_under_its_name() {
+        let t = SENSORS[2].under("/r2");
+        assert_eq!(t.path, "/r2/robot/sensors/right");
+        assert_eq!(t.type_name, SENSORS[2].type_name);
+        assert_eq!(t.qos, SENSORS[2].qos);
+        assert_eq!(CMD_MOVE.under("/r10").path, "/r10/robot/cmd_move");
+        assert_eq!(
+            SENSORS[2].path, "/robot/sensors/right",
+            "the original is unchanged"
+        );
     }
 
     #[test]

@@ -47,9 +47,14 @@ pub struct BeaconReaders {
 impl BeaconReaders {
     /// Both readers on [`topics::BEACON`] (namespace applied).
     pub fn new(node: &mut RosNode) -> Result<BeaconReaders> {
+        BeaconReaders::on(node, &topics::BEACON)
+    }
+
+    /// Both readers on `topic` (a fleet robot's [`topics::BEACON`], namespace applied).
+    pub fn on(node: &mut RosNode, topic: &topics::Topic<Beacon>) -> Result<BeaconReaders> {
         Ok(BeaconReaders {
-            latched: node.subscription(&topics::BEACON)?,
-            volatile: node.subscription_with(&topics::BEACON, qos::beacon_volatile())?,
+            latched: node.subscription(topic)?,
+            volatile: node.subscription_with(topic, qos::beacon_volatile())?,
         })
     }
 

@@ -38,6 +38,7 @@ use sim_world::rng::rng_from_seed;
 use sim_world::{RunSeeds, SensorNoise, World, WorldConfig};
 
 pub mod core;
+pub mod fleet;
 pub mod rays;
 
 use crate::core::{Core, Decision, Rules};
@@ -48,6 +49,8 @@ const NODE: &str = "simulator";
 pub const RATE: FloatRange = FloatRange::above(0.0, 100_000.0);
 /// `--max-steps`.
 pub const MAX_STEPS: IntRange = IntRange::new(1, i64::MAX);
+/// `--robots`: one world's robots.
+pub const ROBOTS: IntRange = IntRange::new(1, sim_world::MAX_ROBOTS as i64);
 /// `--rays-rate`: 0 (every step) or a rate up to the simulator's own limit.
 pub const RAYS_RATE: FloatRange = FloatRange::closed(0.0, 100_000.0);
 
@@ -56,7 +59,7 @@ pub const BINARY: &str = "kohonav_simulator";
 /// After the run, the writers stay up this long before they are dropped: a reader still
 /// missing the last samples (a datagram lost a few steps before the end) gets them by
 /// reliable repair, which rustdds heartbeats every 100 ms while a reader is behind.
-const END_LINGER: Duration = Duration::from_millis(500);
+pub(crate) const END_LINGER: Duration = Duration::from_millis(500);
 
 #[derive(Debug, Parser)]
 #[command(
@@ -71,6 +74,10 @@ pub struct Args {
     /// Seed of the run: the world is that of `kohonav experiment --runs 1 --seed S`.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Robots in the world (`kohonav run --robots N`): above 1, robot rK's topics are under
+    /// rK/ (lockstep only; docs/protocol.md, "A fleet").
+    #[arg(long, value_name = "N", default_value_t = 1, add = ROBOTS)]
+    pub robots: u32,
     /// Wait for each step's move before the next step (the default).
     #[arg(long, conflicts_with = "rate")]
     pub lockstep: bool,
@@ -134,6 +141,8 @@ pub enum Clock {
 pub struct Config {
     pub dds: DdsConfig,
     pub seed: u64,
+    /// Robots in the world (1: the one robot of the protocol's own topics).
+    pub robots: u32,
     pub world: WorldConfig,
     /// Noise on the published readings (none by default).
     pub sensor_noise: SensorNoise,
@@ -163,6 +172,7 @@ impl Config {
         Ok(Config {
             dds: args.dds.resolve()?,
             seed: args.seed,
+            robots: args.robots,
             world,
             sensor_noise: args.sensor_noise,
             clock: match args.rate {
@@ -189,8 +199,9 @@ impl Config {
             fsutil::check_writable_location(p).context("--summary")?;
         }
         let world_seed = RunSeeds::new(self.seed, 0).world;
-        let mut world = World::generate(&self.world, &mut rng_from_seed(world_seed))
-            .context("drawing the world")?;
+        let mut world =
+            World::generate_fleet(&self.world, self.robots, &mut rng_from_seed(world_seed))
+                .context("drawing the world")?;
         world
             .set_sensor_noise(self.sensor_noise, world_seed)
             .context("--sensor-noise")?;
@@ -418,6 +429,15 @@ impl Dds {
         drop(map);
         drop((moves, beacons));
         node.shutdown(Duration::from_secs(2)).await;
+    }
+}
+
+/// The binary's run: [`run`], or [`fleet::run`] with `--robots` above 1.
+pub async fn start(config: Config, shutdown: Shutdown) -> anyhow::Result<()> {
+    if config.robots > 1 {
+        fleet::run(config, shutdown).await.map(drop)
+    } else {
+        run(config, shutdown).await.map(drop)
     }
 }
 

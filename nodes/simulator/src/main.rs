@@ -4,5 +4,5 @@ fn main() -> std::process::ExitCode {
     let config = Config::from_args(kohonav_node::shell::parse::<Args>(
         kohonav_node::topics::NODE_SIMULATOR,
     ));
-    kohonav_node::shell::main(BINARY, config, kohonav_simulator::run)
+    kohonav_node::shell::main(BINARY, config, kohonav_simulator::start)
 }

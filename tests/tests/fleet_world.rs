@@ -1,0 +1,128 @@
+//! One world, many robots over DDS (issue #22): `kohonav_simulator --robots 3` serves three
+//! robots in one participant, each under `rK/`, and three controllers (`--robot K`, `--ros-args
+//! -r __ns:=/rK`, their usual relative topics) drive them in lockstep. Every robot's steps per
+//! target, and the fleet's, are exactly those of `kohonav run --robots 3` with the same seed.
+//! `nice -n 10 launch_scripts/netns.sh cargo test --release -p kohonav_tests --test fleet_world`
+//! (after `cargo build --workspace --release`). Domain 133.
+
+use std::time::Duration;
+
+use kohonav_tests::{Run, bin};
+use serde_json::Value;
+
+const DOMAIN: u16 = 133;
+const SEED: &str = "2";
+
+/// World steps, per robot (steps per target, collisions), the fleet's steps per target.
+type Headless = (u64, Vec<(Vec<u64>, u64)>, Vec<u64>);
+
+/// `kohonav run --robots 3 --seed SEED`: world steps, each robot's steps per target and
+/// collisions, and the fleet's steps per target.
+fn headless() -> Headless {
+    let out = std::process::Command::new(bin("kohonav"))
+        .args(["run", "--robots", "3", "--seed", SEED])
+        .output()
+        .expect("running kohonav run");
+    assert!(out.status.success(), "kohonav run --robots 3 failed");
+    let text = String::from_utf8(out.stdout).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines.len(), 5, "{text}");
+    let world_steps = lines[0]
+        .split(": ")
+        .nth(1)
+        .and_then(|s| s.split(' ').next())
+        .and_then(|s| s.parse().ok())
+        .unwrap_or_else(|| panic!("{text}"));
+    let list = |line: &str| -> Vec<u64> {
+        serde_json::from_str(line.rsplit_once(": ").unwrap().1).unwrap()
+    };
+    let robots = lines[1..4]
+        .iter()
+        .map(|l| {
+            // `rK: S steps, T targets, C collisions; steps per target: [..]`
+            let collisions = l
+                .split(", ")
+                .find(|p| p.contains(" collisions;"))
+                .and_then(|p| p.split(' ').next())
+                .and_then(|c| c.parse().ok())
+                .unwrap_or_else(|| panic!("{l}"));
+            (list(l), collisions)
+        })
+        .collect();
+    (world_steps, robots, list(lines[4]))
+}
+
+fn u64s(v: &Value) -> Vec<u64> {
+    v.as_array()
+        .unwrap_or_else(|| panic!("not an array: {v}"))
+        .iter()
+        .map(|x| x.as_u64().expect("a count"))
+        .collect()
+}
+
+#[test]
+fn three_robots_in_one_world_move_exactly_as_the_headless_fleet() {
+    let (world_steps, robots, fleet) = headless();
+    let mut run = Run::new("fleet_world", DOMAIN);
+    let sim_summary = run.path("simulator.json");
+    let sim = run.spawn(
+        "simulator",
+        "kohonav_simulator",
+        &[
+            "--seed",
+            SEED,
+            "--robots",
+            "3",
+            "--summary",
+            sim_summary.to_str().unwrap(),
+        ],
+    );
+    let mut controllers = Vec::new();
+    for k in 1..=3 {
+        let summary = run.path(&format!("r{k}.json"));
+        let i = run.spawn(
+            &format!("r{k}"),
+            "kohonav_controller",
+            &[
+                "--seed",
+                SEED,
+                "--robot",
+                &k.to_string(),
+                "--summary",
+                summary.to_str().unwrap(),
+                "--ros-args",
+                "-r",
+                &format!("__ns:=/r{k}"),
+            ],
+        );
+        controllers.push(i);
+    }
+    run.expect_exit_ok(sim, Duration::from_secs(180));
+    for &i in &controllers {
+        run.expect_exit_ok(i, Duration::from_secs(30));
+    }
+    let s = run.json("simulator.json");
+    assert_eq!(s["stop_reason"], "mission_complete", "{s}");
+    assert_eq!(s["robots"], 3);
+    assert_eq!(s["steps"], world_steps, "world steps");
+    assert_eq!(s["targets_captured"], 40);
+    for (k, (steps, collisions)) in robots.iter().enumerate() {
+        let r = &s["per_robot"][k];
+        assert_eq!(r["name"], format!("r{}", k + 1));
+        assert_eq!(&u64s(&r["steps_per_target"]), steps, "r{}", k + 1);
+        assert_eq!(r["collisions"], *collisions, "r{}", k + 1);
+        // Each controller learned from its own robot's outcomes only.
+        let c = run.json(&format!("r{}.json", k + 1));
+        assert_eq!(c["captures"], steps.len() as u64, "r{}: {c}", k + 1);
+        assert_eq!(c["collisions"], *collisions, "r{}", k + 1);
+        assert_eq!(
+            c["acts"],
+            world_steps,
+            "r{}: one move per world step",
+            k + 1
+        );
+        let log = run.log(&format!("r{}", k + 1));
+        assert!(log.contains(&format!("/r{}/controller", k + 1)), "{log}");
+    }
+    assert_eq!(u64s(&s["fleet_steps_per_target"]), fleet);
+}
