@@ -3,24 +3,24 @@
 //! -r __ns:=/rK`, their usual relative topics) drive them in lockstep. Every robot's steps per
 //! target, and the fleet's, are exactly those of `kohonav run --robots 3` with the same seed.
 //! `nice -n 10 launch_scripts/netns.sh cargo test --release -p kohonav_tests --test fleet_world`
-//! (after `cargo build --workspace --release`). Domain 133.
+//! (after `cargo build --workspace --release`). Domains 133 and 134.
 
 use std::time::Duration;
 
 use kohonav_tests::{Run, bin};
 use serde_json::Value;
 
-const DOMAIN: u16 = 133;
 const SEED: &str = "2";
 
 /// World steps, per robot (steps per target, collisions), the fleet's steps per target.
 type Headless = (u64, Vec<(Vec<u64>, u64)>, Vec<u64>);
 
-/// `kohonav run --robots 3 --seed SEED`: world steps, each robot's steps per target and
+/// `kohonav run --robots 3 --seed SEED EXTRA..`: world steps, each robot's steps per target and
 /// collisions, and the fleet's steps per target.
-fn headless() -> Headless {
+fn headless(extra: &[&str]) -> Headless {
     let out = std::process::Command::new(bin("kohonav"))
         .args(["run", "--robots", "3", "--seed", SEED])
+        .args(extra)
         .output()
         .expect("running kohonav run");
     assert!(out.status.success(), "kohonav run --robots 3 failed");
@@ -62,21 +62,33 @@ fn u64s(v: &Value) -> Vec<u64> {
 
 #[test]
 fn three_robots_in_one_world_move_exactly_as_the_headless_fleet() {
-    let (world_steps, robots, fleet) = headless();
-    let mut run = Run::new("fleet_world", DOMAIN);
+    fleet_over_dds("fleet_world", 133, &[]);
+}
+
+/// Each robot's readings through its own noise stream, on both sides.
+#[test]
+fn with_sensor_noise_too() {
+    let noise = ["--sensor-noise", "sigma=1,miss=0.1,swap=0.02"];
+    assert_ne!(headless(&noise), headless(&[]), "the noise changes the run");
+    fleet_over_dds("fleet_world_noise", 134, &noise);
+}
+
+/// Simulator `--robots 3` and its three controllers (simulator flags `extra`, also given to
+/// `kohonav run`) against the headless fleet.
+fn fleet_over_dds(name: &str, domain: u16, extra: &[&str]) {
+    let (world_steps, robots, fleet) = headless(extra);
+    let mut run = Run::new(name, domain);
     let sim_summary = run.path("simulator.json");
-    let sim = run.spawn(
-        "simulator",
-        "kohonav_simulator",
-        &[
-            "--seed",
-            SEED,
-            "--robots",
-            "3",
-            "--summary",
-            sim_summary.to_str().unwrap(),
-        ],
-    );
+    let mut args = vec![
+        "--seed",
+        SEED,
+        "--robots",
+        "3",
+        "--summary",
+        sim_summary.to_str().unwrap(),
+    ];
+    args.extend(extra);
+    let sim = run.spawn("simulator", "kohonav_simulator", &args);
     let mut controllers = Vec::new();
     for k in 1..=3 {
         let summary = run.path(&format!("r{k}.json"));
