@@ -42,6 +42,13 @@ pub struct FleetArgs {
     /// Lockstep steps per robot.
     #[arg(long, default_value_t = 1000)]
     steps: u64,
+    /// Side of each (square torus) world: big enough that a fleet of 64 moves freely and
+    /// does not clear it within `--steps`.
+    #[arg(long, default_value_t = 120)]
+    size: u32,
+    /// Targets of each world.
+    #[arg(long, default_value_t = 400)]
+    targets: u32,
     /// Which set-ups: `stacks` (a simulator per robot), `fleet` (one simulator for all).
     #[arg(long, value_delimiter = ',', default_value = "fleet,stacks")]
     modes: Vec<Mode>,
@@ -142,18 +149,17 @@ fn spawn(bins: &Path, work: &Path, name: String, binary: &str, args: &[String]) 
 }
 
 /// One robot's numbers from its simulator's summary.
+#[derive(Clone, Copy)]
 struct RobotRun {
     /// Seconds from the run's start to its first move.
     first_move_s: f64,
     /// Seconds from the run's start to its last step.
     done_s: f64,
     steps_per_s: f64,
-    resends: u64,
-    stale_moves: u64,
 }
 
-/// Reads robot `k`'s part of a simulator summary `s` (an object with `steps`, `elapsed_s`,
-/// `steps_per_s`, `resends`, `messages`) of a simulator started `offset_s` into the run.
+/// A robot's numbers from the summary `s` of its simulator (started `offset_s` into the
+/// run); a fleet simulator's are those of each of its robots, which step together.
 fn robot_run(s: &Value, offset_s: f64, steps: u64, who: &str) -> Result<RobotRun> {
     let got = s["steps"].as_u64().unwrap_or(0);
     if got != steps || s["stop_reason"] != "max_steps" {
@@ -166,8 +172,6 @@ fn robot_run(s: &Value, offset_s: f64, steps: u64, who: &str) -> Result<RobotRun
         first_move_s: offset_s + (elapsed - stepping).max(0.0),
         done_s: offset_s + elapsed,
         steps_per_s: rate,
-        resends: s["resends"].as_u64().unwrap_or(0),
-        stale_moves: s["messages"]["stale_move"].as_u64().unwrap_or(0),
     })
 }
 
@@ -186,6 +190,7 @@ fn run_one(args: &FleetArgs, mode: Mode, n: usize, work: &Path, bins: &Path) -> 
     std::fs::create_dir_all(&dir)?;
     let domain = args.domain.to_string();
     let steps = args.steps.to_string();
+    let (size, targets) = (args.size.to_string(), args.targets.to_string());
     let cpu0 = children_cpu_s();
     let start = Instant::now();
     let mut controllers = Vec::new();
@@ -193,11 +198,22 @@ fn run_one(args: &FleetArgs, mode: Mode, n: usize, work: &Path, bins: &Path) -> 
     let mut sims: Vec<(Proc, PathBuf, f64)> = Vec::new();
     for k in 1..=n {
         let ns = format!("__ns:=/r{k}");
-        let ctl_args: Vec<String> = ["--domain", &domain, "--seed", &k.to_string()]
+        let mut ctl_args: Vec<String> = ["--domain", &domain]
             .iter()
             .map(|s| s.to_string())
-            .chain(["--ros-args", "-r", &ns].map(String::from))
             .collect();
+        match mode {
+            // Robot rK of the fleet: its learner seeded as `kohonav run --robots N` seeds it.
+            Mode::Fleet => ctl_args.extend(["--seed".into(), "1".into()]),
+            Mode::Stacks => ctl_args.extend(["--seed".into(), k.to_string()]),
+        }
+        if mode == Mode::Fleet && n > 1 {
+            ctl_args.extend(["--robot".into(), k.to_string()]);
+        }
+        // A fleet of one is today's single robot, topics without `r1/`.
+        if mode == Mode::Stacks || n > 1 {
+            ctl_args.extend(["--ros-args", "-r", &ns].map(String::from));
+        }
         controllers.push(spawn(
             bins,
             &dir,
@@ -214,6 +230,10 @@ fn run_one(args: &FleetArgs, mode: Mode, n: usize, work: &Path, bins: &Path) -> 
                 &k.to_string(),
                 "--max-steps",
                 &steps,
+                "--size",
+                &size,
+                "--targets",
+                &targets,
                 "--summary",
             ]
             .iter()
@@ -243,6 +263,10 @@ fn run_one(args: &FleetArgs, mode: Mode, n: usize, work: &Path, bins: &Path) -> 
             &n.to_string(),
             "--max-steps",
             &steps,
+            "--size",
+            &size,
+            "--targets",
+            &targets,
             "--summary",
         ]
         .iter()
@@ -287,6 +311,7 @@ fn run_one(args: &FleetArgs, mode: Mode, n: usize, work: &Path, bins: &Path) -> 
         }
     }
     let mut robots = Vec::new();
+    let (mut resends, mut stale_moves) = (0, 0);
     for (p, summary, offset) in &mut sims {
         let status = p.child.wait_timeout(Duration::from_secs(1));
         if !status.is_some_and(|s| s.success()) {
@@ -299,23 +324,18 @@ fn run_one(args: &FleetArgs, mode: Mode, n: usize, work: &Path, bins: &Path) -> 
         let text = std::fs::read_to_string(&*summary)
             .with_context(|| format!("reading {}", summary.display()))?;
         let s: Value = serde_json::from_str(&text)?;
+        resends += s["resends"].as_u64().unwrap_or(0);
+        stale_moves += s["messages"]["stale_move"].as_u64().unwrap_or(0);
         match mode {
             Mode::Stacks => robots.push(robot_run(&s, *offset, args.steps, &p.name)?),
             Mode::Fleet => {
-                let per = s["robots"]
-                    .as_array()
-                    .with_context(|| format!("no `robots` in {}", summary.display()))?;
-                if per.len() != n {
-                    bail!("the fleet simulator reports {} robots, not {n}", per.len());
+                // A world step is every robot's step: the fleet's numbers are each robot's.
+                // One robot runs today's simulator, whose summary has no `robots`.
+                if s["robots"].as_u64().unwrap_or(1) != n as u64 {
+                    bail!("the fleet simulator ran {} robots, not {n}", s["robots"]);
                 }
-                for (k, r) in per.iter().enumerate() {
-                    robots.push(robot_run(
-                        r,
-                        *offset,
-                        args.steps,
-                        &format!("robot {}", k + 1),
-                    )?);
-                }
+                let fleet = robot_run(&s, *offset, args.steps, &p.name)?;
+                robots.extend(std::iter::repeat_n(fleet, n));
             }
         }
     }
@@ -341,8 +361,8 @@ fn run_one(args: &FleetArgs, mode: Mode, n: usize, work: &Path, bins: &Path) -> 
         "cpu_s_per_robot": cpu_s / n as f64,
         "cpu_s_per_1000_robot_steps": cpu_s / robot_steps * 1000.0,
         "peak_rss_mib_per_robot": peak_rss_kib as f64 / 1024.0 / n as f64,
-        "resends": robots.iter().map(|r| r.resends).sum::<u64>(),
-        "stale_moves": robots.iter().map(|r| r.stale_moves).sum::<u64>(),
+        "resends": resends,
+        "stale_moves": stale_moves,
     }))
 }
 
