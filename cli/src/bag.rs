@@ -32,8 +32,9 @@ pub struct BeaconInfo {
 }
 
 /// What `kohonav bag info` reports. For a bag of several robots (a fleet) the counts are the
-/// fleet's: moves, captures and collisions summed, and steps per target counted over the
-/// world steps of every robot's captures; `robots` has each robot's own.
+/// fleet's: moves, captures and collisions summed, and steps per target in robot steps as
+/// `kohonav run --robots N` counts them (robot k's move of world step s is robot step
+/// s·N + k, the robots in the order r1, r2, ...); `robots` has each robot's own.
 #[derive(Debug, Clone, Serialize)]
 pub struct BagInfo {
     pub path: String,
@@ -111,7 +112,8 @@ pub fn info(path: &Path, robot: Option<&str>) -> anyhow::Result<BagInfo> {
     }
     let mut fleet: Option<BagInfo> = None;
     let mut capture_steps = Vec::new();
-    for ns in &robots {
+    let n = robots.len() as u64;
+    for (k, ns) in fleet_order(robots).iter().enumerate() {
         let view = bag.clone().robot(Some(ns), &topics::robot_paths())?;
         let one = info_of_one(&view)?;
         let mut undecodable = 0;
@@ -119,7 +121,7 @@ pub fn info(path: &Path, robot: Option<&str>) -> anyhow::Result<BagInfo> {
             outcomes(&view, &mut undecodable)
                 .into_iter()
                 .filter(|(_, o)| o.result == Outcome::CAPTURE)
-                .map(|(step, _)| step),
+                .map(|(step, _)| step * n + k as u64),
         );
         match &mut fleet {
             None => fleet = Some(one),
@@ -147,6 +149,19 @@ pub fn info(path: &Path, robot: Option<&str>) -> anyhow::Result<BagInfo> {
     fleet.steps_per_target = tally.into_vec();
     fleet.beacons.sort_by_key(|b| b.step);
     Ok(fleet)
+}
+
+/// Robot namespaces in the fleet's order: by the number K of a last segment `rK` (`/r2`
+/// before `/r10`), then by name.
+fn fleet_order(mut robots: Vec<String>) -> Vec<String> {
+    let number = |ns: &str| {
+        ns.rsplit('/')
+            .next()
+            .and_then(|seg| seg.strip_prefix('r'))
+            .and_then(|k| k.parse::<u64>().ok())
+    };
+    robots.sort_by(|a, b| number(a).cmp(&number(b)).then_with(|| a.cmp(b)));
+    robots
 }
 
 /// [`info`] of a bag of one robot (or none). Each robot topic is read by its suffix, so a bag

@@ -269,6 +269,16 @@ pub const ALL: [TopicSpec; SENSOR_COUNT + 7] = {
 };
 
 /// The spec of a topic named without namespace (`/robot/pose` or `robot/pose`).
+/// The name of robot `index` (0-based, in the world's order) of a fleet: `r1` for robot 0.
+/// Its topics are under `rK/` of the fleet's namespace, and its nodes' namespace is `/rK`
+/// (docs/protocol.md, "A fleet").
+pub fn robot_name(index: usize) -> String {
+    format!("r{}", index + 1)
+}
+
+/// The most robots one world (a fleet) has.
+pub use sim_world::MAX_ROBOTS;
+
 /// A robot's own topics (`/robot/...`), by which a bag's robots are told apart
 /// (`kohonav_bag::Bag::robots`); the `/world/...` topics are not a robot's.
 pub fn robot_paths() -> Vec<&'static str> {

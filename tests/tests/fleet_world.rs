@@ -2,6 +2,9 @@
 //! robots in one participant, each under `rK/`, and three controllers (`--robot K`, `--ros-args
 //! -r __ns:=/rK`, their usual relative topics) drive them in lockstep. Every robot's steps per
 //! target, and the fleet's, are exactly those of `kohonav run --robots 3` with the same seed.
+//! One `kohonav_recorder --robots 3` records them all (every node waits for its step topics'
+//! two subscribers first, as train.sh runs them): `kohonav bag info` of the bag gives every
+//! robot's moves, steps per target and collisions, and the fleet's, as the simulator counted.
 //! `nice -n 10 launch_scripts/netns.sh cargo test --release -p kohonav_tests --test fleet_world`
 //! (after `cargo build --workspace --release`). Domains 133 and 134.
 
@@ -79,11 +82,19 @@ fn fleet_over_dds(name: &str, domain: u16, extra: &[&str]) {
     let (world_steps, robots, fleet) = headless(extra);
     let mut run = Run::new(name, domain);
     let sim_summary = run.path("simulator.json");
+    let bag = run.path("bag");
+    let rec = run.spawn(
+        "recorder",
+        "kohonav_recorder",
+        &["--robots", "3", "--out", bag.to_str().unwrap()],
+    );
     let mut args = vec![
         "--seed",
         SEED,
         "--robots",
         "3",
+        "--wait-for-subscribers",
+        "2",
         "--summary",
         sim_summary.to_str().unwrap(),
     ];
@@ -102,6 +113,8 @@ fn fleet_over_dds(name: &str, domain: u16, extra: &[&str]) {
                 &k.to_string(),
                 "--summary",
                 summary.to_str().unwrap(),
+                "--wait-for-subscribers",
+                "2",
                 "--ros-args",
                 "-r",
                 &format!("__ns:=/r{k}"),
@@ -113,6 +126,8 @@ fn fleet_over_dds(name: &str, domain: u16, extra: &[&str]) {
     for &i in &controllers {
         run.expect_exit_ok(i, Duration::from_secs(30));
     }
+    // The recorder stops on the controllers' MISSION_COMPLETE.
+    run.expect_exit_ok(rec, Duration::from_secs(30));
     let s = run.json("simulator.json");
     assert_eq!(s["stop_reason"], "mission_complete", "{s}");
     assert_eq!(s["robots"], 3);
@@ -137,4 +152,51 @@ fn fleet_over_dds(name: &str, domain: u16, extra: &[&str]) {
         assert!(log.contains(&format!("/r{}/controller", k + 1)), "{log}");
     }
     assert_eq!(u64s(&s["fleet_steps_per_target"]), fleet);
+
+    let out = std::process::Command::new(bin("kohonav"))
+        .args(["bag", "info", "--json"])
+        .arg(&bag)
+        .output()
+        .expect("kohonav bag info");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let info: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(info["undecodable"], 0, "{info}");
+    assert_eq!(
+        u64s(&info["steps_per_target"]),
+        fleet,
+        "the fleet's, from the bag"
+    );
+    assert_eq!(info["captures"], 40);
+    for (k, (steps, collisions)) in robots.iter().enumerate() {
+        let r = &info["robots"][k];
+        assert_eq!(r["robot"], format!("/r{}", k + 1), "{info}");
+        assert_eq!(r["steps"], world_steps, "r{}: every move recorded", k + 1);
+        assert_eq!(&u64s(&r["steps_per_target"]), steps, "r{}", k + 1);
+        assert_eq!(r["collisions"], *collisions, "r{}", k + 1);
+    }
+    // Each robot's three sensors, outcome, move, beacon and pose, and the shared map.
+    let topics: Vec<&str> = info["topics"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|t| t["topic"].as_str().unwrap())
+        .collect();
+    for k in 1..=3 {
+        for t in [
+            "sensors/left",
+            "sensors/ahead",
+            "sensors/right",
+            "outcome",
+            "cmd_move",
+            "pose",
+        ] {
+            let name = format!("/r{k}/robot/{t}");
+            assert!(topics.contains(&name.as_str()), "{name} not in {topics:?}");
+        }
+    }
+    assert!(topics.contains(&"/world/map"), "{topics:?}");
 }

@@ -37,7 +37,7 @@ use anyhow::{Context as _, anyhow};
 use clap::{ArgAction, Parser};
 use tokio::sync::mpsc as tmpsc;
 
-use kohonav_node::params::SECS;
+use kohonav_node::params::{IntRange, SECS};
 use kohonav_node::shell::secs;
 use kohonav_node::shutdown::Shutdown;
 use kohonav_node::{DdsArgs, DdsConfig, Parameters};
@@ -59,6 +59,9 @@ pub struct Config {
     pub out: PathBuf,
     /// Topics to record, named without namespace (`/robot/pose`); `None`: all of them.
     pub topics: Option<Vec<String>>,
+    /// The robots of a fleet (`kohonav_simulator --robots N`): above 1, each robot topic is
+    /// recorded for every robot, under `rK/`; the world's topics once.
+    pub robots: u32,
     /// Stop after a halting beacon (MISSION_COMPLETE, STUCK, OPERATOR_HALT, FAULT) has been
     /// received, once no message has arrived on any topic for `halt_drain` (and at most
     /// [`HALT_DRAIN_LIMIT`] after the beacon).
@@ -90,6 +93,10 @@ pub struct Args {
     /// Topics to record, without namespace (default: every topic of docs/protocol.md).
     #[arg(long, num_args = 1.., value_name = "TOPIC")]
     pub topics: Option<Vec<String>>,
+    /// Record a fleet of N robots (`kohonav_simulator --robots N`): above 1, each robot
+    /// topic once per robot, under rK/ (`r1/robot/cmd_move`, ...), the world's topics once.
+    #[arg(long, value_name = "N", default_value_t = 1, add = ROBOTS)]
+    pub robots: u32,
     /// Stop after a halting beacon (MISSION_COMPLETE, STUCK, OPERATOR_HALT, FAULT).
     #[arg(long, default_value_t = true, action = ArgAction::Set, value_name = "BOOL")]
     pub stop_on_halt: bool,
@@ -127,6 +134,7 @@ impl Config {
             dds: args.dds.resolve()?,
             out: args.out,
             topics: args.topics,
+            robots: args.robots,
             stop_on_halt: args.stop_on_halt,
             halt_drain: secs("halt-drain", args.halt_drain)?,
             queue_messages: args.queue_messages,
@@ -147,6 +155,33 @@ impl Config {
     pub fn parameters(&self) -> Parameters {
         self.dds.parameters(self.parameters.clone())
     }
+}
+
+/// `--robots`: a fleet's robots.
+pub const ROBOTS: IntRange = IntRange::new(1, topics::MAX_ROBOTS as i64);
+
+/// The topics of the bag for `specs` and `robots` robots: names as on DDS (namespace and
+/// `--ros-args` remaps applied); in a fleet, robot topics once per robot under `rK/`.
+fn bag_topics(dds: &DdsConfig, node: &str, specs: &[TopicSpec], robots: u32) -> Vec<BagTopic> {
+    let mut out = Vec::new();
+    for spec in specs {
+        let per_robot = robots > 1 && spec.path.starts_with("/robot/");
+        if per_robot {
+            for k in 0..robots as usize {
+                let path = format!("/{}{}", topics::robot_name(k), spec.path);
+                out.push(BagTopic {
+                    name: dds.topic_name(node, &path),
+                    spec: *spec,
+                });
+            }
+        } else {
+            out.push(BagTopic {
+                name: dds.topic_name(node, spec.path),
+                spec: *spec,
+            });
+        }
+    }
+    out
 }
 
 /// The longest the recorder keeps draining after a halting beacon.
@@ -187,18 +222,11 @@ pub async fn run(config: Config, shutdown: Shutdown) -> anyhow::Result<Report> {
     let ns = config.dds.namespace.as_str().to_owned();
     let specs = select_topics(&config.topics)?;
     let node = config.dds.node_name(kohonav_node::topics::NODE_RECORDER);
-    let bag_topics: Vec<BagTopic> = specs
-        .iter()
-        .map(|s| BagTopic {
-            // Namespace and --ros-args remaps applied: recorded under the name on DDS.
-            name: config.dds.topic_name(node, s.path),
-            spec: *s,
-        })
-        .collect();
+    let bag_topics = bag_topics(&config.dds, node, &specs, config.robots);
     let bag = BagWriter::create(&config.out, bag_topics.clone(), config.bag.clone())?;
 
     let stats = Arc::new(Stats {
-        topics: specs.iter().map(|_| TopicStats::default()).collect(),
+        topics: bag_topics.iter().map(|_| TopicStats::default()).collect(),
         last_sample_ns: AtomicU64::new(now_ns()),
         queued_bytes: AtomicUsize::new(0),
         queued_messages: AtomicUsize::new(0),

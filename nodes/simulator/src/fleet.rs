@@ -15,7 +15,8 @@
 //!   `resend_after` after the step went out (to it) gets the step again.
 //! * After the last capture no more moves are taken; MISSION_COMPLETE (any robot's) is awaited
 //!   for `finish_timeout`. `--max-steps`, and any robot's halting beacon, stop the fleet.
-//! * Lockstep only: `--rate` and `--wait-for-subscribers` with `--robots` above 1 are refused;
+//! * Lockstep only: `--rate` with `--robots` above 1 is refused; `--wait-for-subscribers N`
+//!   waits for N subscribers of every robot's step topics, as for one robot;
 //!   a fleet publishes no viewer markers and no progress lines.
 
 use std::fmt::Display;
@@ -42,10 +43,7 @@ use sim_world::{Move, Outcome, Readings, SensorNoise, StepsPerTarget, World, Wor
 use crate::core::Rules;
 use crate::{Clock, Config, END_LINGER, NODE, StopReason};
 
-/// The name of robot `k` (world index): `r1` for robot 0.
-pub fn robot_name(k: usize) -> String {
-    format!("r{}", k + 1)
-}
+pub use kohonav_protocol::topics::robot_name;
 
 /// What the shell does after an event.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -471,12 +469,6 @@ pub async fn run(config: Config, mut shutdown: Shutdown) -> anyhow::Result<Fleet
         "--rate: a fleet (--robots {}) runs in lockstep only",
         config.robots
     );
-    anyhow::ensure!(
-        config.wait_for_subscribers == 0,
-        "--wait-for-subscribers: not for a fleet (--robots {}); a step re-sent to each robot \
-         until its controller answers covers a late one",
-        config.robots
-    );
     let world = config.validate()?;
     let mut node = RosNode::new(&config.dds, NODE, config.parameters())
         .context("creating the simulator node")?;
@@ -517,6 +509,32 @@ pub async fn run(config: Config, mut shutdown: Shutdown) -> anyhow::Result<Fleet
         "the controllers' moves",
         Instant::now(),
     );
+    if config.wait_for_subscribers > 0 {
+        let wanted = usize::try_from(config.wait_for_subscribers).unwrap_or(usize::MAX);
+        // As a lone robot's: each robot's sensors and outcome `wanted` subscribers (its
+        // controller and, say, the recorder), its pose one fewer (a controller does not read it).
+        let counts = || {
+            let mut c = Vec::new();
+            for p in &pubs {
+                c.extend(
+                    p.sensors
+                        .iter()
+                        .map(|s| (s.subscription_count(&node), wanted)),
+                );
+                c.push((p.outcome.subscription_count(&node), wanted));
+                c.push((p.pose.subscription_count(&node), wanted - 1));
+            }
+            c
+        };
+        if !kohonav_node::wait_for_subscribers(counts, &node, &mut peers).await {
+            let short = counts().iter().filter(|(h, w)| h < w).count();
+            log::warn!(
+                "{}: --wait-for-subscribers {wanted}: after {} s {short} of the robots' step topics have fewer subscribers; starting anyway",
+                node.name(),
+                kohonav_node::SUBSCRIBER_WAIT.as_secs(),
+            );
+        }
+    }
     let start = Instant::now();
     let stop = {
         let move_streams: Vec<BoxStream<'_, _>> = readers
