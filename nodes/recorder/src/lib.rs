@@ -2,10 +2,11 @@
 //! a rosbag2-style bag directory (`metadata.yaml` + one MCAP file, see [`bag`]).
 //!
 //! Design: it never holds the robot back.
-//! * One tokio task per topic takes samples from a ros2-client subscription of
-//!   [`raw::RawSample`] (the serialized bytes, no decoding) and only *tries* to push them
-//!   into a bounded channel (message count and byte budget). A full channel drops the
-//!   sample and counts it. Gaps in a publisher's DDS sequence numbers (samples the DDS layer
+//! * Tokio tasks take samples from ros2-client subscriptions of [`raw::RawSample`] (the
+//!   serialized bytes, no decoding): one task per latched topic, woken for every sample, and
+//!   one task for all the step topics, which takes what their deep readers hold every 5 ms.
+//!   They only *try* to queue them for the writer, in batches (bounded in message count and
+//!   bytes). A full queue drops the sample and counts it. Gaps in a publisher's DDS sequence numbers (samples the DDS layer
 //!   lost or overwrote before the recorder took them) are counted too.
 //! * A separate thread decodes (for publish_time and to count undecodable messages, which
 //!   are recorded anyway) and writes the MCAP file.
@@ -207,7 +208,8 @@ pub async fn run(config: Config, shutdown: Shutdown) -> anyhow::Result<Report> {
     let book = Arc::new(Mutex::new(QosBook::new(
         bag_topics.iter().map(|t| format!("rt{}", t.name)).collect(),
     )));
-    let (tx, rx) = mpsc::sync_channel::<Item>(config.queue_messages.max(1));
+    // Bounded in messages and bytes by the receive side's counts (`Receiver::enqueue`).
+    let (tx, rx) = mpsc::channel::<Vec<Item>>();
     let (ev_tx, ev_rx) = tmpsc::unbounded_channel::<Event>();
 
     let writer = {

@@ -1,13 +1,21 @@
-//! The receive side: one task per topic ([`receive`]) takes the serialized samples from its
-//! ros2-client subscriptions and only tries to queue them for the writer ([`Item`], bounded in
-//! messages and bytes), counting in [`Stats`] what it queued and what was lost on the way
-//! (queue full, gaps in a publisher's sequence numbers, receive errors); on the beacon topic
-//! it reports the first halting beacon ([`Event`]).
+//! The receive side takes the serialized samples from the ros2-client subscriptions and only
+//! tries to queue them for the writer ([`Item`]s, handed over in batches, bounded in messages
+//! and bytes), counting in [`Stats`] what it queued and what was lost on the way (queue full,
+//! gaps in a publisher's sequence numbers, receive errors); on the beacon topic it reports the
+//! first halting beacon ([`Event`]).
+//!
+//! Two ways to take them. The latched topics (one task each, [`receive`]) are woken by DDS for
+//! every sample: they are rare, and their readers keep only the last one. The step topics,
+//! a few messages every lockstep step, are taken by one task for all of them
+//! ([`receive_polled`]), every [`POLL_INTERVAL`], from readers deep enough to hold what comes
+//! in meanwhile: no wake-up of a task and of the writer thread per message, one batch per
+//! round (the recorder's CPU went mostly into handing each message from thread to thread).
 
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering::Relaxed};
-use std::sync::mpsc::{SyncSender, TrySendError};
+use std::sync::mpsc::Sender;
 use std::sync::{Arc, Mutex};
+use std::time::Duration;
 
 use futures::StreamExt;
 use ros2_client::{MessageInfo, Subscription};
@@ -19,6 +27,11 @@ use kohonav_node::beacons::SeenSamples;
 use crate::now_ns;
 use crate::qos::QosBook;
 use crate::raw::RawSample;
+
+/// How often [`receive_polled`] takes what the step topics' readers hold. At 4000 lockstep
+/// steps/s that is about 20 samples a topic, far below the readers' depth
+/// ([`crate::topics::VOLATILE_READER_DEPTH`]).
+pub(crate) const POLL_INTERVAL: Duration = Duration::from_millis(5);
 
 /// Counters of one topic.
 #[derive(Default, Debug)]
@@ -61,33 +74,53 @@ pub(crate) struct Receiver {
     pub name: String,
     /// One reader, or the beacon's two ([`kohonav_node::beacons`]).
     pub subs: Vec<Subscription<RawSample>>,
-    pub tx: SyncSender<Item>,
+    pub tx: Sender<Vec<Item>>,
     pub stats: Arc<Stats>,
     pub book: Arc<Mutex<QosBook>>,
     pub dp: rustdds::DomainParticipant,
     pub halt: Option<tmpsc::UnboundedSender<Event>>,
     pub max_bytes: usize,
+    pub max_messages: usize,
 }
 
-/// Takes one topic's samples and queues them for the writer, counting what is lost on the way
-/// (and, on the beacon topic with `stop_on_halt`, reporting the first halting beacon), until
-/// `stop` says so; then takes what the readers still hold, so that a sample DDS received
-/// before the stop is recorded even if its wake-up had not reached this task yet.
-pub(crate) async fn receive(r: Receiver, mut stop: tokio::sync::watch::Receiver<bool>) {
-    let st = &r.stats.topics[r.topic];
-    let mut warnings = Warnings::new("");
-    let mut last_seq: HashMap<ros2_client::Gid, i64> = HashMap::new();
-    let mut halted = false;
-    let mut seen = SeenSamples::default();
-    let dedup = r.subs.len() > 1;
-    let mut handle = |sample: Result<(RawSample, MessageInfo), ros2_client::ReadError>| {
+/// One topic's receiver and what it remembers between samples.
+struct Taker {
+    r: Receiver,
+    warnings: Warnings,
+    last_seq: HashMap<ros2_client::Gid, i64>,
+    halted: bool,
+    seen: SeenSamples,
+    /// Two readers (the beacon's): a sample can come twice.
+    dedup: bool,
+}
+
+impl Taker {
+    fn new(r: Receiver) -> Taker {
+        Taker {
+            dedup: r.subs.len() > 1,
+            r,
+            warnings: Warnings::new(""),
+            last_seq: HashMap::new(),
+            halted: false,
+            seen: SeenSamples::default(),
+        }
+    }
+
+    /// Counts a sample and adds it to `batch` (or counts it lost).
+    fn handle(
+        &mut self,
+        sample: Result<(RawSample, MessageInfo), ros2_client::ReadError>,
+        batch: &mut Vec<Item>,
+    ) {
+        let r = &self.r;
+        let st = &r.stats.topics[r.topic];
         let (RawSample(data), info) = match sample {
             // A writer both beacon readers match delivers each sample twice.
-            Ok((_, info)) if dedup && !seen.first(&info) => return,
+            Ok((_, info)) if self.dedup && !self.seen.first(&info) => return,
             Ok(s) => s,
             Err(e) => {
                 st.receive_errors.fetch_add(1, Relaxed);
-                warnings.warn(
+                self.warnings.warn(
                     "receive_error",
                     format_args!("a sample on {} could not be received: {e:?}", r.name),
                 );
@@ -101,19 +134,75 @@ pub(crate) async fn receive(r: Receiver, mut stop: tokio::sync::watch::Receiver<
             .filter(|&t| t > 0)
             .map(|t| t as u64)
             .unwrap_or_else(now_ns);
-        r.check_sequence(&mut last_seq, &info, &mut warnings);
-        if !halted {
-            halted = r.report_halt(&data);
+        r.check_sequence(&mut self.last_seq, &info, &mut self.warnings);
+        if !self.halted {
+            self.halted = r.report_halt(&data);
         }
-        r.enqueue(recv_ns, data, &mut warnings);
+        r.enqueue(recv_ns, data, batch, &mut self.warnings);
+    }
+
+    /// Takes every sample the readers hold now.
+    fn take_all(&mut self, batch: &mut Vec<Item>) {
+        for i in 0..self.r.subs.len() {
+            loop {
+                match self.r.subs[i].take() {
+                    Ok(Some(sample)) => self.handle(Ok(sample), batch),
+                    Ok(None) => break,
+                    Err(e) => {
+                        self.handle(Err(e), batch);
+                        break;
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Hands a batch to the writer (all of it is counted queued already); if the writer has
+/// stopped, counts its messages dropped.
+fn send_batch(takers: &mut [Taker], batch: &mut Vec<Item>) {
+    let Some(first) = takers.first() else {
+        return;
     };
+    if batch.is_empty() {
+        return;
+    }
+    let (tx, stats) = (first.r.tx.clone(), first.r.stats.clone());
+    if let Err(e) = tx.send(std::mem::take(batch)) {
+        for item in e.0 {
+            stats.queued_bytes.fetch_sub(item.data.len(), Relaxed);
+            stats.queued_messages.fetch_sub(1, Relaxed);
+            stats.topics[item.topic].queued.fetch_sub(1, Relaxed);
+            stats.topics[item.topic].dropped_queue.fetch_add(1, Relaxed);
+            if let Some(t) = takers.iter_mut().find(|t| t.r.topic == item.topic) {
+                t.warnings.warn(
+                    "dropped_queue_full",
+                    format_args!("writer stopped: a message on {} was dropped", t.r.name),
+                );
+            }
+        }
+    }
+}
+
+/// Takes one topic's samples as DDS announces them and queues each for the writer, counting
+/// what is lost on the way (and, on the beacon topic with `stop_on_halt`, reporting the first
+/// halting beacon), until `stop` says so; then takes what the readers still hold, so that a
+/// sample DDS received before the stop is recorded even if its wake-up had not reached this
+/// task yet.
+pub(crate) async fn receive(r: Receiver, mut stop: tokio::sync::watch::Receiver<bool>) {
+    let mut takers = [Taker::new(r)];
+    // The stream borrows the readers; they go back for the last take.
+    let subs = std::mem::take(&mut takers[0].r.subs);
+    let mut batch = Vec::new();
     {
-        let mut stream =
-            futures::stream::select_all(r.subs.iter().map(|s| s.async_stream().boxed()));
+        let mut stream = futures::stream::select_all(subs.iter().map(|s| s.async_stream().boxed()));
         loop {
             tokio::select! {
                 sample = stream.next() => match sample {
-                    Some(sample) => handle(sample),
+                    Some(sample) => {
+                        takers[0].handle(sample, &mut batch);
+                        send_batch(&mut takers, &mut batch);
+                    }
                     None => break,
                 },
                 // A stop, or its sender gone: the recording is over either way.
@@ -121,18 +210,36 @@ pub(crate) async fn receive(r: Receiver, mut stop: tokio::sync::watch::Receiver<
             }
         }
     }
-    for sub in &r.subs {
-        loop {
-            match sub.take() {
-                Ok(Some(sample)) => handle(Ok(sample)),
-                Ok(None) => break,
-                Err(e) => {
-                    handle(Err(e));
-                    break;
-                }
-            }
+    takers[0].r.subs = subs;
+    takers[0].take_all(&mut batch);
+    send_batch(&mut takers, &mut batch);
+}
+
+/// Takes the samples of several topics every [`POLL_INTERVAL`] and hands each round's to the
+/// writer as one batch, counting what is lost on the way, until `stop` says so; then takes
+/// what the readers still hold.
+pub(crate) async fn receive_polled(
+    rs: Vec<Receiver>,
+    mut stop: tokio::sync::watch::Receiver<bool>,
+) {
+    let mut takers: Vec<Taker> = rs.into_iter().map(Taker::new).collect();
+    let mut batch = Vec::new();
+    let mut tick = tokio::time::interval(POLL_INTERVAL);
+    tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    loop {
+        tokio::select! {
+            _ = tick.tick() => {}
+            _ = stop.changed() => break,
         }
+        for t in &mut takers {
+            t.take_all(&mut batch);
+        }
+        send_batch(&mut takers, &mut batch);
     }
+    for t in &mut takers {
+        t.take_all(&mut batch);
+    }
+    send_batch(&mut takers, &mut batch);
 }
 
 impl Receiver {
@@ -191,47 +298,35 @@ impl Receiver {
         false
     }
 
-    /// Queues a message for the writer unless that would exceed the byte budget or the
-    /// channel is full (the message is then dropped and counted).
-    fn enqueue(&self, recv_ns: u64, data: Vec<u8>, warnings: &mut Warnings) {
+    /// Counts a message queued for the writer and adds it to `batch`, unless that would
+    /// exceed the queue's byte or message budget (the message is then dropped and counted).
+    fn enqueue(&self, recv_ns: u64, data: Vec<u8>, batch: &mut Vec<Item>, warnings: &mut Warnings) {
         let st = &self.stats.topics[self.topic];
         let len = data.len();
         let before = self.stats.queued_bytes.fetch_add(len, Relaxed);
-        if before + len > self.max_bytes && before > 0 {
+        let over_bytes = before + len > self.max_bytes && before > 0;
+        let queued = self.stats.queued_messages.fetch_add(1, Relaxed) + 1;
+        if over_bytes || queued > self.max_messages.max(1) {
             self.stats.queued_bytes.fetch_sub(len, Relaxed);
+            self.stats.queued_messages.fetch_sub(1, Relaxed);
             st.dropped_queue.fetch_add(1, Relaxed);
+            let why = if over_bytes {
+                "writer queue over its byte budget"
+            } else {
+                "writer queue full"
+            };
             warnings.warn(
                 "dropped_queue_full",
-                format_args!(
-                    "writer queue over its byte budget: a message on {} was dropped",
-                    self.name
-                ),
+                format_args!("{why}: a message on {} was dropped", self.name),
             );
             return;
         }
-        let queued = self.stats.queued_messages.fetch_add(1, Relaxed) + 1;
-        match self.tx.try_send(Item {
+        st.queued.fetch_add(1, Relaxed);
+        self.stats.peak_queued_messages.fetch_max(queued, Relaxed);
+        batch.push(Item {
             topic: self.topic,
             recv_ns,
             data,
-        }) {
-            Ok(()) => {
-                st.queued.fetch_add(1, Relaxed);
-                self.stats.peak_queued_messages.fetch_max(queued, Relaxed);
-            }
-            Err(e) => {
-                self.stats.queued_bytes.fetch_sub(len, Relaxed);
-                self.stats.queued_messages.fetch_sub(1, Relaxed);
-                st.dropped_queue.fetch_add(1, Relaxed);
-                let why = match e {
-                    TrySendError::Full(_) => "writer queue full",
-                    TrySendError::Disconnected(_) => "writer stopped",
-                };
-                warnings.warn(
-                    "dropped_queue_full",
-                    format_args!("{why}: a message on {} was dropped", self.name),
-                );
-            }
-        }
+        });
     }
 }

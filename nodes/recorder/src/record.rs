@@ -3,7 +3,7 @@
 //! topics falling quiet, or a write error) while the offered-QoS book is kept up to date.
 
 use std::sync::atomic::Ordering::Relaxed;
-use std::sync::mpsc::SyncSender;
+use std::sync::mpsc::Sender;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
@@ -18,7 +18,7 @@ use kohonav_node::shutdown::Shutdown;
 use crate::bag::BagTopic;
 use crate::qos::QosBook;
 use crate::raw::RawSample;
-use crate::receive::{Event, Item, Receiver, Stats, receive};
+use crate::receive::{Event, Item, Receiver, Stats, receive, receive_polled};
 use crate::{Config, HALT_DRAIN_LIMIT, now_ns, topics};
 
 /// What the DDS side records into.
@@ -26,7 +26,7 @@ pub(crate) struct Dds<'a> {
     pub config: &'a Config,
     pub ns: &'a str,
     pub topics: &'a [BagTopic],
-    pub tx: SyncSender<Item>,
+    pub tx: Sender<Vec<Item>>,
     pub stats: Arc<Stats>,
     pub book: Arc<Mutex<QosBook>>,
     pub ev_tx: tmpsc::UnboundedSender<Event>,
@@ -104,7 +104,8 @@ impl Dds<'_> {
         Ok(reason)
     }
 
-    /// One [`receive`] task per subscription (in the order of `self.topics`).
+    /// One [`receive`] task per latched topic, one [`receive_polled`] task for the others
+    /// (the step topics), in the order of `self.topics`.
     fn spawn_receivers(
         &self,
         subs: Vec<Vec<Subscription<RawSample>>>,
@@ -113,22 +114,30 @@ impl Dds<'_> {
     ) -> Vec<tokio::task::JoinHandle<()>> {
         let config = self.config;
         let mut tasks = Vec::new();
+        let mut polled = Vec::new();
         for (i, sub) in subs.into_iter().enumerate() {
-            let is_beacon = self.topics[i].spec.path == topics::BEACON.path;
-            tasks.push(tokio::spawn(receive(
-                Receiver {
-                    topic: i,
-                    name: self.topics[i].name.clone(),
-                    subs: sub,
-                    tx: self.tx.clone(),
-                    stats: self.stats.clone(),
-                    book: self.book.clone(),
-                    dp: dp.clone(),
-                    halt: (is_beacon && config.stop_on_halt).then(|| self.ev_tx.clone()),
-                    max_bytes: config.queue_bytes,
-                },
-                stop.clone(),
-            )));
+            let spec = self.topics[i].spec;
+            let is_beacon = spec.path == topics::BEACON.path;
+            let r = Receiver {
+                topic: i,
+                name: self.topics[i].name.clone(),
+                subs: sub,
+                tx: self.tx.clone(),
+                stats: self.stats.clone(),
+                book: self.book.clone(),
+                dp: dp.clone(),
+                halt: (is_beacon && config.stop_on_halt).then(|| self.ev_tx.clone()),
+                max_bytes: config.queue_bytes,
+                max_messages: config.queue_messages,
+            };
+            if spec.latched() {
+                tasks.push(tokio::spawn(receive(r, stop.clone())));
+            } else {
+                polled.push(r);
+            }
+        }
+        if !polled.is_empty() {
+            tasks.push(tokio::spawn(receive_polled(polled, stop.clone())));
         }
         tasks
     }

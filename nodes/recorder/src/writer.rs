@@ -212,7 +212,7 @@ fn custom_data(
 
 pub(crate) fn writer_loop(
     mut bag: BagWriter,
-    rx: mpsc::Receiver<Item>,
+    rx: mpsc::Receiver<Vec<Item>>,
     stats: Arc<Stats>,
     book: Arc<Mutex<QosBook>>,
     ev_tx: tmpsc::UnboundedSender<Event>,
@@ -226,26 +226,28 @@ pub(crate) fn writer_loop(
     };
     loop {
         match rx.recv_timeout(tick) {
-            Ok(item) => {
-                stats.queued_bytes.fetch_sub(item.data.len(), Relaxed);
-                stats.queued_messages.fetch_sub(1, Relaxed);
-                let offered = || {
-                    book.lock()
-                        .unwrap_or_else(|e| e.into_inner())
-                        .profiles(item.topic)
-                };
-                match bag.write(item.topic, item.recv_ns, &item.data, offered) {
-                    Ok(Decoded::Ok) => {}
-                    Ok(Decoded::Undecodable(e)) => {
-                        warnings.warn(
-                            "undecodable_recorded",
-                            format_args!(
-                                "a message on {} does not decode ({e}); recorded anyway",
-                                names[item.topic]
-                            ),
-                        );
+            Ok(batch) => {
+                for item in batch {
+                    stats.queued_bytes.fetch_sub(item.data.len(), Relaxed);
+                    stats.queued_messages.fetch_sub(1, Relaxed);
+                    let offered = || {
+                        book.lock()
+                            .unwrap_or_else(|e| e.into_inner())
+                            .profiles(item.topic)
+                    };
+                    match bag.write(item.topic, item.recv_ns, &item.data, offered) {
+                        Ok(Decoded::Ok) => {}
+                        Ok(Decoded::Undecodable(e)) => {
+                            warnings.warn(
+                                "undecodable_recorded",
+                                format_args!(
+                                    "a message on {} does not decode ({e}); recorded anyway",
+                                    names[item.topic]
+                                ),
+                            );
+                        }
+                        Err(e) => return fail(e),
                     }
-                    Err(e) => return fail(e),
                 }
                 if let Err(e) = bag.maybe_flush() {
                     return fail(e);
