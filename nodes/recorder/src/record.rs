@@ -143,8 +143,8 @@ impl Dds<'_> {
     }
 }
 
-/// The raw subscriptions of each topic, with the protocol's QoS (a deeper history on the
-/// volatile topics); the beacon gets a second, volatile reader so that a volatile writer's
+/// The raw subscriptions of each topic, with the protocol's QoS (a deeper history and a
+/// heartbeat response delay on the volatile topics); the beacon gets a second, volatile reader so that a volatile writer's
 /// beacons (`ros2 topic pub`'s default) are recorded too.
 fn subscribe(
     node: &mut RosNode,
@@ -158,9 +158,13 @@ fn subscribe(
         } else {
             // The protocol's profile with a deeper reader history (depth does not take
             // part in matching).
-            kohonav_node::qos::step().history(History::KeepLast {
-                depth: topics::VOLATILE_READER_DEPTH,
-            })
+            kohonav_node::qos::step()
+                .history(History::KeepLast {
+                    depth: topics::VOLATILE_READER_DEPTH,
+                })
+                // One ACKNACK per writer every few ms, not one per sample (it is local: a
+                // writer sees the same reader; vendor/PATCHES.md 15, 19).
+                .heartbeat_response_delay(Some(topics::HEARTBEAT_RESPONSE_DELAY))
         };
         let name = Name::parse(&t.name).map_err(|e| anyhow!("topic name {}: {e:?}", t.name))?;
         let topic = node
