@@ -39,7 +39,7 @@ cargo build --manifest-path fuzz/Cargo.toml --release --bins
 step "vendored crates: pristine sources, dev-dependencies, unit test builds"
 launch_scripts/fetch_pristine.sh
 vendor_target="$PWD/target/vendor"
-# ros2-client's tests build against vendor/rustdds (patch 18 needs patch 2, patch 20 patch 16) in a copy that is
+# ros2-client's tests build against vendor/rustdds (patch 19 needs patch 2, patch 21 patch 16) in a copy that is
 # its own workspace, so the Cargo.lock that this changes is the copy's, not vendor/'s.
 ros2_copy="$vendor_target/ros2-client-src"
 rm -rf "$ros2_copy" && mkdir -p "$ros2_copy" && cp -a vendor/ros2-client/. "$ros2_copy/"

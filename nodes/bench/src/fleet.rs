@@ -44,10 +44,10 @@ pub struct FleetArgs {
     steps: u64,
     /// Side of each (square torus) world: big enough that a fleet of 64 moves freely and
     /// does not clear it within `--steps`.
-    #[arg(long, default_value_t = 120)]
+    #[arg(long, default_value_t = 200)]
     size: u32,
-    /// Targets of each world.
-    #[arg(long, default_value_t = 400)]
+    /// Targets of each world (64 robots capture about 600 in 1000 steps of a 200x200 world).
+    #[arg(long, default_value_t = 1500)]
     targets: u32,
     /// Which set-ups: `stacks` (a simulator per robot), `fleet` (one simulator for all).
     #[arg(long, value_delimiter = ',', default_value = "fleet,stacks")]
