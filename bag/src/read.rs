@@ -107,8 +107,9 @@ impl Bag {
 
     /// One robot's view of the bag: `robot` (`r3` or `/r3`, one of [`Bag::robots`]), or the only
     /// robot when `None`. The records under another robot's namespace are left out; topics
-    /// outside every robot's namespace (a fleet's shared map and targets) stay.
-    pub fn robot(mut self, robot: Option<&str>, robot_paths: &[&str]) -> Result<Bag> {
+    /// outside every robot's namespace (a fleet's shared map and targets) stay. Only the kept
+    /// records are copied, so taking each robot's view of a fleet bag copies it once in all.
+    pub fn robot(&self, robot: Option<&str>, robot_paths: &[&str]) -> Result<Bag> {
         let robots = self.robots(robot_paths);
         let shown = |r: &[String]| {
             r.iter()
@@ -133,7 +134,7 @@ impl Bag {
                 ns
             }
             None => match robots.as_slice() {
-                [] => return Ok(self),
+                [] => return Ok(self.clone()),
                 [only] => only.clone(),
                 many => {
                     return Err(Error::Bag(format!(
@@ -157,9 +158,21 @@ impl Bag {
                 .find(|(p, _)| topic.starts_with(p.as_str()))
                 .is_none_or(|(_, mine)| *mine)
         };
-        self.records.retain(|r| keep(&r.topic));
-        self.offered_qos.retain(|topic, _| keep(topic));
-        Ok(self)
+        Ok(Bag {
+            mcap_path: self.mcap_path.clone(),
+            records: self
+                .records
+                .iter()
+                .filter(|r| keep(&r.topic))
+                .cloned()
+                .collect(),
+            offered_qos: self
+                .offered_qos
+                .iter()
+                .filter(|(topic, _)| keep(topic))
+                .map(|(t, q)| (t.clone(), q.clone()))
+                .collect(),
+        })
     }
 }
 
@@ -502,17 +515,17 @@ mod tests {
             "/r10/robot/pose",
         ]);
         assert_eq!(fleet.robots(ROBOT), ["/r1", "/r10", "/r2"]);
-        let r1 = fleet.clone().robot(Some("r1"), ROBOT).unwrap();
+        let r1 = fleet.robot(Some("r1"), ROBOT).unwrap();
         assert_eq!(
             topics(&r1),
             ["/map", "/r1/robot/cmd_move", "/r1/robot/pose"]
         );
-        let r10 = fleet.clone().robot(Some("/r10/"), ROBOT).unwrap();
+        let r10 = fleet.robot(Some("/r10/"), ROBOT).unwrap();
         assert_eq!(
             topics(&r10),
             ["/map", "/r10/robot/outcome", "/r10/robot/pose"]
         );
-        let e = fleet.clone().robot(None, ROBOT).unwrap_err().to_string();
+        let e = fleet.robot(None, ROBOT).unwrap_err().to_string();
         assert_eq!(
             e,
             "fleet.mcap holds 3 robots (/r1, /r10, /r2): choose one (--robot)"
@@ -528,20 +541,11 @@ mod tests {
     fn a_single_robot_bag_is_its_own_view() {
         let one = bag(&["/map", "/robot/cmd_move", "/robot/pose"]);
         assert_eq!(one.robots(ROBOT), [""]);
-        assert_eq!(
-            topics(&one.clone().robot(None, ROBOT).unwrap()),
-            topics(&one)
-        );
-        assert_eq!(
-            topics(&one.clone().robot(Some("/"), ROBOT).unwrap()),
-            topics(&one)
-        );
+        assert_eq!(topics(&one.robot(None, ROBOT).unwrap()), topics(&one));
+        assert_eq!(topics(&one.robot(Some("/"), ROBOT).unwrap()), topics(&one));
         let nested = bag(&["/site/r3/robot/cmd_move", "/site/r3/map"]);
         assert_eq!(nested.robots(ROBOT), ["/site/r3"]);
-        assert_eq!(
-            topics(&nested.clone().robot(None, ROBOT).unwrap()),
-            topics(&nested)
-        );
+        assert_eq!(topics(&nested.robot(None, ROBOT).unwrap()), topics(&nested));
         let none = bag(&["/map"]);
         assert!(none.robots(ROBOT).is_empty());
         assert_eq!(topics(&none.robot(None, ROBOT).unwrap()), ["/map"]);

@@ -114,7 +114,7 @@ pub fn info(path: &Path, robot: Option<&str>) -> anyhow::Result<BagInfo> {
     let mut capture_steps = Vec::new();
     let n = robots.len() as u64;
     for (k, ns) in fleet_order(robots).iter().enumerate() {
-        let view = bag.clone().robot(Some(ns), &topics::robot_paths())?;
+        let view = bag.robot(Some(ns), &topics::robot_paths())?;
         let one = info_of_one(&view)?;
         let mut undecodable = 0;
         capture_steps.extend(
