@@ -191,6 +191,24 @@ fn run_one(args: &FleetArgs, mode: Mode, n: usize, work: &Path, bins: &Path) -> 
     let domain = args.domain.to_string();
     let steps = args.steps.to_string();
     let (size, targets) = (args.size.to_string(), args.targets.to_string());
+    // A simulator's arguments: `own` (seed, robots), then the run's domain, steps and world.
+    let world_args = |own: &[&str], summary: &Path| -> Vec<String> {
+        own.iter()
+            .chain(&[
+                "--domain",
+                domain.as_str(),
+                "--max-steps",
+                steps.as_str(),
+                "--size",
+                size.as_str(),
+                "--targets",
+                targets.as_str(),
+                "--summary",
+            ])
+            .map(|s| s.to_string())
+            .chain([summary.display().to_string()])
+            .collect()
+    };
     let cpu0 = children_cpu_s();
     let start = Instant::now();
     let mut controllers = Vec::new();
@@ -223,24 +241,8 @@ fn run_one(args: &FleetArgs, mode: Mode, n: usize, work: &Path, bins: &Path) -> 
         )?);
         if mode == Mode::Stacks {
             let summary = dir.join(format!("sim{k}.json"));
-            let sim_args: Vec<String> = [
-                "--domain",
-                &domain,
-                "--seed",
-                &k.to_string(),
-                "--max-steps",
-                &steps,
-                "--size",
-                &size,
-                "--targets",
-                &targets,
-                "--summary",
-            ]
-            .iter()
-            .map(|s| s.to_string())
-            .chain([summary.display().to_string()])
-            .chain(["--ros-args", "-r", &ns].map(String::from))
-            .collect();
+            let mut sim_args = world_args(&["--seed", &k.to_string()], &summary);
+            sim_args.extend(["--ros-args", "-r", &ns].map(String::from));
             let offset = start.elapsed().as_secs_f64();
             let p = spawn(
                 bins,
@@ -254,25 +256,7 @@ fn run_one(args: &FleetArgs, mode: Mode, n: usize, work: &Path, bins: &Path) -> 
     }
     if mode == Mode::Fleet {
         let summary = dir.join("sim.json");
-        let sim_args: Vec<String> = [
-            "--domain",
-            &domain,
-            "--seed",
-            "1",
-            "--robots",
-            &n.to_string(),
-            "--max-steps",
-            &steps,
-            "--size",
-            &size,
-            "--targets",
-            &targets,
-            "--summary",
-        ]
-        .iter()
-        .map(|s| s.to_string())
-        .chain([summary.display().to_string()])
-        .collect();
+        let sim_args = world_args(&["--seed", "1", "--robots", &n.to_string()], &summary);
         let offset = start.elapsed().as_secs_f64();
         let p = spawn(bins, &dir, "sim".into(), "kohonav_simulator", &sim_args)?;
         sims.push((p, summary, offset));
