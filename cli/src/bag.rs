@@ -2,7 +2,7 @@
 //! bare `.mcap` file, read by `kohonav_bag`), a learner run over their sensor stream without
 //! DDS, and a picture of the run.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 
 use anyhow::bail;
@@ -41,8 +41,11 @@ pub struct BagInfo {
     pub messages: usize,
     pub topics: Vec<TopicInfo>,
     pub duration_s: f64,
-    /// Moves recorded (steps the controller took).
+    /// Steps with a recorded move (the steps the controller took).
     pub steps: usize,
+    /// Moves recorded again for a step that already had one: a controller answering its
+    /// simulator's re-sent readings sends its move again, and the recorder keeps both.
+    pub resent_moves: usize,
     pub captures: usize,
     pub collisions: usize,
     pub steps_per_target: Vec<u64>,
@@ -127,6 +130,7 @@ pub fn info(path: &Path, robot: Option<&str>) -> anyhow::Result<BagInfo> {
             None => fleet = Some(one),
             Some(f) => {
                 f.steps += one.steps;
+                f.resent_moves += one.resent_moves;
                 f.captures += one.captures;
                 f.collisions += one.collisions;
                 f.beacons.extend(one.beacons);
@@ -183,13 +187,17 @@ fn info_of_one(bag: &Bag) -> anyhow::Result<BagInfo> {
     });
     let mut undecodable = 0;
     let outcomes = outcomes(bag, &mut undecodable);
-    let mut steps = 0;
+    let (mut moves, mut move_steps) = (0, BTreeSet::new());
     for r in bag.on(topics::CMD_MOVE.path) {
         match decode::<Move>(&r.data) {
-            Ok(_) => steps += 1,
+            Ok(m) => {
+                moves += 1;
+                move_steps.insert(m.step);
+            }
             Err(_) => undecodable += 1,
         }
     }
+    let steps = move_steps.len();
     let mut beacons = Vec::new();
     for r in bag.on(topics::BEACON.path) {
         match decode::<Beacon>(&r.data) {
@@ -216,6 +224,7 @@ fn info_of_one(bag: &Bag) -> anyhow::Result<BagInfo> {
         topics: topics.into_values().collect(),
         duration_s: if hi > lo { (hi - lo) as f64 / 1e9 } else { 0.0 },
         steps,
+        resent_moves: moves - steps,
         captures,
         collisions,
         steps_per_target: steps_per_target.clone(),
@@ -249,6 +258,13 @@ pub fn info_text(info: &BagInfo) -> String {
         "steps:      {} moves, {} captures, {} collisions",
         info.steps, info.captures, info.collisions
     );
+    if info.resent_moves > 0 {
+        let _ = writeln!(
+            s,
+            "re-sent:    {} moves sent again for a step already answered",
+            info.resent_moves
+        );
+    }
     if info.undecodable > 0 {
         let _ = writeln!(
             s,

@@ -94,6 +94,47 @@ fn bag_info_matches_what_the_recorder_and_simulator_reported() {
     }
 }
 
+/// A controller answering its simulator's re-sent readings sends the step's move again, and
+/// the recorder keeps both copies: `bag info` counts the step once and the copy as re-sent.
+#[test]
+fn a_re_sent_move_counts_its_step_once() {
+    let bag = sample_dir("kohonen").join("bag/bag_0.mcap");
+    let bytes = std::fs::read(&bag).unwrap();
+    let out = scratch_dir("bag_resent_move").join("resent.mcap");
+    let mut writer = mcap::Writer::new(std::io::BufWriter::new(
+        std::fs::File::create(&out).unwrap(),
+    ))
+    .unwrap();
+    let mut copied = 0;
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        writer.write(&m).unwrap();
+        // The 2nd and 3rd moves, again 1 ms later, as a re-send lands in the bag.
+        if m.channel.topic.ends_with("/cmd_move") && m.sequence > 1 && copied < 2 {
+            let again = mcap::Message {
+                log_time: m.log_time + 1_000_000,
+                ..m.clone()
+            };
+            writer.write(&again).unwrap();
+            copied += 1;
+        }
+    }
+    writer.finish().unwrap();
+    assert_eq!(copied, 2);
+    let info = |p: &Path| json_of(kohonav(&["bag", "info", p.to_str().unwrap(), "--json"]));
+    let (before, after) = (info(&bag), info(&out));
+    assert_eq!(after["steps"], before["steps"], "{after}");
+    assert_eq!(before["resent_moves"], 0);
+    assert_eq!(after["resent_moves"], 2);
+    assert_eq!(after["messages"], before["messages"].as_u64().unwrap() + 2);
+    assert_eq!(after["undecodable"], 0);
+    let text = String::from_utf8(kohonav(&["bag", "info", out.to_str().unwrap()]).stdout).unwrap();
+    assert!(
+        text.contains("re-sent:    2 moves sent again for a step already answered"),
+        "{text}"
+    );
+}
+
 #[test]
 fn damaged_bags_fail_with_a_clear_message() {
     let dir = scratch_dir("bag-samples-damaged");
