@@ -39,7 +39,7 @@ cargo build --manifest-path fuzz/Cargo.toml --release --bins
 step "vendored crates: pristine sources, dev-dependencies, unit test builds"
 launch_scripts/fetch_pristine.sh
 vendor_target="$PWD/target/vendor"
-# ros2-client's tests build against vendor/rustdds (patch 20 needs patch 2, patch 22 patch 16) in a copy that is
+# ros2-client's tests build against vendor/rustdds (patch 21 needs patch 2, patch 23 patch 16) in a copy that is
 # its own workspace, so the Cargo.lock that this changes is the copy's, not vendor/'s.
 ros2_copy="$vendor_target/ros2-client-src"
 rm -rf "$ros2_copy" && mkdir -p "$ros2_copy" && cp -a vendor/ros2-client/. "$ros2_copy/"
@@ -58,7 +58,8 @@ ros2_test=(cargo test --release --offline --manifest-path "$ros2_copy/Cargo.toml
 step "vendored crates' unit tests (the patches' and rustdds's qos, sedp, discdb), in the namespace"
 launch_scripts/netns.sh "${rustdds_test[@]}" -- qos sedp discdb event_loops \
     a_participant_does_not_match every_matched_remote an_encrypted_payload an_unregistered \
-    creating_an_endpoint an_sedp_sample a_heartbeat_response_delay a_dropped_participant
+    creating_an_endpoint an_sedp_sample a_heartbeat_response_delay a_dropped_participant \
+    udpl_multicast_leaves
 launch_scripts/netns.sh "${ros2_test[@]}"
 # -- end of vendored crates --------------------------------------------------------------
 

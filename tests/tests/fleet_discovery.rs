@@ -63,6 +63,18 @@ fn logged_at(log: &str, level: &str, parts: &[&str]) -> Option<f64> {
     line.split_whitespace().nth(1)?.parse().ok()
 }
 
+/// The lines of `log` at level error, the node's own (`... 3.164 error: ...`) or a library's
+/// (`... 3.164 error [rustdds::network::udp_listener]: ...`).
+fn error_lines(log: &str) -> Vec<&str> {
+    log.lines()
+        .filter(|l| {
+            l.split_whitespace()
+                .nth(2)
+                .is_some_and(|level| level.trim_end_matches(':') == "error")
+        })
+        .collect()
+}
+
 /// Waits until `name` logged a line at `level` with all of `parts`: when, by its clock.
 fn wait_logged(run: &Run, name: &str, level: &str, parts: &[&str]) -> f64 {
     run.wait_for(
@@ -125,6 +137,14 @@ fn thirty_two_stacks_on_one_domain_all_run_without_loopback_multicast() {
             log.contains(&format!("/r{k}/controller")),
             "robot {k}'s controller log does not name its node:\n{log}"
         );
+    }
+    // Nothing logged an error, stopping included (a multicast group that was never joined on
+    // this loopback was left by route, an error at every stop, before rustdds patch 19).
+    for k in 1..=ROBOTS {
+        for name in [format!("sim{k}"), format!("ctl{k}")] {
+            let log = run.log(&name);
+            assert!(error_lines(&log).is_empty(), "{name}:\n{log}");
+        }
     }
 }
 
@@ -191,10 +211,9 @@ fn a_node_without_its_peer_says_so_within_five_seconds() {
     for name in ["ctl7", "ctl8"] {
         let i = run.node(name);
         run.interrupt_ok(i);
-        assert!(
-            !run.log(name).contains(" error: "),
-            "{name}:\n{}",
-            run.log(name)
-        );
+    }
+    for name in ["sim7", "ctl7", "ctl8"] {
+        let log = run.log(name);
+        assert!(error_lines(&log).is_empty(), "{name}:\n{log}");
     }
 }

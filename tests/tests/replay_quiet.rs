@@ -1,7 +1,7 @@
 //! `kohonav_replay` logs no false errors: while it waits for readers it asks its publishers for
 //! their subscriber counts, which ros2-client 0.12.1 answered with one
 //! `get_subscription_count: Publisher GUID ... not known to node` error line per publisher
-//! and poll until a reader matched (vendor/PATCHES.md, patch 19). Domain 140.
+//! and poll until a reader matched (vendor/PATCHES.md, patch 20). Domain 140.
 
 use std::fs::File;
 use std::process::{Command, Stdio};

@@ -163,7 +163,7 @@ fn subscribe(
                     depth: topics::VOLATILE_READER_DEPTH,
                 })
                 // One ACKNACK per writer every few ms, not one per sample (it is local: a
-                // writer sees the same reader; vendor/PATCHES.md 16, 22).
+                // writer sees the same reader; vendor/PATCHES.md 16, 23).
                 .heartbeat_response_delay(Some(topics::HEARTBEAT_RESPONSE_DELAY))
         };
         let name = Name::parse(&t.name).map_err(|e| anyhow!("topic name {}: {e:?}", t.name))?;
