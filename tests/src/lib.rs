@@ -243,8 +243,9 @@ impl Run {
         train_plan(self.domain, &self.dir, nodes, args)
     }
 
-    /// Starts the plan's nodes in its order, each as a process of the run named after its node
-    /// (its index: [`Run::node`]), with the command line `kohonav launch` would give it.
+    /// Starts the plan's nodes in its order, each as a process of the run named after its node's
+    /// label (its name, or `r2.controller` in a namespace; its index: [`Run::node`]), with the
+    /// command line `kohonav launch` would give it.
     pub fn launch(&mut self, plan: &Plan) {
         let bins = bin_dir();
         plan.check_executables(&bins)
@@ -252,8 +253,9 @@ impl Run {
         for n in &plan.nodes {
             let mut cmd = n.command(&bins);
             cmd.env("ROS_DISTRO", "kilted");
-            self.log_to(&mut cmd, &n.name);
-            self.procs.push(Proc::spawn(&n.name, &mut cmd));
+            let label = n.label();
+            self.log_to(&mut cmd, &label);
+            self.procs.push(Proc::spawn(&label, &mut cmd));
         }
     }
 

@@ -13,7 +13,9 @@ pub struct LaunchArgs {
     /// Launch arguments, as NAME:=VALUE.
     #[arg(value_name = "NAME:=VALUE")]
     args: Vec<String>,
-    /// Each node's stderr to DIR/NAME.log and stdout to DIR/NAME.out (default: this terminal).
+    /// Each node's stderr to DIR/LABEL.log and stdout to DIR/LABEL.out (default: this
+    /// terminal); LABEL is the node's name after its namespace, dotted: simulator,
+    /// r3.controller.
     #[arg(long, value_name = "DIR")]
     log_dir: Option<PathBuf>,
     /// Where the node executables are. Without it, each node's package as `ros2 run` finds it
@@ -23,7 +25,8 @@ pub struct LaunchArgs {
     /// After the shutdown node's normal exit, seconds the others get to stop by themselves.
     #[arg(long, value_name = "SECS", default_value_t = 3.0)]
     linger: f64,
-    /// Start only these nodes (comma-separated names), in the file's order.
+    /// Start only these nodes (comma-separated names or labels, r2.controller), in the file's
+    /// order.
     #[arg(long, value_name = "NAME,...", value_delimiter = ',')]
     nodes: Vec<String>,
     /// Print each node's command line and start nothing.
@@ -70,7 +73,7 @@ pub fn launch(a: LaunchArgs) -> anyhow::Result<()> {
     if a.dry_run {
         plan.check_executables(&bin_dir)?;
         for n in &plan.nodes {
-            println!("{}: {}", n.name, n.display(&bin_dir));
+            println!("{}: {}", n.label(), n.display(&bin_dir));
         }
         return Ok(());
     }
@@ -83,7 +86,7 @@ pub fn launch(a: LaunchArgs) -> anyhow::Result<()> {
         };
         eprintln!(
             "launch: {}: {} ({from})",
-            n.name,
+            n.label(),
             n.executable(&bin_dir).display()
         );
     }

@@ -122,6 +122,18 @@ mod tests {
     }
 
     #[test]
+    fn a_node_in_a_namespace_is_labelled_after_it() {
+        let plain = train_plan(&[("domain", "1"), ("run_dir", "/r")]);
+        assert_eq!(plain.node("simulator").unwrap().label(), "simulator");
+        let ns = train_plan(&[("domain", "1"), ("run_dir", "/r"), ("namespace", "/r2/a")]);
+        let sim = ns.node("simulator").unwrap();
+        assert_eq!(sim.label(), "r2.a.simulator");
+        assert!(std::ptr::eq(sim, ns.node("r2.a.simulator").unwrap()));
+        let e = ns.clone().only(&["r3.simulator"]).unwrap_err();
+        assert!(e.to_string().contains("r2.a.recorder"), "{e}");
+    }
+
+    #[test]
     fn the_train_file_shares_seed_and_domain() {
         let plan = train_plan(&[("domain", "42"), ("run_dir", "/r"), ("seed", "7")]);
         let names: Vec<&str> = plan.nodes.iter().map(|n| n.name.as_str()).collect();
@@ -429,6 +441,29 @@ mod tests {
         assert!(report.success(), "{report}");
         assert_eq!(report.node("server").unwrap().sent, ["SIGINT"]);
         assert!(report.node("driver").unwrap().sent.is_empty());
+    }
+
+    #[test]
+    fn nodes_of_one_name_in_two_namespaces_log_to_two_files() {
+        let dir = script_dir("labels", &[("talk", "echo \"$@\" >&2")]);
+        let plan = LaunchFile::parse(
+            "launch:\n  - node: {pkg: p, exec: talk, name: talker, namespace: /r1}\n  \
+             - node: {pkg: p, exec: talk, name: talker, namespace: r2}\n",
+        )
+        .unwrap()
+        .plan(&[])
+        .unwrap();
+        let mut opts = Options::new(dir.clone());
+        opts.poll = Duration::from_millis(10);
+        opts.log_dir = Some(dir.join("logs"));
+        let report = Launch::start(&plan, opts).unwrap().run(&|| false);
+        assert_eq!(report.end, End::AllExited);
+        assert!(report.node("r2.talker").is_some(), "{report}");
+        for k in [1, 2] {
+            let log = std::fs::read_to_string(dir.join(format!("logs/r{k}.talker.log"))).unwrap();
+            assert!(log.contains(&format!("__ns:=/r{k}")), "{log}");
+        }
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]

@@ -158,6 +158,25 @@ impl NodePlan {
         self
     }
 
+    /// The node as the launch names it (its log files `LABEL.log`, its lines in the report,
+    /// `--nodes`): its name after its namespace, dotted as ROS names a node's logger
+    /// (`r3.controller` for `/r3/controller`); a node without namespace, its name alone. N
+    /// nodes of one name in N namespaces (a fleet's controllers) get N labels.
+    pub fn label(&self) -> String {
+        let ns = self.namespace.trim_matches('/');
+        if ns.is_empty() {
+            self.name.clone()
+        } else {
+            format!("{}.{}", ns.replace('/', "."), self.name)
+        }
+    }
+
+    /// Whether `name` names this node: its label, or (as before namespaces were labelled) its
+    /// name.
+    pub fn is(&self, name: &str) -> bool {
+        self.name == name || self.label() == name
+    }
+
     /// The node's command line, without the executable: the extra flags, then `--ros-args`
     /// with the name, namespace (made absolute, as launch_ros does), parameters and remaps.
     pub fn argv(&self) -> Vec<String> {
@@ -237,14 +256,14 @@ impl Plan {
     }
 
     fn known(&self) -> String {
-        let names: Vec<&str> = self.nodes.iter().map(|n| n.name.as_str()).collect();
+        let names: Vec<String> = self.nodes.iter().map(NodePlan::label).collect();
         names.join(", ")
     }
 
     pub fn node(&self, name: &str) -> Result<&NodePlan> {
         self.nodes
             .iter()
-            .find(|n| n.name == name)
+            .find(|n| n.is(name))
             .ok_or_else(|| Error::UnknownNode {
                 name: name.to_string(),
                 known: self.known(),
@@ -255,19 +274,20 @@ impl Plan {
         let known = self.known();
         self.nodes
             .iter_mut()
-            .find(|n| n.name == name)
+            .find(|n| n.is(name))
             .ok_or_else(|| Error::UnknownNode {
                 name: name.to_string(),
                 known,
             })
     }
 
-    /// Keeps only the nodes named, in the file's order.
+    /// Keeps only the nodes named (by label or name: `controller` keeps every controller of a
+    /// fleet, `r2.controller` one), in the file's order.
     pub fn only(mut self, names: &[&str]) -> Result<Plan> {
         for name in names {
             self.node(name)?;
         }
-        self.nodes.retain(|n| names.contains(&n.name.as_str()));
+        self.nodes.retain(|n| names.iter().any(|name| n.is(name)));
         Ok(self)
     }
 

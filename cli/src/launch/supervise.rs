@@ -14,7 +14,8 @@ use super::{Error, NodePlan, Plan, Result};
 pub struct Options {
     /// Where the executables are.
     pub bin_dir: PathBuf,
-    /// Each node's stderr to `DIR/NAME.log` and stdout to `DIR/NAME.out`; else inherited.
+    /// Each node's stderr to `DIR/LABEL.log` and stdout to `DIR/LABEL.out` ([`NodePlan::label`]:
+    /// `simulator.log`, a fleet's `r3.controller.log`); else inherited.
     pub log_dir: Option<PathBuf>,
     /// After a normal end, how long the other nodes get to stop by themselves.
     pub linger: Duration,
@@ -125,16 +126,17 @@ impl Launch {
 
     fn spawn(&self, n: &NodePlan) -> Result<Child> {
         use std::os::unix::process::CommandExt;
+        let label = n.label();
         let spawn_error = |source| Error::Spawn {
-            node: n.name.clone(),
+            node: label.clone(),
             source,
         };
         let mut cmd = n.command(&self.options.bin_dir);
         cmd.process_group(0);
         if let Some(dir) = &self.options.log_dir {
             let (log, out) = (
-                dir.join(format!("{}.log", n.name)),
-                dir.join(format!("{}.out", n.name)),
+                dir.join(format!("{label}.log")),
+                dir.join(format!("{label}.out")),
             );
             kohonav_supervisor::log_to(&mut cmd, Some(&log), Some(&out)).map_err(spawn_error)?;
         }
@@ -142,7 +144,7 @@ impl Launch {
             sigterm_after: n.sigterm_timeout,
             sigkill_after: n.sigkill_timeout,
         };
-        Ok(Child::spawn(&n.name, &mut cmd)
+        Ok(Child::spawn(&label, &mut cmd)
             .map_err(spawn_error)?
             .with_grace(grace))
     }
