@@ -11,7 +11,7 @@
 //! * A separate thread decodes (for publish_time and to count undecodable messages, which
 //!   are recorded anyway) and writes the MCAP file.
 //! * It stops on SIGINT, SIGTERM, or (with `stop_on_halt`) a halting beacon plus a short
-//!   drain; then it finishes the MCAP file, writes metadata.yaml atomically, and reports every
+//!   drain (a fleet's: MISSION_COMPLETE only); then it finishes the MCAP file, writes metadata.yaml atomically, and reports every
 //!   count and drop (stderr, and metadata.yaml `custom_data`).
 //! * Output errors (unwritable directory, full disk) end it with an error, never a hang.
 //!
@@ -65,7 +65,8 @@ pub struct Config {
     pub robots: u32,
     /// Stop after a halting beacon (MISSION_COMPLETE, STUCK, OPERATOR_HALT, FAULT) has been
     /// received, once no message has arrived on any topic for `halt_drain` (and at most
-    /// [`HALT_DRAIN_LIMIT`] after the beacon).
+    /// [`HALT_DRAIN_LIMIT`] after the beacon). In a fleet (`robots` above 1) only
+    /// MISSION_COMPLETE: a robot's other halting beacons halt that robot alone.
     pub stop_on_halt: bool,
     pub halt_drain: Duration,
     /// Bound of the receive → writer channel, in messages...
@@ -98,7 +99,8 @@ pub struct Args {
     /// topic once per robot, under rK/ (`r1/robot/cmd_move`, ...), the world's topics once.
     #[arg(long, value_name = "N", default_value_t = 1, add = ROBOTS)]
     pub robots: u32,
-    /// Stop after a halting beacon (MISSION_COMPLETE, STUCK, OPERATOR_HALT, FAULT).
+    /// Stop after a halting beacon (MISSION_COMPLETE, STUCK, OPERATOR_HALT, FAULT); of a
+    /// fleet (--robots above 1) after MISSION_COMPLETE only, the others halt one robot.
     #[arg(long, default_value_t = true, action = ArgAction::Set, value_name = "BOOL")]
     pub stop_on_halt: bool,
     /// After a halting beacon, stop once no message has arrived for this many seconds (at

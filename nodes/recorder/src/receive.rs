@@ -79,6 +79,9 @@ pub(crate) struct Receiver {
     pub book: Arc<Mutex<QosBook>>,
     pub dp: rustdds::DomainParticipant,
     pub halt: Option<tmpsc::UnboundedSender<Event>>,
+    /// A fleet's robot beacon: only MISSION_COMPLETE (the fleet's end) stops the recording; a
+    /// robot's STUCK, OPERATOR_HALT or FAULT halts that robot alone, and the others go on.
+    pub fleet_robot: bool,
     pub max_bytes: usize,
     pub max_messages: usize,
 }
@@ -291,6 +294,7 @@ impl Receiver {
         if let Some(h) = &self.halt
             && let Ok(b) = kohonav_msgs::decode::<kohonav_msgs::Beacon>(data)
             && kohonav_protocol::beacon::halts(b.reason)
+            && (!self.fleet_robot || b.reason == kohonav_msgs::Beacon::MISSION_COMPLETE)
         {
             let _ = h.send(Event::Halt(b.reason));
             return true;

@@ -127,6 +127,7 @@ impl Dds<'_> {
                 book: self.book.clone(),
                 dp: dp.clone(),
                 halt: (is_beacon && config.stop_on_halt).then(|| self.ev_tx.clone()),
+                fleet_robot: config.robots > 1,
                 max_bytes: config.queue_bytes,
                 max_messages: config.queue_messages,
             };

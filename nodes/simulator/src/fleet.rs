@@ -14,7 +14,12 @@
 //! * Each robot has its own re-send clock: a robot whose move for the step out has not come
 //!   `resend_after` after the step went out (to it) gets the step again.
 //! * After the last capture no more moves are taken; MISSION_COMPLETE (any robot's) is awaited
-//!   for `finish_timeout`. `--max-steps`, and any robot's halting beacon, stop the fleet.
+//!   for `finish_timeout`, and stops the fleet. `--max-steps` stops it too.
+//! * A robot's own halting beacon (STUCK, OPERATOR_HALT, FAULT on `rK/robot/beacon`) halts that
+//!   robot alone: it takes no more steps, stays in its cell (an obstacle to the others), gets
+//!   no more step messages, and the world steps go on with the others (the last one to halt
+//!   stops the fleet). A halting beacon on the node's own `robot/beacon` (`/robot/beacon`, no
+//!   robot's namespace) is the fleet's: it stops the fleet.
 //! * Lockstep only: `--rate` with `--robots` above 1 is refused; `--wait-for-subscribers N`
 //!   waits for N subscribers of every robot's step topics, as for one robot;
 //!   a fleet publishes no viewer markers and no progress lines.
@@ -78,6 +83,8 @@ pub struct FleetCore {
     readings: Vec<Readings>,
     drivers: Vec<StepDriver>,
     moves: Vec<Option<Move>>,
+    /// Each robot halted by its own beacon: why, and at which world step.
+    halted: Vec<Option<(StopReason, u64)>>,
     rules: Rules,
     last_outcomes: Option<Vec<Outcome>>,
     finished_at: Option<Instant>,
@@ -98,6 +105,7 @@ impl FleetCore {
             world,
             drivers: vec![StepDriver::new(0, rules.resend_after, now); n],
             moves: vec![None; n],
+            halted: vec![None; n],
             rules,
             last_outcomes: None,
             finished_at: None,
@@ -143,6 +151,12 @@ impl FleetCore {
         self.last_outcomes.as_ref().map(|o| o[robot])
     }
 
+    /// Why robot `robot` was halted by its own beacon, and at which world step; `None` while it
+    /// runs.
+    pub fn halted(&self, robot: usize) -> Option<(StopReason, u64)> {
+        self.halted[robot]
+    }
+
     /// Re-sends, over every robot.
     pub fn resends(&self) -> u64 {
         self.drivers.iter().map(StepDriver::resends).sum()
@@ -171,6 +185,10 @@ impl FleetCore {
                 return FleetDecision::Wait;
             }
         };
+        if self.halted[robot].is_some() {
+            self.warnings.count("move_of_halted_robot");
+            return FleetDecision::Wait;
+        }
         if !self.drivers[robot].answers(msg.step, &mut self.warnings) {
             return FleetDecision::Wait;
         }
@@ -184,10 +202,18 @@ impl FleetCore {
             return FleetDecision::Wait;
         }
         self.moves[robot] = Some(mv);
-        if self.moves.iter().all(Option::is_some) {
+        if self.all_moves_in() {
             return self.play(now);
         }
         FleetDecision::Wait
+    }
+
+    /// Every robot still running has its move for the step out in.
+    fn all_moves_in(&self) -> bool {
+        self.moves
+            .iter()
+            .zip(&self.halted)
+            .all(|(m, h)| m.is_some() || h.is_some())
     }
 
     /// What is due at `now` without a message: re-sends, or the end of the finish timeout.
@@ -205,7 +231,11 @@ impl FleetCore {
             return FleetDecision::Wait;
         }
         let due: Vec<usize> = (0..self.drivers.len())
-            .filter(|&k| self.moves[k].is_none() && self.drivers[k].due(now) == StepDue::Resend)
+            .filter(|&k| {
+                self.moves[k].is_none()
+                    && self.halted[k].is_none()
+                    && self.drivers[k].due(now) == StepDue::Resend
+            })
             .collect();
         if due.is_empty() {
             FleetDecision::Wait
@@ -214,37 +244,83 @@ impl FleetCore {
         }
     }
 
-    /// A valid beacon of robot `robot` stops the fleet if it halts a stack.
-    pub fn on_beacon(&mut self, robot: usize, b: &Beacon) -> FleetDecision {
+    /// A valid beacon on robot `robot`'s topic (`None`: the fleet's own, `/robot/beacon`):
+    /// MISSION_COMPLETE, and any halting beacon of the fleet's, stop the fleet; another
+    /// halting beacon of a robot halts that robot (the fleet stops when none runs any more).
+    pub fn on_beacon(&mut self, robot: Option<usize>, b: &Beacon, now: Instant) -> FleetDecision {
         if let Err(e) = b.validate() {
             self.warnings.warn("bad_beacon", e);
             return FleetDecision::Wait;
         }
-        let name = robot_name(robot);
-        if let Some(reason) = StopReason::from_beacon(b.reason) {
+        let name = robot.map_or_else(|| "the fleet's beacon topic".to_owned(), robot_name);
+        let Some(reason) = StopReason::from_beacon(b.reason) else {
             log::info!(
-                "{}: beacon {} from {name} (step {}, {:?}), stopping",
+                "{}: beacon {} from {name} ({:?})",
                 self.warnings.prefix(),
-                reason.as_str(),
-                b.step,
+                Reason::SensorTimeout.name(),
                 b.detail
             );
+            return FleetDecision::Wait;
+        };
+        let k = match robot {
+            Some(k) if reason != StopReason::MissionComplete => k,
+            _ => {
+                log::info!(
+                    "{}: beacon {} from {name} (step {}, {:?}), stopping the fleet",
+                    self.warnings.prefix(),
+                    reason.as_str(),
+                    b.step,
+                    b.detail
+                );
+                return FleetDecision::Stop(reason);
+            }
+        };
+        if self.halted[k].is_some() {
+            return FleetDecision::Wait;
+        }
+        let step = self.step();
+        self.halted[k] = Some((reason, step));
+        self.moves[k] = None;
+        let running = self.halted.iter().filter(|h| h.is_none()).count();
+        log::info!(
+            "{}: beacon {} from {name} (step {}, {:?}): {name} halted at world step {step}, {running} of {} robots still running",
+            self.warnings.prefix(),
+            reason.as_str(),
+            b.step,
+            b.detail,
+            self.halted.len()
+        );
+        if running == 0 {
             return FleetDecision::Stop(reason);
         }
-        log::info!(
-            "{}: beacon {} from {name}'s controller ({:?})",
-            self.warnings.prefix(),
-            Reason::SensorTimeout.name(),
-            b.detail
-        );
+        if self.finished_at.is_none() && self.all_moves_in() {
+            // The halted robot was the last one owing a move for this step.
+            return self.play(now);
+        }
         FleetDecision::Wait
     }
 
     /// Every move of the step is in: apply them in robot order, send the next step.
     fn play(&mut self, now: Instant) -> FleetDecision {
         self.first_move_at.get_or_insert(now);
-        let moves: Vec<Move> = self.moves.iter_mut().filter_map(Option::take).collect();
-        let outcomes = match self.world.apply_all(&moves) {
+        let outcomes = if self.halted.iter().all(Option::is_none) {
+            let moves: Vec<Move> = self.moves.iter_mut().filter_map(Option::take).collect();
+            self.world.apply_all(&moves)
+        } else {
+            // The robots still running, in robot order; a halted one stands still.
+            let mut outcomes = vec![Outcome::Nothing; self.moves.len()];
+            let mut result = Ok(());
+            for (k, mv) in self.moves.iter_mut().enumerate() {
+                if let Some(mv) = mv.take() {
+                    match self.world.apply_robot(k, mv) {
+                        Ok(o) => outcomes[k] = o,
+                        Err(e) => result = Err(e),
+                    }
+                }
+            }
+            result.map(|()| outcomes)
+        };
+        let outcomes = match outcomes {
             Ok(o) => o,
             Err(e) => {
                 // Not reachable: one move per robot is kept, but never a panic.
@@ -373,7 +449,9 @@ fn carry_out(
                 publish_targets(node, core);
             }
             for (k, p) in pubs.iter_mut().enumerate() {
-                p.step(node, core, k, true);
+                if core.halted(k).is_none() {
+                    p.step(node, core, k, true);
+                }
             }
         }
         FleetDecision::LastOutcome { targets } => {
@@ -381,7 +459,9 @@ fn carry_out(
                 publish_targets(node, core);
             }
             for (k, p) in pubs.iter_mut().enumerate() {
-                p.outcome_only(node, core, k);
+                if core.halted(k).is_none() {
+                    p.outcome_only(node, core, k);
+                }
             }
             log::info!("{}: --max-steps {} reached", node.name(), core.step());
             return Some(StopReason::MaxSteps);
@@ -398,6 +478,11 @@ pub struct RobotSummary {
     pub steps_per_target: Vec<u64>,
     pub captures: usize,
     pub collisions: u64,
+    /// The world steps it took (the fleet's, or fewer if it was halted).
+    pub steps: u64,
+    /// Why its own beacon halted it (`stuck`, `operator_halt`, `fault`); `null` if it ran to
+    /// the fleet's end.
+    pub halted: Option<StopReason>,
 }
 
 /// What a fleet run did (printed at exit, written by `--summary`).
@@ -448,9 +533,12 @@ impl shell::Summary for FleetSummary {
             s += &format!("; messages dropped/odd: {}", m.join(", "));
         }
         for r in &self.per_robot {
+            let halted = r
+                .halted
+                .map_or_else(String::new, |h| format!(", halted ({})", h.as_str()));
             s += &format!(
-                "\n{}: {} targets, {} collisions; steps per target: {:?}",
-                r.name, r.captures, r.collisions, r.steps_per_target
+                "\n{}: {} steps{halted}, {} targets, {} collisions; steps per target: {:?}",
+                r.name, r.steps, r.captures, r.collisions, r.steps_per_target
             );
         }
         s += &format!(
@@ -479,6 +567,8 @@ pub async fn run(config: Config, mut shutdown: Shutdown) -> anyhow::Result<Fleet
     let readers = (0..n)
         .map(|k| RobotReaders::new(&mut node, k))
         .collect::<anyhow::Result<Vec<_>>>()?;
+    // The fleet's own beacon topic (`/robot/beacon`): a halt there halts every robot.
+    let fleet_beacons = BeaconReaders::on(&mut node, &topics::BEACON)?;
     let mut targets = RenewingPublisher::new(&mut node, &topics::TARGETS)?;
     let map = node.publisher(&topics::MAP)?;
     let targets_total = world.targets_remaining();
@@ -535,6 +625,7 @@ pub async fn run(config: Config, mut shutdown: Shutdown) -> anyhow::Result<Fleet
             );
         }
     }
+    log::info!("{}: world step 0 out to r1..r{n}; stepping", node.name());
     let start = Instant::now();
     let stop = {
         let move_streams: Vec<BoxStream<'_, _>> = readers
@@ -542,11 +633,12 @@ pub async fn run(config: Config, mut shutdown: Shutdown) -> anyhow::Result<Fleet
             .enumerate()
             .map(|(k, r)| r.moves.async_stream().map(move |m| (k, m)).boxed())
             .collect();
-        let beacon_streams: Vec<BoxStream<'_, _>> = readers
+        let mut beacon_streams: Vec<BoxStream<'_, _>> = readers
             .iter()
             .enumerate()
-            .map(|(k, r)| r.beacons.stream().map(move |b| (k, b)).boxed())
+            .map(|(k, r)| r.beacons.stream().map(move |b| (Some(k), b)).boxed())
             .collect();
+        beacon_streams.push(fleet_beacons.stream().map(|b| (None, b)).boxed());
         let mut moves = pin!(select_all(move_streams));
         let mut beacons = pin!(select_all(beacon_streams));
         let mut house = tokio::time::interval(Duration::from_millis(50));
@@ -563,7 +655,7 @@ pub async fn run(config: Config, mut shutdown: Shutdown) -> anyhow::Result<Fleet
                     FleetDecision::Stop(StopReason::from_signal(sig))
                 }
                 Some((k, r)) = beacons.next() => match r {
-                    Ok((b, _)) => core.on_beacon(k, &b),
+                    Ok((b, _)) => core.on_beacon(k, &b, Instant::now()),
                     Err(e) => {
                         core.warnings.warn("undecodable_beacon", e);
                         FleetDecision::Wait
@@ -582,7 +674,7 @@ pub async fn run(config: Config, mut shutdown: Shutdown) -> anyhow::Result<Fleet
         .first_move_at
         .map_or(0.0, |t| t.elapsed().as_secs_f64());
     tokio::time::sleep(END_LINGER).await;
-    drop((pubs, readers, targets, map));
+    drop((pubs, readers, fleet_beacons, targets, map));
     node.shutdown(Duration::from_secs(2)).await;
     core.warnings.flush();
     let summary = summary(&config, core, targets_total, stop, elapsed, moving);
@@ -608,6 +700,8 @@ fn summary(
             captures: r.steps_per_target.captured(),
             steps_per_target: r.steps_per_target.as_slice().to_vec(),
             collisions: r.collisions,
+            steps: core.halted(k).map_or(steps, |(_, at)| at),
+            halted: core.halted(k).map(|(reason, _)| reason),
         })
         .collect();
     FleetSummary {
@@ -723,8 +817,17 @@ mod tests {
         assert_eq!(c.warnings.total("stale_move"), 1);
     }
 
+    fn beacon(reason: u8) -> Beacon {
+        Beacon {
+            header: Header::default(),
+            step: 3,
+            reason,
+            detail: String::new(),
+        }
+    }
+
     #[test]
-    fn max_steps_and_any_robots_halting_beacon_stop_the_fleet() {
+    fn max_steps_stops_the_fleet_and_the_last_robot_to_halt_too() {
         let mut c = two_robots(Rules {
             max_steps: Some(1),
             ..rules()
@@ -734,22 +837,68 @@ mod tests {
         c.on_move(0, mv(0, MoveMsg::LEFT), t0);
         let d = c.on_move(1, mv(0, MoveMsg::LEFT), t0);
         assert_eq!(d, FleetDecision::LastOutcome { targets: false });
-        let beacon = |reason: u8| Beacon {
-            header: Header::default(),
-            step: 3,
-            reason,
-            detail: String::new(),
-        };
+        // A robot's STUCK halts that robot; the last one halting stops the fleet.
         assert_eq!(
-            c.on_beacon(1, &beacon(Beacon::STUCK)),
-            FleetDecision::Stop(StopReason::Stuck)
-        );
-        assert_eq!(
-            c.on_beacon(0, &beacon(Beacon::SENSOR_TIMEOUT)),
+            c.on_beacon(Some(1), &beacon(Beacon::STUCK), t0),
             FleetDecision::Wait
         );
-        assert_eq!(c.on_beacon(0, &beacon(200)), FleetDecision::Wait);
+        assert_eq!(c.halted(1), Some((StopReason::Stuck, 1)));
+        assert_eq!(
+            c.on_beacon(Some(0), &beacon(Beacon::SENSOR_TIMEOUT), t0),
+            FleetDecision::Wait
+        );
+        assert_eq!(c.on_beacon(Some(0), &beacon(200), t0), FleetDecision::Wait);
         assert_eq!(c.warnings.total("bad_beacon"), 1);
+        assert_eq!(c.halted(0), None);
+        assert_eq!(
+            c.on_beacon(Some(0), &beacon(Beacon::OPERATOR_HALT), t0),
+            FleetDecision::Stop(StopReason::OperatorHalt)
+        );
         assert_eq!(robot_name(0), "r1");
+    }
+
+    #[test]
+    fn a_robots_operator_halt_halts_it_alone_and_the_others_step_on() {
+        let mut c = two_robots(rules());
+        let t0 = Instant::now();
+        c.start(t0);
+        // Robot 0's move is in; robot 1 halted: the step is played with robot 0's move alone.
+        assert_eq!(c.on_move(0, mv(0, MoveMsg::LEFT), t0), FleetDecision::Wait);
+        let d = c.on_beacon(Some(1), &beacon(Beacon::OPERATOR_HALT), t0);
+        assert_eq!(d, FleetDecision::Step { targets: false });
+        assert_eq!(c.step(), 1);
+        assert_eq!(c.halted(1), Some((StopReason::OperatorHalt, 0)));
+        assert_eq!(c.last_outcome(1), Some(Outcome::Nothing));
+        let stays = c.world().robots()[1];
+        // A halted robot's moves are not taken; the next step needs robot 0's only.
+        assert_eq!(c.on_move(1, mv(1, MoveMsg::AHEAD), t0), FleetDecision::Wait);
+        assert_eq!(c.warnings.total("move_of_halted_robot"), 1);
+        assert_eq!(c.poll(t0 + 250 * MS), FleetDecision::Resend(vec![0]));
+        let d = c.on_move(0, mv(1, MoveMsg::LEFT), t0);
+        assert_eq!(d, FleetDecision::Step { targets: false });
+        assert_eq!(c.step(), 2);
+        assert_eq!(c.world().robots()[1], stays, "a halted robot stands still");
+        // Its halt again changes nothing; MISSION_COMPLETE of a robot stops the fleet.
+        let again = c.on_beacon(Some(1), &beacon(Beacon::OPERATOR_HALT), t0);
+        assert_eq!(again, FleetDecision::Wait);
+        assert_eq!(
+            c.on_beacon(Some(0), &beacon(Beacon::MISSION_COMPLETE), t0),
+            FleetDecision::Stop(StopReason::MissionComplete)
+        );
+    }
+
+    #[test]
+    fn a_halt_on_the_fleets_beacon_topic_stops_every_robot() {
+        let mut c = two_robots(rules());
+        let t0 = Instant::now();
+        c.start(t0);
+        assert_eq!(
+            c.on_beacon(None, &beacon(Beacon::SENSOR_TIMEOUT), t0),
+            FleetDecision::Wait
+        );
+        assert_eq!(
+            c.on_beacon(None, &beacon(Beacon::OPERATOR_HALT), t0),
+            FleetDecision::Stop(StopReason::OperatorHalt)
+        );
     }
 }
