@@ -4,8 +4,16 @@
 #   launch_scripts/train.sh [--seed S] [--policy kohonen|kohonen-dither|kohonen-gate|kohonen-2d|lion|fixed|rules:FILE]
 #                           [--reading corrected|spec]
 #                           [--lockstep | --rate HZ] [--bag-dir DIR] [--domain D]
-#                           [--targets N] [--max-steps N] [--sensor-noise SPEC]
+#                           [--targets N] [--max-steps N] [--sensor-noise SPEC] [--robots N]
 #                           [--secure [--keystore DIR]] [--here] [--no-build]
+#
+# --robots N (N > 1, lockstep only) trains a fleet: N robots in one world, one fleet simulator,
+# N controllers (/r1/controller ../rN/controller, each its own process and learner) and one
+# recorder, from the launch file `kohonav launch-file fleet --robots N` writes into the run
+# directory (fleet.launch.yaml; `ros2 launch` runs it too). The summary gives each robot's steps,
+# captures and steps per target, and the fleet's; `kohonav run --robots N --seed S` is the same
+# run without DDS. `kohonav_inject --domain D --namespace rK send beacon:operator_halt` halts
+# robot K alone; the same without --namespace (the fleet's /robot/beacon) halts the fleet.
 #
 # --here runs the nodes in the caller's own network namespace instead of a private one, so that
 # the user's own tools (`ros2 topic echo /robot/cmd_move`, rclpy, Foxglove) on this machine see
@@ -48,7 +56,7 @@ BIN="${CARGO_TARGET_DIR:-$ROOT/target}/release"
 # The domain bound, the RTPS port formula and the node names (generated from the code).
 source "$ROOT/launch_scripts/graph.env"
 
-usage() { sed -n '2,24p' "$SELF" | sed 's/^# \{0,1\}//' >&2; }
+usage() { sed -n '2,32p' "$SELF" | sed 's/^# \{0,1\}//' >&2; }
 die() { echo "train.sh: error: $*" >&2; exit 1; }
 bad_args() { echo "train.sh: $*" >&2; usage; exit 2; }
 
@@ -64,6 +72,7 @@ secure=0
 keystore=""
 here=0
 build=1
+robots=1
 orig_args=("$@")
 while [[ $# -gt 0 ]]; do
     case "$1" in
@@ -78,6 +87,9 @@ while [[ $# -gt 0 ]]; do
         --targets|--max-steps)
             [[ $# -ge 2 && "$2" =~ ^[0-9]+$ ]] || bad_args "$1 needs a whole number"
             world+=("$1" "$2"); shift 2 ;;
+        --robots)
+            [[ $# -ge 2 && "$2" =~ ^[0-9]+$ ]] && (( $2 >= 1 )) || bad_args "--robots needs a whole number >= 1"
+            robots="$2"; shift 2 ;;
         --secure) secure=1; shift ;;
         --here) here=1; shift ;;
         --no-build) build=0; shift ;;
@@ -103,6 +115,7 @@ esac
 case "$reading" in corrected|spec) ;; *) bad_args "--reading must be corrected or spec, got '$reading'" ;; esac
 if [[ "${clock[0]}" == --rate ]]; then
     [[ "${clock[1]}" =~ ^[0-9]*\.?[0-9]+$ ]] || bad_args "--rate must be a number of Hz, got '${clock[1]}'"
+    (( robots == 1 )) || bad_args "--rate: a fleet (--robots $robots) runs in lockstep only"
 fi
 if [[ -n "$keystore" ]]; then
     (( secure )) || bad_args "--keystore needs --secure"
@@ -167,12 +180,18 @@ elif domain_in_use "$domain"; then
 fi
 
 stamp="$(date +%Y%m%d-%H%M%S)"
-run_dir="$bag_dir/train-$policy_name-seed$seed-$stamp"
+if (( robots > 1 )); then
+    run_dir="$bag_dir/train-$policy_name-seed$seed-${robots}robots-$stamp"
+else
+    run_dir="$bag_dir/train-$policy_name-seed$seed-$stamp"
+fi
 [[ -e "$run_dir" ]] && run_dir="$run_dir-$$"
 mkdir -p "$run_dir/logs" || die "cannot create $run_dir"
 run_dir="$(cd "$run_dir" && pwd)"
 logs="$run_dir/logs"
-echo "train.sh: policy $policy, seed $seed, ${clock[*]}, sensor noise $sensor_noise, ROS domain $domain ($where)" >&2
+fleet_note=""
+(( robots > 1 )) && fleet_note=", $robots robots"
+echo "train.sh: policy $policy, seed $seed$fleet_note, ${clock[*]}, sensor noise $sensor_noise, ROS domain $domain ($where)" >&2
 echo "train.sh: run directory $run_dir" >&2
 
 if (( secure )); then
@@ -209,12 +228,21 @@ for ((i = 0; i < ${#world[@]}; i += 2)); do
     esac
 done
 
+# A fleet's graph: the launch file for N robots, written into the run directory.
+launch_file="$ROOT/launch/train.launch.yaml"
+if (( robots > 1 )); then
+    launch_file="$run_dir/fleet.launch.yaml"
+    "$BIN/kohonav" launch-file fleet --robots "$robots" --out "$launch_file" \
+        || die "kohonav launch-file fleet --robots $robots failed"
+    echo "train.sh: launch file $launch_file (a fleet prints no progress lines; the summary comes at the end)" >&2
+fi
+
 interrupted=0
 on_signal() { interrupted=1; kill -INT "$launch_pid" 2> /dev/null || true; }
 launch_pid=""
 trap on_signal INT TERM
 # --bin-dir: the nodes this script built, not an installed (colcon) copy on AMENT_PREFIX_PATH.
-"$BIN/kohonav" launch "$ROOT/launch/train.launch.yaml" "${launch_args[@]}" --log-dir "$logs" --bin-dir "$BIN" \
+"$BIN/kohonav" launch "$launch_file" "${launch_args[@]}" --log-dir "$logs" --bin-dir "$BIN" \
     2> "$logs/launch.log" < /dev/null &
 launch_pid=$!
 
@@ -235,7 +263,13 @@ trap - INT TERM
 
 echo >&2
 sed -n '/^simulator stopped/,$p' "$logs/simulator.log" >&2 || true
-grep '^controller stopped' "$logs/controller.log" >&2 || true
+if (( robots > 1 )); then
+    for ((k = 1; k <= robots; k++)); do
+        sed -n "s/^controller stopped/r$k: controller stopped/p" "$logs/r$k.controller.log" >&2 || true
+    done
+else
+    grep '^controller stopped' "$logs/controller.log" >&2 || true
+fi
 status=0
 if [[ "$launch_rc" != 0 ]]; then
     status=1

@@ -13,7 +13,7 @@ use cmd::args::{PolicyList, ReadingArgs, parse_policies};
 use cmd::bag::BagCommand;
 use cmd::diagnose::DiagnoseArgs;
 use cmd::experiment::ExperimentArgs;
-use cmd::launch::LaunchArgs;
+use cmd::launch::{LaunchArgs, LaunchFileCommand};
 use cmd::network::NetworkCommand;
 use cmd::robustness::RobustnessArgs;
 use cmd::security::SecurityCommand;
@@ -124,6 +124,12 @@ enum Command {
     /// wait for its end, stop the nodes in reverse order and report each node's exit.
     #[command(allow_negative_numbers = true)]
     Launch(LaunchArgs),
+    /// Write a launch file in ROS 2's YAML format that `kohonav launch` and `ros2 launch` run
+    /// (`fleet --robots N`: a fleet's node graph).
+    LaunchFile {
+        #[command(subcommand)]
+        what: LaunchFileCommand,
+    },
     /// DDS Security keystores (SROS2 layout) for the node stack: CA, governance, enclaves.
     Security {
         #[command(subcommand)]
@@ -177,6 +183,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Sweep { what } => cmd::sweep::sweep(what),
         Command::Study { what } => cmd::study::study(what),
         Command::Launch(args) => cmd::launch::launch(args),
+        Command::LaunchFile { what } => cmd::launch::launch_file(what),
         Command::Security { what } => cmd::security::run(what),
         Command::World { seed, svg, world } => cmd::world::world(seed, svg, world),
     }

@@ -98,6 +98,64 @@ pub fn experiment_steps(seed: u64) -> Vec<u64> {
         .collect()
 }
 
+/// `kohonav run --robots N`'s result: what a fleet run over DDS of the same seed must give.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct HeadlessFleet {
+    /// World steps (each robot moved once in each).
+    pub world_steps: u64,
+    /// Per robot: its steps per target and its collisions.
+    pub robots: Vec<(Vec<u64>, u64)>,
+    /// The fleet's robot steps per target.
+    pub fleet: Vec<u64>,
+}
+
+/// `kohonav run --robots ROBOTS --seed SEED EXTRA..`, parsed.
+pub fn headless_fleet(robots: u32, seed: u64, extra: &[&str]) -> HeadlessFleet {
+    let out = std::process::Command::new(bin("kohonav"))
+        .args([
+            "run",
+            "--robots",
+            &robots.to_string(),
+            "--seed",
+            &seed.to_string(),
+        ])
+        .args(extra)
+        .output()
+        .expect("running kohonav run");
+    assert!(out.status.success(), "kohonav run --robots {robots} failed");
+    let text = String::from_utf8(out.stdout).expect("UTF-8");
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines.len(), robots as usize + 2, "{text}");
+    // `world: S world steps ...`
+    let world_steps = lines[0]
+        .split(": ")
+        .nth(1)
+        .and_then(|s| s.split(' ').next())
+        .and_then(|s| s.parse().ok())
+        .unwrap_or_else(|| panic!("{text}"));
+    let list = |line: &str| -> Vec<u64> {
+        serde_json::from_str(line.rsplit_once(": ").expect("a list").1).expect("a list")
+    };
+    let per_robot = lines[1..=robots as usize]
+        .iter()
+        .map(|l| {
+            // `rK: S steps, T targets, C collisions; steps per target: [..]`
+            let collisions = l
+                .split(", ")
+                .find(|p| p.contains(" collisions;"))
+                .and_then(|p| p.split(' ').next())
+                .and_then(|c| c.parse().ok())
+                .unwrap_or_else(|| panic!("{l}"));
+            (list(l), collisions)
+        })
+        .collect();
+    HeadlessFleet {
+        world_steps,
+        robots: per_robot,
+        fleet: list(lines[robots as usize + 1]),
+    }
+}
+
 /// A JSON file (a node's summary); panics naming the file if it is missing or not JSON.
 pub fn read_json(path: &Path) -> serde_json::Value {
     let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));

@@ -14,7 +14,7 @@
 //!
 //! Run inside the loopback-only namespace: `launch_scripts/netns.sh cargo test -p
 //! kohonav_tests --release --test ros2_tools` (after `cargo build --workspace --release` and
-//! `launch_scripts/setup_ros.sh`). Domains 211..=219.
+//! `launch_scripts/setup_ros.sh`). Domains 211..=219 (215: the fleet's generated file).
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
@@ -313,6 +313,78 @@ fn ros2_launch_runs_train_to_mission_complete_as_kohonav_launch_does() {
         steps_only(bag_topics),
         "kohonav launch's bag vs ros2 launch's"
     );
+}
+
+/// The fleet's generated launch file (`kohonav launch-file fleet --robots 3`) under the real
+/// `ros2 launch`: the installed fleet simulator, three controllers `/r1/controller` ..
+/// `/r3/controller` and the recorder run to MISSION_COMPLETE, every robot with the steps of
+/// `kohonav run --robots 3`, and the bag holds every robot's moves.
+#[test]
+fn ros2_launch_runs_the_generated_fleet_file_as_the_headless_fleet() {
+    let Some(t) = tools() else { return };
+    require_loopback_only();
+    let ws = workspace(t);
+    let want = kohonav_tests::headless_fleet(3, 2, &[]);
+    let dir = scratch_dir("ros2_launch_fleet");
+    let file = dir.join("fleet.launch.yaml");
+    let st = Command::new(bin("kohonav"))
+        .args(["launch-file", "fleet", "--robots", "3", "--out"])
+        .arg(&file)
+        .status()
+        .expect("kohonav launch-file");
+    assert!(st.success());
+    let out = run_ok(
+        t,
+        Some(ws),
+        215,
+        &format!(
+            "timeout -s INT 300 ros2 launch '{}' domain:=215 run_dir:='{}' seed:=2 wait_for_subscribers:=2",
+            file.display(),
+            dir.display()
+        ),
+    );
+    for node in [
+        "kohonav_recorder-1",
+        "kohonav_controller-2",
+        "kohonav_controller-3",
+        "kohonav_controller-4",
+        "kohonav_simulator-5",
+    ] {
+        assert!(
+            out.contains(&format!("[INFO] [{node}]: process has finished cleanly")),
+            "{node} exited 0:\n{out}"
+        );
+    }
+    let s = json(&dir.join("simulator.json"));
+    assert_eq!(s["stop_reason"], "mission_complete", "{s}");
+    assert_eq!(s["steps"], want.world_steps, "{s}");
+    assert_eq!(numbers(&s["fleet_steps_per_target"]), want.fleet);
+    let info = kohonav::bag::info(&dir.join("bag"), None)
+        .unwrap_or_else(|e| panic!("the fleet's bag: {e:#}"));
+    assert_eq!(
+        info.steps_per_target, want.fleet,
+        "the fleet's, from the bag"
+    );
+    for (k, (steps, _)) in want.robots.iter().enumerate() {
+        let name = format!("r{}", k + 1);
+        assert_eq!(
+            numbers(&s["per_robot"][k]["steps_per_target"]),
+            *steps,
+            "{name}: ros2 launch vs kohonav run --robots 3"
+        );
+        let c = json(&dir.join(format!("{name}.controller.json")));
+        assert_eq!(c["stop_reason"], "mission_complete", "{name}: {c}");
+        assert_eq!(c["acts"], want.world_steps, "{name}");
+        let moves = info
+            .topics
+            .iter()
+            .find(|t| t.topic == format!("/{name}/robot/cmd_move"))
+            .unwrap_or_else(|| panic!("no /{name}/robot/cmd_move in the bag"));
+        assert!(
+            moves.count as u64 >= want.world_steps,
+            "{name}: every move recorded"
+        );
+    }
 }
 
 #[test]

@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 
 use anyhow::Context;
-use clap::Args;
+use clap::{Args, Subcommand};
 
 #[derive(Args)]
 pub struct LaunchArgs {
@@ -111,4 +111,37 @@ pub fn launch(a: LaunchArgs) -> anyhow::Result<()> {
 pub fn is_usage_error(e: &anyhow::Error) -> bool {
     e.downcast_ref::<kohonav::launch::Error>()
         .is_some_and(kohonav::launch::Error::is_usage)
+}
+
+#[derive(Subcommand)]
+pub enum LaunchFileCommand {
+    /// The node graph of a fleet of N robots in one world: one recorder, N controllers
+    /// (/rK/controller, each its own process) and the fleet simulator (`kohonav_simulator
+    /// --robots N`), with launch/train.launch.yaml's arguments (lockstep only). ROS 2's YAML
+    /// launch has no loops, so the file for N is written out; run it with `kohonav launch FILE
+    /// domain:=D run_dir:=DIR` or `ros2 launch FILE domain:=D run_dir:=DIR`.
+    #[command(allow_negative_numbers = true)]
+    Fleet {
+        /// Robots in the fleet (2 or more; one robot is launch/train.launch.yaml).
+        #[arg(long, value_name = "N")]
+        robots: u32,
+        /// Write the file here (atomically) instead of to stdout.
+        #[arg(long, value_name = "FILE")]
+        out: Option<PathBuf>,
+    },
+}
+
+/// `kohonav launch-file`.
+pub fn launch_file(what: LaunchFileCommand) -> anyhow::Result<()> {
+    match what {
+        LaunchFileCommand::Fleet { robots, out } => {
+            let text = kohonav::launch::fleet_file(robots).map_err(anyhow::Error::msg)?;
+            match out {
+                Some(path) => kohonav_bag::atomic::atomic_write(&path, text.as_bytes())
+                    .with_context(|| format!("writing {}", path.display()))?,
+                None => print!("{text}"),
+            }
+            Ok(())
+        }
+    }
 }

@@ -33,6 +33,7 @@
 //! A node is reported as failed unless it exited with status 0 without needing SIGTERM or SIGKILL.
 
 mod ament;
+mod fleet;
 mod parse;
 mod plan;
 mod supervise;
@@ -40,6 +41,7 @@ mod supervise;
 use std::path::PathBuf;
 
 pub use ament::AmentIndex;
+pub use fleet::fleet_file;
 pub use parse::{ArgDecl, LaunchFile, parse_override};
 pub use plan::{NodePlan, ParamValue, Plan};
 pub use supervise::{End, Launch, NodeExit, Options, Report, catch_interrupts};
