@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 
 use anyhow::Context;
-use clap::Args;
+use clap::{Args, Subcommand};
 
 #[derive(Args)]
 pub struct LaunchArgs {
@@ -13,7 +13,9 @@ pub struct LaunchArgs {
     /// Launch arguments, as NAME:=VALUE.
     #[arg(value_name = "NAME:=VALUE")]
     args: Vec<String>,
-    /// Each node's stderr to DIR/NAME.log and stdout to DIR/NAME.out (default: this terminal).
+    /// Each node's stderr to DIR/LABEL.log and stdout to DIR/LABEL.out (default: this
+    /// terminal); LABEL is the node's name after its namespace, dotted: simulator,
+    /// r3.controller.
     #[arg(long, value_name = "DIR")]
     log_dir: Option<PathBuf>,
     /// Where the node executables are. Without it, each node's package as `ros2 run` finds it
@@ -23,7 +25,8 @@ pub struct LaunchArgs {
     /// After the shutdown node's normal exit, seconds the others get to stop by themselves.
     #[arg(long, value_name = "SECS", default_value_t = 3.0)]
     linger: f64,
-    /// Start only these nodes (comma-separated names), in the file's order.
+    /// Start only these nodes (comma-separated names or labels, r2.controller), in the file's
+    /// order.
     #[arg(long, value_name = "NAME,...", value_delimiter = ',')]
     nodes: Vec<String>,
     /// Print each node's command line and start nothing.
@@ -70,7 +73,7 @@ pub fn launch(a: LaunchArgs) -> anyhow::Result<()> {
     if a.dry_run {
         plan.check_executables(&bin_dir)?;
         for n in &plan.nodes {
-            println!("{}: {}", n.name, n.display(&bin_dir));
+            println!("{}: {}", n.label(), n.display(&bin_dir));
         }
         return Ok(());
     }
@@ -83,7 +86,7 @@ pub fn launch(a: LaunchArgs) -> anyhow::Result<()> {
         };
         eprintln!(
             "launch: {}: {} ({from})",
-            n.name,
+            n.label(),
             n.executable(&bin_dir).display()
         );
     }
@@ -108,4 +111,37 @@ pub fn launch(a: LaunchArgs) -> anyhow::Result<()> {
 pub fn is_usage_error(e: &anyhow::Error) -> bool {
     e.downcast_ref::<kohonav::launch::Error>()
         .is_some_and(kohonav::launch::Error::is_usage)
+}
+
+#[derive(Subcommand)]
+pub enum LaunchFileCommand {
+    /// The node graph of a fleet of N robots in one world: one recorder, N controllers
+    /// (/rK/controller, each its own process) and the fleet simulator (`kohonav_simulator
+    /// --robots N`), with launch/train.launch.yaml's arguments (lockstep only). ROS 2's YAML
+    /// launch has no loops, so the file for N is written out; run it with `kohonav launch FILE
+    /// domain:=D run_dir:=DIR` or `ros2 launch FILE domain:=D run_dir:=DIR`.
+    #[command(allow_negative_numbers = true)]
+    Fleet {
+        /// Robots in the fleet (2 or more; one robot is launch/train.launch.yaml).
+        #[arg(long, value_name = "N")]
+        robots: u32,
+        /// Write the file here (atomically) instead of to stdout.
+        #[arg(long, value_name = "FILE")]
+        out: Option<PathBuf>,
+    },
+}
+
+/// `kohonav launch-file`.
+pub fn launch_file(what: LaunchFileCommand) -> anyhow::Result<()> {
+    match what {
+        LaunchFileCommand::Fleet { robots, out } => {
+            let text = kohonav::launch::fleet_file(robots).map_err(anyhow::Error::msg)?;
+            match out {
+                Some(path) => kohonav_bag::atomic::atomic_write(&path, text.as_bytes())
+                    .with_context(|| format!("writing {}", path.display()))?,
+                None => print!("{text}"),
+            }
+            Ok(())
+        }
+    }
 }
