@@ -62,6 +62,7 @@ pub struct RobotInfo {
     /// Its namespace (`/r3`; `/` for none).
     pub robot: String,
     pub steps: usize,
+    pub resent_moves: usize,
     pub captures: usize,
     pub collisions: usize,
     pub steps_per_target: Vec<u64>,
@@ -236,6 +237,7 @@ fn info_of_one(bag: &Bag) -> anyhow::Result<BagInfo> {
             .map(|ns| RobotInfo {
                 robot: if ns.is_empty() { "/".into() } else { ns },
                 steps,
+                resent_moves: moves - steps,
                 captures,
                 collisions,
                 steps_per_target: steps_per_target.clone(),

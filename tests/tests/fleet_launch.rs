@@ -158,14 +158,13 @@ fn train_sh_robots_3_moves_every_robot_as_the_headless_fleet() {
         // The bag: every move of every robot, its steps per target.
         let b = &info["robots"][k];
         assert_eq!(b["robot"], format!("/{name}"), "{info}");
-        // Every move recorded; a controller answering a re-sent step sends its move again,
-        // and the bag holds that one too (the simulator counts it as a duplicate).
-        let moves = b["steps"].as_u64().expect("moves");
+        // Every step's move recorded; a controller answering a re-sent step sends its move
+        // again, which the bag holds too and counts apart (resent_moves).
+        assert_eq!(b["steps"], want.world_steps, "{name}: every move recorded");
         let resends = s["resends"].as_u64().expect("re-sends");
         assert!(
-            (want.world_steps..=want.world_steps + resends).contains(&moves),
-            "{name}: {moves} moves recorded, {} world steps, {resends} re-sends",
-            want.world_steps
+            b["resent_moves"].as_u64().expect("resent_moves") <= resends,
+            "{name}: {b} with {resends} re-sends"
         );
         assert_eq!(&u64s(&b["steps_per_target"]), steps, "{name}");
         // train.sh's summary: each robot's steps and captures.
@@ -316,15 +315,12 @@ fn one_robots_operator_halt_halts_it_alone_and_one_command_halts_the_fleet() {
     let info = bag_info(&run.path("bag"));
     assert_every_robots_topics(&info, 3);
     let recorded = |k: usize| info["robots"][k]["steps"].as_u64().expect("moves");
-    // A move in flight when a robot (or the fleet) was halted is recorded but not played, and
-    // so is a controller's answer to a re-sent step.
-    let slack = 1 + s["resends"].as_u64().expect("re-sends");
-    assert!(
-        (r2_steps..=r2_steps + slack).contains(&recorded(1)),
-        "{info}"
-    );
+    // The steps with a recorded move: every step played, and perhaps the move in flight when
+    // the robot (or the fleet) was halted, recorded but not played. (A move sent again for a
+    // re-sent step counts once.)
+    assert!((r2_steps..=r2_steps + 1).contains(&recorded(1)), "{info}");
     for k in [0, 2] {
-        assert!((steps..=steps + slack).contains(&recorded(k)), "{info}");
+        assert!((steps..=steps + 1).contains(&recorded(k)), "{info}");
     }
     assert!(
         node_log(&run, "recorder").contains("SIGINT"),

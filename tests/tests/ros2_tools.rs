@@ -375,13 +375,11 @@ fn ros2_launch_runs_the_generated_fleet_file_as_the_headless_fleet() {
         let c = json(&dir.join(format!("{name}.controller.json")));
         assert_eq!(c["stop_reason"], "mission_complete", "{name}: {c}");
         assert_eq!(c["acts"], want.world_steps, "{name}");
-        let moves = info
-            .topics
-            .iter()
-            .find(|t| t.topic == format!("/{name}/robot/cmd_move"))
-            .unwrap_or_else(|| panic!("no /{name}/robot/cmd_move in the bag"));
-        assert!(
-            moves.count as u64 >= want.world_steps,
+        // Every step's move recorded (a move sent again for a re-sent step counts once).
+        let r = &info.robots[k];
+        assert_eq!(r.robot, format!("/{name}"));
+        assert_eq!(
+            r.steps as u64, want.world_steps,
             "{name}: every move recorded"
         );
     }
