@@ -6,12 +6,17 @@
 //! LOCALHOST range (every interface's address announced to the peers, multicast on 127.0.0.1
 //! only: patch 15, as rmw_fastrtps). Seed 1's mission completes with the headless twin's
 //! steps per target, and the bag on the third host holds every move.
+//!
+//! And a fleet across the hosts: the fleet simulator (`--robots 3`) on the first, its three
+//! controllers (`/r1/controller` .. `/r3/controller`) on the second, the fleet recorder on the
+//! third, with multicast and unicast-only: every robot takes the headless fleet's steps, and
+//! the bag holds every robot's moves.
 
 use std::collections::BTreeSet;
 use std::process::Command;
 use std::time::Duration;
 
-use kohonav_tests::{Proc, Run, bin, experiment_steps, repo_root};
+use kohonav_tests::{Proc, Run, bin, experiment_steps, headless_fleet, repo_root};
 
 /// Set in the re-run beside the hosts.
 const INNER: &str = "KOHONAV_TEST_THREE_HOSTS";
@@ -189,5 +194,109 @@ fn one_robot_on_three_hosts_localhost_with_static_peers() {
     one_robot_on_three_hosts(
         "one_robot_on_three_hosts_localhost_with_static_peers",
         Reach::LocalhostStaticPeers,
+    );
+}
+
+/// Robots of the fleet runs across the hosts, and their seed (a run of a few hundred world
+/// steps).
+const FLEET: u32 = 3;
+const FLEET_SEED: u64 = 2;
+
+fn fleet_on_three_hosts(name: &str, reach: Reach) {
+    let pids = beside_three_hosts(name, reach == Reach::Multicast);
+    let Some(pids) = pids else { return };
+    let want = headless_fleet(FLEET, FLEET_SEED, &[]);
+    let mut run = Run::new_beside_hosts(name);
+    let bag = run.path("bag");
+    let sim_json = run.path("sim.json");
+    let (robots, seed) = (FLEET.to_string(), FLEET_SEED.to_string());
+    let wait = ["--wait-for-subscribers", "2"];
+    let rec = run.spawn_command(
+        "recorder",
+        &mut on_host(
+            &pids,
+            2,
+            reach,
+            "kohonav_recorder",
+            &["--robots", &robots, "--out", bag.to_str().unwrap()],
+        ),
+    );
+    let mut controllers = Vec::new();
+    for k in 1..=FLEET {
+        let (robot, ns) = (k.to_string(), format!("__ns:=/r{k}"));
+        let args = [
+            &["--seed", &seed, "--robot", &robot][..],
+            &wait,
+            &["--ros-args", "-r", &ns],
+        ]
+        .concat();
+        controllers.push(run.spawn_command(
+            &format!("r{k}"),
+            &mut on_host(&pids, 1, reach, "kohonav_controller", &args),
+        ));
+    }
+    let sim_args = [
+        &["--seed", &seed, "--robots", &robots][..],
+        &["--summary", sim_json.to_str().unwrap()],
+        &wait,
+    ]
+    .concat();
+    let sim = run.spawn_command(
+        "simulator",
+        &mut on_host(&pids, 0, reach, "kohonav_simulator", &sim_args),
+    );
+    run.expect_exit_ok(sim, Duration::from_secs(240));
+    for i in controllers {
+        run.expect_exit_ok(i, Duration::from_secs(30));
+    }
+    // The fleet recorder stops on the controllers' MISSION_COMPLETE.
+    run.expect_exit_ok(rec, Duration::from_secs(30));
+
+    let s = run.json("sim.json");
+    assert_eq!(s["stop_reason"], "mission_complete", "{s}");
+    assert_eq!(s["steps"], want.world_steps, "world steps: {s}");
+    assert_eq!(
+        s["fleet_steps_per_target"],
+        serde_json::json!(want.fleet),
+        "{s}"
+    );
+    let info = kohonav::bag::info(&bag, None).expect("the bag");
+    assert_eq!(info.captures, 40);
+    assert_eq!(
+        info.steps_per_target, want.fleet,
+        "the fleet's, from the bag"
+    );
+    assert_eq!(info.undecodable, 0);
+    for (k, (steps, collisions)) in want.robots.iter().enumerate() {
+        let name = format!("r{}", k + 1);
+        assert_eq!(
+            s["per_robot"][k]["steps_per_target"],
+            serde_json::json!(steps),
+            "{name}: {s}"
+        );
+        assert_eq!(s["per_robot"][k]["collisions"], *collisions, "{name}");
+        let r = &info.robots[k];
+        assert_eq!(r.robot, format!("/{name}"));
+        assert_eq!(
+            r.steps as u64, want.world_steps,
+            "{name}: every move in the bag"
+        );
+        assert_eq!(&r.steps_per_target, steps, "{name}: from the bag");
+        let log = run.log(&name);
+        assert!(log.contains(&format!("/{name}/controller")), "{log}");
+        assert!(!log.contains("panicked"), "{name}:\n{log}");
+    }
+}
+
+#[test]
+fn a_fleet_on_three_hosts_with_multicast() {
+    fleet_on_three_hosts("a_fleet_on_three_hosts_with_multicast", Reach::Multicast);
+}
+
+#[test]
+fn a_fleet_on_three_hosts_unicast_only_through_static_peers() {
+    fleet_on_three_hosts(
+        "a_fleet_on_three_hosts_unicast_only_through_static_peers",
+        Reach::StaticPeers,
     );
 }
