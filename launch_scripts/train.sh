@@ -234,7 +234,7 @@ if (( robots > 1 )); then
     launch_file="$run_dir/fleet.launch.yaml"
     "$BIN/kohonav" launch-file fleet --robots "$robots" --out "$launch_file" \
         || die "kohonav launch-file fleet --robots $robots failed"
-    echo "train.sh: launch file $launch_file (a fleet prints no progress lines; the summary comes at the end)" >&2
+    echo "train.sh: launch file $launch_file" >&2
 fi
 
 interrupted=0

@@ -227,24 +227,27 @@ fn operator_halt(run: &mut Run, log: &str, namespace: Option<&str>) {
     if let Some(ns) = namespace {
         args.extend(["--namespace", ns]);
     }
-    // A generous wait for the subscriber: once, on a machine loaded far beyond its two cores,
-    // the inject's default 10 s passed before it had matched the simulator's fleet reader.
-    args.extend([
-        "send",
-        "beacon:operator_halt",
-        "--wait",
-        "40",
-        "--linger",
-        "1.0",
-    ]);
+    // The inject's default wait for the subscriber (10 s). Once, beside heavy load, it passed
+    // without a match: the match's event had been dropped (ros2-client patch 24).
+    args.extend(["send", "beacon:operator_halt", "--linger", "1.0"]);
     let i = run.spawn(log, "kohonav_inject", &args);
     run.expect_exit_ok(i, Duration::from_secs(60));
+}
+
+/// The world steps of the simulator's progress lines so far (`progress: world step N, ...`).
+fn progress_steps(run: &Run) -> Vec<u64> {
+    node_log(run, "simulator")
+        .lines()
+        .filter_map(|l| l.split("progress: world step ").nth(1))
+        .filter_map(|rest| rest.split(',').next()?.parse().ok())
+        .collect()
 }
 
 /// r2's OPERATOR_HALT halts r2 alone: its controller stops, it stands still and gets no more
 /// steps, r1 and r3 step on (and the recorder records on); then one halt on the fleet's
 /// `/robot/beacon` stops the simulator, and the launch stops the rest, every node cleanly. A
-/// 100×100 world, so that the fleet does not capture every target before the halts.
+/// 300×300 world with 1000 targets, which the fleet does not capture before the halts; each
+/// halt is sent once the simulator's progress lines show the fleet stepping.
 #[test]
 fn one_robots_operator_halt_halts_it_alone_and_one_command_halts_the_fleet() {
     let mut run = Run::new("fleet_launch_halt", 220);
@@ -253,21 +256,28 @@ fn one_robots_operator_halt_halts_it_alone_and_one_command_halts_the_fleet() {
         3,
         &[
             "seed:=2",
-            "size:=100",
+            "size:=300",
+            "targets:=1000",
             "max_steps:=200000",
             "wait_for_subscribers:=2",
         ],
     );
     run.wait_until("the fleet to step", Duration::from_secs(60), |r| {
-        node_log(r, "simulator").contains("world step 0 out to r1..r3; stepping")
+        progress_steps(r).iter().any(|&s| s > 0)
     });
-    std::thread::sleep(Duration::from_millis(500));
     operator_halt(&mut run, "halt_r2", Some("r2"));
     run.wait_until("r2's controller to stop", Duration::from_secs(30), |r| {
         node_log(r, "r2.controller").contains("controller stopped")
     });
+    let halted_at: u64 = run.wait_for("r2's halt", Duration::from_secs(30), |r| {
+        let log = node_log(r, "simulator");
+        let rest = log.split("r2 halted at world step ").nth(1)?;
+        rest.split(',').next()?.parse().ok()
+    });
     // The others step on meanwhile.
-    std::thread::sleep(Duration::from_secs(1));
+    run.wait_until("the fleet to step on", Duration::from_secs(60), |r| {
+        progress_steps(r).iter().any(|&s| s > halted_at)
+    });
     assert!(
         !node_log(&run, "r1.controller").contains("controller stopped"),
         "r1 stopped with r2:\n{}",

@@ -22,7 +22,9 @@
 //!   robot's namespace) is the fleet's: it stops the fleet.
 //! * Lockstep only: `--rate` with `--robots` above 1 is refused; `--wait-for-subscribers N`
 //!   waits for N subscribers of every robot's step topics, as for one robot;
-//!   a fleet publishes no viewer markers and no progress lines.
+//!   a fleet publishes no viewer markers; its progress lines are timed only
+//!   (`--progress-interval`, in world steps: `progress: world step N, targets k/T, R world
+//!   steps/s`), not every `--progress-every` steps.
 
 use std::fmt::Display;
 use std::pin::pin;
@@ -644,6 +646,7 @@ pub async fn run(config: Config, mut shutdown: Shutdown) -> anyhow::Result<Fleet
         let mut house = tokio::time::interval(Duration::from_millis(50));
         house.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
         let mut decision = core.start(Instant::now());
+        let mut progress = (Instant::now(), 0u64);
         loop {
             if let Some(stop) = carry_out(decision, &mut node, &mut pubs, &mut targets, &mut core) {
                 break stop;
@@ -664,6 +667,17 @@ pub async fn run(config: Config, mut shutdown: Shutdown) -> anyhow::Result<Fleet
                 Some((k, r)) = moves.next() => core.on_move(k, r.map(|(m, _)| m), Instant::now()),
                 _ = house.tick() => {
                     peers.check(node.node());
+                    let interval = config.progress_interval;
+                    if !interval.is_zero() && progress.0.elapsed() >= interval {
+                        let rate = (core.step() - progress.1) as f64
+                            / progress.0.elapsed().as_secs_f64();
+                        log::info!(
+                            "progress: world step {}, targets {}/{targets_total}, {rate:.0} world steps/s",
+                            core.step(),
+                            targets_total - core.world().targets_remaining(),
+                        );
+                        progress = (Instant::now(), core.step());
+                    }
                     core.poll(Instant::now())
                 }
             };
