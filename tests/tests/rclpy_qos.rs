@@ -53,11 +53,13 @@ fn a_default_qos_operator_halt_stops_the_whole_stack() {
         "loopback only",
         Duration::from_secs(20),
     );
-    // The three volatile beacon readers match; the latched ones cannot (rclpy says so).
+    // The three volatile beacon readers match; the latched ones cannot (rclpy says so). Held
+    // 5 s: a node that has not yet matched the writer when the sample comes drops it and gets
+    // it at the writer's next HEARTBEAT (Fast DDS: every 3 s).
     let (status, r) = st.run_py(
         "operator",
         "beacon_pub.py",
-        &["--reason", "3", "--wait-subs", "3", "--hold", "1"],
+        &["--reason", "3", "--wait-subs", "3", "--hold", "5"],
         Duration::from_secs(30),
     );
     assert!(status.success(), "beacon_pub.py: {status}\n{}", st.logs());

@@ -535,11 +535,15 @@ fn ros2_run_starts_each_node_under_its_name_and_the_ros2_cli_sees_it_right() {
 
     // The operator's halt. -w 3: publish once all three stack nodes' (volatile) beacon readers
     // match, not after the first (ros2 topic pub --once's default), so none misses it.
+    // --keep-alive 5: -w counts the readers the publisher has matched, and a node that has not
+    // yet matched the publisher drops its DATA; the sample is repaired when the node matches
+    // it, at the publisher's next HEARTBEAT (Fast DDS: every 3 s), so the publisher must stay
+    // that long, not the default 0.1 s (a CI run lost the halt so).
     run_ok(
         t,
         Some(ws),
         d,
-        "ros2 topic pub --once -w 3 /r2/robot/beacon kohonav_msgs/msg/Beacon '{reason: 3}'",
+        "ros2 topic pub --once -w 3 --keep-alive 5 /r2/robot/beacon kohonav_msgs/msg/Beacon '{reason: 3}'",
     );
     for (name, p) in [
         ("simulator", &mut simulator),
