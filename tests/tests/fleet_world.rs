@@ -10,7 +10,7 @@
 
 use std::time::Duration;
 
-use kohonav_tests::{Run, bin};
+use kohonav_tests::{Run, bin, headless_fleet};
 use serde_json::Value;
 
 const SEED: &str = "2";
@@ -21,38 +21,8 @@ type Headless = (u64, Vec<(Vec<u64>, u64)>, Vec<u64>);
 /// `kohonav run --robots 3 --seed SEED EXTRA..`: world steps, each robot's steps per target and
 /// collisions, and the fleet's steps per target.
 fn headless(extra: &[&str]) -> Headless {
-    let out = std::process::Command::new(bin("kohonav"))
-        .args(["run", "--robots", "3", "--seed", SEED])
-        .args(extra)
-        .output()
-        .expect("running kohonav run");
-    assert!(out.status.success(), "kohonav run --robots 3 failed");
-    let text = String::from_utf8(out.stdout).unwrap();
-    let lines: Vec<&str> = text.lines().collect();
-    assert_eq!(lines.len(), 5, "{text}");
-    let world_steps = lines[0]
-        .split(": ")
-        .nth(1)
-        .and_then(|s| s.split(' ').next())
-        .and_then(|s| s.parse().ok())
-        .unwrap_or_else(|| panic!("{text}"));
-    let list = |line: &str| -> Vec<u64> {
-        serde_json::from_str(line.rsplit_once(": ").unwrap().1).unwrap()
-    };
-    let robots = lines[1..4]
-        .iter()
-        .map(|l| {
-            // `rK: S steps, T targets, C collisions; steps per target: [..]`
-            let collisions = l
-                .split(", ")
-                .find(|p| p.contains(" collisions;"))
-                .and_then(|p| p.split(' ').next())
-                .and_then(|c| c.parse().ok())
-                .unwrap_or_else(|| panic!("{l}"));
-            (list(l), collisions)
-        })
-        .collect();
-    (world_steps, robots, list(lines[4]))
+    let h = headless_fleet(3, SEED.parse().expect("a seed"), extra);
+    (h.world_steps, h.robots, h.fleet)
 }
 
 fn u64s(v: &Value) -> Vec<u64> {
